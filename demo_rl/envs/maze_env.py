@@ -1,0 +1,586 @@
+"""The maze-driving task as Gymnasium environments: ``demo_rl/CarMaze-v0`` and ``demo_rl/DroneMaze-v0``."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from demo_rl.envs.lidar import car_ray_angles, cast_rays, drone_ray_angles
+from demo_rl.envs.physics import CarDynamics, DroneDynamics, World, arena_polygon
+from demo_rl.errors import ConfigError, InvalidAction, PlanningError
+from demo_rl.geometry import FloatArray
+from demo_rl.maps.builtin import resolve_map
+from demo_rl.maps.generator import GeneratorConfig, generate_map
+from demo_rl.maps.model import MazeMap
+from demo_rl.planning.planner import ObstacleArrays, Plan, densify, plan_between, plan_path
+from demo_rl.vehicles import CarSpec, DroneSpec
+
+CONTROL_DT = 0.05
+"""Seconds of simulated time per env step (20 Hz control)."""
+SUBSTEPS = 3
+"""Physics sub-steps per env step (60 Hz physics)."""
+TIME_LIMIT_S = 150.0
+"""Simulated seconds before truncation: the competition's "did not finish" time."""
+CHECKPOINT_SCALE = 25.0
+"""Checkpoint offsets are divided by this (m) ..."""
+CHECKPOINT_CLIP = 4.0
+"""... and clipped to ±this (so ±100 m)."""
+VELOCITY_SCALE = 20.0
+"""Velocities are divided by this (m/s) ..."""
+VELOCITY_CLIP = 2.0
+"""... and clipped to ±this."""
+LIDAR_RANGE = 30.0
+"""Lidar range (m); rays report distance / range in [0, 1]."""
+
+
+@dataclass(frozen=True)
+class ObsField:
+    """One named slice of the observation vector."""
+
+    name: str
+    start: int
+    stop: int
+    scale: float
+    description: str
+
+
+@dataclass(frozen=True)
+class MazeEnvConfig:
+    """Task settings shared by both vehicles (env keyword arguments)."""
+
+    difficulty: float = 0.5
+    """Difficulty of random maps, in [0, 1] (ignored for a fixed map)."""
+    n_checkpoints: int = 4
+    """How many upcoming checkpoints the observation holds."""
+    checkpoint_spacing: float = 6.0
+    """Longest distance between consecutive checkpoints (m); long path legs are subdivided."""
+    checkpoint_radius: float = 3.0
+    """A checkpoint is passed when the vehicle's centre comes this close (m)."""
+    time_penalty: float = 0.1
+    """Reward lost per simulated second."""
+    collision_penalty: float | None = None
+    """Reward lost per crash; default 3 for the car, 0.1 for the drone (as in the paper)."""
+    time_limit_s: float = TIME_LIMIT_S
+    """Truncation time (simulated seconds)."""
+    unexpected_obstacles: int = 0
+    """Obstacles added after planning (seen by the lidar and the physics, not by the planner)."""
+    lidar: bool = True
+    """Include the lidar rays in the observation (turn off for ablations; the slots are then zero)."""
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    """Random map settings."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.difficulty <= 1.0):
+            raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
+        if self.n_checkpoints < 1:
+            raise ConfigError(f"n_checkpoints must be at least 1, got {self.n_checkpoints}")
+        for name in ("checkpoint_spacing", "checkpoint_radius", "time_limit_s"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.unexpected_obstacles < 0:
+            raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
+
+
+class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Shared machinery of the car and drone maze tasks (see the subclasses for the documentation)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_DT))}
+    vehicle: ClassVar[str] = ""
+    ray_angles: FloatArray
+
+    def __init__(
+        self,
+        map: str | Path | MazeMap | None = None,  # noqa: A002 - the documented keyword
+        difficulty: float = 0.5,
+        render_mode: str | None = None,
+        config: MazeEnvConfig | None = None,
+        **overrides: Any,
+    ) -> None:
+        base = config if config is not None else MazeEnvConfig(difficulty=float(difficulty))
+        if overrides:
+            from demo_rl.config import replace_from_dict
+
+            base = replace_from_dict(base, overrides, where=f"{type(self).__name__} keyword arguments")
+        self.config = base
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._map_spec: str | Path | MazeMap | None = map
+        self._fixed_map: MazeMap | None = resolve_map(map) if map is not None else None
+        self._plan_cache: dict[str, tuple[Plan, FloatArray]] = {}
+        self.control_dt = CONTROL_DT
+        self.collision_penalty = (
+            self.config.collision_penalty if self.config.collision_penalty is not None else self._default_penalty()
+        )
+        self.observation_layout = self._layout()
+        dim = self.observation_layout[-1].stop
+        low, high = self._obs_bounds(dim)
+        self.observation_space = spaces.Box(low=low, high=high, shape=(dim,), dtype=np.float32)
+        self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
+        self._obs = np.zeros(dim, dtype=np.float32)
+        self._lidar = np.zeros(len(self.ray_angles), dtype=np.float64)
+        self.maze_map: MazeMap | None = None
+        self.world: World | None = None
+
+    # ----------------------------------------------------------------------------------------------- layout
+    def _layout(self) -> tuple[ObsField, ...]:
+        n = self.config.n_checkpoints
+        fields = [
+            ObsField(
+                "checkpoints", 0, 2 * n, CHECKPOINT_SCALE,
+                f"next {n} checkpoints (x, y) relative to the vehicle in its frame, /{CHECKPOINT_SCALE:g} m, "
+                f"clipped to ±{CHECKPOINT_CLIP:g}; the goal repeats once fewer remain",
+            ),
+            ObsField("velocity", 2 * n, 2 * n + 2, VELOCITY_SCALE,
+                     f"(forward, lateral-left) velocity in the vehicle frame, /{VELOCITY_SCALE:g} m/s, "
+                     f"clipped to ±{VELOCITY_CLIP:g}"),
+            ObsField("lidar", 2 * n + 2, 2 * n + 2 + len(self.ray_angles), LIDAR_RANGE,
+                     f"distance to the nearest obstacle along each ray / {LIDAR_RANGE:g} m, in [0, 1]"),
+        ]
+        return tuple(fields)
+
+    def _obs_bounds(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
+        low = np.zeros(dim, dtype=np.float32)
+        high = np.zeros(dim, dtype=np.float32)
+        for f in self.observation_layout:
+            if f.name == "checkpoints":
+                low[f.start:f.stop], high[f.start:f.stop] = -CHECKPOINT_CLIP, CHECKPOINT_CLIP
+            elif f.name == "velocity":
+                low[f.start:f.stop], high[f.start:f.stop] = -VELOCITY_CLIP, VELOCITY_CLIP
+            else:
+                low[f.start:f.stop], high[f.start:f.stop] = 0.0, 1.0
+        return low, high
+
+    def _default_penalty(self) -> float:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------------------------------- properties
+    @property
+    def env_config(self) -> dict[str, Any]:
+        """The env's keyword arguments as JSON-ready values (for run and demo metadata)."""
+        spec = self._map_spec
+        return {
+            "map": spec.name if isinstance(spec, MazeMap) else (None if spec is None else str(spec)),
+            "difficulty": self.config.difficulty,
+            "config": _jsonable(asdict(self.config)),
+        }
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated seconds since reset."""
+        return self._steps * self.control_dt
+
+    # ---------------------------------------------------------------------------------------------- episode
+    def set_task(self, *, difficulty: float | None = None, map: str | Path | MazeMap | None | str = "keep",  # noqa: A002
+                 unexpected_obstacles: int | None = None, generator: GeneratorConfig | None = None) -> None:
+        """Change the task for the next reset (used by curricula): difficulty, map, unexpected obstacles."""
+        kw: dict[str, Any] = {}
+        if difficulty is not None:
+            kw["difficulty"] = float(difficulty)
+        if unexpected_obstacles is not None:
+            kw["unexpected_obstacles"] = int(unexpected_obstacles)
+        if generator is not None:
+            kw["generator"] = generator
+        if kw:
+            self.config = _replace(self.config, **kw)
+        if not (isinstance(map, str) and map == "keep"):
+            self._map_spec = map
+            self._fixed_map = resolve_map(map) if map is not None else None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode on the fixed map or on a new random map drawn from ``np_random``.
+
+        ``options`` may hold ``difficulty``, ``map`` and ``unexpected_obstacles`` (see :meth:`set_task`).
+        """
+        super().reset(seed=seed)
+        if options:
+            unknown = set(options) - {"difficulty", "map", "unexpected_obstacles"}
+            if unknown:
+                raise ConfigError(f"unknown reset option {sorted(unknown)[0]!r}")
+            self.set_task(
+                difficulty=options.get("difficulty"),
+                map=options.get("map", "keep"),
+                unexpected_obstacles=options.get("unexpected_obstacles"),
+            )
+        rng = self.np_random
+        if self._fixed_map is not None:
+            m = self._fixed_map
+        else:
+            m = generate_map(int(rng.integers(0, 2**31 - 1)), self.config.difficulty, self.vehicle,
+                             self.config.generator)
+        self.maze_map = m
+        plan, checkpoints = self._plan(m)
+        self.plan = plan
+        self.checkpoints = checkpoints
+        self.unexpected = self._place_unexpected(m, plan, rng) if self.config.unexpected_obstacles else ()
+        self.world = World(m, self.unexpected)
+        border = arena_polygon(m)
+        self._arrays = ObstacleArrays.from_polygons([border[::-1].copy(), *m.obstacles, *self.unexpected])
+        self._make_vehicle(m)
+        self._steps = 0
+        self._next_cp = 0
+        self._crashes = 0
+        self._path_length = 0.0
+        self._success = False
+        self._last_action = np.zeros(2, dtype=np.float32)
+        self._pos = np.array(self.world_body.position, dtype=np.float64)
+        obs = self._observe()
+        return obs, self._info()
+
+    def _plan(self, m: MazeMap) -> tuple[Plan, FloatArray]:
+        key = m.fingerprint()
+        hit = self._plan_cache.get(key)
+        if hit is None:
+            plan = plan_path(m, self.vehicle_spec.planning_clearance)
+            hit = (plan, densify(plan.waypoints, self.config.checkpoint_spacing))
+            if len(self._plan_cache) > 64:
+                self._plan_cache.clear()
+            self._plan_cache[key] = hit
+        return hit
+
+    def _place_unexpected(self, m: MazeMap, plan: Plan, rng: np.random.Generator) -> tuple[FloatArray, ...]:
+        """Boxes dropped on the planned path, away from start and goal, keeping the map solvable."""
+        pts = densify(plan.waypoints, 1.0)
+        s, g = m.start_xy, m.goal_xy
+        ok = (np.linalg.norm(pts - s, axis=1) > 12.0) & (np.linalg.norm(pts - g, axis=1) > 8.0)
+        pts = pts[ok]
+        placed: list[FloatArray] = []
+        if len(pts) == 0:
+            return ()
+        for _ in range(self.config.unexpected_obstacles):
+            for _attempt in range(20):
+                c = pts[int(rng.integers(0, len(pts)))] + rng.normal(0.0, 1.0, size=2)
+                hw, hh = rng.uniform(0.75, 1.75, size=2)
+                box = np.array([[c[0] - hw, c[1] - hh], [c[0] + hw, c[1] - hh],
+                                [c[0] + hw, c[1] + hh], [c[0] - hw, c[1] + hh]])
+                try:
+                    plan_between(s, g, m.size, [*m.obstacles, *placed, box], self.vehicle_spec.planning_clearance)
+                except PlanningError:
+                    continue
+                placed.append(box)
+                break
+        return tuple(placed)
+
+    def _make_vehicle(self, m: MazeMap) -> None:
+        raise NotImplementedError
+
+    @property
+    def world_body(self) -> Any:
+        """The vehicle's pymunk body."""
+        return self.dynamics.body
+
+    # ------------------------------------------------------------------------------------------------- step
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Advance the simulation by :data:`CONTROL_DT` seconds."""
+        if self.world is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got {np.asarray(action).tolist()!r}")
+        a = np.clip(a, -1.0, 1.0)
+        crashes_before = self.world.contacts.crashes
+        dt = self.control_dt / SUBSTEPS
+        for _ in range(SUBSTEPS):
+            self.dynamics.apply(a, dt)
+            self.world.step(dt)
+        new_crashes = self.world.contacts.crashes - crashes_before
+        self._on_crashes(new_crashes)
+        self._crashes += new_crashes
+        self._steps += 1
+        prev = self._pos
+        pos = np.array(self.world_body.position, dtype=np.float64)
+        self._pos = pos
+        self._path_length += float(np.hypot(*(pos - prev)))
+        self._last_action = a.astype(np.float32)
+
+        reward = -self.config.time_penalty * self.control_dt - self.collision_penalty * new_crashes
+        passed = self._advance_checkpoints(prev, pos)
+        reward += passed
+        terminated = False
+        if float(np.hypot(*(pos - self.maze_map.goal_xy))) <= self.maze_map.goal_radius:  # type: ignore[union-attr]
+            reward += len(self.checkpoints) - self._next_cp
+            self._next_cp = len(self.checkpoints)
+            self._success = True
+            terminated = True
+        truncated = (not terminated) and self.sim_time >= self.config.time_limit_s - 1e-9
+        obs = self._observe()
+        return obs, float(reward), terminated, truncated, self._info()
+
+    def _on_crashes(self, n: int) -> None:
+        pass
+
+    def _advance_checkpoints(self, prev: FloatArray, pos: FloatArray) -> int:
+        """Mark checkpoints in the observed window whose radius the step's motion segment touched."""
+        k = len(self.checkpoints)
+        lo, hi = self._next_cp, min(k, self._next_cp + self.config.n_checkpoints)
+        if lo >= hi:
+            return 0
+        window = self.checkpoints[lo:hi]
+        d = pos - prev
+        dd = float(d @ d)
+        if dd > 0.0:
+            t = np.clip((window - prev) @ d / dd, 0.0, 1.0)
+            closest = prev + t[:, None] * d
+        else:
+            closest = np.broadcast_to(pos, window.shape)
+        hit = np.nonzero(np.sum((window - closest) ** 2, axis=1) <= self.config.checkpoint_radius ** 2)[0]
+        if len(hit) == 0:
+            return 0
+        new_next = lo + int(hit[-1]) + 1
+        gained = new_next - self._next_cp
+        self._next_cp = new_next
+        return gained
+
+    # ---------------------------------------------------------------------------------------- observations
+    def _frame(self) -> tuple[float, float]:
+        """(cos, sin) of the observation frame's rotation."""
+        raise NotImplementedError
+
+    def _observe(self) -> np.ndarray:
+        obs = self._obs
+        n = self.config.n_checkpoints
+        k = len(self.checkpoints)
+        idx = np.minimum(np.arange(self._next_cp, self._next_cp + n), k - 1)
+        rel = self.checkpoints[idx] - self._pos
+        c, s = self._frame()
+        x = rel[:, 0] * c + rel[:, 1] * s
+        y = -rel[:, 0] * s + rel[:, 1] * c
+        cp = np.empty(2 * n)
+        cp[0::2], cp[1::2] = x, y
+        obs[0:2 * n] = np.clip(cp / CHECKPOINT_SCALE, -CHECKPOINT_CLIP, CHECKPOINT_CLIP)
+        vx, vy = self.world_body.velocity
+        obs[2 * n] = np.clip((vx * c + vy * s) / VELOCITY_SCALE, -VELOCITY_CLIP, VELOCITY_CLIP)
+        obs[2 * n + 1] = np.clip((-vx * s + vy * c) / VELOCITY_SCALE, -VELOCITY_CLIP, VELOCITY_CLIP)
+        nl = len(self.ray_angles)
+        if self.config.lidar:
+            self._cast(self._lidar)
+            obs[2 * n + 2:2 * n + 2 + nl] = self._lidar / LIDAR_RANGE
+        else:
+            obs[2 * n + 2:2 * n + 2 + nl] = 0.0
+        self._observe_extra(obs, 2 * n + 2 + nl)
+        return obs.copy()
+
+    def _cast(self, out: FloatArray) -> None:
+        a = self._arrays
+        cast_rays(float(self._pos[0]), float(self._pos[1]), self._ray_heading(), self.ray_angles, LIDAR_RANGE,
+                  a.edge_a, a.edge_b, a.poly_start, a.poly_box, out)
+
+    def lidar_distances(self) -> FloatArray:
+        """The current lidar distances (m), whether or not they are in the observation."""
+        out = np.empty(len(self.ray_angles))
+        self._cast(out)
+        return out
+
+    def _ray_heading(self) -> float:
+        return float(self.world_body.angle)
+
+    def _observe_extra(self, obs: np.ndarray, start: int) -> None:
+        pass
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "time_s": round(self.sim_time, 6),
+            "checkpoints_passed": int(self._next_cp),
+            "checkpoints_total": int(len(self.checkpoints)),
+            "collisions": int(self._crashes),
+            "success": bool(self._success),
+            "is_success": bool(self._success),
+            "path_length_m": float(self._path_length),
+            "map": self.maze_map.name if self.maze_map else "",
+        }
+
+    def vehicle_state(self) -> dict[str, float]:
+        """Position (m), heading (rad), speed and body-frame velocity (m/s) of the vehicle."""
+        b = self.world_body
+        vx, vy = b.velocity
+        c, s = math.cos(b.angle), math.sin(b.angle)
+        return {"x": float(b.position[0]), "y": float(b.position[1]), "heading": float(b.angle),
+                "speed": float(math.hypot(vx, vy)), "v_forward": float(vx * c + vy * s),
+                "v_lateral": float(-vx * s + vy * c), "angular_velocity": float(b.angular_velocity)}
+
+    # ----------------------------------------------------------------------------------------------- render
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """A top-down RGB picture of the maze, the checkpoints and the vehicle (``render_mode="rgb_array"``)."""
+        if self.render_mode != "rgb_array":
+            return None
+        from demo_rl.envs.rendering import render_frame
+
+        return render_frame(self)
+
+    def close(self) -> None:
+        """Release the physics world."""
+        self.world = None
+
+
+class CarMazeEnv(MazeEnv):
+    """Drive a car through an obstacle maze along the planned checkpoints, as fast as possible.
+
+    ## Description
+    A top-down car (4.0 × 1.8 m, 1200 kg, rear-wheel drive, front steering, tyre grip that saturates so that
+    the car can drift; see :class:`demo_rl.envs.physics.CarDynamics` and :class:`demo_rl.vehicles.CarSpec`)
+    starts at the map's start pose. A visibility-graph planner computes the shortest path to the goal that keeps
+    1.6 m from obstacles; the path is cut into checkpoints at most ``checkpoint_spacing`` apart. The maze is a
+    built-in map (``map="A"``…``"E"``), a JSON map file, or a new random map at every reset (``map=None``).
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: ``[throttle, steering]``. Throttle 1 is full drive forward; negative values
+    brake while the car rolls forward and then reverse. Steering -1 is full left, 1 full right (±31.5° at the
+    wheels). Out-of-range values are clipped; NaN or infinite actions raise :class:`~demo_rl.errors.InvalidAction`.
+
+    ## Observation Space
+    ``Box(22,)`` float32, fixed scaling (no running normalisation):
+
+    | index | content | scaling |
+    |---|---|---|
+    | 0–7 | next 4 checkpoints, (x forward, y left) relative to the car | / 25 m, clipped to ±4 |
+    | 8 | forward velocity | / 20 m/s, clipped to ±2 |
+    | 9 | lateral velocity (left positive): drift | / 20 m/s, clipped to ±2 |
+    | 10–18 | 9 front lidar rays at -90°…+90° (20° apart; 0° forward, CCW) | distance / 30 m |
+    | 19–21 | 3 back lidar rays at 150°, 180°, 210° | distance / 30 m |
+
+    Once fewer than 4 checkpoints remain the goal fills the remaining slots. ``env.observation_layout`` gives
+    the same table in code.
+
+    ## Rewards
+    +1 for every checkpoint passed within the observed window, plus one for every checkpoint skipped before it
+    (reaching the goal pays the remaining ones); -0.1 per simulated second (-0.005 per step); -3 per crash
+    (a crash is the car starting to touch a wall or obstacle).
+
+    ## Starting State
+    At the map's start pose, at rest. Random maps start facing the path when easy and in a random direction when
+    hard (the heading deviates by up to ``difficulty·π``).
+
+    ## Episode End
+    Terminated when the car's centre is within the goal radius (2.5 m by default). Truncated at 150 s of
+    simulated time (3000 steps), the competition's "did not finish" time.
+
+    ## Arguments
+    ``gymnasium.make("demo_rl/CarMaze-v0", map=None, difficulty=0.5, render_mode=None, **config)`` where the
+    keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
+    :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
+    ``time_penalty``, ``collision_penalty``, ``time_limit_s``, ``unexpected_obstacles``, ``lidar``,
+    ``generator``. ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
+
+    ## Info
+    ``time_s``, ``checkpoints_passed``, ``checkpoints_total``, ``collisions``, ``success`` (also as SB3's
+    ``is_success``), ``path_length_m`` (distance driven), ``map``.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    vehicle: ClassVar[str] = "car"
+    ray_angles = car_ray_angles()
+    vehicle_spec: CarSpec = CarSpec()
+
+    def _default_penalty(self) -> float:
+        return 3.0
+
+    def _make_vehicle(self, m: MazeMap) -> None:
+        assert self.world is not None
+        self.dynamics: CarDynamics | DroneDynamics = CarDynamics(self.world, self.vehicle_spec, m.start.x, m.start.y,
+                                                                 m.start.heading)
+
+    def _frame(self) -> tuple[float, float]:
+        a = float(self.world_body.angle)
+        return math.cos(a), math.sin(a)
+
+
+class DroneMazeEnv(MazeEnv):
+    """Fly a drone through an obstacle maze along the planned checkpoints, as fast as possible.
+
+    ## Description
+    A disc of radius 0.5 m that accelerates in the plane with linear drag (top speed 18 m/s at the initial 9 m/s²
+    maximum acceleration; see :class:`demo_rl.physics.DroneDynamics`). Its maximum acceleration halves on
+    every crash. The planner keeps 1.2 m from obstacles. Maps as for ``CarMaze-v0``.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: ``[accel_x, accel_y]``, the acceleration along the world's x and y axes as a
+    fraction of the current maximum; a vector longer than 1 is scaled back to length 1, so no direction is
+    faster than another. NaN or infinite actions raise :class:`~demo_rl.errors.InvalidAction`.
+
+    ## Observation Space
+    ``Box(35,)`` float32, in the world-aligned frame of the drone (the drone does not rotate; "forward" is +x,
+    "lateral" +y):
+
+    | index | content | scaling |
+    |---|---|---|
+    | 0–7 | next 4 checkpoints, (x, y) relative to the drone | / 25 m, clipped to ±4 |
+    | 8–9 | velocity (x, y) | / 20 m/s, clipped to ±2 |
+    | 10–33 | 24 lidar rays every 15°, starting along +x, CCW | distance / 30 m |
+    | 34 | current maximum acceleration / initial maximum | (0, 1] |
+
+    ## Rewards
+    As for the car, with -0.1 per crash.
+
+    ## Starting State
+    At the map's start position, at rest, full acceleration.
+
+    ## Episode End
+    As for the car: goal reached (terminated) or 150 s (truncated).
+
+    ## Arguments
+    As for ``CarMaze-v0``.
+
+    ## Info
+    As for the car, plus ``max_accel`` (m/s²).
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    vehicle: ClassVar[str] = "drone"
+    ray_angles = drone_ray_angles(24)
+    vehicle_spec: DroneSpec = DroneSpec()
+
+    def _layout(self) -> tuple[ObsField, ...]:
+        base = super()._layout()
+        last = base[-1].stop
+        return (*base, ObsField("max_accel", last, last + 1, self.vehicle_spec.max_accel,
+                                f"current maximum acceleration / {self.vehicle_spec.max_accel:g} m/s² (halves on a crash)"))
+
+    def _default_penalty(self) -> float:
+        return 0.1
+
+    def _make_vehicle(self, m: MazeMap) -> None:
+        assert self.world is not None
+        self.dynamics = DroneDynamics(self.world, self.vehicle_spec, m.start.x, m.start.y)
+
+    def _frame(self) -> tuple[float, float]:
+        return 1.0, 0.0
+
+    def _ray_heading(self) -> float:
+        return 0.0
+
+    def _on_crashes(self, n: int) -> None:
+        for _ in range(n):
+            self.dynamics.on_crash()  # type: ignore[union-attr]
+
+    def _observe_extra(self, obs: np.ndarray, start: int) -> None:
+        obs[start] = self.dynamics.max_accel / self.vehicle_spec.max_accel  # type: ignore[union-attr]
+
+    def _info(self) -> dict[str, Any]:
+        info = super()._info()
+        info["max_accel"] = float(self.dynamics.max_accel)  # type: ignore[union-attr]
+        return info
+
+
+def _replace(cfg: MazeEnvConfig, **kw: Any) -> MazeEnvConfig:
+    import dataclasses
+
+    return dataclasses.replace(cfg, **kw)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x

@@ -1,0 +1,209 @@
+"""Physics of the maze, apart from the task: a pymunk space built from a map, and the two vehicles.
+
+Units are SI. The arena border and the obstacles are static pymunk shapes (concave obstacles are split into
+convex pieces). Each vehicle owns a dynamic body and knows how to turn a normalised action into forces and
+impulses for one physics sub-step. Crashes are counted as transitions from "touching nothing" to "touching
+something", so scraping along a wall is one crash, not one per sub-step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from demo_rl.geometry import FloatArray, convex_decompose
+from demo_rl.maps.model import MazeMap
+from demo_rl.vehicles import CarSpec, DroneSpec
+
+GRAVITY = 9.81
+"""m/s², for the tyre friction limit."""
+VEHICLE_COLLISION_TYPE = 1
+WALL_COLLISION_TYPE = 2
+WALL_THICKNESS = 1.0
+"""Thickness of the arena border wall segments (m), outside the arena."""
+VEHICLE_CATEGORY = 0b10
+WORLD_CATEGORY = 0b01
+
+
+def arena_polygon(m: MazeMap) -> FloatArray:
+    """The arena border as a CCW rectangle (its edges are the walls)."""
+    w, h = m.size
+    return np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
+
+
+@dataclass
+class ContactCounter:
+    """Counts begin/separate events of the vehicle with the world."""
+
+    touching: int = 0
+    crashes: int = 0
+    listeners: list = field(default_factory=list)
+
+    def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        if self.touching == 0:
+            self.crashes += 1
+        self.touching += 1
+
+    def separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self.touching = max(0, self.touching - 1)
+
+
+class World:
+    """A pymunk space holding the static maze (arena walls + obstacles)."""
+
+    def __init__(self, m: MazeMap, extra_obstacles: tuple[FloatArray, ...] = ()) -> None:
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.space.iterations = 10
+        static = self.space.static_body
+        w, h = m.size
+        t = WALL_THICKNESS
+        shapes: list[pymunk.Shape] = []
+        for verts in (
+            [(-t, -t), (w + t, -t), (w + t, 0.0), (-t, 0.0)],
+            [(-t, h), (w + t, h), (w + t, h + t), (-t, h + t)],
+            [(-t, 0.0), (0.0, 0.0), (0.0, h), (-t, h)],
+            [(w, 0.0), (w + t, 0.0), (w + t, h), (w, h)],
+        ):
+            shapes.append(pymunk.Poly(static, verts))
+        for poly in (*m.obstacles, *extra_obstacles):
+            for piece in convex_decompose(poly):
+                shapes.append(pymunk.Poly(static, [tuple(v) for v in piece]))
+        for s in shapes:
+            s.collision_type = WALL_COLLISION_TYPE
+            s.friction = 0.4
+            s.elasticity = 0.1
+            s.filter = pymunk.ShapeFilter(categories=WORLD_CATEGORY)
+        self.space.add(*shapes)
+        self.contacts = ContactCounter()
+        self.space.on_collision(
+            VEHICLE_COLLISION_TYPE, WALL_COLLISION_TYPE, begin=self.contacts.begin, separate=self.contacts.separate
+        )
+
+    def step(self, dt: float) -> None:
+        """Advance the space by ``dt`` seconds."""
+        self.space.step(dt)
+
+
+def _make_body(space: pymunk.Space, mass: float, shape_fn, x: float, y: float, heading: float):  # type: ignore[no-untyped-def]
+    body = pymunk.Body(mass, 1.0)
+    shape = shape_fn(body)
+    body.moment = shape.moment if math.isfinite(shape.moment) and shape.moment > 0 else 1.0
+    shape.collision_type = VEHICLE_COLLISION_TYPE
+    shape.friction = 0.4
+    shape.elasticity = 0.1
+    shape.filter = pymunk.ShapeFilter(categories=VEHICLE_CATEGORY, mask=WORLD_CATEGORY)
+    body.position = (x, y)
+    body.angle = heading
+    space.add(body, shape)
+    return body, shape
+
+
+class CarDynamics:
+    """A top-down car: rear-wheel drive, front-wheel steering, impulse-limited tyre grip so that it can drift.
+
+    Per sub-step, for each axle the lateral velocity of the axle point is cancelled by an impulse at that point,
+    capped at ``grip·m·g/2·dt``; past the cap the axle slides (drift). Drive and brake forces act along the body;
+    quadratic drag and rolling resistance slow it down.
+    """
+
+    def __init__(self, world: World, spec: CarSpec, x: float, y: float, heading: float) -> None:
+        self.spec = spec
+        hl, hw = spec.length / 2.0, spec.width / 2.0
+
+        def shape_fn(body: pymunk.Body) -> pymunk.Shape:
+            s = pymunk.Poly(body, [(-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw)], radius=0.02)
+            s.mass = spec.mass
+            return s
+
+        self.body, self.shape = _make_body(world.space, spec.mass, shape_fn, x, y, heading)
+        self.throttle = 0.0
+        self.steer = 0.0
+
+    def apply(self, action: FloatArray, dt: float) -> None:
+        """Apply the forces and tyre impulses of one sub-step for ``action = [throttle, steering]``."""
+        spec, body = self.spec, self.body
+        throttle, steer_cmd = float(action[0]), float(action[1])
+        c, s = math.cos(body.angle), math.sin(body.angle)
+        fwd = (c, s)
+        left = (-s, c)
+        vx, vy = body.velocity
+        v_f = vx * fwd[0] + vy * fwd[1]
+        # Steering: -1 is left. A positive wheel angle turns left (counter-clockwise).
+        delta = -steer_cmd * spec.max_steer
+        half_wb = spec.wheelbase / 2.0
+        px, py = body.position
+        w = body.angular_velocity
+        max_lat = spec.grip * spec.mass * GRAVITY * 0.5 * dt
+        m_axle = spec.mass * 0.5
+        for offset, ang in ((half_wb, delta), (-half_wb, 0.0)):
+            ax_x, ax_y = px + offset * fwd[0], py + offset * fwd[1]
+            # Velocity of the axle point: v + ω × r.
+            rx, ry = ax_x - px, ax_y - py
+            pvx, pvy = vx - w * ry, vy + w * rx
+            ca, sa = math.cos(body.angle + ang), math.sin(body.angle + ang)
+            lat = (-sa, ca)
+            v_lat = pvx * lat[0] + pvy * lat[1]
+            j = -v_lat * m_axle
+            j = max(-max_lat, min(max_lat, j))
+            body.apply_impulse_at_world_point((j * lat[0], j * lat[1]), (ax_x, ax_y))
+        # Longitudinal forces, applied as impulses at the centre of mass (no torque).
+        if throttle >= 0.0:
+            f = throttle * spec.engine_force
+        elif v_f > 0.3:
+            f = throttle * spec.brake_force  # braking
+        else:
+            f = throttle * spec.reverse_force if v_f > -spec.max_reverse_speed else 0.0
+        f -= spec.drag_coefficient * v_f * abs(v_f)
+        if abs(v_f) > 0.05:
+            f -= math.copysign(spec.rolling_resistance, v_f)
+        impulse = f * dt
+        if throttle < 0.0 and v_f > 0.3:
+            # Brakes never push the car backwards within one sub-step.
+            impulse = max(impulse, -v_f * spec.mass)
+        body.apply_impulse_at_world_point((impulse * fwd[0], impulse * fwd[1]), (px, py))
+        # Mild yaw damping keeps spins from lasting forever.
+        body.angular_velocity *= 1.0 - min(1.0, 0.5 * dt)
+        self.throttle, self.steer = throttle, steer_cmd
+
+
+class DroneDynamics:
+    """A disc that accelerates in the world's x and y directions with linear drag.
+
+    The action vector (length clipped to 1) times the current maximum acceleration is the acceleration command.
+    The maximum acceleration halves on every crash.
+    """
+
+    def __init__(self, world: World, spec: DroneSpec, x: float, y: float) -> None:
+        self.spec = spec
+
+        def shape_fn(body: pymunk.Body) -> pymunk.Shape:
+            s = pymunk.Circle(body, spec.radius)
+            s.mass = spec.mass
+            return s
+
+        self.body, self.shape = _make_body(world.space, spec.mass, shape_fn, x, y, 0.0)
+        self.max_accel = spec.max_accel
+        self.accel = (0.0, 0.0)
+
+    def apply(self, action: FloatArray, dt: float) -> None:
+        """Apply the acceleration of one sub-step for ``action = [accel_x, accel_y]``."""
+        ax, ay = float(action[0]), float(action[1])
+        norm = math.hypot(ax, ay)
+        if norm > 1.0:
+            ax, ay = ax / norm, ay / norm
+        vx, vy = self.body.velocity
+        m, k, a = self.spec.mass, self.spec.drag, self.max_accel
+        self.body.apply_impulse_at_world_point(
+            (m * (a * ax - k * vx) * dt, m * (a * ay - k * vy) * dt), tuple(self.body.position)
+        )
+        self.body.angular_velocity = 0.0
+        self.body.angle = 0.0
+        self.accel = (ax, ay)
+
+    def on_crash(self) -> None:
+        """Halve the maximum acceleration."""
+        self.max_accel *= 0.5

@@ -1,0 +1,206 @@
+"""Planar polygon geometry shared by maps, the planner and the physics.
+
+Polygons are ``(k, 2)`` float64 arrays of vertices without the closing vertex repeated. All functions are pure
+and deterministic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+_EPS = 1e-12
+
+
+def signed_area(poly: FloatArray) -> float:
+    """Shoelace area: positive for counter-clockwise vertex order."""
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def ensure_ccw(poly: FloatArray) -> FloatArray:
+    """Return ``poly`` in counter-clockwise order (a copy)."""
+    return poly.copy() if signed_area(poly) > 0 else poly[::-1].copy()
+
+
+def remove_duplicate_vertices(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
+    """Drop consecutive duplicate vertices (including a repeated closing vertex)."""
+    keep = np.linalg.norm(poly - np.roll(poly, 1, axis=0), axis=1) > tol
+    return poly[keep]
+
+
+def _orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+    return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+
+def _on_segment(a: FloatArray, b: FloatArray, p: FloatArray) -> bool:
+    return bool(
+        min(a[0], b[0]) - 1e-12 <= p[0] <= max(a[0], b[0]) + 1e-12
+        and min(a[1], b[1]) - 1e-12 <= p[1] <= max(a[1], b[1]) + 1e-12
+    )
+
+
+def segments_intersect(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray) -> bool:
+    """True if closed segments p1p2 and q1q2 share at least one point."""
+    d1, d2 = _orient(q1, q2, p1), _orient(q1, q2, p2)
+    d3, d4 = _orient(p1, p2, q1), _orient(p1, p2, q2)
+    if ((d1 > 0 > d2) or (d1 < 0 < d2)) and ((d3 > 0 > d4) or (d3 < 0 < d4)):
+        return True
+    return bool(
+        (abs(d1) <= _EPS and _on_segment(q1, q2, p1))
+        or (abs(d2) <= _EPS and _on_segment(q1, q2, p2))
+        or (abs(d3) <= _EPS and _on_segment(p1, p2, q1))
+        or (abs(d4) <= _EPS and _on_segment(p1, p2, q2))
+    )
+
+
+def find_self_intersection(poly: FloatArray) -> tuple[int, int] | None:
+    """Return the indices ``(i, j)`` of two non-adjacent edges that intersect, or None if ``poly`` is simple.
+
+    Edge ``i`` joins vertex ``i`` and ``i + 1``. Adjacent edges may only share their common vertex; a zero-area
+    spike (an edge folding back onto its neighbour) counts as a self-intersection.
+    """
+    n = len(poly)
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        for j in range(i + 1, n):
+            c, d = poly[j], poly[(j + 1) % n]
+            if j == i + 1 or (i == 0 and j == n - 1):
+                # Adjacent: they must not overlap beyond the shared vertex.
+                shared = b if j == i + 1 else a
+                other_i = a if j == i + 1 else b
+                other_j = d if j == i + 1 else c
+                u, v = other_i - shared, other_j - shared
+                cross = u[0] * v[1] - u[1] * v[0]
+                if abs(cross) <= 1e-12 * (np.linalg.norm(u) * np.linalg.norm(v) + _EPS) and np.dot(u, v) > 0:
+                    return (i, j)
+                continue
+            if segments_intersect(a, b, c, d):
+                return (i, j)
+    return None
+
+
+def points_in_polygon(points: FloatArray, poly: FloatArray) -> NDArray[np.bool_]:
+    """Even-odd rule point-in-polygon test for many points (points on the boundary may go either way)."""
+    pts = np.atleast_2d(points)
+    x, y = pts[:, 0][:, None], pts[:, 1][:, None]
+    x1, y1 = poly[:, 0][None, :], poly[:, 1][None, :]
+    x2, y2 = np.roll(poly[:, 0], -1)[None, :], np.roll(poly[:, 1], -1)[None, :]
+    cond = (y1 > y) != (y2 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xint = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
+    crossings = np.sum(cond & (x < xint), axis=1)
+    return np.asarray(crossings % 2 == 1)
+
+
+def point_polygon_distance(points: FloatArray, poly: FloatArray) -> FloatArray:
+    """Distance from each point to the boundary of ``poly``."""
+    pts = np.atleast_2d(points)
+    a = poly[None, :, :]
+    b = np.roll(poly, -1, axis=0)[None, :, :]
+    ab = b - a
+    ap = pts[:, None, :] - a
+    t = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), _EPS), 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    d = np.linalg.norm(pts[:, None, :] - closest, axis=2)
+    return np.asarray(d.min(axis=1))
+
+
+def triangulate(poly: FloatArray) -> list[FloatArray]:
+    """Ear-clipping triangulation of a simple polygon (any vertex order) into CCW triangles."""
+    p = ensure_ccw(remove_duplicate_vertices(poly))
+    idx = list(range(len(p)))
+    tris: list[FloatArray] = []
+    guard = 0
+    while len(idx) > 3 and guard < 10 * len(p) ** 2:
+        guard += 1
+        n = len(idx)
+        ear_found = False
+        for k in range(n):
+            i0, i1, i2 = idx[(k - 1) % n], idx[k], idx[(k + 1) % n]
+            a, b, c = p[i0], p[i1], p[i2]
+            if _orient(a, b, c) <= 1e-12:
+                continue  # reflex or degenerate corner
+            others = [p[j] for j in idx if j not in (i0, i1, i2)]
+            if others:
+                o = np.array(others)
+                inside = _points_in_triangle(o, a, b, c)
+                if np.any(inside):
+                    continue
+            tris.append(np.array([a, b, c]))
+            del idx[k]
+            ear_found = True
+            break
+        if not ear_found:
+            # Collinear leftovers: drop the flattest vertex and continue.
+            areas = [abs(_orient(p[idx[(k - 1) % n]], p[idx[k]], p[idx[(k + 1) % n]])) for k in range(n)]
+            del idx[int(np.argmin(areas))]
+    if len(idx) == 3 and abs(_orient(p[idx[0]], p[idx[1]], p[idx[2]])) > 1e-12:
+        tris.append(np.array([p[idx[0]], p[idx[1]], p[idx[2]]]))
+    return tris
+
+
+def _points_in_triangle(pts: FloatArray, a: FloatArray, b: FloatArray, c: FloatArray) -> NDArray[np.bool_]:
+    def side(p1: FloatArray, p2: FloatArray) -> FloatArray:
+        return np.asarray((p2[0] - p1[0]) * (pts[:, 1] - p1[1]) - (p2[1] - p1[1]) * (pts[:, 0] - p1[0]))
+
+    s1, s2, s3 = side(a, b), side(b, c), side(c, a)
+    return np.asarray((s1 >= -1e-12) & (s2 >= -1e-12) & (s3 >= -1e-12))
+
+
+def is_convex(poly: FloatArray) -> bool:
+    """True if the CCW polygon ``poly`` is convex (collinear vertices allowed)."""
+    n = len(poly)
+    return all(_orient(poly[i - 1], poly[i], poly[(i + 1) % n]) >= -1e-9 for i in range(n))
+
+
+def convex_decompose(poly: FloatArray) -> list[FloatArray]:
+    """Split a simple polygon into convex CCW pieces (ear clipping, then Hertel–Mehlhorn merging).
+
+    The pieces tile the polygon exactly; a convex input comes back as itself.
+    """
+    p = ensure_ccw(remove_duplicate_vertices(poly))
+    if is_convex(p):
+        return [p]
+    pieces = [[tuple(v) for v in t] for t in triangulate(p)]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(pieces)):
+            for j in range(i + 1, len(pieces)):
+                candidate = _merge_if_convex(pieces[i], pieces[j])
+                if candidate is not None:
+                    pieces[i] = candidate
+                    del pieces[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [np.array(pc, dtype=np.float64) for pc in pieces]
+
+
+def _merge_if_convex(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list[tuple[float, float]] | None:
+    na, nb = len(a), len(b)
+    for i in range(na):
+        u, v = a[i], a[(i + 1) % na]
+        for j in range(nb):
+            if b[j] == v and b[(j + 1) % nb] == u:
+                # Shared edge u->v in a, v->u in b: splice b's other vertices between u and v.
+                rest = [b[(j + 2 + k) % nb] for k in range(nb - 2)]
+                merged = [*a[: i + 1], *rest, *a[i + 1 :]]
+                arr = np.array(merged)
+                if is_convex(arr) and signed_area(arr) > 0:
+                    return merged
+                return None
+    return None
+
+
+def polygon_edges(polys: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """Stack the edges of ``polys`` into start points ``(E, 2)`` and end points ``(E, 2)``."""
+    if not polys:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    a = np.concatenate(polys, axis=0)
+    b = np.concatenate([np.roll(p, -1, axis=0) for p in polys], axis=0)
+    return a, b

@@ -1,0 +1,194 @@
+"""Random maze maps by difficulty, as in the paper's curriculum.
+
+Difficulty ``d ∈ [0, 1]`` sets three things (each can be overridden in :class:`GeneratorConfig`):
+
+* obstacle density, the fraction of the arena covered by obstacles: ``0.02 + 0.22·d``;
+* the obstacle size mix: easy maps hold a few large blocks, hard maps many obstacles of all sizes, including
+  concave L- and U-shapes;
+* start-heading randomisation: the start heading deviates from the direction of the planned path by up to
+  ``d·π`` (easy maps start facing the path, the hardest in any direction).
+
+Every map is solvable for the vehicle it is made for: obstacles that block the path at the vehicle's planning
+clearance are removed until the planner connects start and goal. The same seed gives the same map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from demo_rl.errors import ConfigError, PlanningError
+from demo_rl.geometry import FloatArray, ensure_ccw, signed_area
+from demo_rl.maps.model import MazeMap, Pose
+from demo_rl.planning.planner import plan_path
+from demo_rl.vehicles import spec_for
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Settings of the random map generator. ``None`` means "derived from the difficulty"."""
+
+    size: tuple[float, float] = (80.0, 80.0)
+    """Arena width and height (m)."""
+    obstacle_density: float | None = None
+    """Fraction of the arena covered by obstacles, in [0, 0.5]; default ``0.02 + 0.22·difficulty``."""
+    large_fraction: float | None = None
+    """Share of obstacles drawn from the large sizes, in [0, 1]; default ``1 − 0.6·difficulty``."""
+    concave_fraction: float | None = None
+    """Share of obstacles that are concave L/U shapes, in [0, 1]; default ``0.3·difficulty``."""
+    heading_randomisation: float | None = None
+    """Maximum start-heading deviation from the path direction, as a fraction of π; default ``difficulty``."""
+    min_start_goal_fraction: float = 0.55
+    """Least start–goal distance as a fraction of the arena diagonal."""
+    clear_radius: float = 6.0
+    """No obstacle comes closer than this to the start or the goal (m)."""
+    wall_margin: float = 4.0
+    """Start and goal keep this distance from the arena wall (m)."""
+    max_obstacles: int = 400
+    """Hard cap on the number of obstacles."""
+
+    def __post_init__(self) -> None:
+        for name in ("obstacle_density", "large_fraction", "concave_fraction", "heading_randomisation"):
+            v = getattr(self, name)
+            hi = 0.5 if name == "obstacle_density" else 1.0
+            if v is not None and not (0.0 <= v <= hi):
+                raise ConfigError(f"GeneratorConfig.{name} must be in [0, {hi:g}], got {v}")
+        if self.size[0] < 20 or self.size[1] < 20:
+            raise ConfigError(f"GeneratorConfig.size must be at least 20 × 20 m, got {self.size}")
+
+
+def _rect(rng: np.random.Generator, c: FloatArray, w: float, h: float) -> FloatArray:
+    a = rng.uniform(0, math.pi)
+    pts = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2.0
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    return np.asarray(c + pts @ rot.T)
+
+
+def _blob(rng: np.random.Generator, c: FloatArray, r: float) -> FloatArray:
+    k = int(rng.integers(5, 9))
+    angles = np.linspace(0, 2 * math.pi, k, endpoint=False) + rng.uniform(-0.3, 0.3, size=k) * (2 * math.pi / k)
+    radii = r * rng.uniform(0.6, 1.0, size=k)
+    return np.asarray(c + np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1))
+
+
+def _concave(rng: np.random.Generator, c: FloatArray, s: float) -> FloatArray:
+    t = s * rng.uniform(0.2, 0.35)
+    if rng.random() < 0.5:  # L-shape
+        pts = np.array([[0, 0], [s, 0], [s, t], [t, t], [t, s], [0, s]])
+    else:  # U-shape
+        pts = np.array([[0, 0], [s, 0], [s, s], [s - t, s], [s - t, t], [t, t], [t, s], [0, s]])
+    pts = pts - pts.mean(axis=0)
+    a = rng.uniform(0, 2 * math.pi)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    return np.asarray(c + pts @ rot.T)
+
+
+def _sample_obstacle(rng: np.random.Generator, c: FloatArray, large: bool, concave: bool) -> FloatArray:
+    if concave:
+        return _concave(rng, c, rng.uniform(7.0, 14.0) if large else rng.uniform(4.0, 7.0))
+    if rng.random() < 0.5:
+        if large:
+            return _rect(rng, c, rng.uniform(4.0, 16.0), rng.uniform(2.0, 8.0))
+        return _rect(rng, c, rng.uniform(1.0, 4.0), rng.uniform(1.0, 4.0))
+    return _blob(rng, c, rng.uniform(3.0, 7.0) if large else rng.uniform(0.8, 2.5))
+
+
+def generate_map(
+    seed: int | np.random.Generator,
+    difficulty: float,
+    vehicle: str = "car",
+    config: GeneratorConfig | None = None,
+) -> MazeMap:
+    """A random solvable map.
+
+    Args:
+        seed: an integer seed or a generator (the only source of randomness).
+        difficulty: in [0, 1].
+        vehicle: "car" or "drone": whose planning clearance the solvability guarantee uses.
+        config: generator settings.
+    """
+    if not (0.0 <= difficulty <= 1.0) or not math.isfinite(difficulty):
+        raise ConfigError(f"difficulty must be in [0, 1], got {difficulty}")
+    cfg = config or GeneratorConfig()
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    name_seed = seed if isinstance(seed, int) else int(rng.integers(0, 2**31))
+    clearance = spec_for(vehicle).planning_clearance
+    w, h = cfg.size
+    density = cfg.obstacle_density if cfg.obstacle_density is not None else 0.02 + 0.22 * difficulty
+    large_frac = cfg.large_fraction if cfg.large_fraction is not None else 1.0 - 0.6 * difficulty
+    concave_frac = cfg.concave_fraction if cfg.concave_fraction is not None else 0.3 * difficulty
+    heading_rand = cfg.heading_randomisation if cfg.heading_randomisation is not None else difficulty
+
+    m_ = cfg.wall_margin
+    diag = math.hypot(w, h)
+    for _ in range(1000):
+        start = rng.uniform([m_, m_], [w - m_, h - m_])
+        goal = rng.uniform([m_, m_], [w - m_, h - m_])
+        if np.linalg.norm(goal - start) >= cfg.min_start_goal_fraction * diag:
+            break
+
+    target_area = density * w * h
+    obstacles: list[FloatArray] = []
+    area = 0.0
+    attempts = 0
+    while area < target_area and len(obstacles) < cfg.max_obstacles and attempts < 20 * cfg.max_obstacles:
+        attempts += 1
+        c = rng.uniform([0.0, 0.0], [w, h])
+        poly = _sample_obstacle(rng, c, rng.random() < large_frac, rng.random() < concave_frac)
+        poly = np.clip(poly, 0.0, [w, h])
+        if abs(signed_area(poly)) < 0.5:
+            continue
+        d_start = np.min(np.linalg.norm(poly - start, axis=1))
+        d_goal = np.min(np.linalg.norm(poly - goal, axis=1))
+        # Vertex distance is not enough for big polygons: also test the centre region.
+        if min(d_start, d_goal) < cfg.clear_radius or _near(poly, start, cfg.clear_radius) or _near(
+            poly, goal, cfg.clear_radius
+        ):
+            continue
+        obstacles.append(ensure_ccw(poly))
+        area += abs(signed_area(poly))
+
+    base = MazeMap(
+        name=f"random-d{difficulty:.2f}-s{name_seed}",
+        size=(float(w), float(h)),
+        start=Pose(float(start[0]), float(start[1]), 0.0),
+        goal=(float(goal[0]), float(goal[1])),
+        obstacles=tuple(obstacles),
+        description=f"random map, difficulty {difficulty:.2f}, vehicle {vehicle}",
+    )
+    m, plan = _make_solvable(base, clearance, rng)
+    first = plan.waypoints[1] - plan.waypoints[0]
+    heading = math.atan2(first[1], first[0]) + rng.uniform(-1.0, 1.0) * math.pi * heading_rand
+    heading = (heading + math.pi) % (2 * math.pi) - math.pi
+    return m.with_start(Pose(m.start.x, m.start.y, float(heading)))
+
+
+def _near(poly: FloatArray, p: FloatArray, r: float) -> bool:
+    from demo_rl.geometry import point_polygon_distance, points_in_polygon
+
+    pt = p[None, :]
+    return bool(points_in_polygon(pt, poly)[0] or point_polygon_distance(pt, poly)[0] < r)
+
+
+def _make_solvable(m: MazeMap, clearance: float, rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    obstacles = list(m.obstacles)
+    while True:
+        try:
+            plan = plan_path(m.with_obstacles(tuple(obstacles)), clearance)
+            return m.with_obstacles(tuple(obstacles)), plan
+        except PlanningError:
+            pass
+        # Remove obstacles near the straight line from start to goal (the most likely blockers), a few at a time.
+        s, g = m.start_xy, m.goal_xy
+        d = g - s
+        L2 = float(d @ d)
+        scores = []
+        for poly in obstacles:
+            c = poly.mean(axis=0)
+            t = np.clip((c - s) @ d / L2, 0, 1)
+            scores.append(float(np.linalg.norm(s + t * d - c)) + rng.uniform(0, 10.0))
+        k = max(1, len(obstacles) // 20)
+        for idx in sorted(np.argsort(scores)[:k].tolist(), reverse=True):
+            del obstacles[idx]

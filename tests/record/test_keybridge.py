@@ -1,0 +1,289 @@
+"""Tests of the key bridge with plain websockets clients (no browser)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import ClientConnection, connect
+
+from demo_rl.errors import RecordError
+from demo_rl.record.keybridge import (
+    CLOSE_REPLACED,
+    CLOSE_UNKNOWN_TOKEN,
+    CLOSE_UNREGISTERED,
+    KeyBridge,
+    KeyBridgeConfig,
+)
+
+WAIT = 2.0  # s, upper bound for anything that should happen "at once"
+
+
+class FakePage:
+    """A websocket client speaking the page protocol, with an optional heartbeat thread."""
+
+    def __init__(self, bridge: KeyBridge, token: str, *, heartbeat_s: float | None = None) -> None:
+        self.token = token
+        self.ws: ClientConnection = connect(f"ws://127.0.0.1:{bridge.port}", open_timeout=WAIT)
+        self.seq = 0
+        self.keys: list[str] = []
+        self.roles: list[str] = []
+        self._send_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._reader, daemon=True)]
+        if heartbeat_s is not None:
+            self._threads.append(threading.Thread(target=self._heartbeat, args=(heartbeat_s,), daemon=True))
+        self.send("keys")
+        for t in self._threads:
+            t.start()
+
+    def send(self, type_: str, keys: list[str] | None = None, **extra: Any) -> None:
+        with self._send_lock:
+            if keys is not None:
+                self.keys = sorted(keys)
+            self.seq += 1
+            msg = {"type": type_, "token": self.token, "keys": self.keys, "seq": self.seq, "t": time.time() * 1e3}
+            msg.update(extra)
+            self.ws.send(json.dumps(msg))
+
+    def _heartbeat(self, period: float) -> None:
+        while not self._stop.wait(period):
+            try:
+                self.send("heartbeat")
+            except ConnectionClosed:
+                return
+
+    def _reader(self) -> None:
+        try:
+            for raw in self.ws:
+                msg = json.loads(raw)
+                if msg.get("type") == "role":
+                    self.roles.append(msg["role"])
+        except ConnectionClosed:
+            pass
+
+    @property
+    def role(self) -> str | None:
+        return self.roles[-1] if self.roles else None
+
+    def close(self) -> None:
+        self._stop.set()
+        self.ws.close()
+        for t in self._threads:
+            t.join(timeout=WAIT)
+
+
+def wait_for(predicate: Any, timeout: float = WAIT) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.002)
+    return bool(predicate())
+
+
+@pytest.fixture
+def bridge() -> Iterator[KeyBridge]:
+    with KeyBridge(KeyBridgeConfig(stale_after_s=0.3, watchdog_period_s=0.02)) as b:
+        yield b
+
+
+def bridge_threads() -> list[threading.Thread]:
+    return [t for t in threading.enumerate() if t.name == "demo-rl-keybridge"]
+
+
+def test_start_stop_ephemeral_port_no_leaked_threads() -> None:
+    before = len(bridge_threads())
+    b = KeyBridge().start()
+    assert b.running
+    assert b.port > 0
+    assert b.host == "127.0.0.1"
+    assert len(bridge_threads()) == before + 1
+    with pytest.raises(RecordError, match="already started"):
+        b.start()
+    b.stop()
+    b.stop()  # idempotent
+    assert not b.running
+    assert len(bridge_threads()) == before
+    with pytest.raises(RecordError, match="not running"):
+        _ = b.port
+
+
+def test_port_in_use_raises_record_error() -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(RecordError, match=str(port)):
+            KeyBridge(KeyBridgeConfig(port=port)).start()
+    assert not bridge_threads()
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError, match="stale_after_s"):
+        KeyBridgeConfig(stale_after_s=0)
+    with pytest.raises(ValueError, match="port"):
+        KeyBridgeConfig(port=70000)
+
+
+def test_unknown_token_is_rejected(bridge: KeyBridge) -> None:
+    with connect(f"ws://127.0.0.1:{bridge.port}") as ws:
+        ws.send(json.dumps({"type": "keys", "token": "nope", "keys": ["KeyW"], "seq": 1}))
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=WAIT)
+    assert info.value.rcvd is not None and info.value.rcvd.code == CLOSE_UNKNOWN_TOKEN
+    assert bridge.driver is None
+    assert bridge.driver_keys() == frozenset()
+
+
+def test_keys_roles_and_arbitration(bridge: KeyBridge) -> None:
+    t1, t2 = bridge.new_token("one"), bridge.new_token("two")
+    assert bridge.role(t1) == "offline"
+    p1 = FakePage(bridge, t1, heartbeat_s=0.05)
+    assert wait_for(lambda: p1.role == "driver")
+    assert bridge.driver == t1
+    p2 = FakePage(bridge, t2, heartbeat_s=0.05)
+    assert wait_for(lambda: p2.role == "watcher")
+    assert bridge.role(t2) == "watcher"
+
+    p1.send("keys", ["KeyW", "KeyA"])
+    assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW", "KeyA"}, WAIT)
+    assert bridge.held_keys(t1) == {"KeyW", "KeyA"}
+
+    p2.send("keys", ["KeyS"])
+    assert bridge.wait_until(lambda: bridge.held_keys(t2) == {"KeyS"}, WAIT)
+    assert bridge.driver_keys() == {"KeyW", "KeyA"}  # the watcher's keys are ignored
+
+    p1.send("keys", [])
+    assert bridge.wait_until(lambda: bridge.driver_keys() == frozenset(), WAIT)
+
+    # The driver leaves: its keys go, the watcher takes over.
+    p1.send("keys", ["KeyD"])
+    assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyD"}, WAIT)
+    p1.close()
+    assert bridge.wait_until(lambda: bridge.driver == t2, WAIT)
+    assert bridge.held_keys(t1) == frozenset()
+    assert wait_for(lambda: p2.role == "driver")
+    assert bridge.driver_keys() == {"KeyS"}
+    infos = {c.token: c for c in bridge.clients()}
+    assert infos[t1].role == "offline"
+    assert infos[t2].role == "driver"
+    assert infos[t2].latency_ms is not None
+    p2.close()
+    assert bridge.wait_until(lambda: bridge.driver is None, WAIT)
+
+
+def test_stale_driver_released_and_role_passes(bridge: KeyBridge) -> None:
+    t1, t2 = bridge.new_token(), bridge.new_token()
+    p1 = FakePage(bridge, t1)  # no heartbeat: goes stale after 0.3 s
+    p1.send("keys", ["ArrowUp"])
+    assert bridge.wait_until(lambda: bridge.driver_keys() == {"ArrowUp"}, WAIT)
+    t0 = time.monotonic()
+    assert bridge.wait_until(lambda: bridge.driver_keys() == frozenset(), WAIT)
+    assert 0.2 < time.monotonic() - t0 < 0.6
+    assert bridge.driver == t1  # nobody else: the stale driver keeps the role
+    p2 = FakePage(bridge, t2, heartbeat_s=0.05)
+    assert bridge.wait_until(lambda: bridge.driver == t2, WAIT)
+    assert wait_for(lambda: p1.role == "watcher" and p2.role == "driver")
+    p1.send("keys", ["KeyW"])  # p1 is fresh again but stays a watcher
+    assert bridge.wait_until(lambda: bridge.held_keys(t1) == {"KeyW"}, WAIT)
+    assert bridge.driver == t2
+    assert bridge.driver_keys() == frozenset()
+    p1.close()
+    p2.close()
+
+
+def test_set_driver(bridge: KeyBridge) -> None:
+    t1, t2 = bridge.new_token(), bridge.new_token()
+    p1, p2 = FakePage(bridge, t1, heartbeat_s=0.05), FakePage(bridge, t2, heartbeat_s=0.05)
+    assert wait_for(lambda: p1.role == "driver" and p2.role == "watcher")
+    assert bridge.set_driver(t2)
+    assert wait_for(lambda: p1.role == "watcher" and p2.role == "driver")
+    assert not bridge.set_driver("unknown")
+    p1.close()
+    p2.close()
+
+
+def test_events_only_from_driver(bridge: KeyBridge) -> None:
+    t1, t2 = bridge.new_token(), bridge.new_token()
+    p1, p2 = FakePage(bridge, t1, heartbeat_s=0.05), FakePage(bridge, t2, heartbeat_s=0.05)
+    assert wait_for(lambda: p2.role == "watcher")
+    p2.send("event", code="KeyN")
+    p1.send("event", code="KeyR")
+    event = bridge.next_event(timeout=WAIT)
+    assert event is not None
+    assert (event.token, event.code) == (t1, "KeyR")
+    assert event.received_at >= event.client_time_ms / 1e3 - 0.01
+    time.sleep(0.05)
+    assert bridge.poll_events() == []
+    p1.close()
+    p2.close()
+
+
+def test_malformed_and_out_of_order_messages_are_dropped(bridge: KeyBridge) -> None:
+    token = bridge.new_token()
+    page = FakePage(bridge, token, heartbeat_s=0.05)
+    page.send("keys", ["KeyW"])
+    assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW"}, WAIT)
+    page.ws.send("not json")
+    page.ws.send(json.dumps({"type": "keys", "token": token, "keys": "KeyS"}))
+    page.ws.send(json.dumps({"type": "keys", "token": token, "keys": ["x" * 100]}))
+    page.ws.send(json.dumps({"type": "keys", "token": "other", "keys": ["KeyD"]}))
+    page.ws.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyA"], "seq": 1}))  # old seq
+    page.send("keys", ["KeyW", "KeyD"])
+    assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW", "KeyD"}, WAIT)
+    page.close()
+
+
+def test_unregister_closes_connection(bridge: KeyBridge) -> None:
+    token = bridge.new_token()
+    with connect(f"ws://127.0.0.1:{bridge.port}") as ws:
+        ws.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyW"], "seq": 1}))
+        assert json.loads(ws.recv(timeout=WAIT)) == {"type": "role", "role": "driver"}
+        bridge.unregister(token)
+        assert bridge.driver_keys() == frozenset()
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=WAIT)
+    assert info.value.rcvd is not None and info.value.rcvd.code == CLOSE_UNREGISTERED
+    assert bridge.role(token) == "offline"
+
+
+def test_second_connection_replaces_first(bridge: KeyBridge) -> None:
+    token = bridge.new_token()
+    with connect(f"ws://127.0.0.1:{bridge.port}") as old:
+        old.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyW"], "seq": 5}))
+        assert json.loads(old.recv(timeout=WAIT))["role"] == "driver"
+        with connect(f"ws://127.0.0.1:{bridge.port}") as new:
+            new.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyS"], "seq": 1}))
+            with pytest.raises(ConnectionClosed) as info:
+                old.recv(timeout=WAIT)
+            assert info.value.rcvd is not None and info.value.rcvd.code == CLOSE_REPLACED
+            assert json.loads(new.recv(timeout=WAIT))["role"] == "driver"
+            assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyS"}, WAIT)
+
+
+def test_stop_closes_clients() -> None:
+    b = KeyBridge().start()
+    token = b.new_token()
+    page = FakePage(b, token)
+    assert wait_for(lambda: page.role == "driver")
+    b.stop()
+    assert b.driver is None
+    assert b.held_keys(token) == frozenset()
+    with pytest.raises(ConnectionClosed):
+        page.ws.recv(timeout=WAIT)
+    page.close()
+
+
+def test_accept_unknown_tokens() -> None:
+    with KeyBridge(KeyBridgeConfig(accept_unknown_tokens=True)) as b:
+        page = FakePage(b, "free-token")
+        page.send("keys", ["KeyA"])
+        assert b.wait_until(lambda: b.driver_keys() == {"KeyA"}, WAIT)
+        page.close()
