@@ -1,9 +1,9 @@
 """One recorded episode in memory, its consistency checks and its conversion to an imitation trajectory.
 
 An :class:`Episode` holds ``T`` steps: ``T + 1`` observations (the reset observation first, as imitation's
-``Trajectory`` wants), ``T`` actions, rewards, termination and truncation flags, optionally ``T`` rows of raw key
-states and ``T + 1`` rows per recorded info key (row 0 is the reset info, as in Minari), plus what is needed to
-replay it (map, seed) and to analyse it (participant, driver, difficulty, success, simulated time).
+``Trajectory`` wants), ``T`` actions, rewards, termination and truncation flags, optionally ``T`` rows of raw
+key states and ``T + 1`` rows per recorded info key (row 0 is the reset info, as in Minari), plus what is
+needed to replay it (map, seed) and to analyse it (participant, driver, difficulty, success, simulated time).
 """
 
 from __future__ import annotations

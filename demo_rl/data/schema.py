@@ -1,18 +1,17 @@
 """The metadata of a demo file: what every file says about itself, and how it is spelled on disk.
 
-:class:`DemoMetadata` is the self-description stored once per file (in the root attributes): the env id and its
-kwargs, the observation and action spaces, the observation layout, the control rate, the names of the recorded
-keys, and provenance (demo-rl and package versions, creation time). :class:`ObsField` is one named slice of the
-observation vector. Spaces are serialised exactly like Minari does (``{"type": "Box", "dtype", "shape", "low",
-"high"}`` as JSON), so an export to Minari copies them verbatim.
+:class:`DemoMetadata` is the self-description stored once per file (in the root attributes): the env id and
+its kwargs, the observation and action spaces, the observation layout, the control rate, the names of the
+recorded keys, and provenance (demo-rl and package versions, creation time). :class:`ObsField` is one named
+slice of the observation vector. Spaces are serialised exactly like Minari does (``{"type": "Box", "dtype",
+"shape", "low", "high"}`` as JSON), so an export to Minari copies them verbatim.
 
-:func:`metadata_mismatch` compares two metadata records on the fields that decide whether their episodes can be
-mixed (appending to a file, concatenating files); provenance fields are ignored.
+:func:`metadata_mismatch` compares two metadata records on the fields that decide whether their episodes can
+be mixed (appending to a file, concatenating files); provenance fields are ignored.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
 import importlib.metadata
 import json
@@ -320,7 +319,9 @@ class DemoMetadata:
         try:
             return cls(
                 env_id=_text(get("env_id")),
-                observation_space=space_from_dict(get_json("observation_space"), where=f"{where}: observation_space"),
+                observation_space=space_from_dict(
+                    get_json("observation_space"), where=f"{where}: observation_space"
+                ),
                 action_space=space_from_dict(get_json("action_space"), where=f"{where}: action_space"),
                 observation_layout=layout_from_dicts(layout),
                 control_rate_hz=float(get("control_rate_hz")),
@@ -371,17 +372,21 @@ def metadata_mismatch(a: DemoMetadata, b: DemoMetadata) -> str | None:
 
 
 def layout_mismatch(a: Sequence[ObsField], b: Sequence[ObsField]) -> str | None:
-    """Return a one-line description of the first difference between two observation layouts, or ``None``."""
+    """Return a one-line description of the first difference between two observation layouts, or ``None``.
+
+    Fields are compared on ``name``, ``start``, ``stop`` and ``scale``; descriptions are documentation only.
+    """
     if len(a) != len(b):
         return f"observation layout differs: {len(a)} fields vs {len(b)} fields"
     for i, (fa, fb) in enumerate(zip(a, b, strict=True)):
-        if fa != fb:
-            diff = next(f.name for f in dataclasses.fields(ObsField) if getattr(fa, f.name) != getattr(fb, f.name))
-            return (
-                f"observation layout differs at field {i} ({fa.name!r}): {diff} "
-                f"{getattr(fa, diff)!r} vs {getattr(fb, diff)!r}"
-            )
+        for attr in _LAYOUT_KEYS:
+            va, vb = getattr(fa, attr), getattr(fb, attr)
+            if va != vb:
+                return f"observation layout differs at field {i} ({fa.name!r}): {attr} {va!r} vs {vb!r}"
     return None
+
+
+_LAYOUT_KEYS = ("name", "start", "stop", "scale")
 
 
 def _text(value: Any) -> str:

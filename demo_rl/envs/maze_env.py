@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from demo_rl.envs.kernels import advance_checkpoints, write_obs
 from demo_rl.envs.lidar import car_ray_angles, cast_rays, drone_ray_angles
 from demo_rl.envs.physics import CarDynamics, DroneDynamics, World, arena_polygon
 from demo_rl.errors import ConfigError, InvalidAction, PlanningError
@@ -229,8 +230,11 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._crashes = 0
         self._path_length = 0.0
         self._success = False
-        self._last_action = np.zeros(2, dtype=np.float32)
-        self._pos = np.array(self.world_body.position, dtype=np.float64)
+        self._last_action = (0.0, 0.0)
+        px, py = self.world_body.position
+        self._pos = (px, py)
+        self._goal = (float(m.goal[0]), float(m.goal[1]))
+        self._goal_r2 = float(m.goal_radius) ** 2
         obs = self._observe()
         return obs, self._info()
 
@@ -281,10 +285,13 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         """Advance the simulation by :data:`CONTROL_DT` seconds."""
         if self.world is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,) or not np.all(np.isfinite(a)):
-            raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got {np.asarray(action).tolist()!r}")
-        a = np.clip(a, -1.0, 1.0)
+        try:
+            a0, a1 = (float(v) for v in np.asarray(action, dtype=np.float64).reshape(2))
+        except (ValueError, TypeError):
+            raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got {action!r}") from None
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got [{a0}, {a1}]")
+        a = (min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1)))
         crashes_before = self.world.contacts.crashes
         dt = self.control_dt / SUBSTEPS
         for _ in range(SUBSTEPS):
@@ -295,16 +302,18 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._crashes += new_crashes
         self._steps += 1
         prev = self._pos
-        pos = np.array(self.world_body.position, dtype=np.float64)
+        px, py = self.world_body.position
+        pos = (px, py)
         self._pos = pos
-        self._path_length += float(np.hypot(*(pos - prev)))
-        self._last_action = a.astype(np.float32)
+        self._path_length += math.hypot(px - prev[0], py - prev[1])
+        self._last_action = a
 
         reward = -self.config.time_penalty * self.control_dt - self.collision_penalty * new_crashes
         passed = self._advance_checkpoints(prev, pos)
         reward += passed
         terminated = False
-        if float(np.hypot(*(pos - self.maze_map.goal_xy))) <= self.maze_map.goal_radius:  # type: ignore[union-attr]
+        gx, gy = self._goal
+        if (px - gx) ** 2 + (py - gy) ** 2 <= self._goal_r2:
             reward += len(self.checkpoints) - self._next_cp
             self._next_cp = len(self.checkpoints)
             self._success = True
@@ -318,22 +327,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _advance_checkpoints(self, prev: FloatArray, pos: FloatArray) -> int:
         """Mark checkpoints in the observed window whose radius the step's motion segment touched."""
-        k = len(self.checkpoints)
-        lo, hi = self._next_cp, min(k, self._next_cp + self.config.n_checkpoints)
-        if lo >= hi:
-            return 0
-        window = self.checkpoints[lo:hi]
-        d = pos - prev
-        dd = float(d @ d)
-        if dd > 0.0:
-            t = np.clip((window - prev) @ d / dd, 0.0, 1.0)
-            closest = prev + t[:, None] * d
-        else:
-            closest = np.broadcast_to(pos, window.shape)
-        hit = np.nonzero(np.sum((window - closest) ** 2, axis=1) <= self.config.checkpoint_radius ** 2)[0]
-        if len(hit) == 0:
-            return 0
-        new_next = lo + int(hit[-1]) + 1
+        new_next = advance_checkpoints(self.checkpoints, self._next_cp, self.config.n_checkpoints,
+                                       self.config.checkpoint_radius, prev[0], prev[1], pos[0], pos[1])
         gained = new_next - self._next_cp
         self._next_cp = new_next
         return gained
@@ -346,30 +341,20 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
     def _observe(self) -> np.ndarray:
         obs = self._obs
         n = self.config.n_checkpoints
-        k = len(self.checkpoints)
-        idx = np.minimum(np.arange(self._next_cp, self._next_cp + n), k - 1)
-        rel = self.checkpoints[idx] - self._pos
         c, s = self._frame()
-        x = rel[:, 0] * c + rel[:, 1] * s
-        y = -rel[:, 0] * s + rel[:, 1] * c
-        cp = np.empty(2 * n)
-        cp[0::2], cp[1::2] = x, y
-        obs[0:2 * n] = np.clip(cp / CHECKPOINT_SCALE, -CHECKPOINT_CLIP, CHECKPOINT_CLIP)
         vx, vy = self.world_body.velocity
-        obs[2 * n] = np.clip((vx * c + vy * s) / VELOCITY_SCALE, -VELOCITY_CLIP, VELOCITY_CLIP)
-        obs[2 * n + 1] = np.clip((-vx * s + vy * c) / VELOCITY_SCALE, -VELOCITY_CLIP, VELOCITY_CLIP)
+        write_obs(obs, self.checkpoints, self._next_cp, n, self._pos[0], self._pos[1], c, s, vx, vy,
+                  CHECKPOINT_SCALE, CHECKPOINT_CLIP, VELOCITY_SCALE, VELOCITY_CLIP)
         nl = len(self.ray_angles)
         if self.config.lidar:
             self._cast(self._lidar)
-            obs[2 * n + 2:2 * n + 2 + nl] = self._lidar / LIDAR_RANGE
-        else:
-            obs[2 * n + 2:2 * n + 2 + nl] = 0.0
+            obs[2 * n + 2:2 * n + 2 + nl] = self._lidar * (1.0 / LIDAR_RANGE)
         self._observe_extra(obs, 2 * n + 2 + nl)
         return obs.copy()
 
     def _cast(self, out: FloatArray) -> None:
         a = self._arrays
-        cast_rays(float(self._pos[0]), float(self._pos[1]), self._ray_heading(), self.ray_angles, LIDAR_RANGE,
+        cast_rays(self._pos[0], self._pos[1], self._ray_heading(), self.ray_angles, LIDAR_RANGE,
                   a.edge_a, a.edge_b, a.poly_start, a.poly_box, out)
 
     def lidar_distances(self) -> FloatArray:

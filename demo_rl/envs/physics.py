@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
+from demo_rl.envs.kernels import car_velocity_update
 from demo_rl.geometry import FloatArray, convex_decompose
 from demo_rl.maps.model import MazeMap
 from demo_rl.vehicles import CarSpec, DroneSpec
@@ -120,54 +121,23 @@ class CarDynamics:
             return s
 
         self.body, self.shape = _make_body(world.space, spec.mass, shape_fn, x, y, heading)
+        self._params = np.array([spec.wheelbase, spec.max_steer, spec.grip, spec.engine_force, spec.brake_force,
+                                 spec.reverse_force, spec.max_reverse_speed, spec.drag_coefficient,
+                                 spec.rolling_resistance, GRAVITY])
         self.throttle = 0.0
         self.steer = 0.0
 
     def apply(self, action: FloatArray, dt: float) -> None:
         """Apply the forces and tyre impulses of one sub-step for ``action = [throttle, steering]``."""
-        spec, body = self.spec, self.body
-        throttle, steer_cmd = float(action[0]), float(action[1])
-        c, s = math.cos(body.angle), math.sin(body.angle)
-        fwd = (c, s)
-        left = (-s, c)
-        vx, vy = body.velocity
-        v_f = vx * fwd[0] + vy * fwd[1]
-        # Steering: -1 is left. A positive wheel angle turns left (counter-clockwise).
-        delta = -steer_cmd * spec.max_steer
-        half_wb = spec.wheelbase / 2.0
+        body = self.body
         px, py = body.position
-        w = body.angular_velocity
-        max_lat = spec.grip * spec.mass * GRAVITY * 0.5 * dt
-        m_axle = spec.mass * 0.5
-        for offset, ang in ((half_wb, delta), (-half_wb, 0.0)):
-            ax_x, ax_y = px + offset * fwd[0], py + offset * fwd[1]
-            # Velocity of the axle point: v + ω × r.
-            rx, ry = ax_x - px, ax_y - py
-            pvx, pvy = vx - w * ry, vy + w * rx
-            ca, sa = math.cos(body.angle + ang), math.sin(body.angle + ang)
-            lat = (-sa, ca)
-            v_lat = pvx * lat[0] + pvy * lat[1]
-            j = -v_lat * m_axle
-            j = max(-max_lat, min(max_lat, j))
-            body.apply_impulse_at_world_point((j * lat[0], j * lat[1]), (ax_x, ax_y))
-        # Longitudinal forces, applied as impulses at the centre of mass (no torque).
-        if throttle >= 0.0:
-            f = throttle * spec.engine_force
-        elif v_f > 0.3:
-            f = throttle * spec.brake_force  # braking
-        else:
-            f = throttle * spec.reverse_force if v_f > -spec.max_reverse_speed else 0.0
-        f -= spec.drag_coefficient * v_f * abs(v_f)
-        if abs(v_f) > 0.05:
-            f -= math.copysign(spec.rolling_resistance, v_f)
-        impulse = f * dt
-        if throttle < 0.0 and v_f > 0.3:
-            # Brakes never push the car backwards within one sub-step.
-            impulse = max(impulse, -v_f * spec.mass)
-        body.apply_impulse_at_world_point((impulse * fwd[0], impulse * fwd[1]), (px, py))
-        # Mild yaw damping keeps spins from lasting forever.
-        body.angular_velocity *= 1.0 - min(1.0, 0.5 * dt)
-        self.throttle, self.steer = throttle, steer_cmd
+        vx, vy = body.velocity
+        throttle, steer = float(action[0]), float(action[1])
+        nvx, nvy, nw = car_velocity_update(px, py, body.angle, vx, vy, body.angular_velocity, throttle, steer,
+                                           dt, self.spec.mass, body.moment, self._params)
+        body.velocity = (nvx, nvy)
+        body.angular_velocity = nw
+        self.throttle, self.steer = throttle, steer
 
 
 class DroneDynamics:
@@ -195,13 +165,10 @@ class DroneDynamics:
         norm = math.hypot(ax, ay)
         if norm > 1.0:
             ax, ay = ax / norm, ay / norm
-        vx, vy = self.body.velocity
-        m, k, a = self.spec.mass, self.spec.drag, self.max_accel
-        self.body.apply_impulse_at_world_point(
-            (m * (a * ax - k * vx) * dt, m * (a * ay - k * vy) * dt), tuple(self.body.position)
-        )
-        self.body.angular_velocity = 0.0
-        self.body.angle = 0.0
+        body = self.body
+        vx, vy = body.velocity
+        k, a = self.spec.drag, self.max_accel
+        body.velocity = (vx + (a * ax - k * vx) * dt, vy + (a * ay - k * vy) * dt)
         self.accel = (ax, ay)
 
     def on_crash(self) -> None:

@@ -2,8 +2,8 @@
 
 viser has no key-up events, so the page runs a small script that sends the set of held driving keys to this
 server over a second websocket on ``127.0.0.1``. Each page carries a per-client *token* (see
-:mod:`demo_rl.record.page`); the bridge keeps the held keys of every token with timestamps and arbitrates which
-tab drives:
+:mod:`demo_rl.record.page`); the bridge keeps the held keys of every token with timestamps and arbitrates
+which tab drives:
 
 * the first client to connect becomes the **driver**; other tabs are **watchers** (their keys and shortcut
   events are ignored, and their page is told ``watching``);
@@ -65,7 +65,7 @@ class KeyBridgeConfig:
     port: int = 0
     """TCP port; 0 picks a free ephemeral port (read it back from :attr:`KeyBridge.port`)."""
     stale_after_s: float = 0.5
-    """A client whose last message is older than this (s) has its keys released and can lose the driver role."""
+    """A client silent for longer than this (s) has its keys released and can lose the driver role."""
     watchdog_period_s: float = 0.05
     """How often (s) the server checks for stale clients and re-arbitrates the driver role."""
     hello_timeout_s: float = 5.0
@@ -262,8 +262,13 @@ class KeyBridge:
         if thread is None:
             return
         if loop is not None and fut is not None:
+
+            def _resolve() -> None:
+                if not fut.done():
+                    fut.set_result(None)
+
             with contextlib.suppress(RuntimeError):  # loop already closed
-                loop.call_soon_threadsafe(lambda: fut.done() or fut.set_result(None))
+                loop.call_soon_threadsafe(_resolve)
         thread.join(timeout=10.0)
         if thread.is_alive():  # pragma: no cover - would be a bug in shutdown
             logger.warning("key bridge thread did not stop within 10 s")

@@ -114,7 +114,8 @@ def run_javascript(client: viser.ClientHandle, source: str) -> None:
         from viser._messages import RunJavascriptMessage
     except ImportError:
         raise RecordError(
-            f"viser {viser.__version__} has no RunJavascriptMessage; demo-rl needs viser=={VISER_VERSION_TESTED}"
+            f"viser {viser.__version__} has no RunJavascriptMessage; "
+            f"demo-rl needs viser=={VISER_VERSION_TESTED}"
         ) from None
     client._websock_connection.queue_message(RunJavascriptMessage(source=source))
     client.flush()
@@ -127,7 +128,9 @@ class KeyCapturePage:
     :meth:`client_id_for` map between viser client ids and tokens.
     """
 
-    def __init__(self, server: viser.ViserServer, bridge: KeyBridge, config: PageConfig | None = None) -> None:
+    def __init__(
+        self, server: viser.ViserServer, bridge: KeyBridge, config: PageConfig | None = None
+    ) -> None:
         """Hook into ``server``'s connect/disconnect callbacks (already connected clients get the script too).
 
         Args:

@@ -48,7 +48,13 @@ class FakePage:
             if keys is not None:
                 self.keys = sorted(keys)
             self.seq += 1
-            msg = {"type": type_, "token": self.token, "keys": self.keys, "seq": self.seq, "t": time.time() * 1e3}
+            msg = {
+                "type": type_,
+                "token": self.token,
+                "keys": self.keys,
+                "seq": self.seq,
+                "t": time.time() * 1e3,
+            }
             msg.update(extra)
             self.ws.send(json.dumps(msg))
 
@@ -276,8 +282,7 @@ def test_stop_closes_clients() -> None:
     b.stop()
     assert b.driver is None
     assert b.held_keys(token) == frozenset()
-    with pytest.raises(ConnectionClosed):
-        page.ws.recv(timeout=WAIT)
+    assert wait_for(lambda: not page._threads[0].is_alive())  # the reader saw the connection close
     page.close()
 
 

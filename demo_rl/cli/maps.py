@@ -1,0 +1,54 @@
+"""``demo-rl maps``: list, show and check maze maps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(help="List, draw and check maze maps.", no_args_is_help=True)
+
+
+@app.command("list")
+def list_maps() -> None:
+    """List the built-in maps."""
+    from demo_rl.maps.builtin import BUILTIN_NAMES, TEST_MAPS, builtin_map
+
+    for name in BUILTIN_NAMES:
+        m = builtin_map(name)
+        role = "test" if name in TEST_MAPS else "validation"
+        typer.echo(f"{name}  {m.width:g}×{m.height:g} m  {len(m.obstacles):3d} obstacles  [{role}]  {m.description}")
+
+
+@app.command("show")
+def show(
+    map_spec: Annotated[str, typer.Argument(metavar="NAME|FILE", help="Built-in map name (A–E) or map JSON file.")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("map.png"),
+    vehicle: Annotated[str, typer.Option(help="Vehicle whose checkpoints to draw: car or drone.")] = "car",
+) -> None:
+    """Draw a map with its obstacles, start, goal and planned checkpoints."""
+    from demo_rl.maps.builtin import resolve_map
+    from demo_rl.maps.checks import check_map
+    from demo_rl.maps.plot import save_map_picture
+    from demo_rl.vehicles import spec_for
+
+    spec_for(vehicle)
+    m = resolve_map(map_spec)
+    check_map(m, (vehicle,), source=map_spec)
+    p = save_map_picture(m, out, vehicle)
+    typer.echo(f"wrote {p}")
+
+
+@app.command("check")
+def check(
+    file: Annotated[str, typer.Argument(metavar="FILE", help="Map JSON file (or a built-in name).")],
+    vehicle: Annotated[str, typer.Option(help="car, drone or all.")] = "all",
+) -> None:
+    """Validate a map file: prints OK, or the problem and exits 1."""
+    from demo_rl.maps.checks import check_map_file
+    from demo_rl.vehicles import VEHICLES, spec_for
+
+    vehicles = VEHICLES if vehicle == "all" else (spec_for(vehicle) and vehicle,)
+    m = check_map_file(file, tuple(str(v) for v in vehicles))
+    typer.echo(f"OK: {m.name}, {m.width:g}×{m.height:g} m, {len(m.obstacles)} obstacles")

@@ -1,0 +1,224 @@
+"""Low-level HDF5 I/O of demo files: opening with one-line errors, writing and reading episode groups.
+
+The on-disk layout (Minari's, plus demo-rl's metadata) is described in :mod:`demo_rl.data`. An episode group
+is written completely and only then marked with the attribute ``complete = True``; readers skip groups without
+it, so an interrupted write never shows up as a half episode.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from demo_rl.data.episode import Episode, episode_problem
+from demo_rl.data.schema import DemoMetadata
+from demo_rl.errors import DemoFileError
+
+LIBVER = ("v108", "v112")
+"""HDF5 format bounds: 1.8 allows large (dense) attributes such as a map's JSON; files stay readable by HDF5 1.12."""
+
+EPISODE_RE = re.compile(r"episode_(\d+)")
+"""Names of episode groups at the root of the file."""
+
+COMPLETE_ATTR = "complete"
+"""Episode attribute written last; a group without it is an interrupted write and is ignored."""
+
+
+def open_h5(path: str | Path, mode: str) -> h5py.File:
+    """Open ``path`` with h5py; any failure becomes a one-line :class:`DemoFileError`.
+
+    Args:
+        path: the HDF5 file.
+        mode: ``"r"``, ``"a"`` (must exist) or ``"w"`` (truncate).
+
+    Raises:
+        DemoFileError: if the file is missing, not HDF5, truncated or locked by another process.
+    """
+    p = Path(path)
+    if mode != "w" and not p.exists():
+        raise DemoFileError(f"{p}: no such file")
+    if p.is_dir():
+        raise DemoFileError(f"{p}: is a directory, expected an HDF5 demo file")
+    kwargs: dict[str, Any] = {"libver": LIBVER} if mode != "r" else {}
+    try:
+        return h5py.File(p, mode, **kwargs)
+    except OSError as exc:
+        reason = _reason(exc)
+        if mode != "w" and not h5py.is_hdf5(p):
+            raise DemoFileError(f"{p}: not an HDF5 file ({reason})") from None
+        raise DemoFileError(f"{p}: cannot open HDF5 file, it is corrupt or truncated ({reason})") from None
+
+
+def _reason(exc: BaseException) -> str:
+    """Return the informative part of an h5py error, on one line."""
+    text = " ".join(str(exc).split())
+    m = re.search(r"\(([^()]*)\)\s*$", text)
+    return m.group(1) if m else (text or type(exc).__name__)
+
+
+def episode_ids(f: h5py.File) -> tuple[list[int], list[str]]:
+    """Return the sorted ids of the complete episode groups, and the names of incomplete ones."""
+    complete, incomplete = [], []
+    for name in f:
+        m = EPISODE_RE.fullmatch(name)
+        if m is None:
+            continue
+        obj = f.get(name)
+        if isinstance(obj, h5py.Group) and bool(obj.attrs.get(COMPLETE_ATTR, False)):
+            complete.append(int(m.group(1)))
+        else:
+            incomplete.append(name)
+    return sorted(complete), incomplete
+
+
+def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -> None:
+    """Write ``ep`` as group ``episode_{index}`` (replacing a leftover of an interrupted write), marked complete.
+
+    The caller updates the root counters and closes the file.
+    """
+    name = f"episode_{index}"
+    if name in f:
+        del f[name]
+    g = f.create_group(name)
+    g.create_dataset("observations", data=ep.observations)
+    g.create_dataset("actions", data=ep.actions)
+    g.create_dataset("rewards", data=np.asarray(ep.rewards, dtype=np.float64))
+    g.create_dataset("terminations", data=np.asarray(ep.terminations, dtype=bool))
+    g.create_dataset("truncations", data=np.asarray(ep.truncations, dtype=bool))
+    infos = g.create_group("infos")
+    for key, arr in ep.infos.items():
+        infos.create_dataset(key, data=np.asarray(arr, dtype=np.float64))
+    if ep.key_states is not None:
+        g.create_dataset("key_states", data=np.asarray(ep.key_states, dtype=np.uint8))
+    attrs: dict[str, Any] = {
+        "id": index,
+        "total_steps": ep.num_steps,
+        "success": bool(ep.success),
+        "time_s": float(ep.time_s),
+        "map": ep.map_spec,
+        "participant": ep.participant,
+        "driver": ep.driver,
+        "recorded_utc": recorded_utc,
+        "has_key_states": ep.key_states is not None,
+    }
+    if ep.seed is not None:
+        attrs["seed"] = int(ep.seed)
+    if ep.difficulty is not None:
+        attrs["difficulty"] = float(ep.difficulty)
+    g.attrs.update(attrs)
+    g.attrs[COMPLETE_ATTR] = True
+
+
+def read_metadata(f: h5py.File, where: str) -> DemoMetadata:
+    """Read and check the root metadata of an open file.
+
+    Raises:
+        DemoFileError: if the metadata is missing, of a newer schema or malformed.
+    """
+    try:
+        attrs = dict(f.attrs)
+    except (OSError, RuntimeError, KeyError) as exc:
+        raise DemoFileError(f"{where}: cannot read the root attributes ({_reason(exc)})") from None
+    meta = DemoMetadata.from_attrs(attrs, where=where)
+    for name in ("total_episodes", "total_steps"):
+        if name not in attrs:
+            raise DemoFileError(f"{where}: missing metadata attribute {name!r}")
+    return meta
+
+
+def iter_episodes(f: h5py.File, meta: DemoMetadata, where: str) -> Iterator[Episode]:
+    """Read and check every complete episode of an open file, in id order.
+
+    Raises:
+        DemoFileError: naming the episode and the first problem found in it.
+    """
+    ids, _ = episode_ids(f)
+    for i in ids:
+        yield read_episode(f[f"episode_{i}"], meta, where=f"{where}: episode_{i}", index=i, source=where)
+
+
+def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, source: str) -> Episode:
+    """Read one episode group and check it against ``meta``.
+
+    Raises:
+        DemoFileError: for a missing or unreadable dataset or attribute, or an inconsistent episode.
+    """
+    try:
+        data = {name: _dataset(g, name, where) for name in _DATASETS}
+        key_states = _dataset(g, "key_states", where) if "key_states" in g else None
+        info_group = g.get("infos")
+        infos: dict[str, np.ndarray] = {}
+        if isinstance(info_group, h5py.Group):
+            infos = {k: np.asarray(_dataset(info_group, k, f"{where}: infos")) for k in info_group}
+        attrs = dict(g.attrs)
+    except DemoFileError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        raise DemoFileError(
+            f"{where}: unreadable, the file is corrupt or truncated ({_reason(exc)})"
+        ) from None
+    for name in ("success", "time_s", "map", "driver"):
+        if name not in attrs:
+            raise DemoFileError(f"{where}: missing attribute {name!r}")
+    if key_states is not None and not meta.key_names:
+        raise DemoFileError(f"{where}: has key_states but the file declares no key_names")
+    seed = attrs.get("seed")
+    difficulty = attrs.get("difficulty")
+    ep = Episode(
+        observations=data["observations"],
+        actions=data["actions"],
+        rewards=data["rewards"],
+        terminations=np.asarray(data["terminations"], dtype=bool),
+        truncations=np.asarray(data["truncations"], dtype=bool),
+        success=bool(attrs["success"]),
+        time_s=float(attrs["time_s"]),
+        map_spec=_text(attrs["map"]),
+        driver=_text(attrs["driver"]),
+        participant=_text(attrs.get("participant", "")),
+        seed=None if seed is None else int(seed),
+        difficulty=None if difficulty is None else float(difficulty),
+        key_states=key_states,
+        infos=infos,
+        recorded_utc=_text(attrs.get("recorded_utc", "")),
+        index=index,
+        source=source,
+    )
+    problem = episode_problem(ep, meta)
+    if problem is not None:
+        raise DemoFileError(f"{where}: {problem}")
+    return ep
+
+
+_DATASETS = ("observations", "actions", "rewards", "terminations", "truncations")
+
+
+def _dataset(g: h5py.Group, name: str, where: str) -> np.ndarray:
+    """Read the whole dataset ``g[name]``; raise :class:`DemoFileError` if it is missing or not a dataset."""
+    obj = g.get(name)
+    if obj is None:
+        raise DemoFileError(f"{where}: missing dataset {name!r}")
+    if not isinstance(obj, h5py.Dataset):
+        raise DemoFileError(f"{where}: {name!r} is not a dataset")
+    return np.asarray(obj[()])
+
+
+def _text(value: Any) -> str:
+    """Decode an HDF5 string attribute to ``str``."""
+    return value.decode("utf-8") if isinstance(value, bytes) else str(value)
+
+
+__all__ = [
+    "COMPLETE_ATTR",
+    "LIBVER",
+    "episode_ids",
+    "iter_episodes",
+    "open_h5",
+    "read_episode",
+    "read_metadata",
+    "write_episode",
+]
