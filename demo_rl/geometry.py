@@ -31,6 +31,21 @@ def remove_duplicate_vertices(poly: FloatArray, tol: float = 1e-9) -> FloatArray
     return poly[keep]
 
 
+def clean_polygon(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
+    """Drop duplicate and collinear vertices (e.g. after clipping a polygon to the arena)."""
+    p = remove_duplicate_vertices(poly, tol)
+    changed = True
+    while changed and len(p) >= 3:
+        changed = False
+        prev, nxt = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
+        cross = (p[:, 0] - prev[:, 0]) * (nxt[:, 1] - p[:, 1]) - (p[:, 1] - prev[:, 1]) * (nxt[:, 0] - p[:, 0])
+        flat = np.abs(cross) <= tol * (1.0 + np.abs(p).max())
+        if flat.any():
+            p = p[~flat] if (~flat).sum() >= 3 else p[:0]
+            changed = True
+    return p
+
+
 def _orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
     return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
 

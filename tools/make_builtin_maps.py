@@ -14,7 +14,13 @@ def rect(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
 
 
 def ngon(cx: float, cy: float, r: float, k: int, phase: float = 0.0) -> list[list[float]]:
-    return [[round(cx + r * math.cos(phase + 2 * math.pi * i / k), 3), round(cy + r * math.sin(phase + 2 * math.pi * i / k), 3)] for i in range(k)]
+    return [
+        [
+            round(cx + r * math.cos(phase + 2 * math.pi * i / k), 3),
+            round(cy + r * math.sin(phase + 2 * math.pi * i / k), 3),
+        ]
+        for i in range(k)
+    ]
 
 
 def star(cx: float, cy: float, r_out: float, r_in: float, k: int, phase: float = 0.0) -> list[list[float]]:
@@ -70,7 +76,7 @@ MAPS = {
     },
     "D": {
         "name": "D",
-        "description": "Complex shapes: concave U, L and star obstacles the goal sits inside a C-shaped pocket (test).",
+        "description": "Complex shapes: concave U, L and star obstacles; the goal sits inside a C-shaped pocket (test).",
         "size": [90, 70],
         "start": {"x": 6, "y": 6, "heading": 0.7853982},
         "goal": {"x": 51, "y": 50},

@@ -25,8 +25,13 @@ OBSTACLE_COUNTS = (20, 60, 150)
 def bench_map(n_obstacles: int, seed: int, vehicle: str) -> MazeMap:
     """A solvable random map with about ``n_obstacles`` obstacles (the arena grows with the count)."""
     side = float(max(40.0, (n_obstacles * 30.0 / 0.22) ** 0.5))
-    cfg = GeneratorConfig(size=(side, side), obstacle_density=0.5, large_fraction=0.25, concave_fraction=0.2,
-                          max_obstacles=n_obstacles)
+    cfg = GeneratorConfig(
+        size=(side, side),
+        obstacle_density=0.5,
+        large_fraction=0.25,
+        concave_fraction=0.2,
+        max_obstacles=n_obstacles,
+    )
     return generate_map(seed, 1.0, vehicle, cfg)
 
 
@@ -43,13 +48,19 @@ def measure(env: MazeEnv, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def run_env_benchmark(steps: int = 3000, repeats: int = 3, seed: int = 0,
-                      echo: Callable[[str], None] = print) -> list[dict[str, Any]]:
+def run_env_benchmark(
+    steps: int = 3000, repeats: int = 3, seed: int = 0, echo: Callable[[str], None] = print
+) -> list[dict[str, Any]]:
     """Run the benchmark and print a table; returns the rows."""
     rows = []
-    echo(f"single-core env steps/s, random actions, {steps} steps, best of {repeats} (python {platform.python_version()})")
+    echo(
+        f"single-core env steps/s, random actions, {steps} steps, best of {repeats} (python {platform.python_version()})"
+    )
     echo(f"{'vehicle':7s} {'obstacles':>9s} {'demo-rl':>9s} {'reference':>10s} {'ratio':>6s}")
-    for vehicle, fast_cls, ref_cls in (("car", CarMazeEnv, ReferenceCarEnv), ("drone", DroneMazeEnv, ReferenceDroneEnv)):
+    for vehicle, fast_cls, ref_cls in (
+        ("car", CarMazeEnv, ReferenceCarEnv),
+        ("drone", DroneMazeEnv, ReferenceDroneEnv),
+    ):
         for n in OBSTACLE_COUNTS:
             m = bench_map(n, seed, vehicle)
             fast, ref = fast_cls(map=m), ref_cls(map=m)
@@ -59,8 +70,13 @@ def run_env_benchmark(steps: int = 3000, repeats: int = 3, seed: int = 0,
             for r in range(repeats):  # alternate so that machine load hits both alike
                 best_fast = max(best_fast, measure(fast, steps, seed + r))
                 best_ref = max(best_ref, measure(ref, steps, seed + r))
-            row = {"vehicle": vehicle, "obstacles": len(m.obstacles), "steps_per_s": best_fast,
-                   "reference_steps_per_s": best_ref, "ratio": best_fast / best_ref}
+            row = {
+                "vehicle": vehicle,
+                "obstacles": len(m.obstacles),
+                "steps_per_s": best_fast,
+                "reference_steps_per_s": best_ref,
+                "ratio": best_fast / best_ref,
+            }
             rows.append(row)
             echo(f"{vehicle:7s} {len(m.obstacles):9d} {best_fast:9.0f} {best_ref:10.0f} {row['ratio']:5.1f}×")
     return rows

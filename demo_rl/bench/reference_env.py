@@ -66,8 +66,9 @@ class _ReferenceMixin:
         env: Any = self
         b = env.world_body
         f = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ VEHICLE_CATEGORY)
-        out[:] = reference_lidar(env.world.space, b.position[0], b.position[1], env._ray_heading(),
-                                 env.ray_angles, LIDAR_RANGE, f)
+        out[:] = reference_lidar(
+            env.world.space, b.position[0], b.position[1], env._ray_heading(), env.ray_angles, LIDAR_RANGE, f
+        )
 
     def _observe(self) -> np.ndarray:
         env: Any = self
@@ -83,7 +84,11 @@ class _ReferenceMixin:
         if env.config.lidar:
             self._cast(lidar)
             lidar = lidar / LIDAR_RANGE
-        parts = [np.clip(cp, -CHECKPOINT_CLIP, CHECKPOINT_CLIP), np.clip(v, -VELOCITY_CLIP, VELOCITY_CLIP), lidar]
+        parts = [
+            np.clip(cp, -CHECKPOINT_CLIP, CHECKPOINT_CLIP),
+            np.clip(v, -VELOCITY_CLIP, VELOCITY_CLIP),
+            lidar,
+        ]
         obs = np.concatenate(parts).astype(np.float32)
         full = np.zeros(env.observation_space.shape, dtype=np.float32)
         full[: len(obs)] = obs
@@ -111,7 +116,8 @@ class ReferenceCarEnv(_ReferenceMixin, CarMazeEnv):
     def _make_vehicle(self, m: Any) -> None:
         super()._make_vehicle(m)
         dyn = self.dynamics
-        dyn.apply = lambda action, dt: reference_car_apply(dyn, action, dt)  # type: ignore[method-assign,assignment]
+        assert isinstance(dyn, CarDynamics)
+        dyn.apply = lambda action, dt: reference_car_apply(dyn, action, dt)  # type: ignore[method-assign]
 
 
 class ReferenceDroneEnv(_ReferenceMixin, DroneMazeEnv):

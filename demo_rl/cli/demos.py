@@ -23,7 +23,7 @@ app = typer.Typer(
 )
 
 
-class ExportFormat(str, enum.Enum):
+class ExportFormat(enum.StrEnum):
     """Formats ``demos export`` can write."""
 
     minari = "minari"
@@ -94,7 +94,8 @@ def export_command(
 
 
 # `demos generate` (scripted demonstrations from the heuristic drivers) goes here: define it with
-# `@app.command("generate")` in this module, its body importing the generator from demo_rl.drivers / demo_rl.data.
+# `@app.command("generate")` in this module, its body importing the generator from demo_rl.drivers or
+# demo_rl.data.
 
 
 def register(parent: typer.Typer) -> None:

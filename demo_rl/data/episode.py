@@ -78,7 +78,7 @@ class Episode:
         return map_label(self.map_spec)
 
     def to_trajectory(self) -> TrajectoryWithRew:
-        """Convert to imitation's ``TrajectoryWithRew`` (float32 obs, acts and rews; ``terminal`` = terminated).
+        """Convert to imitation's ``TrajectoryWithRew`` (float32 obs, acts, rews; ``terminal`` = terminated).
 
         ``infos`` is ``None`` when no info keys were recorded, else one dict per step (rows ``1..T``).
         """
@@ -99,7 +99,7 @@ class Episode:
 
 
 def map_label(map_spec: str) -> str:
-    """Return a short label for a map spec: a name as is, an inline JSON map's ``"name"`` (or ``"<inline>"``)."""
+    """Return a short label of a map spec: the name, or an inline JSON map's ``"name"`` or ``"<inline>"``."""
     text = map_spec.strip()
     if not text.startswith("{"):
         return text

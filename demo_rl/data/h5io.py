@@ -20,7 +20,7 @@ from demo_rl.data.schema import DemoMetadata
 from demo_rl.errors import DemoFileError
 
 LIBVER = ("v108", "v112")
-"""HDF5 format bounds: 1.8 allows large (dense) attributes such as a map's JSON; files stay readable by HDF5 1.12."""
+"""HDF5 format bounds: 1.8 allows large (dense) attributes, e.g. a map's JSON; HDF5 1.12 reads the files."""
 
 EPISODE_RE = re.compile(r"episode_(\d+)")
 """Names of episode groups at the root of the file."""
@@ -77,7 +77,7 @@ def episode_ids(f: h5py.File) -> tuple[list[int], list[str]]:
 
 
 def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -> None:
-    """Write ``ep`` as group ``episode_{index}`` (replacing a leftover of an interrupted write), marked complete.
+    """Write ``ep`` as group ``episode_{index}`` (replacing an interrupted write's leftover), marked complete.
 
     The caller updates the root counters and closes the file.
     """

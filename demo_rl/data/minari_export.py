@@ -47,7 +47,8 @@ def default_dataset_id(meta: DemoMetadata, source: str | Path) -> str:
     env_name = re.sub(r"-v\d+$", "", meta.env_id.rsplit("/", 1)[-1])
     stem = re.sub(r"[^-\w]", "_", Path(source).stem) or "demos"
     stem = re.sub(r"-v\d+$", "", stem)
-    return f"demo_rl/{re.sub(r'[^-\w]', '_', env_name)}/{stem}-v0"
+    env_name = re.sub(r"[^-\w]", "_", env_name)
+    return f"demo_rl/{env_name}/{stem}-v0"
 
 
 def export_minari(

@@ -1,4 +1,4 @@
-"""Reading demo files: checked loading, concatenation of compatible files, conversion to imitation trajectories.
+"""Reading demo files: checked loading, concatenation of compatible files, imitation trajectories.
 
 :func:`load_demos` reads a whole file and checks it completely (format, schema version, metadata, every
 episode's shapes, lengths, finiteness and action bounds); any problem raises a one-line
@@ -54,7 +54,7 @@ class DemoFile:
         return sum(ep.num_steps for ep in self.episodes)
 
     def filter(self, keep: Callable[[Episode], bool]) -> DemoFile:
-        """Return a copy with only the episodes for which ``keep`` is true (e.g. ``lambda ep: ep.success``)."""
+        """Return a copy with the episodes for which ``keep`` is true (e.g. ``lambda ep: ep.success``)."""
         return replace(self, episodes=tuple(ep for ep in self.episodes if keep(ep)))
 
     def to_trajectories(self) -> list[TrajectoryWithRew]:

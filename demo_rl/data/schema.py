@@ -73,7 +73,7 @@ class ObsField:
 
 
 def layout_from_dicts(items: Sequence[ObsField | Mapping[str, Any]]) -> tuple[ObsField, ...]:
-    """Turn a list of ``{name, start, stop, scale, description}`` dicts (or fields) into :class:`ObsField`\\ s.
+    """Turn ``{name, start, stop, scale, description}`` dicts (or fields) into a tuple of :class:`ObsField`.
 
     Raises:
         DemoFileError: for an unknown or missing key or a value of the wrong type.
@@ -91,7 +91,7 @@ def layout_from_dicts(items: Sequence[ObsField | Mapping[str, Any]]) -> tuple[Ob
 
 
 def package_versions() -> dict[str, str]:
-    """Return the installed versions of :data:`PACKAGES` and of Python (packages not installed are skipped)."""
+    """Return the installed versions of Python and of :data:`PACKAGES` (those not installed are skipped)."""
     versions = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
@@ -102,7 +102,7 @@ def package_versions() -> dict[str, str]:
 
 
 def utc_now() -> str:
-    """Return the current UTC time as an ISO 8601 string with second resolution, e.g. ``2025-01-31T12:00:00Z``."""
+    """Return the current UTC time as ISO 8601 with second resolution, e.g. ``2025-01-31T12:00:00Z``."""
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
 
@@ -142,7 +142,7 @@ def space_from_dict(data: Any, *, where: str) -> gymnasium.spaces.Box:
 
 
 def describe_space(space: gymnasium.spaces.Space[Any]) -> str:
-    """Return a short one-line description of a space, e.g. ``Box(shape=(22,), dtype=float32, [-inf, inf])``."""
+    """Return a one-line description of a space, e.g. ``Box(shape=(22,), dtype=float32, [-inf, inf])``."""
     if isinstance(space, gymnasium.spaces.Box):
         lo, hi = float(np.min(space.low)), float(np.max(space.high))
         return f"Box(shape={space.shape}, dtype={space.dtype}, [{lo:g}, {hi:g}])"
@@ -150,7 +150,7 @@ def describe_space(space: gymnasium.spaces.Space[Any]) -> str:
 
 
 def canonical_json(value: Any, *, what: str) -> str:
-    """Return ``value`` as sorted-key JSON; raise :class:`DemoFileError` naming ``what`` if it is not JSON data."""
+    """Return ``value`` as sorted-key JSON; raise :class:`DemoFileError` naming ``what`` if it is not JSON."""
     try:
         return json.dumps(value, sort_keys=True, allow_nan=True)
     except (TypeError, ValueError) as exc:
@@ -287,7 +287,7 @@ class DemoMetadata:
             where: the file name, prefixed to error messages.
 
         Raises:
-            DemoFileError: if the file is not a demo-rl file, has a newer schema or lacks/garbles an attribute.
+            DemoFileError: if the file is not a demo-rl file, has a newer schema or a bad attribute.
         """
         if _text(attrs.get("format")) != FORMAT_NAME:
             raise DemoFileError(f"{where}: not a demo-rl demo file (root attribute 'format' is missing)")

@@ -303,7 +303,8 @@ class DemoWriter:
     def _close(self, *, warn: bool) -> None:
         if warn and self._buf is not None and self._buf.actions:
             warnings.warn(
-                f"DemoWriter closed with an unfinished episode of {len(self._buf.actions)} steps; it was dropped",
+                f"DemoWriter closed with an unfinished episode of {len(self._buf.actions)} steps; "
+                "it was dropped",
                 stacklevel=3,
             )
         self._buf = None

@@ -7,13 +7,22 @@ import math
 import numba
 import numpy as np
 
-_NJIT = {"cache": True, "nogil": True}
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def car_velocity_update(
-    px: float, py: float, angle: float, vx: float, vy: float, w: float,
-    throttle: float, steer: float, dt: float, mass: float, moment: float, params: np.ndarray,
+    px: float,
+    py: float,
+    angle: float,
+    vx: float,
+    vy: float,
+    w: float,
+    throttle: float,
+    steer: float,
+    dt: float,
+    mass: float,
+    moment: float,
+    params: np.ndarray,
 ) -> tuple[float, float, float]:
     """New (vx, vy, ω) after one sub-step of tyre impulses and drive/brake/drag for the car.
 
@@ -67,10 +76,16 @@ def car_velocity_update(
     return vx, vy, w
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def advance_checkpoints(
-    checkpoints: np.ndarray, next_cp: int, window: int, radius: float,
-    ax: float, ay: float, bx: float, by: float,
+    checkpoints: np.ndarray,
+    next_cp: int,
+    window: int,
+    radius: float,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
 ) -> int:
     """Index of the next checkpoint after the motion a→b: the furthest window checkpoint within ``radius``."""
     k = checkpoints.shape[0]
@@ -91,10 +106,22 @@ def advance_checkpoints(
     return new_next
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def write_obs(
-    obs: np.ndarray, checkpoints: np.ndarray, next_cp: int, n: int, px: float, py: float, c: float, s: float,
-    vx: float, vy: float, cp_scale: float, cp_clip: float, v_scale: float, v_clip: float,
+    obs: np.ndarray,
+    checkpoints: np.ndarray,
+    next_cp: int,
+    n: int,
+    px: float,
+    py: float,
+    c: float,
+    s: float,
+    vx: float,
+    vy: float,
+    cp_scale: float,
+    cp_clip: float,
+    v_scale: float,
+    v_clip: float,
 ) -> None:
     """Fill the checkpoint and velocity slots of ``obs`` (frame rotation given by ``c, s``)."""
     k = checkpoints.shape[0]

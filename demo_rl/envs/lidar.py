@@ -75,7 +75,13 @@ def cast_rays(
 
 
 def reference_lidar(
-    space: object, x: float, y: float, heading: float, angles: FloatArray, max_range: float, shape_filter: object
+    space: object,
+    x: float,
+    y: float,
+    heading: float,
+    angles: FloatArray,
+    max_range: float,
+    shape_filter: object,
 ) -> FloatArray:
     """The straightforward lidar: one pymunk ``segment_query_first`` per ray (for benchmarks and tests)."""
     out = np.empty(len(angles))

@@ -91,13 +91,18 @@ class MazeEnvConfig:
 class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
     """Shared machinery of the car and drone maze tasks (see the subclasses for the documentation)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_DT))}
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": round(1 / CONTROL_DT),
+    }
     vehicle: ClassVar[str] = ""
     ray_angles: FloatArray
+    vehicle_spec: CarSpec | DroneSpec
+    dynamics: CarDynamics | DroneDynamics
 
     def __init__(
         self,
-        map: str | Path | MazeMap | None = None,  # noqa: A002 - the documented keyword
+        map: str | Path | MazeMap | None = None,
         difficulty: float = 0.5,
         render_mode: str | None = None,
         config: MazeEnvConfig | None = None,
@@ -134,15 +139,28 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         n = self.config.n_checkpoints
         fields = [
             ObsField(
-                "checkpoints", 0, 2 * n, CHECKPOINT_SCALE,
+                "checkpoints",
+                0,
+                2 * n,
+                CHECKPOINT_SCALE,
                 f"next {n} checkpoints (x, y) relative to the vehicle in its frame, /{CHECKPOINT_SCALE:g} m, "
                 f"clipped to ±{CHECKPOINT_CLIP:g}; the goal repeats once fewer remain",
             ),
-            ObsField("velocity", 2 * n, 2 * n + 2, VELOCITY_SCALE,
-                     f"(forward, lateral-left) velocity in the vehicle frame, /{VELOCITY_SCALE:g} m/s, "
-                     f"clipped to ±{VELOCITY_CLIP:g}"),
-            ObsField("lidar", 2 * n + 2, 2 * n + 2 + len(self.ray_angles), LIDAR_RANGE,
-                     f"distance to the nearest obstacle along each ray / {LIDAR_RANGE:g} m, in [0, 1]"),
+            ObsField(
+                "velocity",
+                2 * n,
+                2 * n + 2,
+                VELOCITY_SCALE,
+                f"(forward, lateral-left) velocity in the vehicle frame, /{VELOCITY_SCALE:g} m/s, "
+                f"clipped to ±{VELOCITY_CLIP:g}",
+            ),
+            ObsField(
+                "lidar",
+                2 * n + 2,
+                2 * n + 2 + len(self.ray_angles),
+                LIDAR_RANGE,
+                f"distance to the nearest obstacle along each ray / {LIDAR_RANGE:g} m, in [0, 1]",
+            ),
         ]
         return tuple(fields)
 
@@ -151,11 +169,11 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         high = np.zeros(dim, dtype=np.float32)
         for f in self.observation_layout:
             if f.name == "checkpoints":
-                low[f.start:f.stop], high[f.start:f.stop] = -CHECKPOINT_CLIP, CHECKPOINT_CLIP
+                low[f.start : f.stop], high[f.start : f.stop] = -CHECKPOINT_CLIP, CHECKPOINT_CLIP
             elif f.name == "velocity":
-                low[f.start:f.stop], high[f.start:f.stop] = -VELOCITY_CLIP, VELOCITY_CLIP
+                low[f.start : f.stop], high[f.start : f.stop] = -VELOCITY_CLIP, VELOCITY_CLIP
             else:
-                low[f.start:f.stop], high[f.start:f.stop] = 0.0, 1.0
+                low[f.start : f.stop], high[f.start : f.stop] = 0.0, 1.0
         return low, high
 
     def _default_penalty(self) -> float:
@@ -178,8 +196,14 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._steps * self.control_dt
 
     # ---------------------------------------------------------------------------------------------- episode
-    def set_task(self, *, difficulty: float | None = None, map: str | Path | MazeMap | None | str = "keep",  # noqa: A002
-                 unexpected_obstacles: int | None = None, generator: GeneratorConfig | None = None) -> None:
+    def set_task(
+        self,
+        *,
+        difficulty: float | None = None,
+        map: str | Path | MazeMap | str | None = "keep",
+        unexpected_obstacles: int | None = None,
+        generator: GeneratorConfig | None = None,
+    ) -> None:
         """Change the task for the next reset (used by curricula): difficulty, map, unexpected obstacles."""
         kw: dict[str, Any] = {}
         if difficulty is not None:
@@ -194,8 +218,9 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._map_spec = map
             self._fixed_map = resolve_map(map) if map is not None else None
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode on the fixed map or on a new random map drawn from ``np_random``.
 
         ``options`` may hold ``difficulty``, ``map`` and ``unexpected_obstacles`` (see :meth:`set_task`).
@@ -214,8 +239,9 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._fixed_map is not None:
             m = self._fixed_map
         else:
-            m = generate_map(int(rng.integers(0, 2**31 - 1)), self.config.difficulty, self.vehicle,
-                             self.config.generator)
+            m = generate_map(
+                int(rng.integers(0, 2**31 - 1)), self.config.difficulty, self.vehicle, self.config.generator
+            )
         self.maze_map = m
         plan, checkpoints = self._plan(m)
         self.plan = plan
@@ -262,8 +288,14 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             for _attempt in range(20):
                 c = pts[int(rng.integers(0, len(pts)))] + rng.normal(0.0, 1.0, size=2)
                 hw, hh = rng.uniform(0.75, 1.75, size=2)
-                box = np.array([[c[0] - hw, c[1] - hh], [c[0] + hw, c[1] - hh],
-                                [c[0] + hw, c[1] + hh], [c[0] - hw, c[1] + hh]])
+                box = np.array(
+                    [
+                        [c[0] - hw, c[1] - hh],
+                        [c[0] + hw, c[1] - hh],
+                        [c[0] + hw, c[1] + hh],
+                        [c[0] - hw, c[1] + hh],
+                    ]
+                )
                 try:
                     plan_between(s, g, m.size, [*m.obstacles, *placed, box], self.vehicle_spec.planning_clearance)
                 except PlanningError:
@@ -325,10 +357,18 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
     def _on_crashes(self, n: int) -> None:
         pass
 
-    def _advance_checkpoints(self, prev: FloatArray, pos: FloatArray) -> int:
+    def _advance_checkpoints(self, prev: tuple[float, float], pos: tuple[float, float]) -> int:
         """Mark checkpoints in the observed window whose radius the step's motion segment touched."""
-        new_next = advance_checkpoints(self.checkpoints, self._next_cp, self.config.n_checkpoints,
-                                       self.config.checkpoint_radius, prev[0], prev[1], pos[0], pos[1])
+        new_next = advance_checkpoints(
+            self.checkpoints,
+            self._next_cp,
+            self.config.n_checkpoints,
+            self.config.checkpoint_radius,
+            prev[0],
+            prev[1],
+            pos[0],
+            pos[1],
+        )
         gained = new_next - self._next_cp
         self._next_cp = new_next
         return gained
@@ -343,19 +383,44 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         n = self.config.n_checkpoints
         c, s = self._frame()
         vx, vy = self.world_body.velocity
-        write_obs(obs, self.checkpoints, self._next_cp, n, self._pos[0], self._pos[1], c, s, vx, vy,
-                  CHECKPOINT_SCALE, CHECKPOINT_CLIP, VELOCITY_SCALE, VELOCITY_CLIP)
+        write_obs(
+            obs,
+            self.checkpoints,
+            self._next_cp,
+            n,
+            self._pos[0],
+            self._pos[1],
+            c,
+            s,
+            vx,
+            vy,
+            CHECKPOINT_SCALE,
+            CHECKPOINT_CLIP,
+            VELOCITY_SCALE,
+            VELOCITY_CLIP,
+        )
         nl = len(self.ray_angles)
         if self.config.lidar:
             self._cast(self._lidar)
-            obs[2 * n + 2:2 * n + 2 + nl] = self._lidar * (1.0 / LIDAR_RANGE)
+            obs[2 * n + 2 : 2 * n + 2 + nl] = self._lidar * (1.0 / LIDAR_RANGE)
         self._observe_extra(obs, 2 * n + 2 + nl)
         return obs.copy()
 
     def _cast(self, out: FloatArray) -> None:
         a = self._arrays
-        cast_rays(self._pos[0], self._pos[1], self._ray_heading(), self.ray_angles, LIDAR_RANGE,
-                  a.edge_a, a.edge_b, a.poly_start, a.poly_box, out)
+        x, y = self.world_body.position
+        cast_rays(
+            x,
+            y,
+            self._ray_heading(),
+            self.ray_angles,
+            LIDAR_RANGE,
+            a.edge_a,
+            a.edge_b,
+            a.poly_start,
+            a.poly_box,
+            out,
+        )
 
     def lidar_distances(self) -> FloatArray:
         """The current lidar distances (m), whether or not they are in the observation."""
@@ -373,7 +438,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         return {
             "time_s": round(self.sim_time, 6),
             "checkpoints_passed": int(self._next_cp),
-            "checkpoints_total": int(len(self.checkpoints)),
+            "checkpoints_total": len(self.checkpoints),
             "collisions": int(self._crashes),
             "success": bool(self._success),
             "is_success": bool(self._success),
@@ -386,9 +451,15 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         b = self.world_body
         vx, vy = b.velocity
         c, s = math.cos(b.angle), math.sin(b.angle)
-        return {"x": float(b.position[0]), "y": float(b.position[1]), "heading": float(b.angle),
-                "speed": float(math.hypot(vx, vy)), "v_forward": float(vx * c + vy * s),
-                "v_lateral": float(-vx * s + vy * c), "angular_velocity": float(b.angular_velocity)}
+        return {
+            "x": float(b.position[0]),
+            "y": float(b.position[1]),
+            "heading": float(b.angle),
+            "speed": float(math.hypot(vx, vy)),
+            "v_forward": float(vx * c + vy * s),
+            "v_lateral": float(-vx * s + vy * c),
+            "angular_velocity": float(b.angular_velocity),
+        }
 
     # ----------------------------------------------------------------------------------------------- render
     def render(self) -> np.ndarray | None:  # type: ignore[override]
@@ -470,8 +541,9 @@ class CarMazeEnv(MazeEnv):
 
     def _make_vehicle(self, m: MazeMap) -> None:
         assert self.world is not None
-        self.dynamics: CarDynamics | DroneDynamics = CarDynamics(self.world, self.vehicle_spec, m.start.x, m.start.y,
-                                                                 m.start.heading)
+        self.dynamics = CarDynamics(
+            self.world, self.vehicle_spec, m.start.x, m.start.y, m.start.heading
+        )
 
     def _frame(self) -> tuple[float, float]:
         a = float(self.world_body.angle)
@@ -528,8 +600,16 @@ class DroneMazeEnv(MazeEnv):
     def _layout(self) -> tuple[ObsField, ...]:
         base = super()._layout()
         last = base[-1].stop
-        return (*base, ObsField("max_accel", last, last + 1, self.vehicle_spec.max_accel,
-                                f"current maximum acceleration / {self.vehicle_spec.max_accel:g} m/s² (halves on a crash)"))
+        return (
+            *base,
+            ObsField(
+                "max_accel",
+                last,
+                last + 1,
+                self.vehicle_spec.max_accel,
+                f"current maximum acceleration / {self.vehicle_spec.max_accel:g} m/s² (halves on a crash)",
+            ),
+        )
 
     def _default_penalty(self) -> float:
         return 0.1

@@ -9,6 +9,7 @@ something", so scraping along a wall is one crash, not one per sub-step.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,7 +82,10 @@ class World:
         self.space.add(*shapes)
         self.contacts = ContactCounter()
         self.space.on_collision(
-            VEHICLE_COLLISION_TYPE, WALL_COLLISION_TYPE, begin=self.contacts.begin, separate=self.contacts.separate
+            VEHICLE_COLLISION_TYPE,
+            WALL_COLLISION_TYPE,
+            begin=self.contacts.begin,
+            separate=self.contacts.separate,
         )
 
     def step(self, dt: float) -> None:
@@ -121,20 +125,43 @@ class CarDynamics:
             return s
 
         self.body, self.shape = _make_body(world.space, spec.mass, shape_fn, x, y, heading)
-        self._params = np.array([spec.wheelbase, spec.max_steer, spec.grip, spec.engine_force, spec.brake_force,
-                                 spec.reverse_force, spec.max_reverse_speed, spec.drag_coefficient,
-                                 spec.rolling_resistance, GRAVITY])
+        self._params = np.array(
+            [
+                spec.wheelbase,
+                spec.max_steer,
+                spec.grip,
+                spec.engine_force,
+                spec.brake_force,
+                spec.reverse_force,
+                spec.max_reverse_speed,
+                spec.drag_coefficient,
+                spec.rolling_resistance,
+                GRAVITY,
+            ]
+        )
         self.throttle = 0.0
         self.steer = 0.0
 
-    def apply(self, action: FloatArray, dt: float) -> None:
+    def apply(self, action: Sequence[float], dt: float) -> None:
         """Apply the forces and tyre impulses of one sub-step for ``action = [throttle, steering]``."""
         body = self.body
         px, py = body.position
         vx, vy = body.velocity
         throttle, steer = float(action[0]), float(action[1])
-        nvx, nvy, nw = car_velocity_update(px, py, body.angle, vx, vy, body.angular_velocity, throttle, steer,
-                                           dt, self.spec.mass, body.moment, self._params)
+        nvx, nvy, nw = car_velocity_update(
+            px,
+            py,
+            body.angle,
+            vx,
+            vy,
+            body.angular_velocity,
+            throttle,
+            steer,
+            dt,
+            self.spec.mass,
+            body.moment,
+            self._params,
+        )
         body.velocity = (nvx, nvy)
         body.angular_velocity = nw
         self.throttle, self.steer = throttle, steer
@@ -159,7 +186,7 @@ class DroneDynamics:
         self.max_accel = spec.max_accel
         self.accel = (0.0, 0.0)
 
-    def apply(self, action: FloatArray, dt: float) -> None:
+    def apply(self, action: Sequence[float], dt: float) -> None:
         """Apply the acceleration of one sub-step for ``action = [accel_x, accel_y]``."""
         ax, ay = float(action[0]), float(action[1])
         norm = math.hypot(ax, ay)

@@ -29,7 +29,7 @@ def render_frame(env: MazeEnv, long_side: int = FRAME_LONG_SIDE, rays: bool = Tr
     assert m is not None
     w, h = m.size
     scale = long_side / max(w, h)
-    W, H = max(1, int(round(w * scale))), max(1, int(round(h * scale)))
+    W, H = max(1, round(w * scale)), max(1, round(h * scale))
     img = Image.new("RGB", (W, H), BACKGROUND)
     d = ImageDraw.Draw(img)
 
@@ -60,7 +60,7 @@ def render_frame(env: MazeEnv, long_side: int = FRAME_LONG_SIDE, rays: bool = Tr
     if verts:
         d.polygon([px(vx, vy) for vx, vy in verts], fill=VEHICLE)
     else:
-        rr = env.dynamics.shape.radius * scale  # type: ignore[attr-defined]
+        rr = env.dynamics.shape.radius * scale
         cx, cy = px(x, y)
         d.ellipse([cx - rr, cy - rr, cx + rr, cy + rr], fill=VEHICLE)
     return np.asarray(img, dtype=np.uint8)

@@ -19,12 +19,16 @@ VALIDATION_MAPS = ("A", "B", "C")
 TEST_MAPS = ("D", "E")
 
 
-@functools.lru_cache(maxsize=None)
 def builtin_map(name: str) -> MazeMap:
     """Load built-in map ``name`` (one of A–E, case-insensitive)."""
     key = name.upper()
     if key not in BUILTIN_NAMES:
         raise MapError(f"unknown built-in map {name!r} (built-in: {', '.join(BUILTIN_NAMES)})")
+    return _load_builtin(key)
+
+
+@functools.cache
+def _load_builtin(key: str) -> MazeMap:
     text = resources.files("demo_rl.maps").joinpath("builtin", f"{key}.json").read_text(encoding="utf-8")
     return map_from_json(text, source=f"built-in map {key}")
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from demo_rl.errors import ConfigError, PlanningError
-from demo_rl.geometry import FloatArray, ensure_ccw, signed_area
+from demo_rl.geometry import FloatArray, clean_polygon, ensure_ccw, find_self_intersection, signed_area
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.planner import plan_path
 from demo_rl.vehicles import spec_for
@@ -137,14 +137,16 @@ def generate_map(
         attempts += 1
         c = rng.uniform([0.0, 0.0], [w, h])
         poly = _sample_obstacle(rng, c, rng.random() < large_frac, rng.random() < concave_frac)
-        poly = np.clip(poly, 0.0, [w, h])
-        if abs(signed_area(poly)) < 0.5:
+        poly = clean_polygon(np.clip(poly, 0.0, [w, h]))
+        if len(poly) < 3 or abs(signed_area(poly)) < 0.5 or find_self_intersection(poly) is not None:
             continue
         d_start = np.min(np.linalg.norm(poly - start, axis=1))
         d_goal = np.min(np.linalg.norm(poly - goal, axis=1))
         # Vertex distance is not enough for big polygons: also test the centre region.
-        if min(d_start, d_goal) < cfg.clear_radius or _near(poly, start, cfg.clear_radius) or _near(
-            poly, goal, cfg.clear_radius
+        if (
+            min(d_start, d_goal) < cfg.clear_radius
+            or _near(poly, start, cfg.clear_radius)
+            or _near(poly, goal, cfg.clear_radius)
         ):
             continue
         obstacles.append(ensure_ccw(poly))

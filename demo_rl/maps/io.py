@@ -113,11 +113,13 @@ def map_from_dict(data: Any, source: str = "map") -> MazeMap:
         arr = remove_duplicate_vertices(np.array(pts, dtype=np.float64).reshape(-1, 2))
         if len(arr) < 3:
             raise MapError(f"{where}: a polygon needs at least 3 distinct vertices, got {len(arr)}")
-        if abs(signed_area(arr)) < 1e-9:
-            raise MapError(f"{where}: polygon has zero area")
+        if np.linalg.matrix_rank(arr - arr.mean(axis=0), tol=1e-9) < 2:
+            raise MapError(f"{where}: polygon has zero area (all vertices on one line)")
         hit = find_self_intersection(arr)
         if hit is not None:
             raise MapError(f"{where}: polygon is self-intersecting (edges {hit[0]} and {hit[1]} cross)")
+        if abs(signed_area(arr)) < 1e-9:
+            raise MapError(f"{where}: polygon has zero area")
         obstacles.append(ensure_ccw(arr))
     m = MazeMap(name, (w, h), start, goal, tuple(obstacles), goal_radius, description)
     check_placement(m, source)
@@ -128,7 +130,9 @@ def check_placement(m: MazeMap, source: str = "map") -> None:
     """Check that start and goal lie inside the arena and outside every obstacle."""
     for label, (x, y) in (("start", (m.start.x, m.start.y)), ("goal", m.goal)):
         if not (0.0 < x < m.width and 0.0 < y < m.height):
-            raise MapError(f"{source}: {label} ({x:g}, {y:g}) is outside the arena [0, {m.width:g}] × [0, {m.height:g}]")
+            raise MapError(
+                f"{source}: {label} ({x:g}, {y:g}) is outside the arena [0, {m.width:g}] × [0, {m.height:g}]"
+            )
         p = np.array([[x, y]])
         for i, poly in enumerate(m.obstacles):
             if points_in_polygon(p, poly)[0] or point_polygon_distance(p, poly)[0] < 1e-9:

@@ -66,7 +66,11 @@ class MazeMap:
         d: dict[str, Any] = {
             "name": self.name,
             "size": [float(self.size[0]), float(self.size[1])],
-            "start": {"x": float(self.start.x), "y": float(self.start.y), "heading": float(self.start.heading)},
+            "start": {
+                "x": float(self.start.x),
+                "y": float(self.start.y),
+                "heading": float(self.start.heading),
+            },
             "goal": {"x": float(self.goal[0]), "y": float(self.goal[1])},
             "obstacles": [[[round(float(x), 6), round(float(y), 6)] for x, y in poly] for poly in self.obstacles],
         }

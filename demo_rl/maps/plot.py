@@ -6,13 +6,17 @@ import math
 from pathlib import Path
 from typing import Any
 
-
 from demo_rl.geometry import FloatArray
 from demo_rl.maps.model import MazeMap
 
 
-def draw_map(ax: Any, m: MazeMap, checkpoints: FloatArray | None = None, extra_obstacles: tuple[FloatArray, ...] = (),
-             waypoints: FloatArray | None = None) -> None:
+def draw_map(
+    ax: Any,
+    m: MazeMap,
+    checkpoints: FloatArray | None = None,
+    extra_obstacles: tuple[FloatArray, ...] = (),
+    waypoints: FloatArray | None = None,
+) -> None:
     """Draw ``m`` on a matplotlib axes (equal aspect, metres)."""
     from matplotlib.patches import Circle, FancyArrow, Polygon, Rectangle
 
@@ -29,8 +33,18 @@ def draw_map(ax: Any, m: MazeMap, checkpoints: FloatArray | None = None, extra_o
             ax.add_patch(Circle((x, y), 0.9, fill=False, edgecolor="#ec70c8", lw=1.4, zorder=3))
     s = m.start
     L = max(2.5, 0.04 * max(w, h))
-    ax.add_patch(FancyArrow(s.x, s.y, L * math.cos(s.heading), L * math.sin(s.heading), width=0.35 * L / 2.5,
-                            color="#1e5ac8", zorder=4, length_includes_head=True))
+    ax.add_patch(
+        FancyArrow(
+            s.x,
+            s.y,
+            L * math.cos(s.heading),
+            L * math.sin(s.heading),
+            width=0.35 * L / 2.5,
+            color="#1e5ac8",
+            zorder=4,
+            length_includes_head=True,
+        )
+    )
     ax.add_patch(Circle(m.goal, m.goal_radius, fill=False, edgecolor="#28aa50", lw=2.0, zorder=4))
     ax.plot([m.goal[0]], [m.goal[1]], marker="*", color="#28aa50", ms=10, zorder=4)
     ax.set_xlim(-1, w + 1)

@@ -14,10 +14,9 @@ import math
 import numba
 import numpy as np
 
-_NJIT = {"cache": True, "nogil": True, "fastmath": False}
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def _point_segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     abx, aby = bx - ax, by - ay
     apx, apy = px - ax, py - ay
@@ -33,7 +32,7 @@ def _point_segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, 
     return dx * dx + dy * dy
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def _segments_cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float) -> bool:
     d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
     d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
@@ -42,7 +41,7 @@ def _segments_cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: f
     return ((d1 > 0.0 > d2) or (d1 < 0.0 < d2)) and ((d3 > 0.0 > d4) or (d3 < 0.0 < d4))
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def segment_clear(
     ax: float,
     ay: float,
@@ -79,7 +78,7 @@ def segment_clear(
     return True
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def node_clearances(nodes: np.ndarray, edge_a: np.ndarray, edge_b: np.ndarray) -> np.ndarray:
     """Distance from each node to the nearest obstacle edge (inf when there are no obstacles)."""
     n = nodes.shape[0]
@@ -87,16 +86,14 @@ def node_clearances(nodes: np.ndarray, edge_a: np.ndarray, edge_b: np.ndarray) -
     for i in range(n):
         best = np.inf
         for e in range(edge_a.shape[0]):
-            d2 = _point_segment_dist2(
-                nodes[i, 0], nodes[i, 1], edge_a[e, 0], edge_a[e, 1], edge_b[e, 0], edge_b[e, 1]
-            )
+            d2 = _point_segment_dist2(nodes[i, 0], nodes[i, 1], edge_a[e, 0], edge_a[e, 1], edge_b[e, 0], edge_b[e, 1])
             if d2 < best:
                 best = d2
         out[i] = math.sqrt(best)
     return out
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def _tangent(wx: float, wy: float, din: np.ndarray, dout: np.ndarray, i: int) -> bool:
     # The boundary neighbours of node i lie at -din and +dout; the line is tangent when both are on one side.
     s_prev = -(wx * din[i, 1] - wy * din[i, 0])
@@ -104,7 +101,7 @@ def _tangent(wx: float, wy: float, din: np.ndarray, dout: np.ndarray, i: int) ->
     return s_prev * s_next >= -1e-12
 
 
-@numba.njit(**_NJIT)
+@numba.njit(cache=True, nogil=True)
 def astar(
     nodes: np.ndarray,
     din: np.ndarray,

@@ -11,6 +11,7 @@ their own clearance. See :mod:`demo_rl.planning.kernels` for the lazy A* itself.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -66,8 +67,9 @@ class ObstacleArrays:
         return ObstacleArrays(edge_a, edge_b, poly_start, np.ascontiguousarray(poly_box))
 
 
-def corner_nodes(polys: tuple[FloatArray, ...] | list[FloatArray], clearance: float, margin: float = DEFAULT_MARGIN
-                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def corner_nodes(
+    polys: tuple[FloatArray, ...] | list[FloatArray], clearance: float, margin: float = DEFAULT_MARGIN
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Graph nodes around the convex corners of CCW polygons.
 
     Returns:
@@ -83,8 +85,10 @@ def corner_nodes(polys: tuple[FloatArray, ...] | list[FloatArray], clearance: fl
         for i in range(n):
             a, v, b = poly[i - 1], poly[i], poly[(i + 1) % n]
             e1, e2 = v - a, b - v
-            e1 = e1 / np.linalg.norm(e1)
-            e2 = e2 / np.linalg.norm(e2)
+            n1, n2 = float(np.linalg.norm(e1)), float(np.linalg.norm(e2))
+            if n1 <= 1e-12 or n2 <= 1e-12:
+                continue
+            e1, e2 = e1 / n1, e2 / n2
             if e1[0] * e2[1] - e1[1] * e2[0] <= 1e-9:
                 continue  # reflex or straight corner: never on a shortest path
             a1 = math.atan2(-e1[0], e1[1])  # outward normal of the incoming edge (right of travel)
@@ -151,8 +155,17 @@ def plan_between(
     node_clear = np.full(len(nodes), clearance)
     node_clear[:2] = np.minimum(clearance, end_clear * 0.999)
     parent, tests = kernels.astar(
-        nodes, din_all, dout_all, is_corner, node_clear, 0, 1,
-        arrays.edge_a, arrays.edge_b, arrays.poly_start, arrays.poly_box,
+        nodes,
+        din_all,
+        dout_all,
+        is_corner,
+        node_clear,
+        0,
+        1,
+        arrays.edge_a,
+        arrays.edge_b,
+        arrays.poly_start,
+        arrays.poly_box,
     )
     if parent[1] < 0 and not np.allclose(start, goal):
         raise PlanningError(
@@ -169,8 +182,13 @@ def plan_between(
     return Plan(waypoints=pts, length=length, clearance=clearance, edge_tests=int(tests))
 
 
-def plan_path(m: MazeMap, clearance: float, *, margin: float = DEFAULT_MARGIN,
-              extra_obstacles: tuple[FloatArray, ...] = ()) -> Plan:
+def plan_path(
+    m: MazeMap,
+    clearance: float,
+    *,
+    margin: float = DEFAULT_MARGIN,
+    extra_obstacles: tuple[FloatArray, ...] = (),
+) -> Plan:
     """Plan the shortest path of map ``m`` from its start to its goal with ``clearance`` (m)."""
     obstacles = tuple(m.obstacles) + tuple(extra_obstacles)
     return plan_between(m.start_xy, m.goal_xy, m.size, obstacles, clearance, margin=margin)
@@ -182,7 +200,7 @@ def densify(waypoints: FloatArray, spacing: float) -> FloatArray:
     Every path corner is a checkpoint; long legs get evenly spaced intermediate ones.
     """
     out: list[FloatArray] = []
-    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+    for a, b in itertools.pairwise(waypoints):
         seg = float(np.linalg.norm(b - a))
         k = max(1, math.ceil(seg / spacing - 1e-9))
         for j in range(1, k + 1):

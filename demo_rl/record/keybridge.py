@@ -11,13 +11,7 @@ which tab drives:
   is the driver and another live client exists, the role passes to the earliest-connected live client; a
   driver that disconnects hands the role on the same way.
 
-Protocol (JSON text frames). Page → bridge::
-
-    {"type": "keys" | "heartbeat", "token": str, "keys": [code, ...], "seq": int, "t": ms_since_epoch}
-    {"type": "event", "token": str, "code": str, "keys": [...], "seq": int, "t": ms_since_epoch}
-
-Bridge → page: ``{"type": "role", "role": "driver" | "watcher"}``. Unknown tokens are closed with code
-4001, a token that connects again closes its older connection with 4002, an unregistered token with 4003.
+The wire protocol, the settings and the snapshot types live in :mod:`demo_rl.record.keyproto`.
 
 The server runs its own asyncio loop in one thread; every public method is thread-safe.
 """
@@ -30,99 +24,41 @@ import dataclasses
 import itertools
 import json
 import logging
-import math
 import queue
 import secrets
 import threading
 import time
 from collections.abc import Callable
 from types import TracebackType
-from typing import Any, Literal
+from typing import Any
 
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 
 from demo_rl.errors import RecordError
+from demo_rl.record.keyproto import (
+    CLOSE_REPLACED,
+    CLOSE_UNKNOWN_TOKEN,
+    CLOSE_UNREGISTERED,
+    ClientInfo,
+    KeyBridgeConfig,
+    KeyEvent,
+    Role,
+    parse_message,
+)
+
+__all__ = [
+    "CLOSE_REPLACED",
+    "CLOSE_UNKNOWN_TOKEN",
+    "CLOSE_UNREGISTERED",
+    "ClientInfo",
+    "KeyBridge",
+    "KeyBridgeConfig",
+    "KeyEvent",
+    "Role",
+]
 
 logger = logging.getLogger(__name__)
-
-Role = Literal["driver", "watcher", "offline"]
-"""``offline``: the token is registered but no page holds a live connection for it."""
-
-CLOSE_UNKNOWN_TOKEN = 4001
-CLOSE_REPLACED = 4002
-CLOSE_UNREGISTERED = 4003
-
-_MAX_CODE_LEN = 32  # characters of one KeyboardEvent.code
-
-
-@dataclasses.dataclass(frozen=True)
-class KeyBridgeConfig:
-    """Settings of a :class:`KeyBridge`."""
-
-    host: str = "127.0.0.1"
-    """Interface to bind; keep the loopback default unless the page is opened from another machine."""
-    port: int = 0
-    """TCP port; 0 picks a free ephemeral port (read it back from :attr:`KeyBridge.port`)."""
-    stale_after_s: float = 0.5
-    """A client silent for longer than this (s) has its keys released and can lose the driver role."""
-    watchdog_period_s: float = 0.05
-    """How often (s) the server checks for stale clients and re-arbitrates the driver role."""
-    hello_timeout_s: float = 5.0
-    """A connection must send its first (token-bearing) message within this time (s)."""
-    accept_unknown_tokens: bool = False
-    """Register unknown tokens on first contact instead of rejecting them (for tests and tools)."""
-    max_keys: int = 16
-    """Messages holding more keys than this are dropped as malformed."""
-    start_timeout_s: float = 5.0
-    """How long (s) :meth:`KeyBridge.start` waits for the socket to be bound."""
-
-    def __post_init__(self) -> None:
-        """Validate the numeric fields.
-
-        Raises:
-            ValueError: If a duration is not positive or the port is out of range.
-        """
-        for name in ("stale_after_s", "watchdog_period_s", "hello_timeout_s", "start_timeout_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"KeyBridgeConfig.{name} must be a positive number, got {value!r}")
-        if not 0 <= self.port <= 65535:
-            raise ValueError(f"KeyBridgeConfig.port must be in [0, 65535], got {self.port}")
-
-
-@dataclasses.dataclass(frozen=True)
-class KeyEvent:
-    """A one-shot shortcut key pressed in the driver's page (e.g. ``KeyR`` = start/stop recording)."""
-
-    token: str
-    """Token of the page that sent it (always the driver at the time it arrived)."""
-    code: str
-    """``KeyboardEvent.code`` of the key."""
-    seq: int
-    """The page's message sequence number."""
-    client_time_ms: float
-    """Page clock when the key was pressed (ms since the Unix epoch)."""
-    received_at: float
-    """Bridge wall clock when it arrived (``time.time()``, s)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ClientInfo:
-    """A snapshot of one registered client."""
-
-    token: str
-    """The client's token."""
-    label: str | None
-    """Free-form label given at registration (e.g. the viser client id)."""
-    role: Role
-    """``driver``, ``watcher`` or ``offline``."""
-    keys: frozenset[str]
-    """Held keys as the bridge sees them (empty when stale or offline)."""
-    last_seen_age_s: float | None
-    """Seconds since the last message, ``None`` if the client never sent one."""
-    latency_ms: float | None
-    """Page-to-bridge delay of the last key change (wall clocks; meaningful on one machine)."""
 
 
 @dataclasses.dataclass
@@ -137,34 +73,6 @@ class _Client:
     changed_at: float | None = None
     latency_ms: float | None = None
     announced: Role | None = None
-
-
-def _parse_message(raw: str | bytes, max_keys: int) -> dict[str, Any] | None:
-    """Decode and validate one page message; ``None`` if malformed."""
-    try:
-        msg = json.loads(raw)
-    except (ValueError, UnicodeDecodeError):
-        return None
-    if not isinstance(msg, dict) or not isinstance(msg.get("token"), str):
-        return None
-    keys = msg.get("keys", [])
-    if (
-        not isinstance(keys, list)
-        or len(keys) > max_keys
-        or not all(isinstance(k, str) and 0 < len(k) <= _MAX_CODE_LEN for k in keys)
-    ):
-        return None
-    seq = msg.get("seq")
-    if seq is not None and (not isinstance(seq, int) or isinstance(seq, bool)):
-        return None
-    t = msg.get("t")
-    if t is not None and (not isinstance(t, int | float) or isinstance(t, bool) or not math.isfinite(t)):
-        return None
-    if msg.get("type") == "event":
-        code = msg.get("code")
-        if not isinstance(code, str) or not 0 < len(code) <= _MAX_CODE_LEN:
-            return None
-    return msg
 
 
 class KeyBridge:
@@ -631,7 +539,7 @@ class KeyBridge:
             first = await asyncio.wait_for(ws.recv(), timeout=self._config.hello_timeout_s)
         except (TimeoutError, ConnectionClosed):
             return
-        msg = _parse_message(first, self._config.max_keys)
+        msg = parse_message(first, self._config.max_keys)
         if msg is None:
             await ws.close(CLOSE_UNKNOWN_TOKEN, "malformed first message")
             return
@@ -647,7 +555,7 @@ class KeyBridge:
             self._apply(token, msg)
             await self._announce_roles()
             async for raw in ws:
-                msg = _parse_message(raw, self._config.max_keys)
+                msg = parse_message(raw, self._config.max_keys)
                 if msg is None or msg["token"] != token:
                     logger.debug("key bridge: dropped malformed message from %s", token)
                     continue

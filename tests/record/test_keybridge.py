@@ -21,6 +21,7 @@ from demo_rl.record.keybridge import (
     KeyBridge,
     KeyBridgeConfig,
 )
+from demo_rl.record.keyproto import parse_message
 
 WAIT = 2.0  # s, upper bound for anything that should happen "at once"
 
@@ -292,3 +293,29 @@ def test_accept_unknown_tokens() -> None:
         page.send("keys", ["KeyA"])
         assert b.wait_until(lambda: b.driver_keys() == {"KeyA"}, WAIT)
         page.close()
+
+
+@pytest.mark.parametrize(
+    "raw",
+    [
+        "not json",
+        "[]",
+        json.dumps({"keys": []}),
+        json.dumps({"token": 1}),
+        json.dumps({"token": "t", "keys": "KeyW"}),
+        json.dumps({"token": "t", "keys": [""]}),
+        json.dumps({"token": "t", "keys": ["K"] * 17}),
+        json.dumps({"token": "t", "seq": True}),
+        json.dumps({"token": "t", "seq": 1.5}),
+        json.dumps({"token": "t", "t": "now"}),
+        json.dumps({"token": "t", "type": "event"}),
+        b"\xff\xfe",
+    ],
+)
+def test_parse_message_rejects(raw: str | bytes) -> None:
+    assert parse_message(raw, max_keys=16) is None
+
+
+def test_parse_message_accepts() -> None:
+    msg = {"type": "event", "token": "t", "keys": ["KeyW"], "seq": 3, "t": 1.5e12, "code": "KeyR"}
+    assert parse_message(json.dumps(msg), max_keys=16) == msg

@@ -28,6 +28,10 @@ CHROMIUM_ARGS = [
 ]
 WAIT = 5.0  # s
 SCENE_CANVAS = "canvas[data-engine^='three.js']"
+HIDE_TAB_JS = """
+Object.defineProperty(document, "visibilityState", {value: "hidden", configurable: true});
+document.dispatchEvent(new Event("visibilitychange"));
+"""
 
 pytestmark = [
     pytest.mark.browser,
@@ -39,7 +43,7 @@ playwright_sync = pytest.importorskip("playwright.sync_api", reason="browser tes
 viser = pytest.importorskip("viser")
 
 from demo_rl.record.keybridge import KeyBridge, KeyBridgeConfig  # noqa: E402
-from demo_rl.record.page import KeyCapturePage  # noqa: E402
+from demo_rl.record.page import KeyCapturePage, keys_script, run_javascript  # noqa: E402
 
 
 @pytest.fixture
@@ -173,6 +177,14 @@ def test_keys_reach_bridge_and_not_the_camera(
     expect()
     kb.up("KeyW")
 
+    # So does hiding the tab (headless Chromium never hides a page, so fake the visibility state).
+    kb.down("ArrowUp")
+    expect("ArrowUp")
+    tab1.evaluate(HIDE_TAB_JS)
+    expect()
+    tab1.evaluate("delete document.visibilityState")
+    kb.up("ArrowUp")
+
     # Latency: key press in the page -> held set visible in the bridge.
     e2e_ms: list[float] = []
     for _ in range(20):
@@ -207,5 +219,18 @@ def test_keys_reach_bridge_and_not_the_camera(
     tab2.wait_for_function("window.__demoRlKeys.state().role === 'driver'", timeout=WAIT * 1e3)
     assert bridge.wait_until(lambda: page.token_for(client_id) is None, WAIT)
     tab2.keyboard.up("KeyS")
+    expect()
+
+    # Re-installing the script (what happens when viser reconnects) replaces the old instance.
+    client2 = server.get_clients()[page.client_id_for(token2)]
+    token3 = bridge.new_token("reinstalled")
+    run_javascript(client2, keys_script(token3, bridge.port, host="127.0.0.1"))
+    tab2.wait_for_function(f"window.__demoRlKeys.state().token === '{token3}'")
+    assert bridge.wait_until(lambda: bridge.driver == token3, WAIT)
+    assert bridge.role(token2) == "offline"
+    tab2.keyboard.down("KeyA")
+    expect("KeyA")
+    assert tab2.evaluate("document.querySelectorAll('#demo-rl-keys-badge').length") == 1
+    tab2.keyboard.up("KeyA")
     expect()
     context.close()

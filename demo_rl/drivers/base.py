@@ -1,0 +1,197 @@
+"""The shared machinery of the heuristic drivers: the reference line, progress along it, and what the lidar finds.
+
+What a driver reads from the env (``env.unwrapped``), and nothing else:
+
+* at :meth:`PathFollower.reset`: ``maze_map`` (arena, obstacles, goal), ``plan.waypoints`` (the planner's route),
+  ``vehicle_spec``, ``control_dt``;
+* at every :meth:`PathFollower.act`: ``vehicle_state()`` and ``lidar_distances()`` with ``ray_angles``; the
+  drone also reads its current maximum acceleration from the observation's last slot.
+
+Obstacles that are not on the map (``unexpected_obstacles``) are only known through the lidar: hits the map does
+not explain are remembered, and when they come near the line ahead the driver re-plans around them with the
+env's planner.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.drivers.field import DistanceField
+from demo_rl.envs.maze_env import LIDAR_RANGE
+from demo_rl.drivers.path import ReferencePath, optimise_path
+from demo_rl.errors import PlanningError
+from demo_rl.geometry import FloatArray
+from demo_rl.planning.planner import plan_between
+
+UNEXPLAINED_HIT = 0.35
+"""A lidar hit further than this (m) from every known wall is an obstacle the map does not have."""
+HIT_CELL = 0.5
+"""Discovered obstacle points are kept on a grid of this size (m)."""
+
+
+class Driver(Protocol):
+    """A controller that drives one episode at a time (the heuristic drivers and the evaluated agents)."""
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Prepare for the episode that ``env`` has just been reset to."""
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The action (``np.float32``, shape ``(2,)``) for observation ``obs``."""
+
+
+def wrap(a: float) -> float:
+    """Wrap an angle to ``[-π, π)``."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class PathFollower:
+    """Base class: builds and maintains the reference line; subclasses turn it into actions.
+
+    Args:
+        clearance: distance (m) the optimised line keeps from walls, where the planned route allows it.
+        reach: how far (m) a line point may move sideways per optimisation round.
+        replan_distance: re-plan from the vehicle's position when it is this far (m) from the line.
+    """
+
+    def __init__(self, clearance: float, reach: float, replan_distance: float) -> None:
+        self.clearance = clearance
+        self.reach = reach
+        self.replan_distance = replan_distance
+        self.path: ReferencePath | None = None
+        self.field: DistanceField | None = None
+        self.index = 0
+        self.replans = 0
+
+    # ----------------------------------------------------------------------------------------------- setup
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Build the distance field and the reference line for the episode ``env`` was just reset to."""
+        u = env.unwrapped
+        self._env = u
+        self.maze_map = u.maze_map  # type: ignore[attr-defined]
+        self.spec = u.vehicle_spec  # type: ignore[attr-defined]
+        self.dt = float(u.control_dt)  # type: ignore[attr-defined]
+        self.field = DistanceField(self.maze_map)
+        self.goal = np.asarray(self.maze_map.goal, dtype=np.float64)
+        self.index = 0
+        self.replans = 0
+        self._hulls: list[FloatArray] = []
+        self._set_route(np.asarray(u.plan.waypoints, dtype=np.float64), 0.0)  # type: ignore[attr-defined]
+
+    def _set_route(self, waypoints: FloatArray, speed: float) -> None:
+        assert self.field is not None
+        line = optimise_path(waypoints, self.field, self.clearance, reach=self.reach)
+        self.path = self.profile(ReferencePath.from_points(line), speed)
+        self.index = 0
+
+    def profile(self, path: ReferencePath, v_start: float) -> ReferencePath:
+        """``path`` with the vehicle's speed profile (subclasses)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------------------------------- progress
+    def track(self, pos: FloatArray, speed: float) -> float:
+        """Update the progress index for position ``pos``; re-plan when far off the line. Returns the distance."""
+        assert self.path is not None
+        self.index, dist = self.path.closest(pos, self.index)
+        if dist > self.replan_distance:
+            self.replan(pos, speed)
+            assert self.path is not None
+            self.index, dist = self.path.closest(pos, 0)
+        return dist
+
+    def replan(self, pos: FloatArray, speed: float) -> bool:
+        """Plan a new route from ``pos`` around the map's and the discovered obstacles; False if none exists."""
+        m = self.maze_map
+        obstacles = [*m.obstacles, *self._hulls]
+        for clearance in (self.spec.planning_clearance, 0.5 * (self.spec.planning_clearance + self.spec.min_clearance)):
+            try:
+                plan = plan_between(pos, self.goal, m.size, obstacles, clearance)
+            except PlanningError:
+                continue
+            self.replans += 1
+            self._set_route(plan.waypoints, speed)
+            return True
+        return False
+
+    # ---------------------------------------------------------------------------------------------- lidar
+    def discover(self, pos: FloatArray, ray_heading: float) -> bool:
+        """Remember lidar hits the map does not explain; True if some were new."""
+        assert self.field is not None
+        u = self._env
+        dist = np.asarray(u.lidar_distances(), dtype=np.float64)  # type: ignore[attr-defined]
+        angles = np.asarray(u.ray_angles, dtype=np.float64) + ray_heading  # type: ignore[attr-defined]
+        hit = dist < LIDAR_RANGE - 1e-6
+        if not hit.any():
+            return False
+        pts = pos + dist[hit, None] * np.stack([np.cos(angles[hit]), np.sin(angles[hit])], axis=1)
+        unexplained = pts[self.field.static_distance(pts) > UNEXPLAINED_HIT]
+        if len(unexplained) == 0:
+            return False
+        return self.field.add_points(unexplained, HIT_CELL) > 0
+
+    def blocked_ahead(self, distance: float, clearance: float) -> bool:
+        """True if a discovered obstacle comes closer than ``clearance`` to the line within ``distance`` ahead."""
+        assert self.path is not None and self.field is not None
+        if len(self.field.extra_points) == 0:
+            return False
+        i = self.index
+        j = self.path.index_at(self.path.s[i] + distance)
+        pts = self.path.points[i:j + 1]
+        return bool(np.min(self.field.distance(pts)) < clearance)
+
+    def update_hulls(self) -> None:
+        """Group the discovered points into convex obstacles for the planner."""
+        assert self.field is not None
+        self._hulls = cluster_hulls(self.field.extra_points, link=1.2, pad=0.3)
+
+
+def cluster_hulls(points: FloatArray, link: float, pad: float) -> list[FloatArray]:
+    """Convex hulls (CCW, padded by ``pad`` m) of the groups of ``points`` closer than ``link`` to each other."""
+    n = len(points)
+    if n == 0:
+        return []
+    label = -np.ones(n, dtype=np.int64)
+    current = 0
+    for i in range(n):
+        if label[i] >= 0:
+            continue
+        label[i] = current
+        stack = [i]
+        while stack:
+            j = stack.pop()
+            near = np.nonzero((label < 0) & (np.sum((points - points[j]) ** 2, axis=1) <= link * link))[0]
+            label[near] = current
+            stack.extend(near.tolist())
+        current += 1
+    hulls = []
+    offsets = np.array([[-pad, -pad], [pad, -pad], [pad, pad], [-pad, pad]])
+    for c in range(current):
+        pts = points[label == c]
+        corners = (pts[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+        hulls.append(convex_hull(corners))
+    return hulls
+
+
+def convex_hull(points: FloatArray) -> FloatArray:
+    """Counter-clockwise convex hull (Andrew's monotone chain)."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple[float, float]] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])

@@ -1,0 +1,248 @@
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import demo_rl  # noqa: F401  (registers the envs)
+from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv
+from demo_rl.errors import ConfigError, InvalidAction, MapError
+from demo_rl.geometry import points_in_polygon
+from demo_rl.maps.model import MazeMap, Pose
+
+ENV_IDS = ["demo_rl/CarMaze-v0", "demo_rl/DroneMaze-v0"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("map_spec", [None, "C"])
+def test_gymnasium_check_env(env_id: str, map_spec: str | None) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, map=map_spec, difficulty=0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env_without_warnings(env_id: str) -> None:
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def _rollout(env: gym.Env, seed: int, steps: int) -> list:
+    out = []
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out.append(obs.copy())
+    for _ in range(steps):
+        obs, r, te, tr, info = env.step(env.action_space.sample())
+        out.append((obs.copy(), r, te, tr, info["collisions"]))
+        if te or tr:
+            obs, _ = env.reset()
+            out.append(obs.copy())
+    return out
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_trajectory(env_id: str) -> None:
+    a = _rollout(gym.make(env_id, difficulty=0.9), 3, 400)
+    b = _rollout(gym.make(env_id, difficulty=0.9), 3, 400)
+    c = _rollout(gym.make(env_id, difficulty=0.9), 4, 400)
+
+    def flat(tr: list) -> np.ndarray:
+        return np.concatenate([np.ravel(x[0] if isinstance(x, tuple) else x) for x in tr])
+
+    assert np.array_equal(flat(a), flat(b)) and [x[1:] for x in a if isinstance(x, tuple)] == [
+        x[1:] for x in b if isinstance(x, tuple)
+    ]
+    assert not np.array_equal(flat(a)[:22], flat(c)[:22])
+
+
+def test_spaces_and_layout() -> None:
+    car, drone = CarMazeEnv(map="A"), DroneMazeEnv(map="A")
+    assert car.observation_space.shape == (22,) and drone.observation_space.shape == (35,)
+    assert car.action_space.shape == (2,) == drone.action_space.shape
+    assert [f.name for f in car.observation_layout] == ["checkpoints", "velocity", "lidar"]
+    assert [f.name for f in drone.observation_layout][-1] == "max_accel"
+    assert car.observation_layout[-1].stop == 22 and drone.observation_layout[-1].stop == 35
+    assert len(car.ray_angles) == 12 and np.sum(np.abs(car.ray_angles) <= math.pi / 2) == 9
+    assert len(drone.ray_angles) == 24
+
+
+def test_driving_straight_passes_checkpoints_and_reaches_the_goal(open_map: MazeMap) -> None:
+    env = CarMazeEnv(map=open_map)
+    obs, info = env.reset(seed=0)
+    k = info["checkpoints_total"]
+    assert k == math.ceil(50 / 6)
+    # The first checkpoint lies straight ahead in the car frame: x > 0, y = 0.
+    assert obs[0] > 0 and obs[1] == pytest.approx(0.0, abs=1e-6)
+    total, rewards = 0.0, []
+    for _ in range(400):
+        obs, r, te, tr, info = env.step(np.array([1.0, 0.0]))
+        total += r
+        rewards.append(r)
+        if te or tr:
+            break
+    assert te and not tr and info["success"] and info["is_success"]
+    assert info["checkpoints_passed"] == k and info["collisions"] == 0
+    assert total == pytest.approx(k - 0.1 * info["time_s"], abs=1e-6)
+    assert max(rewards) == pytest.approx(1.0 - 0.005)
+    assert 40 < info["path_length_m"] < 52
+    assert 3.0 < info["time_s"] < 6.0
+
+
+def test_driving_into_a_wall_is_one_crash_with_penalty() -> None:
+    m = MazeMap("wall", (30.0, 20.0), Pose(5.0, 10.0, math.pi), (25.0, 10.0), ())
+    env = CarMazeEnv(map=m)
+    env.reset(seed=0)
+    rewards, infos = [], []
+    for _ in range(60):  # reverse-facing start: full throttle drives into the left wall
+        _, r, _, _, info = env.step(np.array([1.0, 0.0]))
+        rewards.append(r)
+        infos.append(info)
+    assert infos[-1]["collisions"] == 1
+    crash_step = next(i for i, inf in enumerate(infos) if inf["collisions"] == 1)
+    assert rewards[crash_step] == pytest.approx(-3.0 - 0.005)
+    assert env.vehicle_state()["x"] > 1.8  # the wall stopped it: centre ~half a car length from x = 0
+
+
+def test_drone_acceleration_halves_on_each_crash() -> None:
+    m = MazeMap("wall", (30.0, 20.0), Pose(5.0, 10.0, 0.0), (25.0, 10.0), ())
+    env = DroneMazeEnv(map=m)
+    obs, info = env.reset(seed=0)
+    assert obs[-1] == pytest.approx(1.0) and info["max_accel"] == pytest.approx(9.0)
+    r_crash = None
+    for _ in range(40):
+        obs, r, _, _, info = env.step(np.array([-1.0, 0.0]))
+        if info["collisions"] == 1 and r_crash is None:
+            r_crash = r
+    assert info["collisions"] == 1
+    assert r_crash == pytest.approx(-0.1 - 0.005)
+    assert info["max_accel"] == pytest.approx(4.5) and obs[-1] == pytest.approx(0.5)
+
+
+def test_truncation_at_the_time_limit() -> None:
+    env = CarMazeEnv(map="A")
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(2))
+        steps += 1
+        if te or tr:
+            break
+    assert tr and not te and steps == 3000 and info["time_s"] == pytest.approx(150.0)
+    assert not info["success"]
+
+
+def test_skipping_checkpoints_pays_the_skipped_ones() -> None:
+    env = CarMazeEnv(map=MazeMap("open", (60.0, 20.0), Pose(5.0, 10.0, 0.0), (55.0, 10.0), ()))
+    env.reset(seed=0)
+    gained = env._advance_checkpoints((5.0, 10.0), (5.0 + 3 * 5.6, 10.0))  # jump to the 3rd checkpoint
+    assert gained == 3 and env._next_cp == 3
+
+
+def test_concave_obstacle_collides_in_its_pocket() -> None:
+    # A U opening to +x; the drone starts inside the pocket and flies into its back wall.
+    u = [[20, 10], [40, 10], [40, 14], [26, 14], [26, 26], [40, 26], [40, 30], [20, 30]]
+    m = MazeMap("u", (60.0, 40.0), Pose(32.0, 20.0, 0.0), (55.0, 20.0), (np.array(u, float),))
+    env = DroneMazeEnv(map=m)
+    env.reset(seed=0)
+    lidar = env.lidar_distances()
+    assert lidar[12] == pytest.approx(32.0 - 26.0)  # the ray pointing -x hits the pocket's back wall
+    assert lidar[6] == pytest.approx(26.0 - 20.0)  # +y hits the upper arm
+    for _ in range(30):
+        _, _, _, _, info = env.step(np.array([-1.0, 0.0]))
+    assert info["collisions"] == 1
+    assert 26.3 < env.vehicle_state()["x"] < 27.0  # radius 0.5 beyond the wall, minus contact slop
+
+
+def test_lidar_matches_pymunk_ray_queries(rng: np.random.Generator) -> None:
+    from demo_rl.bench.reference_env import ReferenceCarEnv
+
+    fast, ref = CarMazeEnv(difficulty=1.0), ReferenceCarEnv(difficulty=1.0)
+    for seed in range(3):
+        fast.reset(seed=seed)
+        ref.reset(seed=seed)
+        for _ in range(20):
+            x, y = rng.uniform(2, 78, size=2)
+            if any(points_in_polygon(np.array([[x, y]]), p)[0] for p in fast.maze_map.obstacles):
+                continue  # pymunk reports 0 from inside a shape; the lidar never starts inside
+            a = rng.uniform(-math.pi, math.pi)
+            for env in (fast, ref):
+                env.world_body.position = (x, y)
+                env.world_body.angle = a
+            ours = fast.lidar_distances()
+            theirs = np.empty(12)
+            ref._cast(theirs)
+            # pymunk's shapes carry a tiny polygon radius; the edges are otherwise the same.
+            assert np.allclose(ours, theirs, atol=0.05)
+
+
+@pytest.mark.parametrize("vehicle", ["car", "drone"])
+def test_fast_env_equals_the_straightforward_reference(vehicle: str) -> None:
+    from demo_rl.bench.reference_env import ReferenceCarEnv, ReferenceDroneEnv
+
+    fast_cls, ref_cls = (CarMazeEnv, ReferenceCarEnv) if vehicle == "car" else (DroneMazeEnv, ReferenceDroneEnv)
+    f, r = fast_cls(difficulty=0.8), ref_cls(difficulty=0.8)
+    of, _ = f.reset(seed=1)
+    orf, _ = r.reset(seed=1)
+    rng = np.random.default_rng(1)
+    assert np.allclose(of, orf, atol=2e-3)
+    for _ in range(300):
+        a = rng.uniform(-1, 1, size=2)
+        sf, sr = f.step(a), r.step(a)
+        assert np.allclose(sf[0], sr[0], atol=2e-3) and sf[1:4] == sr[1:4]
+
+
+def test_unexpected_obstacles_are_seen_but_not_planned() -> None:
+    env = CarMazeEnv(map="A", unexpected_obstacles=3)
+    env.reset(seed=0)
+    assert len(env.unexpected) == 3
+    plain = CarMazeEnv(map="A")
+    plain.reset(seed=0)
+    assert np.array_equal(env.checkpoints, plain.checkpoints)  # the plan ignores them
+    assert len(env._arrays.poly_box) == len(plain._arrays.poly_box) + 3  # the lidar sees them
+
+
+def test_reset_options_change_the_task() -> None:
+    env = CarMazeEnv(difficulty=0.0)
+    env.reset(seed=0, options={"difficulty": 1.0})
+    assert env.config.difficulty == 1.0
+    env.reset(seed=0, options={"map": "B"})
+    assert env.maze_map is not None and env.maze_map.name == "B"
+    with pytest.raises(ConfigError, match="unknown reset option 'speed'"):
+        env.reset(options={"speed": 3})
+
+
+def test_bad_inputs() -> None:
+    env = CarMazeEnv(map="A")
+    env.reset(seed=0)
+    with pytest.raises(InvalidAction, match="finite"):
+        env.step(np.array([np.nan, 0.0]))
+    with pytest.raises(InvalidAction):
+        env.step(np.array([1.0, 0.0, 0.0]))
+    with pytest.raises(ConfigError, match="unknown key 'lidar_rays'"):
+        CarMazeEnv(lidar_rays=3)
+    with pytest.raises(ConfigError, match="difficulty"):
+        gym.make("demo_rl/CarMaze-v0", difficulty=2.0)
+    with pytest.raises(MapError):
+        CarMazeEnv(map="no-such-map")
+
+
+def test_render_rgb_array() -> None:
+    env = gym.make("demo_rl/DroneMaze-v0", map="D", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape == (498, 640, 3)
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 4
+
+
+def test_lidar_off_zeroes_the_slots() -> None:
+    env = CarMazeEnv(map="A", lidar=False)
+    obs, _ = env.reset(seed=0)
+    assert np.all(obs[10:] == 0.0)

@@ -1,0 +1,70 @@
+import math
+
+import numpy as np
+import pytest
+
+from demo_rl.errors import ConfigError
+from demo_rl.geometry import points_in_polygon
+from demo_rl.maps.checks import check_map
+from demo_rl.maps.generator import GeneratorConfig, generate_map
+from demo_rl.planning.planner import plan_path
+from demo_rl.vehicles import spec_for
+
+
+def test_same_seed_same_map() -> None:
+    a, b = generate_map(11, 0.7, "car"), generate_map(11, 0.7, "car")
+    assert a.to_json() == b.to_json()
+    assert generate_map(12, 0.7, "car").to_json() != a.to_json()
+
+
+def test_generator_object_is_accepted() -> None:
+    a = generate_map(np.random.default_rng(5), 0.4)
+    b = generate_map(np.random.default_rng(5), 0.4)
+    assert a.to_json() == b.to_json()
+
+
+@pytest.mark.parametrize("vehicle", ["car", "drone"])
+@pytest.mark.parametrize("difficulty", [0.0, 0.5, 1.0])
+def test_generated_maps_are_solvable(vehicle: str, difficulty: float) -> None:
+    for seed in range(8):
+        m = generate_map(seed, difficulty, vehicle)
+        check_map(m, (vehicle,))
+        for poly in m.obstacles:
+            assert not points_in_polygon(np.array([m.start_xy, m.goal_xy]), poly).any()
+
+
+def test_difficulty_raises_density() -> None:
+    def covered(d: float) -> float:
+        rng = np.random.default_rng(0)
+        pts = rng.uniform(0, 80, size=(4000, 2))
+        fr = []
+        for seed in range(5):
+            m = generate_map(seed, d)
+            inside = np.zeros(len(pts), dtype=bool)
+            for poly in m.obstacles:
+                inside |= points_in_polygon(pts, poly)
+            fr.append(inside.mean())
+        return float(np.mean(fr))
+
+    assert covered(0.0) < 0.06 < covered(0.5) < covered(1.0)
+
+
+def test_easy_maps_face_the_path_hard_maps_do_not() -> None:
+    def deviation(d: float) -> float:
+        devs = []
+        for seed in range(20):
+            m = generate_map(seed, d)
+            wp = plan_path(m, spec_for("car").planning_clearance).waypoints
+            path_dir = math.atan2(*(wp[1] - wp[0])[::-1])
+            devs.append(abs((m.start.heading - path_dir + math.pi) % (2 * math.pi) - math.pi))
+        return float(np.max(devs))
+
+    assert deviation(0.0) < 1e-6
+    assert deviation(1.0) > math.pi / 2
+
+
+def test_bad_difficulty_and_config() -> None:
+    with pytest.raises(ConfigError, match="difficulty must be in"):
+        generate_map(0, 1.5)
+    with pytest.raises(ConfigError, match="obstacle_density"):
+        GeneratorConfig(obstacle_density=0.9)
