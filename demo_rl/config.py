@@ -176,3 +176,17 @@ def replace_from_dict(obj: T, overrides: Mapping[str, Any], *, where: str = "con
 
 
 __all__ = ["from_dict", "load_yaml", "replace_from_dict", "to_dict"]
+
+
+def project_file(relative: str | Path) -> Path:
+    """A file shipped at the top of the demo-rl repository (``pipelines/…``, ``demos/…``, ``models/…``).
+
+    Looked up relative to the working directory first, then next to the ``demo_rl`` package (a source checkout).
+    """
+    p = Path(relative)
+    if p.is_absolute() or p.exists():
+        return p
+    repo = Path(__file__).resolve().parent.parent / p
+    if repo.exists():
+        return repo
+    raise ConfigError(f"{p}: not found (looked in the working directory and in the demo-rl checkout)")

@@ -7,12 +7,12 @@ space, action space and, when known, the observation layout. The first mismatch 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium
 
-from demo_rl.data.schema import DemoMetadata, ObsField, describe_space, layout_from_dicts, layout_mismatch
+from demo_rl.data.schema import DemoMetadata, describe_space, layout_from_dicts, layout_mismatch
 from demo_rl.errors import DemoFileError
 
 
@@ -20,7 +20,7 @@ def check_compatible(
     meta: DemoMetadata,
     env: Any,
     *,
-    observation_layout: Sequence[ObsField | Mapping[str, Any]] | None = None,
+    observation_layout: Sequence[Any] | None = None,
 ) -> None:
     """Raise if demos described by ``meta`` cannot be used with ``env``.
 
@@ -36,9 +36,7 @@ def check_compatible(
     """
     env_id = _env_id(env)
     if env_id is not None and env_id != meta.env_id:
-        raise DemoFileError(
-            f"env id mismatch: the demos were recorded in {meta.env_id!r}, the env is {env_id!r}"
-        )
+        raise DemoFileError(f"env id mismatch: the demos were recorded in {meta.env_id!r}, the env is {env_id!r}")
     for what, demo_space, env_space in (
         ("observation", meta.observation_space, env.observation_space),
         ("action", meta.action_space, env.action_space),
@@ -52,7 +50,7 @@ def check_compatible(
         unwrapped = getattr(env, "unwrapped", None)
         observation_layout = getattr(unwrapped, "observation_layout", None) if unwrapped is not None else None
     if observation_layout is not None:
-        env_layout = layout_from_dicts([_as_field(f) for f in observation_layout])
+        env_layout = layout_from_dicts(observation_layout)
         diff = layout_mismatch(meta.observation_layout, env_layout)
         if diff is not None:
             raise DemoFileError(f"observation layout mismatch (demos vs env): {diff}")
@@ -67,17 +65,6 @@ def _env_id(env: Any) -> str | None:
         except Exception:  # a VecEnv whose envs cannot report a spec: skip the id check
             spec = None
     return getattr(spec, "id", None)
-
-
-def _as_field(item: Any) -> ObsField | Mapping[str, Any]:
-    """Accept an :class:`ObsField`, a mapping, or any object with the ObsField attributes."""
-    if isinstance(item, (ObsField, Mapping)):
-        return item
-    return {
-        name: getattr(item, name)
-        for name in ("name", "start", "stop", "scale", "description")
-        if hasattr(item, name)
-    }
 
 
 __all__ = ["check_compatible"]

@@ -159,9 +159,7 @@ def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, s
     except DemoFileError:
         raise
     except (OSError, RuntimeError, KeyError, ValueError) as exc:
-        raise DemoFileError(
-            f"{where}: unreadable, the file is corrupt or truncated ({_reason(exc)})"
-        ) from None
+        raise DemoFileError(f"{where}: unreadable, the file is corrupt or truncated ({_reason(exc)})") from None
     for name in ("success", "time_s", "map", "driver"):
         if name not in attrs:
             raise DemoFileError(f"{where}: missing attribute {name!r}")

@@ -51,9 +51,7 @@ def default_dataset_id(meta: DemoMetadata, source: str | Path) -> str:
     return f"demo_rl/{env_name}/{stem}-v0"
 
 
-def export_minari(
-    demos: DemoFile | str | Path, out_root: str | Path, *, dataset_id: str | None = None
-) -> Path:
+def export_minari(demos: DemoFile | str | Path, out_root: str | Path, *, dataset_id: str | None = None) -> Path:
     """Write ``demos`` as the Minari dataset ``out_root/dataset_id`` and return its ``data`` directory.
 
     Args:

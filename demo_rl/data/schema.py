@@ -19,6 +19,7 @@ import math
 import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -67,13 +68,15 @@ class ObsField:
             raise DemoFileError("observation layout: a field has an empty name")
         if not 0 <= self.start < self.stop:
             raise DemoFileError(
-                f"observation layout: field {self.name!r} has an empty or negative slice "
-                f"[{self.start}, {self.stop})"
+                f"observation layout: field {self.name!r} has an empty or negative slice [{self.start}, {self.stop})"
             )
 
 
-def layout_from_dicts(items: Sequence[ObsField | Mapping[str, Any]]) -> tuple[ObsField, ...]:
-    """Turn ``{name, start, stop, scale, description}`` dicts (or fields) into a tuple of :class:`ObsField`.
+def layout_from_dicts(items: Sequence[Any]) -> tuple[ObsField, ...]:
+    """Turn ``{name, start, stop, scale, description}`` dicts into a tuple of :class:`ObsField`.
+
+    Also accepted: :class:`ObsField` instances and any object with those attributes (e.g. the env's own
+    ``env.unwrapped.observation_layout`` entries).
 
     Raises:
         DemoFileError: for an unknown or missing key or a value of the wrong type.
@@ -83,11 +86,16 @@ def layout_from_dicts(items: Sequence[ObsField | Mapping[str, Any]]) -> tuple[Ob
         if isinstance(item, ObsField):
             out.append(item)
             continue
+        if not isinstance(item, Mapping):
+            item = {k: getattr(item, k) for k in _FIELD_KEYS if hasattr(item, k)}
         try:
             out.append(from_dict(ObsField, item, where=f"observation layout[{i}]"))
         except ConfigError as exc:
             raise DemoFileError(str(exc)) from None
     return tuple(out)
+
+
+_FIELD_KEYS = ("name", "start", "stop", "scale", "description")
 
 
 def package_versions() -> dict[str, str]:
@@ -150,11 +158,23 @@ def describe_space(space: gymnasium.spaces.Space[Any]) -> str:
 
 
 def canonical_json(value: Any, *, what: str) -> str:
-    """Return ``value`` as sorted-key JSON; raise :class:`DemoFileError` naming ``what`` if it is not JSON."""
+    """Return ``value`` as sorted-key JSON (numpy arrays and scalars as lists and numbers).
+
+    Raises:
+        DemoFileError: naming ``what`` if ``value`` holds something that is not JSON data.
+    """
     try:
-        return json.dumps(value, sort_keys=True, allow_nan=True)
+        return json.dumps(value, sort_keys=True, allow_nan=True, default=_json_default)
     except (TypeError, ValueError) as exc:
         raise DemoFileError(f"{what} is not JSON-serialisable ({exc})") from None
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray | np.generic):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
 
 
 @dataclass(frozen=True)
@@ -199,7 +219,8 @@ class DemoMetadata:
         object.__setattr__(self, "observation_layout", layout_from_dicts(self.observation_layout))
         object.__setattr__(self, "key_names", tuple(self.key_names))
         object.__setattr__(self, "info_keys", tuple(self.info_keys))
-        object.__setattr__(self, "env_config", dict(self.env_config))
+        config_text = canonical_json(to_dict(dict(self.env_config)), what="metadata: env_config")
+        object.__setattr__(self, "env_config", json.loads(config_text))
         object.__setattr__(self, "package_versions", dict(self.package_versions))
         if not self.env_id:
             raise DemoFileError("metadata: env_id is empty")
@@ -207,7 +228,6 @@ class DemoMetadata:
             space_to_dict(getattr(self, name))  # raises for a non-Box space
         if not (math.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
             raise DemoFileError(f"metadata: control_rate_hz must be positive, got {self.control_rate_hz}")
-        canonical_json(self.env_config, what="metadata: env_config")
         obs_shape = self.observation_space.shape
         for f in self.observation_layout:
             if len(obs_shape) != 1 or f.stop > obs_shape[0]:
@@ -224,8 +244,8 @@ class DemoMetadata:
         cls,
         env: gymnasium.Env[Any, Any],
         *,
-        observation_layout: Sequence[ObsField | Mapping[str, Any]],
-        control_rate_hz: float,
+        observation_layout: Sequence[Any] | None = None,
+        control_rate_hz: float | None = None,
         env_config: Mapping[str, Any] | None = None,
         key_names: Sequence[str] = (),
         info_keys: Sequence[str] = (),
@@ -235,18 +255,29 @@ class DemoMetadata:
 
         Args:
             env: the (possibly wrapped) env the demos are recorded in; ``env.spec`` must be set.
-            observation_layout: named slices of the observation vector.
-            control_rate_hz: env steps per simulated second.
+            observation_layout: named slices of the observation vector; defaults to
+                ``env.unwrapped.observation_layout``.
+            control_rate_hz: env steps per simulated second; defaults to ``1 / env.unwrapped.control_dt``.
             env_config: the kwargs the env was made with; defaults to ``env.spec.kwargs``.
             key_names: names of the recorded keys, in column order.
             info_keys: info keys to record per step.
             description: free text.
 
         Raises:
-            DemoFileError: if the env has no spec or its spaces are not Boxes.
+            DemoFileError: if the env has no spec, its spaces are not Boxes, or a default is unavailable.
         """
         if env.spec is None:
             raise DemoFileError("the env has no spec; make it with gymnasium.make(env_id)")
+        unwrapped = env.unwrapped
+        if observation_layout is None:
+            observation_layout = getattr(unwrapped, "observation_layout", None)
+            if observation_layout is None:
+                raise DemoFileError(f"{env.spec.id} has no observation_layout; pass observation_layout=")
+        if control_rate_hz is None:
+            dt = getattr(unwrapped, "control_dt", None)
+            if not dt:
+                raise DemoFileError(f"{env.spec.id} has no control_dt; pass control_rate_hz=")
+            control_rate_hz = 1.0 / float(dt)
         return cls(
             env_id=env.spec.id,
             observation_space=env.observation_space,  # type: ignore[arg-type]
@@ -296,8 +327,7 @@ class DemoMetadata:
             raise DemoFileError(f"{where}: missing metadata attribute 'schema_version'")
         if int(version) > SCHEMA_VERSION:
             raise DemoFileError(
-                f"{where}: schema version {int(version)} is newer than supported ({SCHEMA_VERSION}); "
-                "upgrade demo-rl"
+                f"{where}: schema version {int(version)} is newer than supported ({SCHEMA_VERSION}); upgrade demo-rl"
             )
         if int(version) < 1:
             raise DemoFileError(f"{where}: invalid schema version {int(version)}")
@@ -319,9 +349,7 @@ class DemoMetadata:
         try:
             return cls(
                 env_id=_text(get("env_id")),
-                observation_space=space_from_dict(
-                    get_json("observation_space"), where=f"{where}: observation_space"
-                ),
+                observation_space=space_from_dict(get_json("observation_space"), where=f"{where}: observation_space"),
                 action_space=space_from_dict(get_json("action_space"), where=f"{where}: action_space"),
                 observation_layout=layout_from_dicts(layout),
                 control_rate_hz=float(get("control_rate_hz")),
@@ -351,8 +379,7 @@ def metadata_mismatch(a: DemoMetadata, b: DemoMetadata) -> str | None:
         return f"env id differs: {a.env_id!r} vs {b.env_id!r}"
     if a.observation_space != b.observation_space:
         return (
-            f"observation space differs: {describe_space(a.observation_space)} vs "
-            f"{describe_space(b.observation_space)}"
+            f"observation space differs: {describe_space(a.observation_space)} vs {describe_space(b.observation_space)}"
         )
     if a.action_space != b.action_space:
         return f"action space differs: {describe_space(a.action_space)} vs {describe_space(b.action_space)}"

@@ -1,11 +1,14 @@
 """Writing demo files episode by episode, safely against a killed recorder.
 
 :class:`DemoWriter` keeps the current episode in memory (``add_step`` appends to Python lists) and touches the
-file only when the episode ends: :meth:`DemoWriter.end_episode` opens the file in append mode, writes the
-whole ``episode_{id}`` group, marks it ``complete``, updates the root counters, flushes and **closes** the
-file. The file is therefore closed and consistent between episodes: killing the process (even with SIGKILL)
-while an episode is being driven loses only that unfinished episode. If the process dies during the short
-write itself, the group lacks ``complete``; readers ignore it and the next writer removes it.
+file only when the episode ends: :meth:`DemoWriter.end_episode` writes the whole ``episode_{id}`` group, marks
+it ``complete``, updates the root counters and closes the file. The file is therefore closed and consistent
+between episodes: killing the process (even with SIGKILL) while an episode is being driven loses only that
+unfinished episode. By default the write itself is atomic too: it goes to a copy of the file that is renamed
+over the original (:mod:`demo_rl.data.commit`), because HDF5 has no journal and a kill in the middle of an
+in-place write can leave a file that no longer opens. With ``atomic=False`` (large generated files) the writer
+appends in place; a group of an interrupted write then lacks ``complete``, readers ignore it and the next
+writer removes it.
 
 Typical use, by the browser recorder or a scripted generator::
 
@@ -19,7 +22,7 @@ Typical use, by the browser recorder or a scripted generator::
             w.add_step(action, obs, reward, terminated, truncated, keys=pressed)
             if terminated or truncated:
                 break
-        w.end_episode(success=info["success"], time_s=info["time_s"])   # written, flushed, closed
+        w.end_episode(success=info["success"], time_s=info["time_s"])   # committed to the file
 
 ``discard_episode()`` drops the episode in progress (the user restarts it). The writer is not thread-safe: one
 loop owns it.
@@ -27,6 +30,7 @@ loop owns it.
 
 from __future__ import annotations
 
+import json
 import math
 import types
 import warnings
@@ -38,8 +42,9 @@ from typing import Any
 import h5py
 import numpy as np
 
+from demo_rl.data.commit import remove_stale_partials, transaction
 from demo_rl.data.episode import ACTION_TOLERANCE, Episode, episode_problem
-from demo_rl.data.h5io import COMPLETE_ATTR, episode_ids, open_h5, read_metadata, write_episode
+from demo_rl.data.h5io import episode_ids, open_h5, read_metadata, write_episode
 from demo_rl.data.schema import DemoMetadata, metadata_mismatch, utc_now
 from demo_rl.errors import DemoFileError
 
@@ -75,30 +80,47 @@ class DemoWriter:
         metadata: what the file describes. An existing file must match it on the env id, env config, spaces,
             observation layout, control rate, key names and info keys.
         overwrite: replace an existing file instead of appending to it.
+        atomic: commit each episode by writing a copy of the file and renaming it over the original (see
+            :mod:`demo_rl.data.commit`), so that even a kill during the write cannot damage the file. Pass
+            false to write in place (faster for large generated files; a kill during the write can then
+            damage the file).
 
     Raises:
         DemoFileError: if the existing file is not a valid demo file or does not match ``metadata``.
     """
 
-    def __init__(self, path: str | Path, metadata: DemoMetadata, *, overwrite: bool = False) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        metadata: DemoMetadata,
+        *,
+        overwrite: bool = False,
+        atomic: bool = True,
+    ) -> None:
         self._path = Path(path)
+        self._atomic = atomic
         self._buf: _Buffer | None = None
         self._closed = False
+        self._path.parent.mkdir(parents=True, exist_ok=True)
+        if atomic:
+            remove_stale_partials(self._path)
         if overwrite or not self._path.exists():
-            self._path.parent.mkdir(parents=True, exist_ok=True)
-            with open_h5(self._path, "w") as f:
+            with transaction(self._path, create=True, atomic=atomic) as f:
                 f.attrs.update(metadata.to_attrs())
                 f.attrs["total_episodes"] = 0
                 f.attrs["total_steps"] = 0
             self._meta = metadata
             self._episodes, self._steps = 0, 0
             return
-        with open_h5(self._path, "a") as f:
+        with open_h5(self._path, "r") as f:
             existing = read_metadata(f, str(self._path))
             mismatch = metadata_mismatch(existing, metadata)
             if mismatch is not None:
                 raise DemoFileError(f"{self._path}: cannot append, {mismatch}")
-            self._episodes, self._steps = _repair(f, str(self._path))
+            ids, _ = episode_ids(f)
+            _check_contiguous(ids, str(self._path))
+            self._episodes = len(ids)
+            self._steps = sum(int(f[f"episode_{i}"].attrs["total_steps"]) for i in ids)
         self._meta = existing
 
     # ----------------------------------------------------------------------------------------- properties
@@ -265,15 +287,13 @@ class DemoWriter:
         problem = episode_problem(ep, self._meta)
         if problem is not None:  # the per-step checks make this unreachable; keep the file clean regardless
             raise DemoFileError(f"end_episode: {problem}")
-        with open_h5(self._path, "a") as f:
+        with transaction(self._path, atomic=self._atomic) as f:
             index, total_steps = int(f.attrs["total_episodes"]), int(f.attrs["total_steps"])
-            existing = f.get(f"episode_{index}")
-            if isinstance(existing, h5py.Group) and bool(existing.attrs.get(COMPLETE_ATTR, False)):
-                index, total_steps = _repair(f, str(self._path))  # counters were stale (a killed writer)
+            if f"episode_{index}" in f:  # a leftover of an interrupted in-place write, or stale counters
+                index, total_steps = _repair(f, str(self._path))
             write_episode(f, index, ep, recorded_utc=utc_now())
             f.attrs["total_episodes"] = index + 1
             f.attrs["total_steps"] = total_steps + steps
-            f.flush()
         self._episodes, self._steps = index + 1, total_steps + steps
         self._buf = None
         return index
@@ -303,8 +323,7 @@ class DemoWriter:
     def _close(self, *, warn: bool) -> None:
         if warn and self._buf is not None and self._buf.actions:
             warnings.warn(
-                f"DemoWriter closed with an unfinished episode of {len(self._buf.actions)} steps; "
-                "it was dropped",
+                f"DemoWriter closed with an unfinished episode of {len(self._buf.actions)} steps; it was dropped",
                 stacklevel=3,
             )
         self._buf = None
@@ -372,9 +391,7 @@ class DemoWriter:
             if self._buf is not None and key in self._buf.infos:
                 first = self._buf.infos[key][0]
                 if value.shape != first.shape:
-                    raise DemoFileError(
-                        f"{where}: info[{key!r}] has shape {value.shape}, expected {first.shape}"
-                    )
+                    raise DemoFileError(f"{where}: info[{key!r}] has shape {value.shape}, expected {first.shape}")
             out[key] = value
         return out
 
@@ -383,23 +400,32 @@ def _repair(f: h5py.File, where: str) -> tuple[int, int]:
     """Remove groups of interrupted writes, recount the episodes and steps, store and return the counts.
 
     Raises:
-        DemoFileError: if the complete episode ids are not ``0..N-1``.
+        DemoFileError: if the complete episode ids are not ``0..N-1`` or a leftover cannot be removed.
     """
     ids, incomplete = episode_ids(f)
     for name in incomplete:
-        del f[name]
-    if ids != list(range(len(ids))):
-        missing = next(i for i in range(len(ids) + 1) if i not in ids)
-        raise DemoFileError(f"{where}: episode ids are not contiguous (episode_{missing} is missing)")
+        try:
+            del f[name]
+        except (KeyError, OSError, RuntimeError) as exc:
+            raise DemoFileError(
+                f"{where}: cannot remove the interrupted write {name}, the file's HDF5 metadata is damaged "
+                f"({' '.join(str(exc).split())})"
+            ) from None
+    _check_contiguous(ids, where)
     steps = sum(int(f[f"episode_{i}"].attrs["total_steps"]) for i in ids)
     f.attrs["total_episodes"] = len(ids)
     f.attrs["total_steps"] = steps
     return len(ids), steps
 
 
-def _json_text(value: Mapping[str, Any]) -> str:
-    import json
+def _check_contiguous(ids: list[int], where: str) -> None:
+    """Raise :class:`DemoFileError` unless ``ids`` (sorted) are ``0..N-1``."""
+    if ids != list(range(len(ids))):
+        missing = next(i for i in range(len(ids) + 1) if i not in ids)
+        raise DemoFileError(f"{where}: episode ids are not contiguous (episode_{missing} is missing)")
 
+
+def _json_text(value: Mapping[str, Any]) -> str:
     try:
         return json.dumps(value, sort_keys=True)
     except (TypeError, ValueError) as exc:

@@ -79,40 +79,40 @@ class PathFollower:
         self.index = 0
         self.replans = 0
         self._hulls: list[FloatArray] = []
-        self._set_route(np.asarray(u.plan.waypoints, dtype=np.float64), 0.0)  # type: ignore[attr-defined]
+        self._set_route(np.asarray(u.plan.waypoints, dtype=np.float64))  # type: ignore[attr-defined]
 
-    def _set_route(self, waypoints: FloatArray, speed: float) -> None:
+    def _set_route(self, waypoints: FloatArray) -> None:
         assert self.field is not None
         line = optimise_path(waypoints, self.field, self.clearance, reach=self.reach)
-        self.path = self.profile(ReferencePath.from_points(line), speed)
+        self.path = self.profile(ReferencePath.from_points(line))
         self.index = 0
 
-    def profile(self, path: ReferencePath, v_start: float) -> ReferencePath:
-        """``path`` with the vehicle's speed profile (subclasses)."""
+    def profile(self, path: ReferencePath) -> ReferencePath:
+        """``path`` with the vehicle's speed profile: the fastest it can go and still brake in time (subclasses)."""
         raise NotImplementedError
 
     # ------------------------------------------------------------------------------------------- progress
-    def track(self, pos: FloatArray, speed: float) -> float:
+    def track(self, pos: FloatArray) -> float:
         """Update the progress index for position ``pos``; re-plan when far off the line. Returns the distance."""
         assert self.path is not None
         self.index, dist = self.path.closest(pos, self.index)
         if dist > self.replan_distance:
-            self.replan(pos, speed)
+            self.replan(pos)
             assert self.path is not None
             self.index, dist = self.path.closest(pos, 0)
         return dist
 
-    def replan(self, pos: FloatArray, speed: float) -> bool:
+    def replan(self, pos: FloatArray) -> bool:
         """Plan a new route from ``pos`` around the map's and the discovered obstacles; False if none exists."""
         m = self.maze_map
         obstacles = [*m.obstacles, *self._hulls]
-        for clearance in (self.spec.planning_clearance, 0.5 * (self.spec.planning_clearance + self.spec.min_clearance)):
+        for clearance in (self.spec.planning_clearance, 0.85 * self.spec.planning_clearance):
             try:
                 plan = plan_between(pos, self.goal, m.size, obstacles, clearance)
             except PlanningError:
                 continue
             self.replans += 1
-            self._set_route(plan.waypoints, speed)
+            self._set_route(plan.waypoints)
             return True
         return False
 

@@ -1,0 +1,70 @@
+"""``demo-rl finetune``: PPO under a curriculum, from scratch or from a pretrained policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``finetune`` command to ``app``."""
+
+    @app.command("finetune")
+    def finetune_cmd(
+        out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
+        vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+        init: Annotated[
+            str | None, typer.Option(help="Pretrain run folder or policy zip to start from (omit: from scratch).")
+        ] = None,
+        curriculum: Annotated[
+            Path | None, typer.Option(help="Curriculum YAML (default pipelines/curricula/<vehicle>.yaml).")
+        ] = None,
+        steps: Annotated[int | None, typer.Option(help="Total env steps.")] = None,
+        n_envs: Annotated[int | None, typer.Option("--n-envs", help="Envs stepped together.")] = None,
+        seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
+        config: Annotated[Path | None, typer.Option(help="FinetuneConfig YAML (keys as in demo_rl.finetune.config).")] = None,
+        demos: Annotated[list[Path] | None, typer.Option(help="Demo files for the BC regulariser.")] = None,
+        difficulty: Annotated[
+            float | None, typer.Option(help="Train at one fixed difficulty instead of a curriculum.")
+        ] = None,
+        resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last checkpoint.")] = False,
+        progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+    ) -> None:
+        """Train with PPO under a curriculum of maze difficulty (pure self-training without --init)."""
+        import dataclasses
+
+        from demo_rl.config import from_dict, load_yaml, project_file
+        from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
+        from demo_rl.finetune.curriculum import Curriculum
+        from demo_rl.finetune.train import finetune
+        from demo_rl.vehicles import spec_for
+
+        spec_for(vehicle)
+        raw = load_yaml(config) if config is not None else {}
+        raw.setdefault("vehicle", vehicle)
+        cfg = from_dict(FinetuneConfig, raw, where=str(config or "finetune config"))
+        changes: dict[str, object] = {"vehicle": vehicle}
+        if steps is not None:
+            changes["steps"] = steps
+        if seed is not None:
+            changes["seed"] = seed
+        if n_envs is not None:
+            changes["ppo"] = dataclasses.replace(cfg.ppo, n_envs=n_envs)
+        if init is not None and "warmup" not in raw:
+            changes["warmup"] = WarmupConfig(rollouts=5)
+        cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
+        if difficulty is not None:
+            cur = Curriculum.single(difficulty)
+        else:
+            path = curriculum or project_file(Path("pipelines/curricula") / f"{vehicle}.yaml")
+            cur = Curriculum.from_yaml(path)
+        demo_arrays = None
+        if demos:
+            from demo_rl.pretrain.dataset import load_demo_arrays
+
+            demo_arrays = load_demo_arrays(demos, vehicle)
+        final = finetune(cfg, cur, out, init=init, resume=resume, demos=demo_arrays, progress_bar=progress,
+                         echo=typer.echo)
+        typer.echo(f"wrote {final}")

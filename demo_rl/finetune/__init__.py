@@ -1,0 +1,1 @@
+"""PPO fine-tuning (or training from scratch) under a curriculum of maze difficulty."""

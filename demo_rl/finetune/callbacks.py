@@ -1,0 +1,149 @@
+"""SB3 callbacks of a fine-tuning run: curriculum, progress log, checkpoints, progress bar."""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from demo_rl.finetune.curriculum import CurriculumTracker
+
+PROGRESS_FIELDS = ("steps", "episodes", "lesson", "lesson_name", "success_rate", "episode_return", "episode_time_s",
+                   "episode_collisions", "fps", "wall_s")
+
+
+class CurriculumCallback(BaseCallback):
+    """Feeds finished episodes into the curriculum tracker; logs lesson changes.
+
+    Runs inside the single ``learn()`` call: lessons change by updating the shared tracker, which every env's
+    :class:`~demo_rl.finetune.vec.LessonWrapper` reads at its next reset.
+    """
+
+    def __init__(self, tracker: CurriculumTracker, window: int = 100, echo: Any = None) -> None:
+        super().__init__()
+        self.tracker = tracker
+        self.successes: deque[float] = deque(maxlen=window)
+        self.returns: deque[float] = deque(maxlen=window)
+        self.times: deque[float] = deque(maxlen=window)
+        self.collisions: deque[float] = deque(maxlen=window)
+        self.echo = echo
+
+    def _on_step(self) -> bool:
+        dones = self.locals["dones"]
+        infos = self.locals["infos"]
+        for done, info in zip(dones, infos, strict=True):
+            if not done:
+                continue
+            success = bool(info.get("success", False))
+            ret = float(info.get("episode_return", 0.0))
+            self.successes.append(float(success))
+            self.returns.append(ret)
+            self.times.append(float(info.get("time_s", 0.0)))
+            self.collisions.append(float(info.get("collisions", 0)))
+            change = self.tracker.record(success=success, episode_return=ret, lesson_index=int(info.get("lesson", 0)),
+                                         step=self.num_timesteps)
+            if change is not None:
+                h = self.tracker.state.history[-1]
+                self.logger.record("curriculum/lesson", self.tracker.state.lesson)
+                msg = f"curriculum: {h['reason']} {h['from']} → {h['to']} at step {h['step']} (smoothed {h['smoothed']:.3f})"
+                if self.echo is not None:
+                    self.echo(msg)
+                if change == "promote":
+                    # Fresh statistics for the new lesson.
+                    self.successes.clear()
+                    self.returns.clear()
+                    self.times.clear()
+                    self.collisions.clear()
+        return True
+
+    def summary(self) -> dict[str, float]:
+        """Mean success, return, time and collisions over the recent episodes."""
+        def mean(d: deque[float]) -> float:
+            return float(np.mean(d)) if d else float("nan")
+
+        return {"success_rate": mean(self.successes), "episode_return": mean(self.returns),
+                "episode_time_s": mean(self.times), "episode_collisions": mean(self.collisions)}
+
+
+class ProgressCallback(BaseCallback):
+    """Appends a row per rollout to progress.csv and progress.jsonl; TensorBoard scalars; a tqdm bar."""
+
+    def __init__(self, run_dir: Path, curriculum_cb: CurriculumCallback, total_steps: int, progress_bar: bool = True,
+                 wall_offset: float = 0.0) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+        self.cur = curriculum_cb
+        self.total = total_steps
+        self.bar: Any = None
+        self.progress_bar = progress_bar
+        self.t0 = time.perf_counter()
+        self.wall_offset = wall_offset
+        self.last_steps = 0
+        self.last_t = self.t0
+
+    def _on_training_start(self) -> None:
+        self.last_steps = self.num_timesteps
+        if self.progress_bar:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.model.n_envs)
+        return True
+
+    def _on_rollout_end(self) -> None:
+        now = time.perf_counter()
+        s = self.cur.summary()
+        tr = self.cur.tracker
+        row = {"steps": self.num_timesteps, "episodes": tr.state.total_episodes, "lesson": tr.state.lesson,
+               "lesson_name": tr.lesson.name, **s,
+               "fps": (self.num_timesteps - self.last_steps) / max(1e-9, now - self.last_t),
+               "wall_s": self.wall_offset + now - self.t0}
+        self.last_steps, self.last_t = self.num_timesteps, now
+        write_header = not (self.run_dir / "progress.csv").exists()
+        with open(self.run_dir / "progress.csv", "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
+            if write_header:
+                w.writeheader()
+            w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})
+        with open(self.run_dir / "progress.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
+        for k in ("success_rate", "episode_return", "episode_time_s"):
+            if np.isfinite(row[k]):
+                self.logger.record(f"demo_rl/{k}", row[k])
+        self.logger.record("demo_rl/lesson", row["lesson"])
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"lesson {row['lesson_name']} success {row['success_rate']:.2f}")
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class CheckpointCallback(BaseCallback):
+    """Saves the model and the run state every ``every`` steps (at rollout boundaries)."""
+
+    def __init__(self, every: int, save: Any) -> None:
+        super().__init__()
+        self.every = every
+        self.save = save
+        self.next_at = 0
+
+    def _on_training_start(self) -> None:
+        self.next_at = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.num_timesteps >= self.next_at:
+            self.save()
+            self.next_at = (self.num_timesteps // self.every + 1) * self.every

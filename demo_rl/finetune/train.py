@@ -1,0 +1,240 @@
+"""``finetune()``: PPO under a curriculum, from scratch or from a pretrained policy, resumable.
+
+Run folder::
+
+    RUN_DIR/config.json        resolved FinetuneConfig + curriculum + init, written at start
+    RUN_DIR/meta.json          versions, git SHA, command, seeds, init policy hash
+    RUN_DIR/progress.csv|jsonl one row per rollout: steps, lesson, success rate, return, time per episode, fps
+    RUN_DIR/tb/                TensorBoard logs
+    RUN_DIR/checkpoints/       step_<N>.zip (model + optimiser) and step_<N>.json (curriculum, RNG, counters)
+    RUN_DIR/model.zip          the final model (loads with stable_baselines3.PPO.load)
+    RUN_DIR/curve.png          the training curve
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demo_rl.config import to_dict
+from demo_rl.errors import ConfigError, ModelError
+from demo_rl.finetune.config import FinetuneConfig
+from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
+from demo_rl.runinfo import file_sha256, run_metadata, write_json
+
+
+def policy_kwargs(cfg: FinetuneConfig) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` for the shared actor-critic architecture (pretraining builds the same)."""
+    import torch as th
+
+    act = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[cfg.ppo.activation]
+    arch = list(cfg.ppo.net_arch)
+    return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": act, "log_std_init": cfg.ppo.log_std_init}
+
+
+def resolve_init(init: str | Path) -> Path:
+    """The policy zip of a pretrain run folder (``RUN_DIR/policy.zip`` or ``model.zip``) or a zip path."""
+    p = Path(init)
+    if p.is_dir():
+        for name in ("policy.zip", "model.zip"):
+            if (p / name).exists():
+                return p / name
+        raise ModelError(f"{p}: no policy.zip or model.zip in this run folder")
+    if not p.exists():
+        raise ModelError(f"{p}: no such policy file or run folder")
+    return p
+
+
+def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
+    ck = run_dir / "checkpoints"
+    if not ck.is_dir():
+        return None
+    steps = sorted(int(p.stem.split("_")[1]) for p in ck.glob("step_*.zip") if (ck / f"{p.stem}.json").exists())
+    if not steps:
+        return None
+    return ck / f"step_{steps[-1]}.zip", ck / f"step_{steps[-1]}.json"
+
+
+def build_model(cfg: FinetuneConfig, venv: Any, run_dir: Path, init_path: Path | None,
+                demos: tuple[np.ndarray, np.ndarray] | None) -> Any:
+    """A fresh :class:`DemoPPO`, optionally initialised from a pretrained policy."""
+    from demo_rl.finetune.ppo import DemoPPO
+
+    p = cfg.ppo
+    reg = cfg.regulariser
+    model = DemoPPO(
+        "MlpPolicy", venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,
+        learning_rate=p.learning_rate, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
+        ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, target_kl=p.target_kl,
+        policy_kwargs=policy_kwargs(cfg), seed=cfg.seed, verbose=0, tensorboard_log=str(run_dir / "tb"),
+        device="cpu", warmup_rollouts=cfg.warmup.rollouts, regulariser="none", reg_strength=reg.strength,
+        reg_fade_steps=reg.fade_steps, reg_batch_size=reg.batch_size,
+        demo_obs=None if demos is None else demos[0], demo_acts=None if demos is None else demos[1],
+    )
+    if init_path is not None:
+        load_pretrained_policy(model, init_path)
+    model.regulariser = reg.kind
+    if reg.kind == "kl":
+        model.snapshot_reference_policy()
+    return model
+
+
+def load_pretrained_policy(model: Any, path: Path) -> None:
+    """Copy the actor-critic weights of the SB3 zip at ``path`` into ``model.policy`` (shapes must match)."""
+    from stable_baselines3 import PPO
+
+    try:
+        src = PPO.load(path, device="cpu")
+    except Exception as exc:  # noqa: BLE001 - any unreadable zip is a user error here
+        raise ModelError(f"{path}: cannot load the pretrained policy ({type(exc).__name__}: {exc})") from None
+    if src.observation_space.shape != model.observation_space.shape:
+        raise ModelError(f"{path}: the policy observes {src.observation_space.shape}, the env "
+                         f"{model.observation_space.shape} (another vehicle or observation layout?)")
+    mine, theirs = model.policy.state_dict(), src.policy.state_dict()
+    for k, v in mine.items():
+        if k not in theirs or tuple(theirs[k].shape) != tuple(v.shape):
+            got = tuple(theirs[k].shape) if k in theirs else "missing"
+            raise ModelError(f"{path}: parameter {k} is {got}, expected {tuple(v.shape)} (net_arch differs)")
+    model.policy.load_state_dict(theirs)
+
+
+def _rng_state(venv: Any, wrappers: list[Any]) -> dict[str, Any]:
+    import torch as th
+
+    return {
+        "python": list(random.getstate()[1]),
+        "numpy": np.random.get_state()[1].tolist(),
+        "torch": th.get_rng_state().tolist(),
+        "envs": [w.unwrapped.np_random.bit_generator.state for w in wrappers],
+        "lesson_rngs": [w.rng.bit_generator.state for w in wrappers],
+    }
+
+
+def _restore_rng(state: dict[str, Any], wrappers: list[Any]) -> None:
+    import torch as th
+
+    th.set_rng_state(th.tensor(state["torch"], dtype=th.uint8))
+    np.random.set_state(("MT19937", np.array(state["numpy"], dtype=np.uint32), 624, 0, 0.0))
+    random.setstate((3, tuple(state["python"]), None))
+    for w, s, ls in zip(wrappers, state["envs"], state["lesson_rngs"], strict=True):
+        gen = np.random.Generator(np.random.PCG64())
+        gen.bit_generator.state = s
+        w.unwrapped._np_random = gen
+        lr = np.random.Generator(np.random.PCG64())
+        lr.bit_generator.state = ls
+        w.rng = lr
+
+
+def finetune(
+    cfg: FinetuneConfig,
+    curriculum: Curriculum,
+    out: str | Path,
+    *,
+    init: str | Path | None = None,
+    resume: bool = False,
+    demos: tuple[np.ndarray, np.ndarray] | None = None,
+    progress_bar: bool = True,
+    echo: Callable[[str], None] = print,
+) -> Path:
+    """Train (or continue training) and return the path of the final model."""
+    import torch as th
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.finetune.callbacks import CheckpointCallback, CurriculumCallback, ProgressCallback
+    from demo_rl.finetune.vec import make_env_fns
+
+    run_dir = Path(out)
+    if cfg.regulariser.kind == "bc" and demos is None:
+        raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
+    if cfg.regulariser.kind != "none" and init is None and cfg.regulariser.kind == "kl":
+        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
+    latest = _latest_checkpoint(run_dir) if resume else None
+    if resume and latest is None:
+        raise ConfigError(f"{run_dir}: nothing to resume (no checkpoints/step_*.zip with its .json)")
+    if not resume and (run_dir / "progress.csv").exists():
+        raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    th.set_num_threads(cfg.ppo.torch_threads)
+    init_path = resolve_init(init) if init is not None else None
+
+    tracker = CurriculumTracker(curriculum)
+    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, {"lidar": cfg.lidar})
+    venv = DummyVecEnv(fns)
+    wrappers = list(venv.envs)
+
+    if latest is None:
+        resolved = {"finetune": to_dict(cfg), "curriculum": curriculum.to_dict(),
+                    "init": None if init_path is None else str(init_path)}
+        write_json(run_dir / "config.json", resolved)
+        write_json(run_dir / "meta.json", run_metadata(
+            seed=cfg.seed, env_seeds=[cfg.seed + i for i in range(cfg.ppo.n_envs)],
+            init_sha256=None if init_path is None else file_sha256(init_path)))
+        model = build_model(cfg, venv, run_dir, init_path, demos)
+        wall_offset = 0.0
+        reset = True
+    else:
+        from demo_rl.finetune.ppo import DemoPPO
+
+        zip_path, state_path = latest
+        state = json.loads(state_path.read_text())
+        model = DemoPPO.load(zip_path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        if demos is not None:
+            model._demo_obs = th.as_tensor(demos[0], dtype=th.float32)
+            model._demo_acts = th.as_tensor(demos[1], dtype=th.float32)
+        if model.regulariser == "kl" and init_path is not None:
+            ref = build_model(cfg, venv, run_dir, init_path, None)
+            model._reference_policy = ref.policy
+            for p_ in model._reference_policy.parameters():
+                p_.requires_grad_(False)
+        tracker.state = CurriculumState.from_dict(state["curriculum"])
+        _restore_rng(state["rng"], wrappers)
+        venv._reset_seeds()
+        model._last_obs = venv.reset()
+        model._last_episode_starts = np.ones((venv.num_envs,), dtype=bool)
+        wall_offset = float(state.get("wall_s", 0.0))
+        reset = False
+        echo(f"resuming {run_dir} from step {model.num_timesteps} (lesson {tracker.lesson.name})")
+
+    t_start = time.perf_counter()
+
+    def save_checkpoint() -> None:
+        ck = run_dir / "checkpoints"
+        ck.mkdir(exist_ok=True)
+        n = model.num_timesteps
+        model.save(ck / f"step_{n}.zip")
+        write_json(ck / f"step_{n}.json", {"steps": n, "curriculum": tracker.state.to_dict(),
+                                            "rng": _rng_state(venv, wrappers),
+                                            "wall_s": wall_offset + time.perf_counter() - t_start})
+
+    cur_cb = CurriculumCallback(tracker, echo=echo)
+    callbacks = CallbackList([
+        cur_cb,
+        ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
+        CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
+    ])
+    remaining = cfg.steps - model.num_timesteps
+    if remaining > 0:
+        model.learn(total_timesteps=remaining if reset else remaining, callback=callbacks,
+                    reset_num_timesteps=reset, tb_log_name="ppo", progress_bar=False)
+    save_checkpoint()
+    final = run_dir / "model.zip"
+    model.save(final)
+    write_json(run_dir / "curriculum_history.json", tracker.state.history)
+    try:
+        from demo_rl.finetune.curve import plot_progress
+
+        plot_progress(run_dir / "progress.csv", run_dir / "curve.png")
+    except Exception as exc:  # noqa: BLE001 - a missing plot must not lose a trained model
+        echo(f"warning: could not draw the training curve ({exc})")
+    venv.close()
+    return final
+
+
+__all__ = ["finetune", "policy_kwargs", "resolve_init"]

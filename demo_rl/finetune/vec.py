@@ -1,0 +1,67 @@
+"""Building the vectorised training envs: one process, many envs, lessons applied per episode."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv, MazeEnv
+from demo_rl.finetune.curriculum import CurriculumTracker
+
+
+class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
+    """Applies the curriculum's lesson at every reset and tags the episode's infos with it.
+
+    The tracker is shared by all envs of the process (DummyVecEnv), so a promotion takes effect at each env's
+    next reset. ``info["lesson"]`` names the lesson the episode was played on; ``info["episode_return"]`` is the
+    undiscounted return at the episode's end.
+    """
+
+    def __init__(self, env: MazeEnv, tracker: CurriculumTracker, rng: np.random.Generator) -> None:
+        super().__init__(env)
+        self.tracker = tracker
+        self.rng = rng
+        self.lesson_index = 0
+        self._return = 0.0
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        self.lesson_index = self.tracker.sample_lesson(self.rng)
+        lesson = self.tracker.curriculum.lessons[self.lesson_index]
+        base: MazeEnv = self.env.unwrapped  # type: ignore[assignment]
+        base.set_task(**lesson.task(base.config.generator))
+        self._return = 0.0
+        obs, info = self.env.reset(**kwargs)
+        info["lesson"] = self.lesson_index
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, r, te, tr, info = self.env.step(action)
+        self._return += float(r)
+        info["lesson"] = self.lesson_index
+        if te or tr:
+            info["episode_return"] = self._return
+        return obs, float(r), te, tr, info
+
+
+def env_class(vehicle: str) -> type[MazeEnv]:
+    """The env class of ``vehicle``."""
+    return CarMazeEnv if vehicle == "car" else DroneMazeEnv
+
+
+def make_env_fns(vehicle: str, n: int, tracker: CurriculumTracker, seed: int, env_kwargs: dict[str, Any] | None = None
+                 ) -> list[Callable[[], gym.Env]]:
+    """Constructors of ``n`` lesson-wrapped envs; env ``i`` draws maps from ``seed * 1000 + i``."""
+    cls = env_class(vehicle)
+    kwargs = dict(env_kwargs or {})
+
+    def make(i: int) -> Callable[[], gym.Env]:
+        def _init() -> gym.Env:
+            env = cls(map=None, **kwargs)
+            return LessonWrapper(env, tracker, np.random.default_rng([seed, i, 7]))
+
+        return _init
+
+    return [make(i) for i in range(n)]
