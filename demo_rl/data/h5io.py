@@ -85,16 +85,16 @@ def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -
     if name in f:
         del f[name]
     g = f.create_group(name)
-    g.create_dataset("observations", data=ep.observations)
-    g.create_dataset("actions", data=ep.actions)
-    g.create_dataset("rewards", data=np.asarray(ep.rewards, dtype=np.float64))
-    g.create_dataset("terminations", data=np.asarray(ep.terminations, dtype=bool))
-    g.create_dataset("truncations", data=np.asarray(ep.truncations, dtype=bool))
+    _put(g, "observations", ep.observations)
+    _put(g, "actions", ep.actions)
+    _put(g, "rewards", np.asarray(ep.rewards, dtype=np.float64))
+    _put(g, "terminations", np.asarray(ep.terminations, dtype=bool))
+    _put(g, "truncations", np.asarray(ep.truncations, dtype=bool))
     infos = g.create_group("infos")
     for key, arr in ep.infos.items():
-        infos.create_dataset(key, data=np.asarray(arr, dtype=np.float64))
+        _put(infos, key, np.asarray(arr, dtype=np.float64))
     if ep.key_states is not None:
-        g.create_dataset("key_states", data=np.asarray(ep.key_states, dtype=np.uint8))
+        _put(g, "key_states", np.asarray(ep.key_states, dtype=np.uint8))
     attrs: dict[str, Any] = {
         "id": index,
         "total_steps": ep.num_steps,
@@ -112,6 +112,11 @@ def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -
         attrs["difficulty"] = float(ep.difficulty)
     g.attrs.update(attrs)
     g.attrs[COMPLETE_ATTR] = True
+
+
+def _put(g: h5py.Group, name: str, data: np.ndarray) -> None:
+    """Write a dataset with a Fletcher-32 checksum, so damaged bytes are detected when it is read."""
+    g.create_dataset(name, data=data, fletcher32=True, chunks=data.shape if data.size else None)
 
 
 def read_metadata(f: h5py.File, where: str) -> DemoMetadata:

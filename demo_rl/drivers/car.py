@@ -219,17 +219,30 @@ class HeuristicCarDriver(PathFollower):
         c = self.config
         self.mode_time += self.dt
         alpha = self._bearing(pos, h, self._rev_target)
-        steer = float(np.clip(alpha / math.radians(15), -1.0, 1.0))
+        desired = float(np.clip(alpha / math.radians(15), -1.0, 1.0))
         backed = float(np.hypot(*(pos - self._rev_start)))
-        rear_blocked = self._sweep(pos, h, steer, -1.0, max(1.0, -vf * 0.6 + 0.8)) < c.margin
         fwd_steer = self._pursuit(pos, h, self._rev_target)
-        forward_clear = abs(alpha) < math.radians(100) and self._sweep(pos, h, fwd_steer, 1.0, 3.0) >= c.margin
-        if (backed > 1.0 and forward_clear) or (self.mode_time > 0.3 and rear_blocked) or self.mode_time > c.reverse_time:
+        forward_clear = abs(alpha) < math.radians(100) and self._ok(self._sweep(pos, h, fwd_steer, 1.0, 3.0), pos, h)
+        steer = None
+        if not (backed > 1.0 and forward_clear) and self.mode_time <= c.reverse_time:
+            reach = max(1.0, -vf * 0.6 + 0.8)
+            for cand in sorted({desired, -1.0, -0.5, 0.0, 0.5, 1.0}, key=lambda x: abs(x - desired)):
+                if self._ok(self._sweep(pos, h, cand, -1.0, reach), pos, h):
+                    steer = cand
+                    break
+        if steer is None:
             self.mode = "drive"
             self.stuck = 0.0
             return None
         throttle = -1.0 if vf > -c.reverse_speed else 0.0
         return np.array([throttle, steer], dtype=np.float32)
+
+    def _ok(self, sweep_clearance: float, pos: FloatArray, h: float) -> bool:
+        """A sweep is acceptable when it keeps the margin, or, already closer, moves no closer to anything."""
+        if sweep_clearance >= self.config.margin:
+            return True
+        here = self._sweep(pos, h, 0.0, 1.0, 1e-3)
+        return sweep_clearance > 0.03 and sweep_clearance >= here - 0.005
 
     def _arc_end(self, pos: FloatArray, h: float, steer: float, distance: float) -> FloatArray:
         poses = self._arc(pos, h, steer, distance, 2)

@@ -1,63 +1,76 @@
-"""A signed distance field of a maze on a grid, for the heuristic drivers' clearance queries.
+"""Exact signed distances to a maze's walls and obstacles, for the heuristic drivers' clearance queries.
 
-The arena walls and the map's obstacles are rasterised (PIL) onto a square grid and turned into a signed
-Euclidean distance (scipy's exact EDT): positive in free space, negative inside obstacles, in metres. Queries
-interpolate bilinearly. The error against the exact polygon distance is below one cell (0.1 m by default).
-Obstacles the driver discovers later (lidar hits the map does not explain) are kept as points and folded into
-the queries by brute force (there are few).
+One compiled kernel answers "how far is this point from the nearest wall or obstacle edge" for many points at
+once: positive in free space, negative inside an obstacle or outside the arena, in metres. Obstacles whose
+bounding box is further than the best distance found so far are skipped, so a query costs about the number of
+obstacles nearby. Obstacles the driver discovers on the way (lidar hits the map does not explain) are kept as
+points and folded into :meth:`DistanceField.distance` by brute force (there are few).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
-from PIL import Image, ImageDraw
-from scipy import ndimage
 
 from demo_rl.geometry import FloatArray
 from demo_rl.maps.model import MazeMap
+from demo_rl.planning.kernels import _point_segment_dist2
+from demo_rl.planning.planner import ObstacleArrays
 
-DEFAULT_RESOLUTION = 0.1
-"""Grid cell size (m)."""
-MAX_CELLS_PER_SIDE = 1600
-"""The cell size grows for big maps so that no side has more cells than this."""
-PAD_CELLS = 3
-"""Occupied cells around the arena (the walls)."""
+
+@numba.njit(cache=True, nogil=True)
+def signed_distances(
+    points: np.ndarray,
+    width: float,
+    height: float,
+    edge_a: np.ndarray,
+    edge_b: np.ndarray,
+    poly_start: np.ndarray,
+    poly_box: np.ndarray,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Signed distance of each point to the arena border and the polygons (negative inside or outside)."""
+    n = points.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        px, py = points[i, 0], points[i, 1]
+        best = min(px, py, width - px, height - py)
+        if best <= 0.0:
+            out[i] = best
+            continue
+        sign = 1.0
+        for p in range(poly_box.shape[0]):
+            bx = max(poly_box[p, 0] - px, 0.0, px - poly_box[p, 2])
+            by = max(poly_box[p, 1] - py, 0.0, py - poly_box[p, 3])
+            if bx * bx + by * by >= best * best:
+                continue
+            d2 = np.inf
+            inside = False
+            for e in range(poly_start[p], poly_start[p + 1]):
+                ax, ay = edge_a[e, 0], edge_a[e, 1]
+                cx, cy = edge_b[e, 0], edge_b[e, 1]
+                d2 = min(d2, _point_segment_dist2(px, py, ax, ay, cx, cy))
+                if (ay > py) != (cy > py) and px < (cx - ax) * (py - ay) / (cy - ay) + ax:
+                    inside = not inside
+            if inside:
+                best, sign = math.sqrt(d2), -1.0
+                break
+            best = min(best, math.sqrt(d2))
+        out[i] = sign * best
+    return out
 
 
 class DistanceField:
-    """Signed distance (m) to the nearest wall or obstacle, sampled on a grid.
+    """Signed distance (m) to the nearest wall or obstacle of a map, plus obstacle points found later.
 
     Args:
-        maze_map: the map whose arena border and obstacles are rasterised.
-        resolution: cell size (m); grown for big maps (see :data:`MAX_CELLS_PER_SIDE`).
-        extra_obstacles: more polygons to rasterise (e.g. obstacles found on the way).
+        maze_map: the map (arena border and obstacles).
     """
 
-    def __init__(
-        self, maze_map: MazeMap, resolution: float = DEFAULT_RESOLUTION, extra_obstacles: tuple[FloatArray, ...] = ()
-    ) -> None:
-        w, h = maze_map.size
-        res = max(resolution, max(w, h) / MAX_CELLS_PER_SIDE)
-        nx = math.ceil(w / res) + 2 * PAD_CELLS
-        ny = math.ceil(h / res) + 2 * PAD_CELLS
-        img = Image.new("L", (nx, ny), 0)
-        draw = ImageDraw.Draw(img)
-        for poly in (*maze_map.obstacles, *extra_obstacles):
-            draw.polygon([(x / res + PAD_CELLS - 0.5, y / res + PAD_CELLS - 0.5) for x, y in poly], fill=1)
-        occupied = np.asarray(img, dtype=bool).copy()
-        # Cells whose centre lies outside the arena are wall.
-        xs = (np.arange(nx) - PAD_CELLS + 0.5) * res
-        ys = (np.arange(ny) - PAD_CELLS + 0.5) * res
-        occupied[:, (xs <= 0.0) | (xs >= w)] = True
-        occupied[(ys <= 0.0) | (ys >= h), :] = True
-        outside = ndimage.distance_transform_edt(~occupied)
-        inside = ndimage.distance_transform_edt(occupied)
-        self.values: FloatArray = np.where(occupied, -(inside - 0.5), outside - 0.5) * res
-        self.resolution = res
-        self.size = (float(w), float(h))
-        self._origin = -PAD_CELLS * res + 0.5 * res  # coordinate of cell centre 0
+    def __init__(self, maze_map: MazeMap) -> None:
+        self.size = (float(maze_map.size[0]), float(maze_map.size[1]))
+        self._arrays = ObstacleArrays.from_polygons(list(maze_map.obstacles))
         self._points = np.zeros((0, 2))
         self._point_keys: set[tuple[int, int]] = set()
 
@@ -68,10 +81,10 @@ class DistanceField:
         return self._points
 
     def add_points(self, points: FloatArray, spacing: float = 0.25) -> int:
-        """Remember obstacle points (deduplicated on a ``spacing`` grid); returns how many were new."""
+        """Remember obstacle points (one per ``spacing`` grid cell); returns how many were new."""
         new = []
         for p in np.asarray(points, dtype=np.float64).reshape(-1, 2):
-            key = (int(math.floor(p[0] / spacing)), int(math.floor(p[1] / spacing)))
+            key = (math.floor(p[0] / spacing), math.floor(p[1] / spacing))
             if key not in self._point_keys:
                 self._point_keys.add(key)
                 new.append(p)
@@ -82,20 +95,10 @@ class DistanceField:
     # --------------------------------------------------------------------------------------------- queries
     def static_distance(self, points: FloatArray) -> FloatArray:
         """Signed distance (m) of ``points`` (``(n, 2)``) to the map's walls and obstacles only."""
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        g = (p - self._origin) / self.resolution
-        ny, nx = self.values.shape
-        gx = np.clip(g[:, 0], 0.0, nx - 1.000001)
-        gy = np.clip(g[:, 1], 0.0, ny - 1.000001)
-        ix, iy = gx.astype(np.int64), gy.astype(np.int64)
-        fx, fy = gx - ix, gy - iy
-        v = self.values
-        top = v[iy, ix] * (1 - fx) + v[iy, ix + 1] * fx
-        bottom = v[iy + 1, ix] * (1 - fx) + v[iy + 1, ix + 1] * fx
-        d = top * (1 - fy) + bottom * fy
-        # Beyond the grid: treat as wall.
-        out = (g[:, 0] < 0) | (g[:, 1] < 0) | (g[:, 0] > nx - 1) | (g[:, 1] > ny - 1)
-        return np.where(out, -1.0, d)
+        p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        a = self._arrays
+        return np.asarray(signed_distances(p, self.size[0], self.size[1], a.edge_a, a.edge_b, a.poly_start,
+                                           a.poly_box))
 
     def distance(self, points: FloatArray) -> FloatArray:
         """Signed distance (m) of ``points`` to the nearest wall, obstacle or discovered obstacle point."""

@@ -62,13 +62,14 @@ def corridor(
     """How far (m) each point may move along ``-normal`` and ``+normal`` keeping ``clearance``.
 
     The free interval is the one containing the point itself (the march stops at the first blocked sample), so a
-    point never jumps over an obstacle; a point already closer than ``clearance`` may only move away.
+    point never jumps over an obstacle; a point already closer than ``clearance`` may not get any closer.
     """
     ts = np.arange(step, reach + 1e-9, step)
+    need = np.minimum(clearance, field.distance(points) - 1e-3)[:, None]
     bounds = []
     for sign in (1.0, -1.0):
         q = points[:, None, :] + sign * ts[None, :, None] * normals[:, None, :]
-        ok = field.distance(q.reshape(-1, 2)).reshape(len(points), len(ts)) >= clearance
+        ok = field.distance(q.reshape(-1, 2)).reshape(len(points), len(ts)) >= need
         blocked = ~ok
         first = np.where(blocked.any(axis=1), blocked.argmax(axis=1), len(ts))
         room = np.where(first > 0, ts[np.maximum(first - 1, 0)], 0.0)

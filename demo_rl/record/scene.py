@@ -33,7 +33,7 @@ FLOOR = (236, 236, 228)
 OBSTACLE = (72, 74, 86)
 UNEXPECTED = (214, 128, 44)
 CHECKPOINT = (226, 82, 184)
-CHECKPOINT_DONE = (228, 206, 222)
+CHECKPOINT_DONE = (186, 168, 180)
 PATH = (236, 150, 210)
 GOAL = (46, 170, 84)
 START = (90, 140, 230)
@@ -164,8 +164,9 @@ def apply_camera(client: viser.ClientHandle, pose: CameraPose) -> None:
     with client.atomic():
         client.camera.fov = pose.fov
         client.camera.up_direction = pose.up
-        client.camera.look_at = pose.look_at
+        # The position setter drags look_at along by the same offset, so set look_at last.
         client.camera.position = pose.position
+        client.camera.look_at = pose.look_at
 
 
 def set_initial_camera(server: viser.ViserServer, pose: CameraPose) -> None:
@@ -198,6 +199,8 @@ class MazeScene:
         self._show_lidar = show_lidar
         self._arena = (1.0, 1.0)
         self._scene.set_up_direction("+z")
+        # No image-based lighting: it washes the flat top-down colours out; the default lights remain.
+        self._scene.configure_environment_map(None)
 
     @property
     def arena_size(self) -> tuple[float, float]:
@@ -255,14 +258,26 @@ class MazeScene:
         verts, faces = extrude([*border_walls(w, h), *m.obstacles], OBSTACLE_HEIGHT)
         nodes.append(
             sc.add_mesh_simple(
-                "/maze/obstacles", verts, faces, color=OBSTACLE, flat_shading=True, side="double"
+                "/maze/obstacles",
+                verts,
+                faces,
+                color=OBSTACLE,
+                flat_shading=True,
+                side="double",
+                cast_shadow=False,
             )
         )
         if len(env.unexpected):
             verts, faces = extrude(list(env.unexpected), OBSTACLE_HEIGHT)
             nodes.append(
                 sc.add_mesh_simple(
-                    "/maze/unexpected", verts, faces, color=UNEXPECTED, flat_shading=True, side="double"
+                    "/maze/unexpected",
+                    verts,
+                    faces,
+                    color=UNEXPECTED,
+                    flat_shading=True,
+                    side="double",
+                    cast_shadow=False,
                 )
             )
         gv, gf = disc(float(m.goal_radius), 48)
@@ -328,7 +343,9 @@ class MazeScene:
         if hasattr(shape, "get_vertices"):
             local = np.array([(v.x, v.y) for v in shape.get_vertices()], dtype=np.float64)
             verts, faces = extrude([local], CAR_HEIGHT)
-            sc.add_mesh_simple("/vehicle/body", verts, faces, color=VEHICLE, flat_shading=True)
+            sc.add_mesh_simple(
+                "/vehicle/body", verts, faces, color=VEHICLE, flat_shading=True, cast_shadow=False
+            )
             front = float(local[:, 0].max())
             half_w = float(local[:, 1].max())
             nose = np.array(

@@ -1,0 +1,46 @@
+"""``demo-rl pretrain``: behaviour cloning or GAIL from demo files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``pretrain`` command to ``app``."""
+
+    @app.command("pretrain")
+    def pretrain_cmd(
+        demos: Annotated[list[Path], typer.Option("--demos", help="Demo HDF5 files (repeat or list).")],
+        out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
+        method: Annotated[str, typer.Option(help="bc, gail or bc+gail.")] = "bc",
+        vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+        config: Annotated[Path | None, typer.Option(help="PretrainConfig YAML (e.g. pipelines/pretrain/bc.yaml).")] = None,
+        seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
+        gail_steps: Annotated[int | None, typer.Option("--gail-steps", help="GAIL generator env steps.")] = None,
+        progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
+    ) -> None:
+        """Pretrain a policy from demonstrations with BC, GAIL or BC then GAIL."""
+        import dataclasses
+
+        from demo_rl.config import from_dict, load_yaml
+        from demo_rl.errors import ConfigError
+        from demo_rl.pretrain.config import PretrainConfig
+        from demo_rl.pretrain.run import pretrain
+        from demo_rl.vehicles import spec_for
+
+        spec_for(vehicle)
+        if method not in ("bc", "gail", "bc+gail"):
+            raise ConfigError(f"--method must be bc, gail or bc+gail, got {method!r}")
+        raw = load_yaml(config) if config is not None else {}
+        cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
+        changes: dict[str, object] = {"method": method, "vehicle": vehicle}
+        if seed is not None:
+            changes["seed"] = seed
+        if gail_steps is not None:
+            changes["gail"] = dataclasses.replace(cfg.gail, total_timesteps=gail_steps)
+        cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
+        path = pretrain(cfg, demos, out, progress_bar=progress, echo=typer.echo)
+        typer.echo(f"wrote {path}")

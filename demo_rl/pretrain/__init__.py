@@ -1,0 +1,2 @@
+"""Pretraining from demonstrations: behaviour cloning and GAIL (the ``imitation`` package) on the very
+PPO policy that ``demo-rl finetune`` continues."""

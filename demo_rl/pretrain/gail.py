@@ -1,0 +1,118 @@
+"""GAIL with imitation's ``GAIL`` trainer and a PPO generator of the fine-tuning architecture.
+
+Two reward modes:
+
+* ``gail`` — imitation's: the discriminator's reward replaces the environment's for the generator;
+* ``mixed`` — ML-Agents': environment reward + ``strength`` × GAIL reward normalised to unit variance by a
+  running estimate. imitation's ``NormalizedRewardNet`` would not help here: the generator sees the reward
+  through ``predict_processed`` of the *training* net, which is not normalised, so the mixing wrapper keeps its
+  own running statistics.
+
+The generator's learning rate is a constant: GAIL calls ``learn()`` once per round, so an SB3 schedule would be
+evaluated at progress 0 every time. The environment's own return is what is reported (Monitor sits inside the
+reward wrapper), never the mixed one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+from demo_rl.errors import ConfigError
+from demo_rl.pretrain.config import GAILConfig
+
+
+class MixedRewardVecEnvWrapper(RewardVecEnvWrapper):
+    """Env reward plus ``strength`` × the normalised discriminator reward."""
+
+    def __init__(self, venv: Any, reward_fn: Any, strength: float) -> None:
+        super().__init__(venv, reward_fn)
+        self.strength = float(strength)
+        self.rms = RunningMeanStd(shape=())
+
+    def step_wait(self) -> Any:
+        obs, gail_rews, dones, infos = super().step_wait()
+        env_rews = np.array([info["original_env_rew"] for info in infos], dtype=np.float64)
+        self.rms.update(np.asarray(gail_rews, dtype=np.float64))
+        norm = (gail_rews - self.rms.mean) / np.sqrt(self.rms.var + 1e-8)
+        for info, g in zip(infos, gail_rews, strict=True):
+            info["gail_rew"] = float(g)
+        return obs, env_rews + self.strength * norm, dones, infos
+
+
+def build_gail(
+    gen_algo: Any,
+    venv: Any,
+    demonstrations: Sequence[Any],
+    cfg: GAILConfig,
+    logger: Any = None,
+) -> Any:
+    """An imitation ``GAIL`` trainer around ``gen_algo`` (whose policy may already be BC-initialised)."""
+    from imitation.algorithms.adversarial.gail import GAIL
+    from imitation.rewards.reward_nets import BasicRewardNet
+    from imitation.util.networks import RunningNorm
+
+    n_transitions = sum(len(t.acts) for t in demonstrations)
+    if n_transitions < cfg.demo_batch_size:
+        raise ConfigError(
+            f"GAIL needs at least demo_batch_size = {cfg.demo_batch_size} demo transitions, the demos hold "
+            f"{n_transitions}; record more or lower gail.demo_batch_size"
+        )
+    reward_net = BasicRewardNet(venv.observation_space, venv.action_space, normalize_input_layer=RunningNorm)
+    trainer = GAIL(
+        demonstrations=list(demonstrations),
+        demo_batch_size=cfg.demo_batch_size,
+        gen_replay_buffer_capacity=gen_algo.n_steps * venv.num_envs * 2,
+        n_disc_updates_per_round=cfg.n_disc_updates_per_round,
+        venv=venv,
+        gen_algo=gen_algo,
+        reward_net=reward_net,
+        allow_variable_horizon=cfg.allow_variable_horizon,
+        disc_opt_kwargs={"lr": cfg.disc_learning_rate},
+        custom_logger=logger,
+    )
+    if cfg.reward == "mixed":
+        wrapped = MixedRewardVecEnvWrapper(trainer.venv_buffering, trainer.reward_train.predict_processed,
+                                           cfg.strength)
+        trainer.venv_wrapped = wrapped
+        trainer.venv_train = wrapped
+        trainer.gen_callback = wrapped.make_log_callback()
+        gen_algo.set_env(wrapped)
+    return trainer
+
+
+def train_gail(trainer: Any, total_timesteps: int, echo: Callable[[str], None] = print,
+               progress_bar: bool = True) -> dict[str, Any]:
+    """Run GAIL rounds; returns the generator's env-return history (from Monitor, not the GAIL reward)."""
+    rounds: list[dict[str, Any]] = []
+    gen = trainer.gen_algo
+
+    def env_return() -> float:
+        buf = gen.ep_info_buffer
+        return float(np.mean([e["r"] for e in buf])) if buf else float("nan")
+
+    n_rounds = max(1, total_timesteps // trainer.gen_train_timesteps)
+    bar: Any = None
+    if progress_bar:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_rounds, desc="GAIL rounds", unit="round", dynamic_ncols=True)
+    for r in range(n_rounds):
+        trainer.train_gen(trainer.gen_train_timesteps)
+        stats: dict[str, float] = {}
+        for _ in range(trainer.n_disc_updates_per_round):
+            stats = dict(trainer.train_disc())
+        rounds.append({"round": r + 1, "gen_steps": int(gen.num_timesteps), "env_return_mean": env_return(),
+                       "disc_loss": float(stats.get("disc_loss", float("nan"))),
+                       "disc_acc": float(stats.get("disc_acc", float("nan")))})
+        trainer.logger.dump(trainer._global_step)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"env return {rounds[-1]['env_return_mean']:.2f}")
+    if bar is not None:
+        bar.close()
+    return {"rounds": rounds}

@@ -1,0 +1,143 @@
+"""``pretrain()``: BC, GAIL or BC+GAIL from demo files into a run folder.
+
+Run folder::
+
+    RUN_DIR/policy.zip     SB3 PPO zip with the pretrained policy (PPO.load, finetune --init, evaluate --agent)
+    RUN_DIR/reward_net.pt  GAIL's discriminator reward net (gail methods; for fine-tuning with a GAIL reward)
+    RUN_DIR/config.json    the resolved PretrainConfig
+    RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment
+    RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, success on the validation maps
+    RUN_DIR/tb/            TensorBoard logs (imitation's logger)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demo_rl.config import to_dict
+from demo_rl.errors import ConfigError
+from demo_rl.pretrain.config import PretrainConfig
+from demo_rl.runinfo import file_sha256, run_metadata, write_json
+
+
+def make_model(cfg: PretrainConfig, venv: Any, tb_dir: Path | None = None) -> Any:
+    """The SB3 PPO model (architecture of fine-tuning) whose policy pretraining trains."""
+    from stable_baselines3 import PPO
+
+    from demo_rl.finetune.config import FinetuneConfig
+    from demo_rl.finetune.train import policy_kwargs
+
+    p = cfg.ppo
+    return PPO(
+        "MlpPolicy", venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,
+        learning_rate=p.learning_rate, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
+        ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm,
+        policy_kwargs=policy_kwargs(FinetuneConfig(ppo=p)), seed=cfg.seed, device="cpu", verbose=0,
+        tensorboard_log=None if tb_dir is None else str(tb_dir),
+    )
+
+
+def evaluate_on_maps(model: Any, vehicle: str, maps: Sequence[str], seed: int = 0) -> dict[str, Any]:
+    """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
+    from demo_rl.finetune.vec import env_class
+
+    cls = env_class(vehicle)
+    rows = []
+    for name in maps:
+        env = cls(map=name)
+        obs, _ = env.reset(seed=seed)
+        while True:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, te, tr, info = env.step(action)
+            if te or tr:
+                break
+        rows.append({"map": name, "success": bool(info["success"]),
+                     "time_s": float(info["time_s"]) if info["success"] else 150.0,
+                     "collisions": int(info["collisions"]), "checkpoints_passed": int(info["checkpoints_passed"]),
+                     "checkpoints_total": int(info["checkpoints_total"])})
+    return {"episodes": rows, "success_rate": float(np.mean([r["success"] for r in rows])) if rows else 0.0}
+
+
+def pretrain(
+    cfg: PretrainConfig,
+    demo_paths: Sequence[str | Path],
+    out: str | Path,
+    *,
+    progress_bar: bool = True,
+    echo: Callable[[str], None] = print,
+) -> Path:
+    """Pretrain a policy from ``demo_paths``; returns the path of ``policy.zip``."""
+    import torch as th
+    from imitation.util import logger as imit_logger
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.finetune.vec import env_class
+    from demo_rl.pretrain.bc import train_bc
+    from demo_rl.pretrain.dataset import load_checked, split_episodes
+    from demo_rl.pretrain.gail import build_gail, train_gail
+
+    run_dir = Path(out)
+    if (run_dir / "policy.zip").exists():
+        raise ConfigError(f"{run_dir} already holds a pretrained policy; choose another --out")
+    demos = load_checked(demo_paths, cfg.vehicle)
+    trajs = demos.to_trajectories()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    th.set_num_threads(cfg.ppo.torch_threads)
+    th.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    train_idx, val_idx = split_episodes(len(trajs), cfg.bc.validation_fraction, rng)
+    train_trajs = [trajs[i] for i in train_idx]
+    val_trajs = [trajs[i] for i in val_idx]
+    n_train = sum(len(t.acts) for t in train_trajs)
+    if cfg.method in ("bc", "bc+gail") and n_train < cfg.bc.batch_size:
+        raise ConfigError(
+            f"BC needs at least batch_size = {cfg.bc.batch_size} training transitions, the training episodes "
+            f"hold {n_train}; record more demos or lower bc.batch_size"
+        )
+    write_json(run_dir / "config.json", to_dict(cfg))
+    meta = run_metadata(
+        seed=cfg.seed, method=cfg.method,
+        demo_files=[{"path": str(p), "sha256": file_sha256(p)} for p in demo_paths],
+        episodes={"train": train_idx, "validation": val_idx},
+        gail_horizon=("variable (allow_variable_horizon=True)" if cfg.gail.allow_variable_horizon else "fixed")
+        if "gail" in cfg.method else None,
+        gail_reward=cfg.gail.reward if "gail" in cfg.method else None,
+    )
+    write_json(run_dir / "meta.json", meta)
+    logger = imit_logger.configure(str(run_dir / "tb"), ["tensorboard", "csv"])
+
+    cls = env_class(cfg.vehicle)
+    n_envs = cfg.ppo.n_envs if "gail" in cfg.method else 1
+
+    def make(i: int) -> Callable[[], Any]:
+        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty))
+
+    venv = DummyVecEnv([make(i) for i in range(n_envs)])
+    venv.seed(cfg.seed)
+    model = make_model(cfg, venv)
+    metrics: dict[str, Any] = {"method": cfg.method}
+    if cfg.method in ("bc", "bc+gail"):
+        metrics["bc"] = train_bc(model.policy, venv.observation_space, venv.action_space, train_trajs, val_trajs,
+                                 cfg.bc, rng, logger=logger, echo=echo, progress_bar=progress_bar)
+        b = metrics["bc"]
+        echo(f"BC: validation NLL {b['initial']['validation']['neglogp']:.3f} → {b['final']['validation']['neglogp']:.3f}, "
+             f"action MSE {b['initial']['validation']['action_mse']:.3f} → {b['final']['validation']['action_mse']:.3f} "
+             f"(best epoch {b['best_epoch']}, std set to {cfg.bc.post_bc_std})")
+    if cfg.method in ("gail", "bc+gail"):
+        trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
+        metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)
+        th.save(trainer.reward_train, run_dir / "reward_net.pt")
+    policy_path = run_dir / "policy.zip"
+    model.save(policy_path)
+    metrics["validation_maps"] = evaluate_on_maps(model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed)
+    write_json(run_dir / "metrics.json", metrics)
+    v = metrics["validation_maps"]
+    echo("validation maps: " + ", ".join(
+        f"{r['map']} {'%.1f s' % r['time_s'] if r['success'] else 'DNF'}" for r in v["episodes"]))
+    venv.close()
+    return policy_path

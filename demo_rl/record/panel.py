@@ -1,0 +1,221 @@
+"""The recording page's side panel: one per browser tab, with the HUD, the controls and the tab's role.
+
+Each viser client gets its own :class:`ClientPanel` (built by the loop thread when the tab connects), so a
+watching tab shows "watching" and has its controls disabled while the driving tab controls the session. The
+widgets' callbacks only submit :class:`~demo_rl.record.commands.Command` objects; the loop applies them and
+calls :meth:`ClientPanel.update` every tick with a :class:`HudView`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import viser
+
+from demo_rl.record import commands as cmd
+from demo_rl.record.commands import Command
+from demo_rl.record.keyproto import Role
+
+KEY_HELP = (
+    "**Keys** (click the 3D view first): **W/↑** throttle · **S/↓** brake/reverse · **A/←**, **D/→** steer "
+    "(drone: the four directions) · **R** start/stop recording · **X** or **Backspace** discard and restart "
+    "the episode · **N** new map"
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class HudView:
+    """What the HUD shows, one snapshot per tick."""
+
+    recording: bool
+    """Whether episodes are being written."""
+    paused: bool
+    """No tab drives, so the simulation is paused."""
+    speed: float
+    """Vehicle speed (m/s)."""
+    time_s: float
+    """Simulated time of the episode (s)."""
+    checkpoints_passed: int
+    """Checkpoints passed so far."""
+    checkpoints_total: int
+    """Checkpoints of the episode."""
+    collisions: int
+    """Crashes so far."""
+    saved_session: int
+    """Episodes written in this session."""
+    saved_file: int
+    """Episodes in the file."""
+    map_label: str
+    """The map shown (built-in name, file name or random map name)."""
+    difficulty: float | None
+    """Difficulty of the random map, ``None`` for a fixed map."""
+    participant: str
+    """Name stored with the next episode."""
+    loop_hz: float
+    """Achieved loop rate (Hz)."""
+    max_episodes: int | None = None
+    """The session's episode limit, if any."""
+    time_left_s: float | None = None
+    """Wall seconds left before the session's time limit, if any."""
+    finished: str | None = None
+    """Why the session ended; ``None`` while it runs."""
+
+
+def format_role(role: Role | str) -> str:
+    """The one-line role banner of a tab (markdown)."""
+    if role == "driver":
+        return "🟢 **You drive** from this tab"
+    if role == "watcher":
+        return "👁 **Watching** — another tab drives (press *Drive from this tab* to take over)"
+    return "⏳ Connecting the keyboard…"
+
+
+def format_hud(view: HudView) -> str:
+    """The HUD as markdown."""
+    if view.finished is not None:
+        head = f"### ■ Session ended ({view.finished})"
+    elif view.recording:
+        head = "### 🔴 Recording"
+    else:
+        head = "### ⚪ Not recording"
+    if view.paused and view.finished is None:
+        head += " · paused, no tab drives"
+    saved = f"{view.saved_session}" + (f" / {view.max_episodes}" if view.max_episodes else "")
+    map_text = view.map_label + (f" (difficulty {view.difficulty:.2f})" if view.difficulty is not None else "")
+    rows = [
+        ("Speed", f"{view.speed:5.1f} m/s"),
+        ("Time", f"{view.time_s:5.1f} s"),
+        ("Checkpoints", f"{view.checkpoints_passed} / {view.checkpoints_total}"),
+        ("Collisions", f"{view.collisions}"),
+        ("Saved this session", saved),
+        ("Episodes in file", f"{view.saved_file}"),
+        ("Map", map_text),
+        ("Participant", view.participant or "—"),
+        ("Loop", f"{view.loop_hz:.1f} Hz"),
+    ]
+    if view.time_left_s is not None:
+        rows.append(("Time left", f"{max(0.0, view.time_left_s):.0f} s"))
+    table = "\n".join(f"| {k} | {v} |" for k, v in rows)
+    return f"{head}\n\n| | |\n|:--|--:|\n{table}\n"
+
+
+@dataclasses.dataclass(frozen=True)
+class PanelSettings:
+    """The session settings every panel shows (the driver's edits, echoed to the watchers)."""
+
+    map_label: str
+    difficulty: float
+    participant: str
+    show_lidar: bool
+
+
+class ClientPanel:
+    """The side panel of one browser tab."""
+
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        submit: Callable[[Command], None],
+        map_labels: Sequence[str],
+        settings: PanelSettings,
+    ) -> None:
+        """Build the panel in the tab's GUI.
+
+        Args:
+            client: The tab's viser client.
+            submit: Puts a command in the loop's queue (thread-safe).
+            map_labels: Choices of the map dropdown.
+            settings: Initial values of the inputs.
+        """
+        self.client = client
+        self.client_id = client.client_id
+        self._submit = submit
+        self._role: str | None = None
+        self._recording: bool | None = None
+        self._finished = False
+        self._hud_text = ""
+        gui = client.gui
+        self.role_md = gui.add_markdown(format_role("offline"), order=0)
+        self.hud_md = gui.add_markdown("", order=1)
+        self.record_button = gui.add_button("Start recording (R)", color="red", icon=None, order=2)
+        self.discard_button = gui.add_button("Discard & restart episode (X)", order=3)
+        self.take_button = gui.add_button("Drive from this tab", color="blue", order=4, visible=False)
+        with gui.add_folder("Task", order=5):
+            self.map_dropdown = gui.add_dropdown("Map", tuple(map_labels), initial_value=settings.map_label)
+            self.difficulty_slider = gui.add_slider(
+                "Difficulty", min=0.0, max=1.0, step=0.05, initial_value=settings.difficulty
+            )
+            self.new_map_button = gui.add_button("New map (N)")
+        with gui.add_folder("Session", order=6):
+            self.participant_text = gui.add_text("Participant", initial_value=settings.participant)
+            self.lidar_checkbox = gui.add_checkbox("Show lidar", initial_value=settings.show_lidar)
+        self.help_md = gui.add_markdown(KEY_HELP, order=7)
+        self._controls: tuple[Any, ...] = (
+            self.record_button,
+            self.discard_button,
+            self.map_dropdown,
+            self.difficulty_slider,
+            self.new_map_button,
+            self.participant_text,
+        )
+        self._wire()
+
+    def _wire(self) -> None:
+        def on_click(kind: str) -> Callable[[viser.GuiEvent[Any]], None]:
+            def callback(event: viser.GuiEvent[Any]) -> None:
+                if event.client_id is not None:
+                    self._submit(Command(kind, client_id=event.client_id))
+
+            return callback
+
+        def on_value(kind: str) -> Callable[[viser.GuiEvent[Any]], None]:
+            def callback(event: viser.GuiEvent[Any]) -> None:
+                if event.client_id is not None:  # None: set from Python (an echo of the loop's own update)
+                    self._submit(Command(kind, event.target.value, client_id=event.client_id))
+
+            return callback
+
+        self.record_button.on_click(on_click(cmd.TOGGLE_RECORDING))
+        self.discard_button.on_click(on_click(cmd.DISCARD_EPISODE))
+        self.new_map_button.on_click(on_click(cmd.NEW_MAP))
+        self.take_button.on_click(on_click(cmd.TAKE_CONTROL))
+        self.map_dropdown.on_update(on_value(cmd.SET_MAP))
+        self.difficulty_slider.on_update(on_value(cmd.SET_DIFFICULTY))
+        self.participant_text.on_update(on_value(cmd.SET_PARTICIPANT))
+        self.lidar_checkbox.on_update(on_value(cmd.SET_LIDAR))
+
+    def update(self, view: HudView, role: Role | str, settings: PanelSettings | None = None) -> None:
+        """Refresh the HUD, the role banner and the enabled state of the controls (loop thread).
+
+        Args:
+            view: The session's state.
+            role: This tab's role.
+            settings: When given, shown in the inputs (pass it to watching tabs only, so that the driver's
+                own typing is never overwritten).
+        """
+        text = format_hud(view)
+        if text != self._hud_text:
+            self.hud_md.content = text
+            self._hud_text = text
+        finished = view.finished is not None
+        if role != self._role or finished != self._finished:
+            self.role_md.content = format_role(role) if not finished else "Recording finished; close this tab."
+            locked = role != "driver" or finished
+            for control in self._controls:
+                control.disabled = locked
+            self.take_button.visible = role == "watcher" and not finished
+            self._role, self._finished = str(role), finished
+        if view.recording != self._recording:
+            self.record_button.label = "Stop recording (R)" if view.recording else "Start recording (R)"
+            self.record_button.color = "gray" if view.recording else "red"
+            self._recording = view.recording
+        if settings is not None:
+            self.map_dropdown.value = settings.map_label
+            self.difficulty_slider.value = settings.difficulty
+            self.participant_text.value = settings.participant
+
+    def set_lidar(self, value: bool) -> None:
+        """Show the lidar checkbox's shared value."""
+        self.lidar_checkbox.value = value

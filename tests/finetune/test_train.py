@@ -1,0 +1,116 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+
+from demo_rl.errors import ConfigError, ModelError
+from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig, WarmupConfig
+from demo_rl.finetune.curriculum import Completion, Curriculum, Lesson
+from demo_rl.finetune.train import finetune
+
+TINY = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(32, 32))
+
+
+def _cfg(**kw: object) -> FinetuneConfig:
+    base = {"steps": 512, "seed": 3, "ppo": TINY, "checkpoint_every": 256}
+    base.update(kw)
+    return FinetuneConfig(**base)  # type: ignore[arg-type]
+
+
+def _cur() -> Curriculum:
+    comp = Completion(threshold=0.5, min_lesson_length=1)
+    return Curriculum(lessons=(Lesson("a", 0.0, completion=comp), Lesson("b", 0.5)))
+
+
+def test_from_scratch_writes_the_run_folder(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    final = finetune(_cfg(), _cur(), out, progress_bar=False, echo=lambda s: None)
+    assert final == out / "model.zip" and final.exists()
+    for name in ("config.json", "meta.json", "progress.csv", "progress.jsonl", "curve.png"):
+        assert (out / name).exists(), name
+    rows = (out / "progress.csv").read_text().splitlines()
+    assert rows[0].startswith("steps,episodes,lesson") and len(rows) == 1 + 4
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["seed"] == 3 and "torch" in meta["versions"]
+    from stable_baselines3 import PPO
+
+    PPO.load(final)  # the final model is a plain SB3 PPO zip
+    with pytest.raises(ConfigError, match="already holds a run"):
+        finetune(_cfg(), _cur(), out, progress_bar=False, echo=lambda s: None)
+
+
+def test_same_seed_same_run(tmp_path: Path) -> None:
+    finetune(_cfg(), _cur(), tmp_path / "a", progress_bar=False, echo=lambda s: None)
+    finetune(_cfg(), _cur(), tmp_path / "b", progress_bar=False, echo=lambda s: None)
+    from stable_baselines3 import PPO
+
+    pa, pb = PPO.load(tmp_path / "a" / "model.zip"), PPO.load(tmp_path / "b" / "model.zip")
+    for (ka, va), (_, vb) in zip(pa.policy.state_dict().items(), pb.policy.state_dict().items(), strict=True):
+        assert th.equal(va, vb), ka
+
+
+def test_resume_restores_lesson_and_step_count(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    finetune(_cfg(steps=256), _cur(), out, progress_bar=False, echo=lambda s: None)
+    state = json.loads((out / "checkpoints" / "step_256.json").read_text())
+    state["curriculum"]["lesson"] = 1  # pretend the run had been promoted before it stopped
+    (out / "checkpoints" / "step_256.json").write_text(json.dumps(state))
+    (out / "checkpoints" / "step_256.zip").rename(out / "checkpoints" / "step_256.zip")
+    msgs: list[str] = []
+    finetune(_cfg(steps=512), _cur(), out, resume=True, progress_bar=False, echo=msgs.append)
+    assert any("resuming" in m and "step 256" in m and "lesson b" in m for m in msgs)
+    rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
+    steps = [r["steps"] for r in rows]
+    assert steps == sorted(steps) and steps[-1] == 512 and steps[0] == 128
+    assert rows[-1]["lesson_name"] == "b"
+
+
+def test_resume_without_checkpoint_is_an_error(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="nothing to resume"):
+        finetune(_cfg(), _cur(), tmp_path / "none", resume=True, progress_bar=False, echo=lambda s: None)
+
+
+def _scratch_policy(tmp_path: Path) -> Path:
+    finetune(_cfg(steps=128), _cur(), tmp_path / "init", progress_bar=False, echo=lambda s: None)
+    return tmp_path / "init" / "model.zip"
+
+
+def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    init = _scratch_policy(tmp_path)
+    before = PPO.load(init).policy.state_dict()
+    # 256 steps = 2 rollouts of 128, both inside the 3-rollout warm-up.
+    finetune(_cfg(steps=256, warmup=WarmupConfig(rollouts=3)), _cur(), tmp_path / "ft", init=init,
+             progress_bar=False, echo=lambda s: None)
+    after = PPO.load(tmp_path / "ft" / "model.zip").policy.state_dict()
+    actor = [k for k in before if k.startswith(("mlp_extractor.policy_net", "action_net")) or k == "log_std"]
+    critic = [k for k in before if k.startswith(("mlp_extractor.value_net", "value_net"))]
+    assert actor and critic
+    assert all(th.equal(before[k], after[k]) for k in actor)
+    assert any(not th.equal(before[k], after[k]) for k in critic)
+
+
+def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
+    init = _scratch_policy(tmp_path)
+    finetune(_cfg(steps=256, regulariser=RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)), _cur(),
+             tmp_path / "kl", init=init, progress_bar=False, echo=lambda s: None)
+    big = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(64, 64))
+    with pytest.raises(ModelError, match="net_arch differs"):
+        finetune(_cfg(ppo=big), _cur(), tmp_path / "bad", init=init, progress_bar=False, echo=lambda s: None)
+    with pytest.raises(ModelError, match="another vehicle"):
+        finetune(_cfg(vehicle="drone"), _cur(), tmp_path / "bad2", init=init, progress_bar=False,
+                 echo=lambda s: None)
+
+
+def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    demos = (rng.normal(size=(300, 22)).astype(np.float32), rng.uniform(-1, 1, size=(300, 2)).astype(np.float32))
+    finetune(_cfg(steps=256, regulariser=RegulariserConfig(kind="bc", strength=1.0, fade_steps=10_000,
+                                                           batch_size=32)),
+             _cur(), tmp_path / "bc", demos=demos, progress_bar=False, echo=lambda s: None)
+    with pytest.raises(ConfigError, match="needs demonstrations"):
+        finetune(_cfg(regulariser=RegulariserConfig(kind="bc")), _cur(), tmp_path / "x", progress_bar=False,
+                 echo=lambda s: None)

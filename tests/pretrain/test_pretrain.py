@@ -1,0 +1,98 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demo_rl.errors import ConfigError, DemoFileError
+from demo_rl.finetune.config import PPOConfig
+from demo_rl.pretrain.config import BCConfig, GAILConfig, PretrainConfig
+from demo_rl.pretrain.run import pretrain
+from demo_rl.pretrain.testing import scripted_action, write_scripted_demos
+
+SMALL = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(64, 64))
+
+
+@pytest.fixture(scope="module")
+def car_demos(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_scripted_demos(tmp_path_factory.mktemp("demos") / "car.h5", "car", episodes=5)
+
+
+def _quiet(cfg: PretrainConfig, demos: list[Path], out: Path) -> Path:
+    return pretrain(cfg, demos, out, progress_bar=False, echo=lambda s: None)
+
+
+def test_bc_lowers_the_loss_and_matches_the_demonstrator(car_demos: Path, tmp_path: Path) -> None:
+    cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=15, batch_size=64, patience=15), eval_maps=("C",))
+    policy = _quiet(cfg, [car_demos], tmp_path / "bc")
+    m = json.loads((tmp_path / "bc" / "metrics.json").read_text())["bc"]
+    assert m["final"]["validation"]["action_mse"] < 0.25 * m["initial"]["validation"]["action_mse"]
+    assert m["history"][-1]["train"]["neglogp"] < m["history"][0]["train"]["neglogp"]
+    assert m["post_bc_std"] == 0.15
+    from stable_baselines3 import PPO
+
+    from demo_rl.envs.maze_env import CarMazeEnv
+
+    model = PPO.load(policy)
+    assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
+    # The clone acts like the demonstrator on fresh observations.
+    env = CarMazeEnv(map="C")
+    obs, _ = env.reset(seed=99)
+    errs = []
+    for _ in range(100):
+        a, _ = model.predict(obs, deterministic=True)
+        errs.append(np.abs(a - scripted_action(obs, "car")).mean())
+        obs, *_ = env.step(scripted_action(obs, "car"))
+    assert np.mean(errs) < 0.15
+    meta = json.loads((tmp_path / "bc" / "meta.json").read_text())
+    assert len(meta["demo_files"][0]["sha256"]) == 64 and meta["episodes"]["validation"]
+
+
+def test_bc_policy_continues_in_finetune(car_demos: Path, tmp_path: Path) -> None:
+    from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.finetune.train import finetune
+
+    cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=2, batch_size=64), eval_maps=("C",))
+    _quiet(cfg, [car_demos], tmp_path / "bc")
+    ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
+    final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", progress_bar=False,
+                     echo=lambda s: None)
+    assert final.exists()
+
+
+@pytest.mark.parametrize("reward", ["gail", "mixed"])
+def test_gail_runs_a_few_rounds_and_saves(car_demos: Path, tmp_path: Path, reward: str) -> None:
+    cfg = PretrainConfig(method="gail", ppo=SMALL, gail=GAILConfig(total_timesteps=256, demo_batch_size=128,
+                                                                   n_disc_updates_per_round=1, reward=reward),
+                         eval_maps=("C",))
+    out = tmp_path / reward
+    _quiet(cfg, [car_demos], out)
+    m = json.loads((out / "metrics.json").read_text())
+    assert len(m["gail"]["rounds"]) == 2 and (out / "reward_net.pt").exists() and (out / "policy.zip").exists()
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["gail_horizon"].startswith("variable") and meta["gail_reward"] == reward
+
+
+def test_input_errors(car_demos: Path, tmp_path: Path) -> None:
+    with pytest.raises(DemoFileError, match="env id mismatch"):
+        _quiet(PretrainConfig(vehicle="drone", ppo=SMALL), [car_demos], tmp_path / "x")
+    with pytest.raises(ConfigError, match="batch_size"):
+        _quiet(PretrainConfig(ppo=SMALL, bc=BCConfig(batch_size=100_000)), [car_demos], tmp_path / "y")
+    with pytest.raises(ConfigError, match="demo_batch_size"):
+        _quiet(PretrainConfig(method="gail", ppo=SMALL, gail=GAILConfig(demo_batch_size=100_000)), [car_demos],
+               tmp_path / "z")
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(b"not an hdf5 file at all")
+    with pytest.raises(DemoFileError):
+        _quiet(PretrainConfig(ppo=SMALL), [bad], tmp_path / "w")
+
+
+def test_cli_one_line_errors(car_demos: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from demo_rl.cli.app import main
+
+    rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--vehicle", "drone"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and err.startswith("error: env id mismatch") and "\n" not in err
+    rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--method", "dagger"])
+    assert rc == 1 and "--method must be" in capsys.readouterr().err
