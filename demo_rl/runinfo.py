@@ -55,8 +55,13 @@ def utc_now() -> str:
 
 def run_metadata(**extra: Any) -> dict[str, Any]:
     """Versions, git SHA, command line and time, plus ``extra``."""
-    return {"created_utc": utc_now(), "command": sys.argv, "git_sha": git_sha(), "versions": package_versions(),
-            **extra}
+    return {
+        "created_utc": utc_now(),
+        "command": sys.argv,
+        "git_sha": git_sha(),
+        "versions": package_versions(),
+        **extra,
+    }
 
 
 def write_json(path: str | Path, data: Any) -> Path:

@@ -54,7 +54,8 @@ def run_env_benchmark(
     """Run the benchmark and print a table; returns the rows."""
     rows = []
     echo(
-        f"single-core env steps/s, random actions, {steps} steps, best of {repeats} (python {platform.python_version()})"
+        f"single-core env steps/s, random actions, {steps} steps, best of {repeats} "
+        f"(python {platform.python_version()})"
     )
     echo(f"{'vehicle':7s} {'obstacles':>9s} {'demo-rl':>9s} {'reference':>10s} {'ratio':>6s}")
     for vehicle, fast_cls, ref_cls in (

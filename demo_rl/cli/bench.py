@@ -19,3 +19,30 @@ def bench_env(
     from demo_rl.bench.env_speed import run_env_benchmark
 
     run_env_benchmark(steps=steps, repeats=repeats, seed=seed, echo=typer.echo)
+
+
+@app.command("train")
+def bench_train(
+    steps: Annotated[int, typer.Option(help="Env steps per measurement.")] = 50_000,
+    repeats: Annotated[int, typer.Option(help="Alternating repeats; the best of each is reported.")] = 2,
+    vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+    difficulty: Annotated[float, typer.Option(help="Random-map difficulty.")] = 0.1,
+    learning_steps: Annotated[
+        int, typer.Option(help="Also train both this many steps and compare success on held-out maps (0: skip).")
+    ] = 0,
+    seed: Annotated[int, typer.Option(help="Seed.")] = 0,
+) -> None:
+    """End-to-end PPO env steps/s of the default fine-tuning configuration beside SB3's defaults, in one run."""
+    from demo_rl.bench.train_speed import run_train_benchmark
+    from demo_rl.vehicles import spec_for
+
+    spec_for(vehicle)
+    run_train_benchmark(
+        steps=steps,
+        repeats=repeats,
+        vehicle=vehicle,
+        difficulty=difficulty,
+        seed=seed,
+        learning_steps=learning_steps,
+        echo=typer.echo,
+    )

@@ -43,16 +43,14 @@ def info_command(
     demos = load_demos(file)
     stats = summarize(demos)
     if as_json:
-        typer.echo(
-            json.dumps({"file": str(file), "env_id": demos.metadata.env_id, **asdict(stats)}, indent=2)
-        )
+        typer.echo(json.dumps({"file": str(file), "env_id": demos.metadata.env_id, **asdict(stats)}, indent=2))
     else:
         typer.echo(format_stats(demos, stats))
 
 
 @app.command("validate")
 def validate_command(file: FileArg) -> None:
-    """Check FILE completely; print ``OK: N episodes, M steps`` or fail with the first problem."""
+    """Check FILE completely: print "OK: N episodes, M steps", or fail naming the first problem."""
     from demo_rl.data import validate
 
     demos = validate(file)
@@ -69,28 +67,22 @@ def export_command(
     file: FileArg,
     out: Annotated[
         Path,
-        typer.Option(
-            "--out", help="Datasets root directory (point MINARI_DATASETS_PATH here).", show_default=False
-        ),
+        typer.Option("--out", help="Datasets root directory (point MINARI_DATASETS_PATH here).", show_default=False),
     ],
     fmt: Annotated[ExportFormat, typer.Option("--format", help="Output format.")] = ExportFormat.minari,
     dataset_id: Annotated[
         str | None,
-        typer.Option(
-            "--dataset-id", help="Minari dataset id (namespace/)name-vN; default demo_rl/<Env>/<stem>-v0."
-        ),
+        typer.Option("--dataset-id", help="Minari dataset id (namespace/)name-vN; default demo_rl/<Env>/<stem>-v0."),
     ] = None,
 ) -> None:
-    """Export FILE as a dataset that ``minari.load_dataset`` can read."""
+    """Export FILE as a Minari dataset (readable by minari.load_dataset) under DIR."""
     from demo_rl.data import export_minari
 
     assert fmt is ExportFormat.minari  # the only member; typer rejects anything else
     data_dir = export_minari(file, out, dataset_id=dataset_id)
     dataset = data_dir.parent.relative_to(out).as_posix()
     typer.echo(f"exported {file} to {data_dir}")
-    typer.echo(
-        f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\""
-    )
+    typer.echo(f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\"")
 
 
 # `demos generate` (scripted demonstrations from the heuristic drivers) goes here: define it with

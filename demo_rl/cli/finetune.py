@@ -24,12 +24,16 @@ def register(app: typer.Typer) -> None:
         steps: Annotated[int | None, typer.Option(help="Total env steps.")] = None,
         n_envs: Annotated[int | None, typer.Option("--n-envs", help="Envs stepped together.")] = None,
         seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
-        config: Annotated[Path | None, typer.Option(help="FinetuneConfig YAML (keys as in demo_rl.finetune.config).")] = None,
+        config: Annotated[
+            Path | None, typer.Option(help="FinetuneConfig YAML (keys as in demo_rl.finetune.config).")
+        ] = None,
         demos: Annotated[list[Path] | None, typer.Option(help="Demo files for the BC regulariser.")] = None,
         difficulty: Annotated[
             float | None, typer.Option(help="Train at one fixed difficulty instead of a curriculum.")
         ] = None,
-        resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out from its last checkpoint.")] = False,
+        resume: Annotated[
+            bool, typer.Option("--resume", help="Continue the run in --out from its last checkpoint.")
+        ] = False,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
     ) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init)."""
@@ -65,6 +69,7 @@ def register(app: typer.Typer) -> None:
             from demo_rl.pretrain.dataset import load_demo_arrays
 
             demo_arrays = load_demo_arrays(demos, vehicle)
-        final = finetune(cfg, cur, out, init=init, resume=resume, demos=demo_arrays, progress_bar=progress,
-                         echo=typer.echo)
+        final = finetune(
+            cfg, cur, out, init=init, resume=resume, demos=demo_arrays, progress_bar=progress, echo=typer.echo
+        )
         typer.echo(f"wrote {final}")

@@ -17,7 +17,9 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
         method: Annotated[str, typer.Option(help="bc, gail or bc+gail.")] = "bc",
         vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
-        config: Annotated[Path | None, typer.Option(help="PretrainConfig YAML (e.g. pipelines/pretrain/bc.yaml).")] = None,
+        config: Annotated[
+            Path | None, typer.Option(help="PretrainConfig YAML (e.g. pipelines/pretrain/bc.yaml).")
+        ] = None,
         seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
         gail_steps: Annotated[int | None, typer.Option("--gail-steps", help="GAIL generator env steps.")] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,

@@ -75,11 +75,10 @@ def write_episode(
     )
     for t in range(steps):
         keys = rng.integers(0, 2, size=len(meta.key_names))
-        action = (
-            np.array([keys[0] - keys[1], keys[3] - keys[2]], dtype=np.float32)
-            if len(keys) == 4
-            else (rng.uniform(-1, 1, size=2))
-        )
+        if len(keys) == 4:  # up/down → throttle, left/right → steering, as the keyboard mapping does
+            action = np.array([keys[0] - keys[1], keys[3] - keys[2]], dtype=np.float32)
+        else:
+            action = rng.uniform(-1, 1, size=2).astype(np.float32)
         last = t == steps - 1
         writer.add_step(
             action,

@@ -37,7 +37,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, SupportsFloat
 
 import h5py
 import numpy as np
@@ -203,7 +203,7 @@ class DemoWriter:
         self,
         action: Any,
         observation: Any,
-        reward: float,
+        reward: SupportsFloat,
         terminated: bool,
         truncated: bool,
         *,
@@ -257,6 +257,9 @@ class DemoWriter:
             success: whether the goal was reached.
             time_s: simulated duration (s); defaults to ``steps / control_rate_hz``.
 
+        If the file cannot be written (disk full, file moved away), the episode stays in progress, so the
+        caller may fix the problem and call ``end_episode`` again, or discard it.
+
         Raises:
             RuntimeError: if no episode is in progress or the writer is closed.
             DemoFileError: if the episode has no steps, or the file cannot be written.
@@ -287,13 +290,17 @@ class DemoWriter:
         problem = episode_problem(ep, self._meta)
         if problem is not None:  # the per-step checks make this unreachable; keep the file clean regardless
             raise DemoFileError(f"end_episode: {problem}")
-        with transaction(self._path, atomic=self._atomic) as f:
-            index, total_steps = int(f.attrs["total_episodes"]), int(f.attrs["total_steps"])
-            if f"episode_{index}" in f:  # a leftover of an interrupted in-place write, or stale counters
-                index, total_steps = _repair(f, str(self._path))
-            write_episode(f, index, ep, recorded_utc=utc_now())
-            f.attrs["total_episodes"] = index + 1
-            f.attrs["total_steps"] = total_steps + steps
+        try:
+            with transaction(self._path, atomic=self._atomic) as f:
+                index, total_steps = int(f.attrs["total_episodes"]), int(f.attrs["total_steps"])
+                if f"episode_{index}" in f:  # a leftover of an interrupted in-place write, or stale counters
+                    index, total_steps = _repair(f, str(self._path))
+                write_episode(f, index, ep, recorded_utc=utc_now())
+                f.attrs["total_episodes"] = index + 1
+                f.attrs["total_steps"] = total_steps + steps
+        except (OSError, KeyError, RuntimeError) as exc:  # e.g. disk full, file moved away
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            raise DemoFileError(f"{self._path}: cannot write the episode, it is kept in memory ({reason})") from None
         self._episodes, self._steps = index + 1, total_steps + steps
         self._buf = None
         return index

@@ -15,7 +15,7 @@ env's planner.
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -23,7 +23,7 @@ import numpy as np
 from demo_rl.drivers.field import DistanceField
 from demo_rl.envs.maze_env import LIDAR_RANGE
 from demo_rl.drivers.path import ReferencePath, optimise_path
-from demo_rl.errors import PlanningError
+from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.planning.planner import plan_between
 
@@ -31,6 +31,10 @@ UNEXPLAINED_HIT = 0.35
 """A lidar hit further than this (m) from every known wall is an obstacle the map does not have."""
 HIT_CELL = 0.5
 """Discovered obstacle points are kept on a grid of this size (m)."""
+LINE_SPACING = 1.0
+"""Point spacing of the optimised line (m)."""
+START_LEAD = 2.0
+"""The line leaves the vehicle straight along its direction of travel for this long (m), when that fits."""
 
 
 class Driver(Protocol):
@@ -55,10 +59,15 @@ class PathFollower:
         clearance: distance (m) the optimised line keeps from walls, where the planned route allows it.
         reach: how far (m) a line point may move sideways per optimisation round.
         replan_distance: re-plan from the vehicle's position when it is this far (m) from the line.
+        soft_radius: see :func:`demo_rl.drivers.path.optimise_path`.
     """
 
-    def __init__(self, clearance: float, reach: float, replan_distance: float) -> None:
+    vehicle: ClassVar[str] = ""
+    """The env vehicle this driver drives ("car" or "drone")."""
+
+    def __init__(self, clearance: float, reach: float, replan_distance: float, soft_radius: float = 0.0) -> None:
         self.clearance = clearance
+        self.soft_radius = soft_radius
         self.reach = reach
         self.replan_distance = replan_distance
         self.path: ReferencePath | None = None
@@ -70,6 +79,10 @@ class PathFollower:
     def reset(self, env: gym.Env[Any, Any]) -> None:
         """Build the distance field and the reference line for the episode ``env`` was just reset to."""
         u = env.unwrapped
+        if getattr(u, "vehicle", None) != self.vehicle:
+            raise ConfigError(
+                f"the heuristic {self.vehicle} driver cannot drive a {getattr(u, 'vehicle', type(u).__name__)!s} env"
+            )
         self._env = u
         self.maze_map = u.maze_map  # type: ignore[attr-defined]
         self.spec = u.vehicle_spec  # type: ignore[attr-defined]
@@ -82,10 +95,31 @@ class PathFollower:
         self._set_route(np.asarray(u.plan.waypoints, dtype=np.float64))  # type: ignore[attr-defined]
 
     def _set_route(self, waypoints: FloatArray) -> None:
+        """Optimise the line along ``waypoints``, starting along :meth:`start_direction` when that fits."""
         assert self.field is not None
-        line = optimise_path(waypoints, self.field, self.clearance, reach=self.reach)
+        fixed = 1
+        d = self.start_direction()
+        if d is not None and len(waypoints) >= 2:
+            lead = waypoints[0] + START_LEAD * d
+            first = waypoints[1] - waypoints[0]
+            ahead = float(np.dot(first, d)) > 0.0 and float(np.hypot(*(waypoints[1] - lead))) > START_LEAD
+            if ahead and self._segment_free(waypoints[0], lead) and self._segment_free(lead, waypoints[1]):
+                waypoints = np.concatenate([waypoints[:1], lead[None, :], waypoints[1:]], axis=0)
+                fixed = int(START_LEAD / LINE_SPACING) + 1
+        line = optimise_path(waypoints, self.field, self.clearance, reach=self.reach, spacing=LINE_SPACING,
+                             soft_radius=self.soft_radius, fixed_start=fixed)
         self.path = self.profile(ReferencePath.from_points(line))
         self.index = 0
+
+    def _segment_free(self, a: FloatArray, b: FloatArray) -> bool:
+        assert self.field is not None
+        n = max(2, int(np.ceil(float(np.hypot(*(b - a))) / 0.25)) + 1)
+        pts = a + (b - a) * np.linspace(0.0, 1.0, n)[:, None]
+        return bool(np.min(self.field.distance(pts)) >= self.spec.min_clearance + 0.1)
+
+    def start_direction(self) -> FloatArray | None:
+        """The unit direction the line should leave the vehicle in (its heading or velocity), or None."""
+        return None
 
     def profile(self, path: ReferencePath) -> ReferencePath:
         """``path`` with the vehicle's speed profile: the fastest it can go and still brake in time (subclasses)."""

@@ -84,8 +84,10 @@ def optimise_path(
     *,
     spacing: float = 1.0,
     reach: float = 4.0,
-    rounds: int = 4,
+    rounds: int = 6,
     length_weight: float = 0.02,
+    soft_radius: float = 0.0,
+    fixed_start: int = 1,
 ) -> FloatArray:
     """A smooth minimum-curvature line through the free corridor around the polyline ``waypoints``.
 
@@ -97,6 +99,10 @@ def optimise_path(
         reach: how far (m) a point may move sideways in one round.
         rounds: re-linearisation rounds.
         length_weight: weight of the squared first differences (path length) against the curvature term.
+        soft_radius: turns tighter than this radius (m) get a heavier curvature weight in the next round
+            (iteratively re-weighted least squares), which evens the curvature out towards its maximum
+            instead of only its mean square; 0 turns this off.
+        fixed_start: how many points at the start stay where they are (e.g. to start along a heading).
 
     Returns:
         ``(N, 2)`` points about ``spacing`` apart.
@@ -107,21 +113,26 @@ def optimise_path(
     for _ in range(rounds):
         n = _normals(pts)
         lo, hi = corridor(pts, n, field, clearance, reach)
-        lo[[0, -1]], hi[[0, -1]] = 0.0, 0.0
-        e = _solve_offsets(pts, n, lo, hi, length_weight)
+        lo[:fixed_start], hi[:fixed_start] = 0.0, 0.0
+        lo[-1], hi[-1] = 0.0, 0.0
+        weights = np.ones(len(pts) - 2)
+        if soft_radius > 0.0:
+            weights += (np.abs(signed_curvature(pts)[1:-1]) * soft_radius) ** 2
+        e = _solve_offsets(pts, n, lo, hi, length_weight, weights)
         pts = resample(pts + e[:, None] * n, spacing)
     return pts
 
 
-def _solve_offsets(pts: FloatArray, n: FloatArray, lo: FloatArray, hi: FloatArray, length_weight: float) -> FloatArray:
-    """Offsets ``e`` (within ``[lo, hi]``) minimising ``|D2 (p + e n)|² + w |D1 (p + e n)|²``."""
+def _solve_offsets(pts: FloatArray, n: FloatArray, lo: FloatArray, hi: FloatArray, length_weight: float,
+                   weights: FloatArray) -> FloatArray:
+    """Offsets ``e`` (within ``[lo, hi]``) minimising ``Σ wᵢ|D2 (p + e n)|ᵢ² + λ |D1 (p + e n)|²``."""
     m = len(pts)
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
     vals: list[np.ndarray] = []
     rhs: list[np.ndarray] = []
     row0 = 0
-    for coef, weight in (((1.0, -2.0, 1.0), 1.0), ((-1.0, 1.0), math.sqrt(length_weight))):
+    for coef, weight in (((1.0, -2.0, 1.0), np.sqrt(weights)), ((-1.0, 1.0), math.sqrt(length_weight))):
         count = m - len(coef) + 1
         for axis in (0, 1):
             r = row0 + np.arange(count)

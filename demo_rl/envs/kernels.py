@@ -8,7 +8,6 @@ import numba
 import numpy as np
 
 
-
 @numba.njit(cache=True, nogil=True)
 def car_velocity_update(
     px: float,

@@ -16,6 +16,7 @@ from demo_rl.envs.lidar import car_ray_angles, cast_rays, drone_ray_angles
 from demo_rl.envs.physics import CarDynamics, DroneDynamics, World, arena_polygon
 from demo_rl.errors import ConfigError, InvalidAction, PlanningError
 from demo_rl.geometry import FloatArray
+from demo_rl.layout import ObsField
 from demo_rl.maps.builtin import resolve_map
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
@@ -38,17 +39,6 @@ VELOCITY_CLIP = 2.0
 """... and clipped to ±this."""
 LIDAR_RANGE = 30.0
 """Lidar range (m); rays report distance / range in [0, 1]."""
-
-
-@dataclass(frozen=True)
-class ObsField:
-    """One named slice of the observation vector."""
-
-    name: str
-    start: int
-    stop: int
-    scale: float
-    description: str
 
 
 @dataclass(frozen=True)
@@ -91,7 +81,7 @@ class MazeEnvConfig:
 class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
     """Shared machinery of the car and drone maze tasks (see the subclasses for the documentation)."""
 
-    metadata = {
+    metadata = {  # noqa: RUF012 - gymnasium.Env declares it as a plain attribute
         "render_modes": ["rgb_array"],
         "render_fps": round(1 / CONTROL_DT),
     }
@@ -541,9 +531,7 @@ class CarMazeEnv(MazeEnv):
 
     def _make_vehicle(self, m: MazeMap) -> None:
         assert self.world is not None
-        self.dynamics = CarDynamics(
-            self.world, self.vehicle_spec, m.start.x, m.start.y, m.start.heading
-        )
+        self.dynamics = CarDynamics(self.world, self.vehicle_spec, m.start.x, m.start.y, m.start.heading)
 
     def _frame(self) -> tuple[float, float]:
         a = float(self.world_body.angle)

@@ -14,8 +14,18 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from demo_rl.finetune.curriculum import CurriculumTracker
 
-PROGRESS_FIELDS = ("steps", "episodes", "lesson", "lesson_name", "success_rate", "episode_return", "episode_time_s",
-                   "episode_collisions", "fps", "wall_s")
+PROGRESS_FIELDS = (
+    "steps",
+    "episodes",
+    "lesson",
+    "lesson_name",
+    "success_rate",
+    "episode_return",
+    "episode_time_s",
+    "episode_collisions",
+    "fps",
+    "wall_s",
+)
 
 
 class CurriculumCallback(BaseCallback):
@@ -46,12 +56,16 @@ class CurriculumCallback(BaseCallback):
             self.returns.append(ret)
             self.times.append(float(info.get("time_s", 0.0)))
             self.collisions.append(float(info.get("collisions", 0)))
-            change = self.tracker.record(success=success, episode_return=ret, lesson_index=int(info.get("lesson", 0)),
-                                         step=self.num_timesteps)
+            change = self.tracker.record(
+                success=success, episode_return=ret, lesson_index=int(info.get("lesson", 0)), step=self.num_timesteps
+            )
             if change is not None:
                 h = self.tracker.state.history[-1]
                 self.logger.record("curriculum/lesson", self.tracker.state.lesson)
-                msg = f"curriculum: {h['reason']} {h['from']} → {h['to']} at step {h['step']} (smoothed {h['smoothed']:.3f})"
+                msg = (
+                    f"curriculum: {h['reason']} {h['from']} → {h['to']} at step {h['step']} "
+                    f"(smoothed {h['smoothed']:.3f})"
+                )
                 if self.echo is not None:
                     self.echo(msg)
                 if change == "promote":
@@ -64,18 +78,29 @@ class CurriculumCallback(BaseCallback):
 
     def summary(self) -> dict[str, float]:
         """Mean success, return, time and collisions over the recent episodes."""
+
         def mean(d: deque[float]) -> float:
             return float(np.mean(d)) if d else float("nan")
 
-        return {"success_rate": mean(self.successes), "episode_return": mean(self.returns),
-                "episode_time_s": mean(self.times), "episode_collisions": mean(self.collisions)}
+        return {
+            "success_rate": mean(self.successes),
+            "episode_return": mean(self.returns),
+            "episode_time_s": mean(self.times),
+            "episode_collisions": mean(self.collisions),
+        }
 
 
 class ProgressCallback(BaseCallback):
     """Appends a row per rollout to progress.csv and progress.jsonl; TensorBoard scalars; a tqdm bar."""
 
-    def __init__(self, run_dir: Path, curriculum_cb: CurriculumCallback, total_steps: int, progress_bar: bool = True,
-                 wall_offset: float = 0.0) -> None:
+    def __init__(
+        self,
+        run_dir: Path,
+        curriculum_cb: CurriculumCallback,
+        total_steps: int,
+        progress_bar: bool = True,
+        wall_offset: float = 0.0,
+    ) -> None:
         super().__init__()
         self.run_dir = run_dir
         self.cur = curriculum_cb
@@ -103,10 +128,15 @@ class ProgressCallback(BaseCallback):
         now = time.perf_counter()
         s = self.cur.summary()
         tr = self.cur.tracker
-        row = {"steps": self.num_timesteps, "episodes": tr.state.total_episodes, "lesson": tr.state.lesson,
-               "lesson_name": tr.lesson.name, **s,
-               "fps": (self.num_timesteps - self.last_steps) / max(1e-9, now - self.last_t),
-               "wall_s": self.wall_offset + now - self.t0}
+        row = {
+            "steps": self.num_timesteps,
+            "episodes": tr.state.total_episodes,
+            "lesson": tr.state.lesson,
+            "lesson_name": tr.lesson.name,
+            **s,
+            "fps": (self.num_timesteps - self.last_steps) / max(1e-9, now - self.last_t),
+            "wall_s": self.wall_offset + now - self.t0,
+        }
         self.last_steps, self.last_t = self.num_timesteps, now
         write_header = not (self.run_dir / "progress.csv").exists()
         with open(self.run_dir / "progress.csv", "a", newline="") as f:
@@ -117,8 +147,9 @@ class ProgressCallback(BaseCallback):
         with open(self.run_dir / "progress.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
         for k in ("success_rate", "episode_return", "episode_time_s"):
-            if np.isfinite(row[k]):
-                self.logger.record(f"demo_rl/{k}", row[k])
+            v = float(row[k])  # type: ignore[arg-type]
+            if np.isfinite(v):
+                self.logger.record(f"demo_rl/{k}", v)
         self.logger.record("demo_rl/lesson", row["lesson"])
         if self.bar is not None:
             self.bar.set_postfix_str(f"lesson {row['lesson_name']} success {row['success_rate']:.2f}")

@@ -174,8 +174,14 @@ class CurriculumTracker:
     def _move(self, delta: int, reason: str, step: int) -> str:
         st = self.state
         st.history.append(
-            {"step": step, "episode": st.total_episodes, "from": self.curriculum.lessons[st.lesson].name,
-             "to": self.curriculum.lessons[st.lesson + delta].name, "reason": reason, "smoothed": st.smoothed}
+            {
+                "step": step,
+                "episode": st.total_episodes,
+                "from": self.curriculum.lessons[st.lesson].name,
+                "to": self.curriculum.lessons[st.lesson + delta].name,
+                "reason": reason,
+                "smoothed": st.smoothed,
+            }
         )
         st.lesson += delta
         st.episodes_in_lesson = 0

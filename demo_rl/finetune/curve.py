@@ -13,7 +13,8 @@ def plot_progress(progress_csv: str | Path, out: str | Path, title: str | None =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = list(csv.DictReader(open(progress_csv, newline="")))
+    with open(progress_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
     steps = [int(r["steps"]) for r in rows]
     succ = [float(r["success_rate"]) for r in rows]
     tim = [float(r["episode_time_s"]) for r in rows]
@@ -32,7 +33,7 @@ def plot_progress(progress_csv: str | Path, out: str | Path, title: str | None =
         ax.text(steps[i], 1.0, f" {rows[i]['lesson_name']}", fontsize=7, va="top", color="#555")
     ax.set_title(title or f"training curve: {Path(progress_csv).parent.name}")
     lines = ax.get_lines()[:1] + ax2.get_lines()[:1]
-    ax.legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=8)
+    ax.legend(lines, [str(ln.get_label()) for ln in lines], loc="center right", fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)

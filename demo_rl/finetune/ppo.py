@@ -80,7 +80,7 @@ class DemoPPO(PPO):
             params += list(pol.pi_features_extractor.parameters())
         return params
 
-    def train(self) -> None:  # noqa: C901 - follows SB3's PPO.train with the additions inline
+    def train(self) -> None:
         """One PPO update over the rollout buffer (SB3's, plus warm-up and regulariser)."""
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
@@ -98,7 +98,7 @@ class DemoPPO(PPO):
         approx_kl_divs: list[float] = []
         continue_training = True
         loss = th.zeros(())
-        for epoch in range(self.n_epochs):
+        for _epoch in range(self.n_epochs):
             approx_kl_divs = []
             for rollout_data in self.rollout_buffer.get(self.batch_size):
                 actions = rollout_data.actions
@@ -185,6 +185,7 @@ class DemoPPO(PPO):
             with th.no_grad():
                 ref_dist = ref.get_distribution(obs).distribution
             cur = self.policy.get_distribution(obs).distribution
+            assert ref_dist is not None and cur is not None
             return th.distributions.kl_divergence(ref_dist, cur).sum(-1).mean()
         return th.zeros(())
 

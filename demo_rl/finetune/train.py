@@ -61,21 +61,40 @@ def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
     return ck / f"step_{steps[-1]}.zip", ck / f"step_{steps[-1]}.json"
 
 
-def build_model(cfg: FinetuneConfig, venv: Any, run_dir: Path, init_path: Path | None,
-                demos: tuple[np.ndarray, np.ndarray] | None) -> Any:
+def build_model(
+    cfg: FinetuneConfig, venv: Any, run_dir: Path, init_path: Path | None, demos: tuple[np.ndarray, np.ndarray] | None
+) -> Any:
     """A fresh :class:`DemoPPO`, optionally initialised from a pretrained policy."""
     from demo_rl.finetune.ppo import DemoPPO
 
     p = cfg.ppo
     reg = cfg.regulariser
     model = DemoPPO(
-        "MlpPolicy", venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,
-        learning_rate=p.learning_rate, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
-        ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, target_kl=p.target_kl,
-        policy_kwargs=policy_kwargs(cfg), seed=cfg.seed, verbose=0, tensorboard_log=str(run_dir / "tb"),
-        device="cpu", warmup_rollouts=cfg.warmup.rollouts, regulariser="none", reg_strength=reg.strength,
-        reg_fade_steps=reg.fade_steps, reg_batch_size=reg.batch_size,
-        demo_obs=None if demos is None else demos[0], demo_acts=None if demos is None else demos[1],
+        "MlpPolicy",
+        venv,
+        n_steps=p.n_steps,
+        batch_size=p.batch_size,
+        n_epochs=p.n_epochs,
+        learning_rate=p.learning_rate,
+        gamma=p.gamma,
+        gae_lambda=p.gae_lambda,
+        clip_range=p.clip_range,
+        ent_coef=p.ent_coef,
+        vf_coef=p.vf_coef,
+        max_grad_norm=p.max_grad_norm,
+        target_kl=p.target_kl,
+        policy_kwargs=policy_kwargs(cfg),
+        seed=cfg.seed,
+        verbose=0,
+        tensorboard_log=str(run_dir / "tb"),
+        device="cpu",
+        warmup_rollouts=cfg.warmup.rollouts,
+        regulariser="none",
+        reg_strength=reg.strength,
+        reg_fade_steps=reg.fade_steps,
+        reg_batch_size=reg.batch_size,
+        demo_obs=None if demos is None else demos[0],
+        demo_acts=None if demos is None else demos[1],
     )
     if init_path is not None:
         load_pretrained_policy(model, init_path)
@@ -91,11 +110,13 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
 
     try:
         src = PPO.load(path, device="cpu")
-    except Exception as exc:  # noqa: BLE001 - any unreadable zip is a user error here
+    except Exception as exc:  # any unreadable zip is a user error here
         raise ModelError(f"{path}: cannot load the pretrained policy ({type(exc).__name__}: {exc})") from None
     if src.observation_space.shape != model.observation_space.shape:
-        raise ModelError(f"{path}: the policy observes {src.observation_space.shape}, the env "
-                         f"{model.observation_space.shape} (another vehicle or observation layout?)")
+        raise ModelError(
+            f"{path}: the policy observes {src.observation_space.shape}, the env "
+            f"{model.observation_space.shape} (another vehicle or observation layout?)"
+        )
     mine, theirs = model.policy.state_dict(), src.policy.state_dict()
     for k, v in mine.items():
         if k not in theirs or tuple(theirs[k].shape) != tuple(v.shape):
@@ -104,12 +125,12 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     model.policy.load_state_dict(theirs)
 
 
-def _rng_state(venv: Any, wrappers: list[Any]) -> dict[str, Any]:
+def _rng_state(wrappers: list[Any]) -> dict[str, Any]:
     import torch as th
 
     return {
         "python": list(random.getstate()[1]),
-        "numpy": np.random.get_state()[1].tolist(),
+        "numpy": np.random.get_state(legacy=True)[1].tolist(),  # type: ignore[index]  # noqa: NPY002 (SB3 uses it)
         "torch": th.get_rng_state().tolist(),
         "envs": [w.unwrapped.np_random.bit_generator.state for w in wrappers],
         "lesson_rngs": [w.rng.bit_generator.state for w in wrappers],
@@ -120,7 +141,7 @@ def _restore_rng(state: dict[str, Any], wrappers: list[Any]) -> None:
     import torch as th
 
     th.set_rng_state(th.tensor(state["torch"], dtype=th.uint8))
-    np.random.set_state(("MT19937", np.array(state["numpy"], dtype=np.uint32), 624, 0, 0.0))
+    np.random.set_state(("MT19937", np.array(state["numpy"], dtype=np.uint32), 624, 0, 0.0))  # noqa: NPY002
     random.setstate((3, tuple(state["python"]), None))
     for w, s, ls in zip(wrappers, state["envs"], state["lesson_rngs"], strict=True):
         gen = np.random.Generator(np.random.PCG64())
@@ -170,12 +191,20 @@ def finetune(
     wrappers = list(venv.envs)
 
     if latest is None:
-        resolved = {"finetune": to_dict(cfg), "curriculum": curriculum.to_dict(),
-                    "init": None if init_path is None else str(init_path)}
+        resolved = {
+            "finetune": to_dict(cfg),
+            "curriculum": curriculum.to_dict(),
+            "init": None if init_path is None else str(init_path),
+        }
         write_json(run_dir / "config.json", resolved)
-        write_json(run_dir / "meta.json", run_metadata(
-            seed=cfg.seed, env_seeds=[cfg.seed + i for i in range(cfg.ppo.n_envs)],
-            init_sha256=None if init_path is None else file_sha256(init_path)))
+        write_json(
+            run_dir / "meta.json",
+            run_metadata(
+                seed=cfg.seed,
+                env_seeds=[cfg.seed + i for i in range(cfg.ppo.n_envs)],
+                init_sha256=None if init_path is None else file_sha256(init_path),
+            ),
+        )
         model = build_model(cfg, venv, run_dir, init_path, demos)
         wall_offset = 0.0
         reset = True
@@ -196,7 +225,7 @@ def finetune(
         tracker.state = CurriculumState.from_dict(state["curriculum"])
         _restore_rng(state["rng"], wrappers)
         venv._reset_seeds()
-        model._last_obs = venv.reset()
+        model._last_obs = venv.reset()  # type: ignore[assignment]
         model._last_episode_starts = np.ones((venv.num_envs,), dtype=bool)
         wall_offset = float(state.get("wall_s", 0.0))
         reset = False
@@ -209,20 +238,33 @@ def finetune(
         ck.mkdir(exist_ok=True)
         n = model.num_timesteps
         model.save(ck / f"step_{n}.zip")
-        write_json(ck / f"step_{n}.json", {"steps": n, "curriculum": tracker.state.to_dict(),
-                                            "rng": _rng_state(venv, wrappers),
-                                            "wall_s": wall_offset + time.perf_counter() - t_start})
+        write_json(
+            ck / f"step_{n}.json",
+            {
+                "steps": n,
+                "curriculum": tracker.state.to_dict(),
+                "rng": _rng_state(wrappers),
+                "wall_s": wall_offset + time.perf_counter() - t_start,
+            },
+        )
 
     cur_cb = CurriculumCallback(tracker, echo=echo)
-    callbacks = CallbackList([
-        cur_cb,
-        ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
-        CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
-    ])
+    callbacks = CallbackList(
+        [
+            cur_cb,
+            ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
+            CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
+        ]
+    )
     remaining = cfg.steps - model.num_timesteps
     if remaining > 0:
-        model.learn(total_timesteps=remaining if reset else remaining, callback=callbacks,
-                    reset_num_timesteps=reset, tb_log_name="ppo", progress_bar=False)
+        model.learn(
+            total_timesteps=remaining,
+            callback=callbacks,
+            reset_num_timesteps=reset,
+            tb_log_name="ppo",
+            progress_bar=False,
+        )
     save_checkpoint()
     final = run_dir / "model.zip"
     model.save(final)
@@ -231,7 +273,7 @@ def finetune(
         from demo_rl.finetune.curve import plot_progress
 
         plot_progress(run_dir / "progress.csv", run_dir / "curve.png")
-    except Exception as exc:  # noqa: BLE001 - a missing plot must not lose a trained model
+    except Exception as exc:  # a missing plot must not lose a trained model
         echo(f"warning: could not draw the training curve ({exc})")
     venv.close()
     return final

@@ -51,8 +51,9 @@ def env_class(vehicle: str) -> type[MazeEnv]:
     return CarMazeEnv if vehicle == "car" else DroneMazeEnv
 
 
-def make_env_fns(vehicle: str, n: int, tracker: CurriculumTracker, seed: int, env_kwargs: dict[str, Any] | None = None
-                 ) -> list[Callable[[], gym.Env]]:
+def make_env_fns(
+    vehicle: str, n: int, tracker: CurriculumTracker, seed: int, env_kwargs: dict[str, Any] | None = None
+) -> list[Callable[[], gym.Env]]:
     """Constructors of ``n`` lesson-wrapped envs; env ``i`` draws maps from ``seed * 1000 + i``."""
     cls = env_class(vehicle)
     kwargs = dict(env_kwargs or {})

@@ -15,7 +15,6 @@ import numba
 import numpy as np
 
 
-
 @numba.njit(cache=True, nogil=True)
 def _point_segment_dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     abx, aby = bx - ax, by - ay

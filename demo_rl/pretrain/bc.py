@@ -65,7 +65,10 @@ def train_bc(
     )
     tr_obs, tr_acts = _flat(train_trajs)
     val_obs, val_acts = _flat(val_trajs) if val_trajs else (tr_obs, tr_acts)
-    initial = {"train": evaluate_clone(policy, tr_obs, tr_acts), "validation": evaluate_clone(policy, val_obs, val_acts)}
+    initial = {
+        "train": evaluate_clone(policy, tr_obs, tr_acts),
+        "validation": evaluate_clone(policy, val_obs, val_acts),
+    }
     history: list[dict[str, Any]] = []
     best = math.inf
     best_state = copy.deepcopy(policy.state_dict())
@@ -77,8 +80,11 @@ def train_bc(
         bar = tqdm(total=cfg.epochs, desc="BC epochs", unit="epoch", dynamic_ncols=True)
     for epoch in range(1, cfg.epochs + 1):
         trainer.train(n_epochs=1, progress_bar=False, log_interval=10**9)
-        row = {"epoch": epoch, "train": evaluate_clone(policy, tr_obs, tr_acts),
-               "validation": evaluate_clone(policy, val_obs, val_acts)}
+        row: dict[str, Any] = {
+            "epoch": epoch,
+            "train": evaluate_clone(policy, tr_obs, tr_acts),
+            "validation": evaluate_clone(policy, val_obs, val_acts),
+        }
         history.append(row)
         if logger is not None:
             for split in ("train", "validation"):
@@ -109,6 +115,6 @@ def train_bc(
         "final": final,
         "learned_std": learned_std,
         "post_bc_std": cfg.post_bc_std,
-        "train_transitions": int(len(tr_obs)),
-        "validation_transitions": int(len(val_obs)) if val_trajs else 0,
+        "train_transitions": len(tr_obs),
+        "validation_transitions": len(val_obs) if val_trajs else 0,
     }

@@ -33,7 +33,7 @@ def load_checked(paths: Sequence[str | Path], vehicle: str):  # type: ignore[no-
 def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[list[int], list[int]]:
     """Shuffle episode indices and hold out ``fraction`` of them (at least one when n ≥ 2)."""
     order = rng.permutation(n).tolist()
-    k = 0 if n < 2 else max(1, int(round(fraction * n)))
+    k = 0 if n < 2 else max(1, round(fraction * n))
     return sorted(order[k:]), sorted(order[:k])
 
 

@@ -76,8 +76,7 @@ def build_gail(
         custom_logger=logger,
     )
     if cfg.reward == "mixed":
-        wrapped = MixedRewardVecEnvWrapper(trainer.venv_buffering, trainer.reward_train.predict_processed,
-                                           cfg.strength)
+        wrapped = MixedRewardVecEnvWrapper(trainer.venv_buffering, trainer.reward_train.predict_processed, cfg.strength)
         trainer.venv_wrapped = wrapped
         trainer.venv_train = wrapped
         trainer.gen_callback = wrapped.make_log_callback()
@@ -85,8 +84,9 @@ def build_gail(
     return trainer
 
 
-def train_gail(trainer: Any, total_timesteps: int, echo: Callable[[str], None] = print,
-               progress_bar: bool = True) -> dict[str, Any]:
+def train_gail(
+    trainer: Any, total_timesteps: int, echo: Callable[[str], None] = print, progress_bar: bool = True
+) -> dict[str, Any]:
     """Run GAIL rounds; returns the generator's env-return history (from Monitor, not the GAIL reward)."""
     rounds: list[dict[str, Any]] = []
     gen = trainer.gen_algo
@@ -106,9 +106,15 @@ def train_gail(trainer: Any, total_timesteps: int, echo: Callable[[str], None] =
         stats: dict[str, float] = {}
         for _ in range(trainer.n_disc_updates_per_round):
             stats = dict(trainer.train_disc())
-        rounds.append({"round": r + 1, "gen_steps": int(gen.num_timesteps), "env_return_mean": env_return(),
-                       "disc_loss": float(stats.get("disc_loss", float("nan"))),
-                       "disc_acc": float(stats.get("disc_acc", float("nan")))})
+        rounds.append(
+            {
+                "round": r + 1,
+                "gen_steps": int(gen.num_timesteps),
+                "env_return_mean": env_return(),
+                "disc_loss": float(stats.get("disc_loss", float("nan"))),
+                "disc_acc": float(stats.get("disc_acc", float("nan"))),
+            }
+        )
         trainer.logger.dump(trainer._global_step)
         if bar is not None:
             bar.update(1)

@@ -33,10 +33,22 @@ def make_model(cfg: PretrainConfig, venv: Any, tb_dir: Path | None = None) -> An
 
     p = cfg.ppo
     return PPO(
-        "MlpPolicy", venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,
-        learning_rate=p.learning_rate, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
-        ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm,
-        policy_kwargs=policy_kwargs(FinetuneConfig(ppo=p)), seed=cfg.seed, device="cpu", verbose=0,
+        "MlpPolicy",
+        venv,
+        n_steps=p.n_steps,
+        batch_size=p.batch_size,
+        n_epochs=p.n_epochs,
+        learning_rate=p.learning_rate,
+        gamma=p.gamma,
+        gae_lambda=p.gae_lambda,
+        clip_range=p.clip_range,
+        ent_coef=p.ent_coef,
+        vf_coef=p.vf_coef,
+        max_grad_norm=p.max_grad_norm,
+        policy_kwargs=policy_kwargs(FinetuneConfig(ppo=p)),
+        seed=cfg.seed,
+        device="cpu",
+        verbose=0,
         tensorboard_log=None if tb_dir is None else str(tb_dir),
     )
 
@@ -55,10 +67,16 @@ def evaluate_on_maps(model: Any, vehicle: str, maps: Sequence[str], seed: int = 
             obs, _, te, tr, info = env.step(action)
             if te or tr:
                 break
-        rows.append({"map": name, "success": bool(info["success"]),
-                     "time_s": float(info["time_s"]) if info["success"] else 150.0,
-                     "collisions": int(info["collisions"]), "checkpoints_passed": int(info["checkpoints_passed"]),
-                     "checkpoints_total": int(info["checkpoints_total"])})
+        rows.append(
+            {
+                "map": name,
+                "success": bool(info["success"]),
+                "time_s": float(info["time_s"]) if info["success"] else 150.0,
+                "collisions": int(info["collisions"]),
+                "checkpoints_passed": int(info["checkpoints_passed"]),
+                "checkpoints_total": int(info["checkpoints_total"]),
+            }
+        )
     return {"episodes": rows, "success_rate": float(np.mean([r["success"] for r in rows])) if rows else 0.0}
 
 
@@ -101,11 +119,13 @@ def pretrain(
         )
     write_json(run_dir / "config.json", to_dict(cfg))
     meta = run_metadata(
-        seed=cfg.seed, method=cfg.method,
+        seed=cfg.seed,
+        method=cfg.method,
         demo_files=[{"path": str(p), "sha256": file_sha256(p)} for p in demo_paths],
         episodes={"train": train_idx, "validation": val_idx},
         gail_horizon=("variable (allow_variable_horizon=True)" if cfg.gail.allow_variable_horizon else "fixed")
-        if "gail" in cfg.method else None,
+        if "gail" in cfg.method
+        else None,
         gail_reward=cfg.gail.reward if "gail" in cfg.method else None,
     )
     write_json(run_dir / "meta.json", meta)
@@ -122,12 +142,24 @@ def pretrain(
     model = make_model(cfg, venv)
     metrics: dict[str, Any] = {"method": cfg.method}
     if cfg.method in ("bc", "bc+gail"):
-        metrics["bc"] = train_bc(model.policy, venv.observation_space, venv.action_space, train_trajs, val_trajs,
-                                 cfg.bc, rng, logger=logger, echo=echo, progress_bar=progress_bar)
+        metrics["bc"] = train_bc(
+            model.policy,
+            venv.observation_space,
+            venv.action_space,
+            train_trajs,
+            val_trajs,
+            cfg.bc,
+            rng,
+            logger=logger,
+            echo=echo,
+            progress_bar=progress_bar,
+        )
         b = metrics["bc"]
-        echo(f"BC: validation NLL {b['initial']['validation']['neglogp']:.3f} → {b['final']['validation']['neglogp']:.3f}, "
-             f"action MSE {b['initial']['validation']['action_mse']:.3f} → {b['final']['validation']['action_mse']:.3f} "
-             f"(best epoch {b['best_epoch']}, std set to {cfg.bc.post_bc_std})")
+        iv, fv = b["initial"]["validation"], b["final"]["validation"]
+        echo(
+            f"BC: validation NLL {iv['neglogp']:.3f} → {fv['neglogp']:.3f}, action MSE {iv['action_mse']:.3f} → "
+            f"{fv['action_mse']:.3f} (best epoch {b['best_epoch']}, std set to {cfg.bc.post_bc_std})"
+        )
     if cfg.method in ("gail", "bc+gail"):
         trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
         metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)
@@ -137,7 +169,9 @@ def pretrain(
     metrics["validation_maps"] = evaluate_on_maps(model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed)
     write_json(run_dir / "metrics.json", metrics)
     v = metrics["validation_maps"]
-    echo("validation maps: " + ", ".join(
-        f"{r['map']} {'%.1f s' % r['time_s'] if r['success'] else 'DNF'}" for r in v["episodes"]))
+    echo(
+        "validation maps: "
+        + ", ".join(f"{r['map']} {format(r['time_s'], '.1f') + ' s' if r['success'] else 'DNF'}" for r in v["episodes"])
+    )
     venv.close()
     return policy_path

@@ -27,8 +27,9 @@ def scripted_action(obs: np.ndarray, vehicle: str) -> np.ndarray:
     return np.array([x / n, y / n], dtype=np.float32)
 
 
-def write_scripted_demos(path: str | Path, vehicle: str = "car", episodes: int = 4, map_name: str = "C",
-                         seed: int = 0, max_steps: int = 400) -> Path:
+def write_scripted_demos(
+    path: str | Path, vehicle: str = "car", episodes: int = 4, map_name: str = "C", seed: int = 0, max_steps: int = 400
+) -> Path:
     """Record ``episodes`` scripted episodes on ``map_name`` into ``path``; returns the path."""
     from demo_rl.data import DemoMetadata, DemoWriter
 

@@ -1,4 +1,4 @@
-"""A websocket server that receives held-key state from the recording page (``web/keys.js``).
+"""A websocket server that receives held-key state from the recording page (``keys.js``).
 
 viser has no key-up events, so the page runs a small script that sends the set of held driving keys to this
 server over a second websocket on ``127.0.0.1``. Each page carries a per-client *token* (see
@@ -148,9 +148,7 @@ class KeyBridge:
             raise RecordError("key bridge already started")
         ready = threading.Event()
         self._start_error = None
-        self._thread = threading.Thread(
-            target=self._run, args=(ready,), name="demo-rl-keybridge", daemon=True
-        )
+        self._thread = threading.Thread(target=self._run, args=(ready,), name="demo-rl-keybridge", daemon=True)
         self._thread.start()
         if not ready.wait(self._config.start_timeout_s):
             self.stop()
@@ -159,9 +157,7 @@ class KeyBridge:
             err = self._start_error
             self._thread.join()
             self._thread = None
-            raise RecordError(
-                f"cannot start key bridge on {self._config.host}:{self._config.port}: {err}"
-            ) from None
+            raise RecordError(f"cannot start key bridge on {self._config.host}:{self._config.port}: {err}") from None
         return self
 
     def stop(self) -> None:

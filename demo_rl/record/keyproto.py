@@ -1,4 +1,4 @@
-"""The wire protocol between the recording page (``web/keys.js``) and the key bridge.
+"""The wire protocol between the recording page (``demo_rl/record/web/keys.js``) and the key bridge.
 
 JSON text frames. Page → bridge::
 

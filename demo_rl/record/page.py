@@ -1,4 +1,4 @@
-"""Install the key-capture script (``web/keys.js``) into every page of a running viser server.
+"""Install the key-capture script (``keys.js``) into every page of a running viser server.
 
 viser 1.1.1 has no public way to run a script in the page: ``gui.add_html`` sets ``innerHTML``, which never
 executes ``<script>`` tags. What works is viser's own private ``RunJavascriptMessage`` (``viser._messages``),
@@ -14,7 +14,7 @@ import functools
 import json
 import threading
 import warnings
-from pathlib import Path
+from importlib import resources
 
 import viser
 
@@ -25,8 +25,8 @@ from demo_rl.record.keymap import KEY_NAMES, SHORTCUTS
 VISER_VERSION_TESTED = "1.1.1"
 """The viser version whose private script-injection message this module was checked against."""
 
-KEYS_JS_PATH = Path(__file__).resolve().parents[2] / "web" / "keys.js"
-"""The page script; lives in the repository's ``web/`` folder (next to the package in an editable install)."""
+KEYS_JS_RESOURCE = ("demo_rl.record", "web/keys.js")
+"""The page script, as package data: ``(package, path inside it)`` for :mod:`importlib.resources`."""
 
 _DISPOSE_JS = "if (window.__demoRlKeys) { window.__demoRlKeys.dispose(); }"
 _ANY_INTERFACE = frozenset({"", "0.0.0.0", "::"})
@@ -63,10 +63,13 @@ class PageConfig:
 
 @functools.cache
 def _keys_js_source() -> str:
+    package, name = KEYS_JS_RESOURCE
     try:
-        return KEYS_JS_PATH.read_text(encoding="utf-8")
+        return resources.files(package).joinpath(name).read_text(encoding="utf-8")
     except OSError as exc:
-        raise RecordError(f"cannot read the page script {KEYS_JS_PATH}: {exc.strerror or exc}") from None
+        raise RecordError(
+            f"cannot read the page script {package}/{name} (is the package data installed?): {exc.strerror or exc}"
+        ) from None
 
 
 def keys_script(token: str, port: int, *, host: str | None, config: PageConfig | None = None) -> str:
@@ -79,10 +82,10 @@ def keys_script(token: str, port: int, *, host: str | None, config: PageConfig |
         config: Page behaviour; defaults to :class:`PageConfig()`.
 
     Returns:
-        Source for viser's ``RunJavascriptMessage`` (``web/keys.js`` plus the install call).
+        Source for viser's ``RunJavascriptMessage`` (``keys.js`` plus the install call).
 
     Raises:
-        RecordError: If ``web/keys.js`` cannot be read.
+        RecordError: If ``keys.js`` cannot be read.
     """
     cfg = config if config is not None else PageConfig()
     url = None
@@ -114,23 +117,20 @@ def run_javascript(client: viser.ClientHandle, source: str) -> None:
         from viser._messages import RunJavascriptMessage
     except ImportError:
         raise RecordError(
-            f"viser {viser.__version__} has no RunJavascriptMessage; "
-            f"demo-rl needs viser=={VISER_VERSION_TESTED}"
+            f"viser {viser.__version__} has no RunJavascriptMessage; demo-rl needs viser=={VISER_VERSION_TESTED}"
         ) from None
     client._websock_connection.queue_message(RunJavascriptMessage(source=source))
     client.flush()
 
 
 class KeyCapturePage:
-    """Give every viser client a bridge token and install ``web/keys.js`` in its page.
+    """Give every viser client a bridge token and install ``keys.js`` in its page.
 
     Tokens are created on client connect and unregistered on disconnect; :meth:`token_for` and
     :meth:`client_id_for` map between viser client ids and tokens.
     """
 
-    def __init__(
-        self, server: viser.ViserServer, bridge: KeyBridge, config: PageConfig | None = None
-    ) -> None:
+    def __init__(self, server: viser.ViserServer, bridge: KeyBridge, config: PageConfig | None = None) -> None:
         """Hook into ``server``'s connect/disconnect callbacks (already connected clients get the script too).
 
         Args:
@@ -139,7 +139,7 @@ class KeyCapturePage:
             config: Page behaviour; defaults to :class:`PageConfig()`.
 
         Raises:
-            RecordError: If the bridge is not running or ``web/keys.js`` is missing.
+            RecordError: If the bridge is not running or ``keys.js`` is missing.
         """
         if viser.__version__ != VISER_VERSION_TESTED:
             warnings.warn(

@@ -61,15 +61,21 @@ class HudView:
     """Wall seconds left before the session's time limit, if any."""
     finished: str | None = None
     """Why the session ended; ``None`` while it runs."""
+    episode_steps: int = 0
+    """Steps of the current episode."""
+    episode_seed: int | None = None
+    """The ``reset`` seed of the current episode."""
+    driver_client_id: int | None = None
+    """The viser client id of the driving tab, ``None`` if no tab drives."""
 
 
 def format_role(role: Role | str) -> str:
     """The one-line role banner of a tab (markdown)."""
     if role == "driver":
-        return "🟢 **You drive** from this tab"
+        return "● **You drive** from this tab"
     if role == "watcher":
-        return "👁 **Watching** — another tab drives (press *Drive from this tab* to take over)"
-    return "⏳ Connecting the keyboard…"
+        return "○ **Watching**: another tab drives (*Drive from this tab* takes over)"
+    return "… connecting the keyboard"
 
 
 def format_hud(view: HudView) -> str:
@@ -77,9 +83,9 @@ def format_hud(view: HudView) -> str:
     if view.finished is not None:
         head = f"### ■ Session ended ({view.finished})"
     elif view.recording:
-        head = "### 🔴 Recording"
+        head = "### ● REC — recording"
     else:
-        head = "### ⚪ Not recording"
+        head = "### ○ Not recording"
     if view.paused and view.finished is None:
         head += " · paused, no tab drives"
     saved = f"{view.saved_session}" + (f" / {view.max_episodes}" if view.max_episodes else "")
@@ -136,22 +142,23 @@ class ClientPanel:
         self._recording: bool | None = None
         self._finished = False
         self._hud_text = ""
-        gui = client.gui
-        self.role_md = gui.add_markdown(format_role("offline"), order=0)
-        self.hud_md = gui.add_markdown("", order=1)
-        self.record_button = gui.add_button("Start recording (R)", color="red", icon=None, order=2)
-        self.discard_button = gui.add_button("Discard & restart episode (X)", order=3)
-        self.take_button = gui.add_button("Drive from this tab", color="blue", order=4, visible=False)
+        # viser's handles are typed with asymmetric properties mypy cannot assign to: keep them as Any.
+        gui: Any = client.gui
+        self.role_md: Any = gui.add_markdown(format_role("offline"), order=0)
+        self.hud_md: Any = gui.add_markdown("", order=1)
+        self.record_button: Any = gui.add_button("Start recording (R)", color="red", icon=None, order=2)
+        self.discard_button: Any = gui.add_button("Discard & restart episode (X)", order=3)
+        self.take_button: Any = gui.add_button("Drive from this tab", color="blue", order=4, visible=False)
         with gui.add_folder("Task", order=5):
-            self.map_dropdown = gui.add_dropdown("Map", tuple(map_labels), initial_value=settings.map_label)
-            self.difficulty_slider = gui.add_slider(
+            self.map_dropdown: Any = gui.add_dropdown("Map", tuple(map_labels), initial_value=settings.map_label)
+            self.difficulty_slider: Any = gui.add_slider(
                 "Difficulty", min=0.0, max=1.0, step=0.05, initial_value=settings.difficulty
             )
-            self.new_map_button = gui.add_button("New map (N)")
+            self.new_map_button: Any = gui.add_button("New map (N)")
         with gui.add_folder("Session", order=6):
-            self.participant_text = gui.add_text("Participant", initial_value=settings.participant)
-            self.lidar_checkbox = gui.add_checkbox("Show lidar", initial_value=settings.show_lidar)
-        self.help_md = gui.add_markdown(KEY_HELP, order=7)
+            self.participant_text: Any = gui.add_text("Participant", initial_value=settings.participant)
+            self.lidar_checkbox: Any = gui.add_checkbox("Show lidar", initial_value=settings.show_lidar)
+        self.help_md: Any = gui.add_markdown(KEY_HELP, order=7)
         self._controls: tuple[Any, ...] = (
             self.record_button,
             self.discard_button,

@@ -77,7 +77,7 @@ def extrude(
         quad = np.stack([np.hstack([a, z0]), np.hstack([b, z0]), np.hstack([b, z1]), np.hstack([a, z1])], 1)
         verts.append(quad.reshape(-1, 3))
         base = n + 4 * np.arange(k)[:, None]
-        faces.append(np.concatenate([base + [0, 1, 2], base + [0, 2, 3]]))
+        faces.append(np.concatenate([base + np.array([0, 1, 2]), base + np.array([0, 2, 3])]))
         n += 4 * k
     if not verts:
         return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32)
@@ -236,9 +236,7 @@ class MazeScene:
         floor_v = np.array([[0, 0, 0], [w, 0, 0], [w, h, 0], [0, h, 0]], np.float32)
         floor_f = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
         nodes.append(
-            sc.add_mesh_simple(
-                "/maze/floor", floor_v, floor_f, color=FLOOR, receive_shadow=False, cast_shadow=False
-            )
+            sc.add_mesh_simple("/maze/floor", floor_v, floor_f, color=FLOOR, receive_shadow=False, cast_shadow=False)
         )
         step = 10.0 if max(w, h) > 30 else 5.0
         nodes.append(
@@ -343,14 +341,15 @@ class MazeScene:
         if hasattr(shape, "get_vertices"):
             local = np.array([(v.x, v.y) for v in shape.get_vertices()], dtype=np.float64)
             verts, faces = extrude([local], CAR_HEIGHT)
-            sc.add_mesh_simple(
-                "/vehicle/body", verts, faces, color=VEHICLE, flat_shading=True, cast_shadow=False
-            )
+            sc.add_mesh_simple("/vehicle/body", verts, faces, color=VEHICLE, flat_shading=True, cast_shadow=False)
             front = float(local[:, 0].max())
             half_w = float(local[:, 1].max())
             nose = np.array(
-                [[front - 0.1, 0, CAR_HEIGHT + 0.02], [front - 1.3, 0.7 * half_w, CAR_HEIGHT + 0.02],
-                 [front - 1.3, -0.7 * half_w, CAR_HEIGHT + 0.02]],
+                [
+                    [front - 0.1, 0, CAR_HEIGHT + 0.02],
+                    [front - 1.3, 0.7 * half_w, CAR_HEIGHT + 0.02],
+                    [front - 1.3, -0.7 * half_w, CAR_HEIGHT + 0.02],
+                ],
                 np.float32,
             )
             sc.add_mesh_simple(
@@ -369,8 +368,10 @@ class MazeScene:
             rv, rf = disc(2.0 * r, 32)
             sc.add_mesh_simple("/vehicle/halo", rv, rf, color=VEHICLE, opacity=0.25, position=(0, 0, 0.05))
         n = len(env.ray_angles)
+        # The rays are children of the vehicle (its frame), so they move with it even if a slow client
+        # re-renders the segments' lengths a little later than it moves the vehicle.
         self._rays = sc.add_line_segments(
-            "/lidar", np.zeros((n, 2, 3), np.float32), RAY, thickness=0.08, visible=self._show_lidar
+            "/vehicle/lidar", np.zeros((n, 2, 3), np.float32), RAY, thickness=0.08, visible=self._show_lidar
         )
 
     def update(self, env: Any) -> None:
@@ -387,11 +388,10 @@ class MazeScene:
                 self._vehicle.wxyz = _quat_z(float(body.angle))
             if self._rays is not None and self._show_lidar:
                 dist = env.lidar_distances()
-                ang = env._ray_heading() + np.asarray(env.ray_angles)
+                ang = env._ray_heading() - float(body.angle) + np.asarray(env.ray_angles)  # vehicle frame
                 pts = np.zeros((len(ang), 2, 3), np.float32)
-                pts[:, 0, 0], pts[:, 0, 1] = x, y
-                pts[:, 1, 0] = x + dist * np.cos(ang)
-                pts[:, 1, 1] = y + dist * np.sin(ang)
+                pts[:, 1, 0] = dist * np.cos(ang)
+                pts[:, 1, 1] = dist * np.sin(ang)
                 pts[:, :, 2] = 0.5
                 self._rays.points = pts
             passed = int(env._next_cp)

@@ -33,7 +33,7 @@ class LoopTiming:
     achieved_hz: float
     """Ticks per second of wall time over the window (Hz)."""
     interval_mean_ms: float
-    """Mean time between tick starts (ms)."""
+    """Mean time between tick starts (ms), leaving out the intervals across a restart or resync."""
     interval_std_ms: float
     """Standard deviation of the time between tick starts (ms): the jitter."""
     interval_p99_ms: float
@@ -85,13 +85,19 @@ class TickClock:
         self._starts: collections.deque[float] = collections.deque(maxlen=history)
         self._late: collections.deque[float] = collections.deque(maxlen=history)
         self._work: collections.deque[float] = collections.deque(maxlen=history)
+        self._fresh: collections.deque[bool] = collections.deque(maxlen=history)  # tick follows a restart
+        self._restarted = False
         self._tick_start = 0.0
         self._resyncs = 0
         self._lock = threading.Lock()
 
     def restart(self) -> None:
-        """Restart the grid at the current time (e.g. after a deliberate pause)."""
-        self._next = time.perf_counter()
+        """Put the next slot one period from now (after slow work, e.g. a reset, instead of catching up).
+
+        The interval across a restart is left out of the jitter statistics.
+        """
+        self._next = time.perf_counter() + self.dt
+        self._restarted = True
 
     def wait(self, stop: threading.Event) -> bool:
         """Sleep until the next slot.
@@ -109,15 +115,18 @@ class TickClock:
             return False
         now = time.perf_counter()
         late = now - self._next
+        fresh, self._restarted = self._restarted, False
         if late > MAX_LAG_S:
             self._next = now
             late = 0.0
             self._resyncs += 1
+            fresh = True
         self._next += self.dt
         self._tick_start = now
         with self._lock:
             self._starts.append(now)
             self._late.append(late)
+            self._fresh.append(fresh)
         return True
 
     def done(self) -> None:
@@ -131,11 +140,14 @@ class TickClock:
             starts = np.array(self._starts)
             late = np.array(self._late)
             work = np.array(self._work)
+            fresh = np.array(self._fresh, dtype=bool)
             resyncs = self._resyncs
         dt_ms = self.dt * 1e3
         if len(starts) < 2:
             return LoopTiming(len(starts), 1 / self.dt, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, resyncs)
-        iv = np.diff(starts) * 1e3
+        iv = (np.diff(starts) * 1e3)[~fresh[1:]]
+        if len(iv) == 0:
+            iv = np.array([dt_ms])
         return LoopTiming(
             ticks=len(starts),
             target_hz=1.0 / self.dt,

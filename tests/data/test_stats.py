@@ -17,8 +17,9 @@ def test_summarize(tmp_path: Path) -> None:
     with DemoWriter(path, synthetic_metadata()) as w:
         write_episode(w, rng, steps=20, participant="alice", map_spec="A")
         write_episode(w, rng, steps=40, participant="alice", map_spec="B", success=False)
-        write_episode(w, rng, steps=10, participant="", driver="heuristic", with_keys=False,
-                      map_spec='{"name": "random-d3"}')
+        write_episode(
+            w, rng, steps=10, participant="", driver="heuristic", with_keys=False, map_spec='{"name": "random-d3"}'
+        )
     demos = load_demos(path)
     stats = summarize(demos)
     assert (stats.episodes, stats.steps) == (3, 70)

@@ -14,7 +14,7 @@ import pytest
 
 from demo_rl.data import DemoWriter, load_demos
 from demo_rl.data.commit import partial_path
-from demo_rl.data.schema import DemoMetadata, ObsField
+from demo_rl.data.schema import DemoMetadata, ObsField, layout_from_dicts
 from demo_rl.data.testing import synthetic_metadata, write_episode
 from demo_rl.errors import DemoFileError
 
@@ -149,7 +149,12 @@ def test_scripted_episode_without_keys_and_with_infos(tmp_path: Path) -> None:
     ],
 )
 def test_add_step_rejects_bad_data(
-    tmp_path: Path, meta: DemoMetadata, action: list, obs: np.ndarray | None, reward: float, keys: list | None,
+    tmp_path: Path,
+    meta: DemoMetadata,
+    action: list,
+    obs: np.ndarray | None,
+    reward: float,
+    keys: list | None,
     expected: str,
 ) -> None:
     with DemoWriter(tmp_path / "bad.h5", meta) as w:
@@ -192,9 +197,7 @@ def test_exception_in_with_block_drops_episode_silently(tmp_path: Path, meta: De
 
 
 @pytest.mark.parametrize("atomic", [True, False])
-def test_interrupted_in_place_write_is_ignored_then_replaced(
-    tmp_path: Path, meta: DemoMetadata, atomic: bool
-) -> None:
+def test_interrupted_in_place_write_is_ignored_then_replaced(tmp_path: Path, meta: DemoMetadata, atomic: bool) -> None:
     path = tmp_path / "i.h5"
     with DemoWriter(path, meta, atomic=False) as w:
         write_episode(w, np.random.default_rng(0), steps=4)
@@ -223,12 +226,25 @@ def test_stale_partial_copy_is_removed(tmp_path: Path, meta: DemoMetadata) -> No
 
 def test_metadata_validation(meta: DemoMetadata) -> None:
     with pytest.raises(DemoFileError, match="only gymnasium Box spaces"):
-        replace(meta, action_space=gymnasium.spaces.Discrete(4))
+        replace(meta, action_space=gymnasium.spaces.Discrete(4))  # type: ignore[arg-type]
     with pytest.raises(DemoFileError, match=r"does not fit the observation shape \(22,\)"):
-        replace(meta, observation_layout=[ObsField("x", 20, 30)])
+        replace(meta, observation_layout=(ObsField("x", 20, 30),))
     with pytest.raises(DemoFileError, match="unknown key 'units'"):
-        replace(meta, observation_layout=[{"name": "x", "start": 0, "stop": 2, "units": "m"}])
+        replace(meta, observation_layout=layout_from_dicts([{"name": "x", "start": 0, "stop": 2, "units": "m"}]))
     with pytest.raises(DemoFileError, match="env_config is not JSON-serialisable"):
         replace(meta, env_config={"f": object()})
     with pytest.raises(DemoFileError, match="key_names must be distinct"):
         replace(meta, key_names=("up", "up"))
+
+
+def test_failed_write_keeps_the_episode_for_a_retry(tmp_path: Path, meta: DemoMetadata) -> None:
+    path = tmp_path / "moved.h5"
+    with DemoWriter(path, meta) as w:
+        _record(w, np.random.default_rng(0), 3)
+        path.rename(tmp_path / "elsewhere.h5")
+        with pytest.raises(DemoFileError, match="cannot write the episode, it is kept in memory"):
+            w.end_episode(success=True)
+        assert w.in_episode and w.episode_steps == 3
+        (tmp_path / "elsewhere.h5").rename(path)
+        assert w.end_episode(success=True) == 0
+    assert load_demos(path).num_episodes == 1

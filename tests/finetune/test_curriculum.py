@@ -19,8 +19,14 @@ def test_promotion_needs_min_length_and_threshold() -> None:
         assert tr.record(success=True, episode_return=1.0, lesson_index=0, step=i) is None
     assert tr.record(success=True, episode_return=1.0, lesson_index=0, step=9) == "promote"
     assert tr.state.lesson == 1 and tr.state.episodes_in_lesson == 0
-    assert tr.state.history[-1] == {"step": 9, "episode": 10, "from": "a", "to": "b", "reason": "promote",
-                                    "smoothed": 1.0}
+    assert tr.state.history[-1] == {
+        "step": 9,
+        "episode": 10,
+        "from": "a",
+        "to": "b",
+        "reason": "promote",
+        "smoothed": 1.0,
+    }
 
 
 def test_failures_keep_the_lesson_and_the_last_lesson_never_completes() -> None:

@@ -83,8 +83,14 @@ def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
     init = _scratch_policy(tmp_path)
     before = PPO.load(init).policy.state_dict()
     # 256 steps = 2 rollouts of 128, both inside the 3-rollout warm-up.
-    finetune(_cfg(steps=256, warmup=WarmupConfig(rollouts=3)), _cur(), tmp_path / "ft", init=init,
-             progress_bar=False, echo=lambda s: None)
+    finetune(
+        _cfg(steps=256, warmup=WarmupConfig(rollouts=3)),
+        _cur(),
+        tmp_path / "ft",
+        init=init,
+        progress_bar=False,
+        echo=lambda s: None,
+    )
     after = PPO.load(tmp_path / "ft" / "model.zip").policy.state_dict()
     actor = [k for k in before if k.startswith(("mlp_extractor.policy_net", "action_net")) or k == "log_std"]
     critic = [k for k in before if k.startswith(("mlp_extractor.value_net", "value_net"))]
@@ -95,22 +101,37 @@ def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
 
 def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
     init = _scratch_policy(tmp_path)
-    finetune(_cfg(steps=256, regulariser=RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)), _cur(),
-             tmp_path / "kl", init=init, progress_bar=False, echo=lambda s: None)
+    finetune(
+        _cfg(steps=256, regulariser=RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)),
+        _cur(),
+        tmp_path / "kl",
+        init=init,
+        progress_bar=False,
+        echo=lambda s: None,
+    )
     big = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(64, 64))
     with pytest.raises(ModelError, match="net_arch differs"):
         finetune(_cfg(ppo=big), _cur(), tmp_path / "bad", init=init, progress_bar=False, echo=lambda s: None)
     with pytest.raises(ModelError, match="another vehicle"):
-        finetune(_cfg(vehicle="drone"), _cur(), tmp_path / "bad2", init=init, progress_bar=False,
-                 echo=lambda s: None)
+        finetune(_cfg(vehicle="drone"), _cur(), tmp_path / "bad2", init=init, progress_bar=False, echo=lambda s: None)
 
 
 def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     demos = (rng.normal(size=(300, 22)).astype(np.float32), rng.uniform(-1, 1, size=(300, 2)).astype(np.float32))
-    finetune(_cfg(steps=256, regulariser=RegulariserConfig(kind="bc", strength=1.0, fade_steps=10_000,
-                                                           batch_size=32)),
-             _cur(), tmp_path / "bc", demos=demos, progress_bar=False, echo=lambda s: None)
+    finetune(
+        _cfg(steps=256, regulariser=RegulariserConfig(kind="bc", strength=1.0, fade_steps=10_000, batch_size=32)),
+        _cur(),
+        tmp_path / "bc",
+        demos=demos,
+        progress_bar=False,
+        echo=lambda s: None,
+    )
     with pytest.raises(ConfigError, match="needs demonstrations"):
-        finetune(_cfg(regulariser=RegulariserConfig(kind="bc")), _cur(), tmp_path / "x", progress_bar=False,
-                 echo=lambda s: None)
+        finetune(
+            _cfg(regulariser=RegulariserConfig(kind="bc")),
+            _cur(),
+            tmp_path / "x",
+            progress_bar=False,
+            echo=lambda s: None,
+        )

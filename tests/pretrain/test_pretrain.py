@@ -56,16 +56,20 @@ def test_bc_policy_continues_in_finetune(car_demos: Path, tmp_path: Path) -> Non
     cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=2, batch_size=64), eval_maps=("C",))
     _quiet(cfg, [car_demos], tmp_path / "bc")
     ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
-    final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", progress_bar=False,
-                     echo=lambda s: None)
+    final = finetune(
+        ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", progress_bar=False, echo=lambda s: None
+    )
     assert final.exists()
 
 
 @pytest.mark.parametrize("reward", ["gail", "mixed"])
 def test_gail_runs_a_few_rounds_and_saves(car_demos: Path, tmp_path: Path, reward: str) -> None:
-    cfg = PretrainConfig(method="gail", ppo=SMALL, gail=GAILConfig(total_timesteps=256, demo_batch_size=128,
-                                                                   n_disc_updates_per_round=1, reward=reward),
-                         eval_maps=("C",))
+    cfg = PretrainConfig(
+        method="gail",
+        ppo=SMALL,
+        gail=GAILConfig(total_timesteps=256, demo_batch_size=128, n_disc_updates_per_round=1, reward=reward),
+        eval_maps=("C",),
+    )
     out = tmp_path / reward
     _quiet(cfg, [car_demos], out)
     m = json.loads((out / "metrics.json").read_text())
@@ -80,8 +84,11 @@ def test_input_errors(car_demos: Path, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="batch_size"):
         _quiet(PretrainConfig(ppo=SMALL, bc=BCConfig(batch_size=100_000)), [car_demos], tmp_path / "y")
     with pytest.raises(ConfigError, match="demo_batch_size"):
-        _quiet(PretrainConfig(method="gail", ppo=SMALL, gail=GAILConfig(demo_batch_size=100_000)), [car_demos],
-               tmp_path / "z")
+        _quiet(
+            PretrainConfig(method="gail", ppo=SMALL, gail=GAILConfig(demo_batch_size=100_000)),
+            [car_demos],
+            tmp_path / "z",
+        )
     bad = tmp_path / "bad.h5"
     bad.write_bytes(b"not an hdf5 file at all")
     with pytest.raises(DemoFileError):

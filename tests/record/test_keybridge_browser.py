@@ -1,7 +1,7 @@
 """The key-capture script in a real viser page, driven by headless Chromium.
 
 Guards the private viser API the recording page depends on (``RunJavascriptMessage``, viser 1.1.1) and the
-claims of ``web/keys.js``: held sets reach the bridge, also after a click on the 3D canvas; viser's camera
+claims of ``keys.js``: held sets reach the bridge, also after a click on the 3D canvas; viser's camera
 never sees the driving keys; blur releases keys; a second tab only watches; and it prints the latency.
 """
 

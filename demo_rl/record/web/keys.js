@@ -11,9 +11,10 @@
 //   * forwards shortcut keys (R, Backspace, X, N, ...) as one-shot events;
 //   * reconnects with back-off, and shows a small badge: driving / watching / disconnected.
 //
-// Python (demo_rl/record/page.py) appends `installDemoRlKeys({...});` with the per-client token and the
-// bridge URL, and sends the result to the page as viser's RunJavascriptMessage. Installing again (viser
-// reconnected and sent a fresh script) disposes the previous instance first.
+// Python (demo_rl/record/page.py) reads this file as package data (demo_rl/record/web/keys.js), appends
+// `installDemoRlKeys({...});` with the per-client token and the bridge URL, and sends the result to the page
+// as viser's RunJavascriptMessage. Installing again (viser reconnected and sent a fresh script) disposes the
+// previous instance first.
 //
 // config: {token: string, url: string|null, port: number, driveCodes: string[], eventCodes: string[],
 //          heartbeatMs: number, showBadge: boolean}

@@ -1,0 +1,138 @@
+"""Training throughput: demo-rl's default fine-tuning configuration beside SB3 PPO's defaults, in one run.
+
+Both train PPO from scratch on the same env (random car maps at a fixed difficulty, DummyVecEnv) for the same
+number of env steps; the measurement alternates between them so that load on the machine hits both alike.
+Optionally (``learning_steps``) both then train longer and are evaluated on the same held-out random maps, to
+show that the faster configuration learns at least as much per env step.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from demo_rl.finetune.config import FinetuneConfig, PPOConfig
+
+EVAL_SEED_OFFSET = 10_000_000
+"""Evaluation maps come from seeds this far above the training seeds (disjoint)."""
+
+
+def _make(config: str, vehicle: str, difficulty: float, seed: int) -> Any:
+    import torch as th
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.finetune.train import policy_kwargs
+    from demo_rl.finetune.vec import env_class
+
+    cls = env_class(vehicle)
+    if config == "sb3-default":
+        th.set_num_threads(th.get_num_threads())
+        venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty)])
+        venv.seed(seed)
+        return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
+    cfg = FinetuneConfig(vehicle=vehicle, seed=seed)  # type: ignore[arg-type]
+    p: PPOConfig = cfg.ppo
+    venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty) for _ in range(p.n_envs)])
+    venv.seed(seed)
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=p.n_steps,
+        batch_size=p.batch_size,
+        n_epochs=p.n_epochs,
+        learning_rate=p.learning_rate,
+        gamma=p.gamma,
+        gae_lambda=p.gae_lambda,
+        clip_range=p.clip_range,
+        ent_coef=p.ent_coef,
+        policy_kwargs=policy_kwargs(cfg),
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def _learn(model: Any, steps: int, threads: int) -> float:
+    import torch as th
+
+    th.set_num_threads(threads)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    return time.perf_counter() - t0
+
+
+def evaluate_success(model: Any, vehicle: str, difficulty: float, episodes: int, seed: int) -> float:
+    """Deterministic success rate on ``episodes`` held-out random maps."""
+    from demo_rl.finetune.vec import env_class
+
+    env = env_class(vehicle)(map=None, difficulty=difficulty)
+    wins = 0
+    for k in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED_OFFSET + seed * 1000 + k)
+        while True:
+            a, _ = model.predict(obs, deterministic=True)
+            obs, _, te, tr, info = env.step(a)
+            if te or tr:
+                break
+        wins += int(info["success"])
+    return wins / episodes
+
+
+def run_train_benchmark(
+    steps: int = 50_000,
+    repeats: int = 2,
+    vehicle: str = "car",
+    difficulty: float = 0.1,
+    seed: int = 0,
+    learning_steps: int = 0,
+    eval_episodes: int = 30,
+    echo: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Measure env steps/s of both configurations (and optionally learning per step); print a summary."""
+    import torch as th
+
+    default_threads = th.get_num_threads()
+    models = {
+        "sb3-default": _make("sb3-default", vehicle, difficulty, seed),
+        "demo-rl": _make("demo-rl", vehicle, difficulty, seed),
+    }
+    threads = {"sb3-default": default_threads, "demo-rl": PPOConfig().torch_threads}
+    for name, m in models.items():  # warm-up: first rollout, numba caches
+        _learn(m, 4096, threads[name])
+    fps: dict[str, list[float]] = {k: [] for k in models}
+    for _ in range(repeats):
+        for name, m in models.items():
+            dt = _learn(m, steps, threads[name])
+            fps[name].append(steps / dt)
+    best = {k: max(v) for k, v in fps.items()}
+    echo(
+        f"end-to-end PPO training, {vehicle} at difficulty {difficulty}, {steps} env steps per measurement, "
+        f"best of {repeats} (alternating)"
+    )
+    d = PPOConfig()
+    echo(
+        f"  sb3-default  (1 env, n_steps 2048, batch 64, 10 epochs, 64×64, {default_threads} torch threads): "
+        f"{best['sb3-default']:7.0f} steps/s"
+    )
+    echo(
+        f"  demo-rl      ({d.n_envs} envs, n_steps {d.n_steps}, batch {d.batch_size}, {d.n_epochs} epochs, "
+        f"{'×'.join(map(str, d.net_arch))}, {d.torch_threads} thread): {best['demo-rl']:7.0f} steps/s"
+    )
+    ratio = best["demo-rl"] / best["sb3-default"]
+    echo(f"  ratio: {ratio:.2f}×")
+    result: dict[str, Any] = {"steps_per_s": best, "all": fps, "ratio": ratio}
+    if learning_steps > 0:
+        succ = {}
+        for name in models:
+            m = _make(name, vehicle, difficulty, seed)
+            t = _learn(m, learning_steps, threads[name])
+            succ[name] = {"success": evaluate_success(m, vehicle, difficulty, eval_episodes, seed), "wall_s": t}
+        echo(
+            f"learning per step: after {learning_steps} env steps from scratch, success on {eval_episodes} "
+            f"held-out maps: " + ", ".join(f"{k} {v['success']:.2f} ({v['wall_s']:.0f} s)" for k, v in succ.items())
+        )
+        result["learning"] = succ
+
+    return result

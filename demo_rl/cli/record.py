@@ -1,0 +1,129 @@
+"""``demo-rl record``: drive a vehicle from the keyboard in the browser and record the episodes.
+
+The command body only parses options and calls :func:`demo_rl.record.recorder.run_recorder` (imported inside
+the body, so ``demo-rl --help`` imports neither viser nor h5py). Ctrl-C (or SIGTERM) ends the session cleanly:
+the finished episodes are already in the file, the unfinished one is dropped; a second Ctrl-C aborts.
+"""
+
+from __future__ import annotations
+
+import enum
+import signal
+import threading
+from pathlib import Path
+from types import FrameType
+from typing import Annotated, Any
+
+import typer
+
+
+class VehicleChoice(enum.StrEnum):
+    """Vehicles ``record`` can drive."""
+
+    car = "car"
+    drone = "drone"
+
+
+def _install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
+    """Make SIGINT/SIGTERM set ``stop`` (once; a second SIGINT raises KeyboardInterrupt as usual)."""
+    previous: dict[int, Any] = {}
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if stop.is_set() and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.set()
+        typer.echo("stopping… (Ctrl-C again to abort)", err=True)
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handler)
+    return previous
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``record`` command to the top-level app."""
+
+    @app.command("record")
+    def record(
+        vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+        map_spec: Annotated[
+            str,
+            typer.Option(
+                "--map",
+                metavar="NAME|PATH|random",
+                help="Built-in map (A–E), a map JSON file, or 'random' for a new random map every episode.",
+            ),
+        ] = "random",
+        difficulty: Annotated[
+            float, typer.Option(min=0.0, max=1.0, help="Difficulty of random maps, 0 (easy) to 1 (hard).")
+        ] = 0.5,
+        out: Annotated[
+            Path | None,
+            typer.Option(
+                "--out",
+                metavar="FILE.h5",
+                help="Demo file to write (appended to if it exists); default demos/<participant>-<vehicle>.h5.",
+                show_default=False,
+            ),
+        ] = None,
+        participant: Annotated[
+            str, typer.Option(help="Pseudonymous name of the driver, stored with every episode.")
+        ] = "",
+        host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
+        port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
+        max_episodes: Annotated[
+            int | None, typer.Option(min=1, help="Stop after writing this many episodes.", show_default=False)
+        ] = None,
+        time_limit: Annotated[
+            float | None,
+            typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
+        ] = None,
+        seed: Annotated[
+            int | None, typer.Option(help="Seed of the episode seeds (reproducible random maps).", show_default=False)
+        ] = None,
+        start_recording: Annotated[
+            bool, typer.Option("--start-recording", help="Record from the first episode (no need to press R).")
+        ] = False,
+        lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
+    ) -> None:
+        """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file."""
+        from demo_rl.maps.builtin import TEST_MAPS
+        from demo_rl.record.config import RecorderConfig, default_out_path
+        from demo_rl.record.recorder import Recorder, run_recorder
+
+        config = RecorderConfig(
+            out=out if out is not None else default_out_path(participant, vehicle.value),
+            vehicle=vehicle.value,
+            map=map_spec,
+            difficulty=difficulty,
+            participant=participant,
+            host=host,
+            port=port,
+            max_episodes=max_episodes,
+            time_limit_s=time_limit,
+            seed=seed,
+            start_recording=start_recording,
+            show_lidar=lidar,
+        )
+        if map_spec.strip().upper() in TEST_MAPS:
+            typer.echo(
+                f"warning: {map_spec.upper()} is a test map; demos recorded on it must not be used for training",
+                err=True,
+            )
+
+        def ready(rec: Recorder) -> None:
+            existing = f" ({rec.episodes_at_start} episode(s) already in it)" if rec.episodes_at_start else ""
+            typer.echo(f"recording page: {rec.url}")
+            typer.echo(f"writing to {config.out}{existing}; press R in the page to start recording, Ctrl-C to quit")
+
+        stop = threading.Event()
+        previous = _install_stop_handlers(stop)
+        try:
+            summary = run_recorder(config, stop, on_ready=ready)
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
+        typer.echo(summary.describe())
+
+
+__all__ = ["register"]

@@ -1,0 +1,393 @@
+"""The recording loop: one thread that owns the env, the demo file and every change to the page.
+
+At the env's control rate (20 Hz) :meth:`Session.run` ticks; every tick it
+
+1. applies the queued :class:`~demo_rl.record.commands.Command` objects (from the page's widgets, the driver's
+   shortcut keys, or scripts),
+2. reads the driving tab's held keys from the :class:`~demo_rl.record.keybridge.KeyBridge`, maps them to an
+   action (:func:`~demo_rl.record.keymap.keys_to_action`) and steps the env once,
+3. writes the step if recording; when the episode terminates or is truncated it writes the episode and resets
+   (a new random map when the map is ``random``),
+4. moves the vehicle in the scene and refreshes every tab's panel.
+
+viser callbacks and the bridge only enqueue commands. While no tab drives, the simulation is paused (the loop
+keeps ticking). An episode is written only from its reset: starting the recording restarts the episode,
+stopping it (or ending the session) drops the unfinished one, "discard" drops it and restarts it.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import logging
+import queue
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import viser
+
+from demo_rl.data import DemoWriter
+from demo_rl.record import commands as cmd
+from demo_rl.record.commands import Command
+from demo_rl.record.config import RecorderConfig, clean_participant
+from demo_rl.record.keybridge import KeyBridge
+from demo_rl.record.keymap import SHORTCUTS, key_state_vector, keys_to_action
+from demo_rl.record.page import KeyCapturePage
+from demo_rl.record.panel import ClientPanel, HudView, PanelSettings
+from demo_rl.record.scene import MazeScene, apply_camera, client_aspect, set_initial_camera, top_down_camera
+from demo_rl.record.timing import TickClock
+
+logger = logging.getLogger(__name__)
+
+ENV_INFO_KEYS = ("time_s", "checkpoints_passed", "checkpoints_total", "collisions", "success", "path_length_m")
+"""Info keys of the env recorded per step."""
+RECORDER_INFO_KEYS = ("vehicle_x", "vehicle_y", "vehicle_heading", "vehicle_speed", "wall_time_s")
+"""Per-step values the recorder adds to the info: pose (m, rad), speed (m/s), wall seconds since reset."""
+INFO_KEYS = ENV_INFO_KEYS + RECORDER_INFO_KEYS
+"""The ``info_keys`` of the files the recorder writes."""
+DRIVER = "human"
+"""The ``driver`` attribute of recorded episodes."""
+STEP_LOG_LENGTH = 20 * 60 * 10
+"""Steps kept in :meth:`Session.step_log` (10 minutes at 20 Hz)."""
+_RATE_EVERY = 20  # ticks between loop-rate estimates for the HUD
+
+
+@dataclasses.dataclass(frozen=True)
+class StepRecord:
+    """One env step as the loop applied it."""
+
+    wall_time: float
+    """``time.time()`` when the keys were read and the action applied (s)."""
+    keys: frozenset[str]
+    """The driver's held keys."""
+    action: tuple[float, float]
+    """The action passed to ``env.step``."""
+    episode_step: int
+    """Index of the step in its episode."""
+    recording: bool
+    """Whether the step was written."""
+
+
+class Session:
+    """The state of a recording session, driven by :meth:`run` in the loop thread."""
+
+    def __init__(
+        self,
+        config: RecorderConfig,
+        *,
+        env: Any,
+        writer: DemoWriter,
+        server: viser.ViserServer,
+        bridge: KeyBridge,
+        page: KeyCapturePage,
+        map_specs: dict[str, Any],
+        map_label: str,
+    ) -> None:
+        """Take over the opened resources and start the first episode (drawn in the scene).
+
+        Args:
+            config: The session's settings.
+            env: The ``gymnasium.make`` env (car or drone maze).
+            writer: The open demo file.
+            server: The viser server.
+            bridge: The started key bridge.
+            page: The key-capture page installed in ``server``.
+            map_specs: The page's map choices: label → env map spec (``None`` = random map per episode).
+            map_label: The initial choice.
+        """
+        self.config = config
+        self.env = env
+        self.u: Any = env.unwrapped
+        self.writer = writer
+        self.server = server
+        self.bridge = bridge
+        self.page = page
+        self.map_specs = dict(map_specs)
+        self.map_label = map_label
+        self.clock = TickClock(float(self.u.control_dt))
+        self.scene = MazeScene(server, show_lidar=config.show_lidar)
+        self.commands: queue.SimpleQueue[Command] = queue.SimpleQueue()
+        self.reason = ""
+        self._lock = threading.Lock()
+        self._log: collections.deque[StepRecord] = collections.deque(maxlen=STEP_LOG_LENGTH)
+        self._panels: dict[int, ClientPanel] = {}
+        self._fitted: dict[int, float] = {}
+        self._difficulty = config.difficulty
+        self._participant = config.participant
+        self._seeds = np.random.default_rng(config.seed)
+        self._seed = 0
+        self._recording = config.start_recording
+        self.saved = 0
+        self.saved_steps = 0
+        self._drawn_map = ""
+        self._ep_difficulty: float | None = None
+        self._ep_steps = 0
+        self._ep_wall0 = 0.0
+        self._info: dict[str, Any] = {}
+        self._loop_hz = 0.0
+        self._ticks = 0
+        self._t_start = time.monotonic()
+        self._reset(new_seed=True)
+        self._status = self._view()
+
+    # ------------------------------------------------------------------------------------------- queries
+    def status(self) -> HudView:
+        """The latest snapshot (thread-safe)."""
+        with self._lock:
+            return self._status
+
+    def step_log(self) -> list[StepRecord]:
+        """The recent steps, oldest first (thread-safe copy)."""
+        with self._lock:
+            return list(self._log)
+
+    # ------------------------------------------------------------------------------------------ the loop
+    def run(self, stop: threading.Event) -> None:
+        """Tick until ``stop`` is set, the episode limit or the time limit; then close the demo file.
+
+        Args:
+            stop: Ends the loop at the next tick.
+        """
+        self._t_start = time.monotonic()
+        self.clock.restart()
+        limit = self.config.time_limit_s
+        try:
+            while self.clock.wait(stop):
+                if limit is not None and time.monotonic() - self._t_start >= limit:
+                    self.reason = "time limit"
+                    break
+                self._tick()
+                self.clock.done()
+                if self.reason:
+                    break
+            if not self.reason:
+                self.reason = "stopped"
+        except BaseException:
+            self.reason = "error"
+            raise
+        finally:
+            self._finish()
+
+    def _tick(self) -> None:
+        self._ticks += 1
+        while True:
+            try:
+                command = self.commands.get_nowait()
+            except queue.Empty:
+                break
+            self.apply(command)
+        for event in self.bridge.poll_events():
+            kind = SHORTCUTS.get(event.code)
+            if kind is not None:
+                self.apply(Command(kind))
+        if self.bridge.driver is not None and not self.reason:
+            self._step(self.bridge.driver_keys())
+        self._fit_cameras()
+        if self._ticks % _RATE_EVERY == 0:
+            self._loop_hz = self.clock.timing().achieved_hz
+        self._publish()
+
+    def _step(self, keys: frozenset[str]) -> None:
+        action = keys_to_action(keys, self.config.vehicle)
+        wall = time.time()
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        record = self._recording and self.writer.in_episode
+        with self._lock:
+            self._log.append(StepRecord(wall, keys, (float(action[0]), float(action[1])), self._ep_steps, record))
+        self._ep_steps += 1
+        self._info = info
+        if record:
+            self.writer.add_step(
+                action,
+                obs,
+                reward,
+                terminated,
+                truncated,
+                keys=key_state_vector(keys),
+                info=self._record_info(info, wall),
+            )
+        self.scene.update(self.u)
+        if not (terminated or truncated):
+            return
+        if record:
+            self.writer.end_episode(success=bool(info["success"]), time_s=float(info["time_s"]))
+            self.saved += 1
+            self.saved_steps += self._ep_steps
+            limit = self.config.max_episodes
+            if limit is not None and self.saved >= limit:
+                self.reason = "max episodes"
+                return
+        self._reset(new_seed=True)
+
+    def _reset(self, *, new_seed: bool) -> None:
+        """Start an episode (same seed: the same random map again); begin writing it when recording."""
+        if new_seed:
+            self._seed = int(self._seeds.integers(0, 2**31 - 1))
+        self.writer.discard_episode()
+        obs, info = self.env.reset(seed=self._seed)
+        self._info = info
+        self._ep_steps = 0
+        self._ep_wall0 = time.time()
+        spec = self.map_specs[self.map_label]
+        self._ep_difficulty = float(self.u.config.difficulty) if spec is None else None
+        m = self.u.maze_map
+        fingerprint = m.fingerprint()
+        if fingerprint != self._drawn_map:
+            self.scene.draw_map(self.u)
+            self._drawn_map = fingerprint
+            w, h = self.scene.arena_size
+            set_initial_camera(self.server, top_down_camera(w, h))
+            self._fitted.clear()
+        else:
+            self.scene.update(self.u)
+        if self._recording:
+            self.writer.begin_episode(
+                obs,
+                map_spec=spec if isinstance(spec, str) else m.to_json(),
+                driver=DRIVER,
+                seed=self._seed,
+                difficulty=self._ep_difficulty,
+                participant=self._participant,
+                info=self._record_info(info, self._ep_wall0),
+            )
+        self.clock.restart()  # a reset (planning a random map) may take a few ticks' time
+
+    def _record_info(self, info: dict[str, Any], wall: float) -> dict[str, Any]:
+        state = self.u.vehicle_state()
+        out = {key: info[key] for key in ENV_INFO_KEYS}
+        out.update(
+            vehicle_x=state["x"],
+            vehicle_y=state["y"],
+            vehicle_heading=state["heading"],
+            vehicle_speed=state["speed"],
+            wall_time_s=wall - self._ep_wall0,
+        )
+        return out
+
+    def _finish(self) -> None:
+        self.writer.discard_episode()
+        self.writer.close()
+        with contextlib.suppress(Exception):  # the page may already be going away
+            self._publish()
+
+    # ------------------------------------------------------------------------------------------- commands
+    def _allowed(self, command: Command) -> bool:
+        if command.client_id is None or command.kind not in cmd.CONTROL_COMMANDS:
+            return True
+        driver = self.page.driver_client_id()
+        if driver is None or driver == command.client_id:
+            return True
+        client = self.server.get_clients().get(command.client_id)
+        if client is not None:
+            client.add_notification(
+                "Watching", "Only the tab that drives controls the recording.", auto_close_seconds=3.0
+            )
+        return False
+
+    def apply(self, command: Command) -> None:
+        """Apply one command (loop thread only; others use :meth:`Recorder.submit`).
+
+        Args:
+            command: What to do; control commands of a watching tab are refused.
+        """
+        if not self._allowed(command):
+            return
+        kind, value = command.kind, command.value
+        if kind == cmd.TOGGLE_RECORDING:
+            kind = cmd.STOP_RECORDING if self._recording else cmd.START_RECORDING
+        if kind == cmd.START_RECORDING and not self._recording:
+            self._recording = True
+            self._reset(new_seed=False)  # an episode is recorded from its reset
+        elif kind == cmd.STOP_RECORDING and self._recording:
+            self._recording = False
+            self.writer.discard_episode()
+        elif kind == cmd.DISCARD_EPISODE:
+            self._reset(new_seed=False)
+        elif kind == cmd.NEW_MAP:
+            self._reset(new_seed=True)
+        elif kind == cmd.SET_MAP and value in self.map_specs and value != self.map_label:
+            self.map_label = str(value)
+            self.u.set_task(map=self.map_specs[self.map_label])
+            self._reset(new_seed=True)
+        elif kind == cmd.SET_DIFFICULTY:
+            with contextlib.suppress(TypeError, ValueError):
+                self._difficulty = min(1.0, max(0.0, float(value)))
+                self.u.set_task(difficulty=self._difficulty)  # used by the next random map
+        elif kind == cmd.SET_PARTICIPANT:
+            self._participant = clean_participant(str(value))  # stored from the next episode on
+        elif kind == cmd.SET_LIDAR:
+            self.scene.show_lidar = bool(value)
+            for panel in self._panels.values():
+                panel.set_lidar(bool(value))
+            self.scene.update(self.u)
+        elif kind == cmd.TAKE_CONTROL and command.client_id is not None:
+            token = self.page.token_for(command.client_id)
+            if token is not None:
+                self.bridge.set_driver(token)
+        elif kind == cmd.CLIENT_CONNECTED:
+            client = value
+            if client.client_id not in self._panels and client.client_id in self.server.get_clients():
+                self._panels[client.client_id] = ClientPanel(
+                    client, self.commands.put, tuple(self.map_specs), self._settings()
+                )
+        elif kind == cmd.CLIENT_DISCONNECTED and command.client_id is not None:
+            self._panels.pop(command.client_id, None)
+            self._fitted.pop(command.client_id, None)
+
+    # ------------------------------------------------------------------------------------- page updates
+    def _settings(self) -> PanelSettings:
+        return PanelSettings(self.map_label, self._difficulty, self._participant, self.scene.show_lidar)
+
+    def _fit_cameras(self) -> None:
+        """Fit each tab's camera to the arena once its viewport size is known (and again after resizing)."""
+        w, h = self.scene.arena_size
+        for cid, panel in self._panels.items():
+            aspect = client_aspect(panel.client)
+            if aspect is None:
+                continue
+            old = self._fitted.get(cid)
+            if old is None or abs(aspect - old) > 0.02 * old:
+                apply_camera(panel.client, top_down_camera(w, h, aspect))
+                self._fitted[cid] = aspect
+
+    def _view(self) -> HudView:
+        info = self._info
+        limit = self.config.time_limit_s
+        spec = self.map_specs[self.map_label]
+        return HudView(
+            recording=self._recording,
+            paused=self.bridge.driver is None,
+            speed=float(self.u.vehicle_state()["speed"]),
+            time_s=float(info["time_s"]),
+            checkpoints_passed=int(info["checkpoints_passed"]),
+            checkpoints_total=int(info["checkpoints_total"]),
+            collisions=int(info["collisions"]),
+            saved_session=self.saved,
+            saved_file=int(self.writer.episodes_written),
+            map_label=self.u.maze_map.name if spec is None else self.map_label,
+            difficulty=self._ep_difficulty,
+            participant=self._participant,
+            loop_hz=self._loop_hz,
+            max_episodes=self.config.max_episodes,
+            time_left_s=None if limit is None else limit - (time.monotonic() - self._t_start),
+            finished=self.reason or None,
+            episode_steps=self._ep_steps,
+            episode_seed=self._seed,
+            driver_client_id=self.page.driver_client_id(),
+        )
+
+    def _publish(self) -> None:
+        view = self._view()
+        with self._lock:
+            self._status = view
+        settings = self._settings()
+        connected = self.server.get_clients()
+        for cid, panel in list(self._panels.items()):
+            if cid not in connected:  # gone; its disconnect command is still queued
+                continue
+            token = self.page.token_for(cid)
+            role = self.bridge.role(token) if token is not None else "offline"
+            panel.update(view, role, settings if role != "driver" else None)
