@@ -47,6 +47,16 @@ class Driver(Protocol):
         """The action (``np.float32``, shape ``(2,)``) for observation ``obs``."""
 
 
+def world_velocity(state: dict[str, float]) -> FloatArray:
+    """The world-frame velocity from ``env.unwrapped.vehicle_state()``, which gives it in the body frame.
+
+    (The drone's body may spin after a crash, so its "forward" is not always +x.)
+    """
+    c, s = math.cos(state["heading"]), math.sin(state["heading"])
+    vf, vl = state["v_forward"], state["v_lateral"]
+    return np.array([vf * c - vl * s, vf * s + vl * c])
+
+
 def wrap(a: float) -> float:
     """Wrap an angle to ``[-π, π)``."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -127,13 +137,17 @@ class PathFollower:
 
     # ------------------------------------------------------------------------------------------- progress
     def track(self, pos: FloatArray) -> float:
-        """Update the progress index for position ``pos``; re-plan when far off the line. Returns the distance."""
+        """Update the progress index for position ``pos``; re-plan when far off the line.
+
+        Returns:
+            The distance (m) to the line, or -1 when the route was re-planned.
+        """
         assert self.path is not None
         self.index, dist = self.path.closest(pos, self.index)
-        if dist > self.replan_distance:
-            self.replan(pos)
+        if dist > self.replan_distance and self.replan(pos):
             assert self.path is not None
             self.index, dist = self.path.closest(pos, 0)
+            return -1.0
         return dist
 
     def replan(self, pos: FloatArray) -> bool:

@@ -46,15 +46,15 @@ class CarDriverConfig:
     """Distance (m) the optimised line keeps from walls where the route allows it."""
     soft_radius: float = 6.0
     """Turns of the line tighter than this (m) are weighted up while optimising it."""
-    lateral_accel: float = 6.5
+    lateral_accel: float = 8.5
     """Planned cornering acceleration (m/s²); the tyres give about 9."""
     brake_decel: float = 8.0
     """Planned braking deceleration (m/s²) on top of drag; the brakes give 12."""
     max_speed: float = 19.0
     """Speed cap (m/s)."""
-    lookahead_time: float = 0.35
+    lookahead_time: float = 0.25
     """Pure-pursuit lookahead per m/s (s)."""
-    lookahead_min: float = 3.0
+    lookahead_min: float = 2.5
     """Shortest lookahead (m)."""
     lookahead_max: float = 10.0
     """Longest lookahead (m)."""
@@ -66,7 +66,7 @@ class CarDriverConfig:
     """The safety sweep looks this far ahead (s of travel, plus 0.8 m)."""
     margin: float = 0.12
     """Least clearance (m) of the swept body outline."""
-    turn_speed: float = 3.5
+    turn_speed: float = 5.0
     """Speed (m/s) for turns with the target far off the nose."""
     manoeuvre_speed: float = 1.5
     """Speed (m/s) of searched manoeuvres."""
@@ -86,6 +86,8 @@ class CarDriverConfig:
     """Longest fallback back-up (s)."""
     replan_distance: float = 5.0
     """Re-plan the route when this far (m) from the line."""
+    progress_time: float = 8.0
+    """Manoeuvre when the car has not advanced a metre along the line for this long (s)."""
 
 
 class HeuristicCarDriver(PathFollower):
@@ -117,6 +119,8 @@ class HeuristicCarDriver(PathFollower):
         self.mode_time = 0.0
         self.stuck = 0.0
         self.manoeuvres = 0
+        self._t = 0.0
+        self._best_s, self._best_t = 0.0, 0.0
 
     def start_direction(self) -> FloatArray | None:
         """The car's heading: the line leaves the car straight ahead when the route allows it."""
@@ -157,18 +161,32 @@ class HeuristicCarDriver(PathFollower):
             action = self._reverse_step(pos, h, vf)
             if action is not None:
                 return action
-        self.track(pos)
+        self._t += self.dt
+        if self.track(pos) < 0.0:  # the route was re-planned: progress starts again
+            self._best_s, self._best_t = 0.0, self._t
         path = self.path
         s_here = path.s[self.index]
         lookahead = float(np.clip(c.lookahead_time * abs(vf) + c.lookahead_min, c.lookahead_min, c.lookahead_max))
         target = path.point_at(s_here + lookahead)
         alpha = self._bearing(pos, h, target)
 
-        # Target behind: turn forward if the arc fits, else manoeuvre.
-        if abs(alpha) > math.radians(100) and vf < c.turn_speed + 1.0:
-            arc = abs(alpha) * spec.wheelbase / math.tan(spec.max_steer) * 1.1
-            if self._sweep(pos, h, -math.copysign(1.0, alpha), arc) < c.margin:
+        # Target behind: turn forward if the arc fits and reaches it, else manoeuvre.
+        if abs(alpha) > math.radians(60) and vf < c.turn_speed + 1.0:
+            radius = spec.wheelbase / math.tan(spec.max_steer)
+            side = math.copysign(1.0, alpha)
+            half = 0.5 * spec.wheelbase
+            centre = pos - half * np.array([math.cos(h), math.sin(h)]) + side * radius * np.array(
+                [-math.sin(h), math.cos(h)])
+            inside = float(np.hypot(*(target - centre))) < 0.95 * radius
+            if inside or (abs(alpha) > math.radians(100)
+                          and self._sweep(pos, h, -side, abs(alpha) * radius * 1.1) < c.margin):
                 return self._recover(pos, h, vf, s_here)
+        # No progress along the line for a while (circling, dithering at an obstacle): manoeuvre.
+        if s_here > self._best_s + 1.0:
+            self._best_s, self._best_t = s_here, self._t
+        elif self._t - self._best_t > c.progress_time:
+            self._best_t = self._t
+            return self._recover(pos, h, vf, s_here)
 
         steer = self._pursuit(pos, h, target)
         v_ref = path.min_speed(s_here, s_here + max(1.0, abs(vf) * c.preview_time))

@@ -113,8 +113,9 @@ def optimise_path(
     for _ in range(rounds):
         n = _normals(pts)
         lo, hi = corridor(pts, n, field, clearance, reach)
-        lo[:fixed_start], hi[:fixed_start] = 0.0, 0.0
-        lo[-1], hi[-1] = 0.0, 0.0
+        for arr in (lo, hi):
+            arr[:fixed_start] = 0.0
+            arr[-1] = 0.0
         weights = np.ones(len(pts) - 2)
         if soft_radius > 0.0:
             weights += (np.abs(signed_curvature(pts)[1:-1]) * soft_radius) ** 2

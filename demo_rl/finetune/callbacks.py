@@ -178,3 +178,69 @@ class CheckpointCallback(BaseCallback):
         if self.num_timesteps >= self.next_at:
             self.save()
             self.next_at = (self.num_timesteps // self.every + 1) * self.every
+
+
+class EvalCallback(BaseCallback):
+    """Every ``every`` steps, deterministic episodes on fixed held-out random maps → ``eval.csv``."""
+
+    def __init__(
+        self,
+        run_dir: Path,
+        vehicle: str,
+        every: int,
+        episodes: int,
+        difficulty: float,
+        seed: int,
+        lidar: bool = True,
+        time_limit_s: float = 150.0,
+    ) -> None:
+        super().__init__()
+        self.path = run_dir / "eval.csv"
+        self.vehicle = vehicle
+        self.every = every
+        self.episodes = episodes
+        self.difficulty = difficulty
+        self.seed = seed
+        self.lidar = lidar
+        self.time_limit_s = time_limit_s
+        self.next_at = 0
+
+    def _on_training_start(self) -> None:
+        self.next_at = (self.num_timesteps // self.every + 1) * self.every
+        if self.num_timesteps == 0:
+            self.evaluate()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.num_timesteps >= self.next_at:
+            self.evaluate()
+            self.next_at = (self.num_timesteps // self.every + 1) * self.every
+
+    def evaluate(self) -> dict[str, float]:
+        """Run the evaluation now and append a row."""
+        from demo_rl.finetune.vec import env_class
+
+        env = env_class(self.vehicle)(
+            map=None, difficulty=self.difficulty, lidar=self.lidar, time_limit_s=self.time_limit_s
+        )
+        wins, times = 0, []
+        for k in range(self.episodes):
+            obs, _ = env.reset(seed=self.seed + k)
+            while True:
+                a, _ = self.model.predict(obs, deterministic=True)
+                obs, _, te, tr, info = env.step(a)
+                if te or tr:
+                    break
+            wins += int(info["success"])
+            times.append(float(info["time_s"]) if info["success"] else self.time_limit_s)
+        row = {"steps": self.num_timesteps, "success_rate": wins / self.episodes, "mean_time_s": float(np.mean(times))}
+        new = not self.path.exists()
+        with open(self.path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        self.logger.record("eval/success_rate", row["success_rate"])
+        return row

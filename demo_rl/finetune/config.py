@@ -99,3 +99,13 @@ class FinetuneConfig:
     """Env steps between checkpoints (and at the end)."""
     lidar: bool = True
     """Lidar in the observation (off for ablations)."""
+    eval_every: int = 0
+    """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
+    eval_episodes: int = 10
+    """Held-out maps per evaluation."""
+    eval_difficulty: float = 1.0
+    """Difficulty of the held-out maps."""
+    eval_time_limit_s: float = 150.0
+    """Time limit of the evaluation episodes (simulated s)."""
+    eval_seed: int = 20_000_000
+    """First seed of the held-out maps (far from the training seeds, so never a training map)."""

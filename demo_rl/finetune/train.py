@@ -168,7 +168,7 @@ def finetune(
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.finetune.callbacks import CheckpointCallback, CurriculumCallback, ProgressCallback
+    from demo_rl.finetune.callbacks import CheckpointCallback, CurriculumCallback, EvalCallback, ProgressCallback
     from demo_rl.finetune.vec import make_env_fns
 
     run_dir = Path(out)
@@ -249,13 +249,25 @@ def finetune(
         )
 
     cur_cb = CurriculumCallback(tracker, echo=echo)
-    callbacks = CallbackList(
-        [
-            cur_cb,
-            ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
-            CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
-        ]
-    )
+    cbs: list[Any] = [
+        cur_cb,
+        ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
+        CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
+    ]
+    if cfg.eval_every > 0:
+        cbs.append(
+            EvalCallback(
+                run_dir,
+                cfg.vehicle,
+                cfg.eval_every,
+                cfg.eval_episodes,
+                cfg.eval_difficulty,
+                cfg.eval_seed,
+                lidar=cfg.lidar,
+                time_limit_s=cfg.eval_time_limit_s,
+            )
+        )
+    callbacks = CallbackList(cbs)
     remaining = cfg.steps - model.num_timesteps
     if remaining > 0:
         model.learn(

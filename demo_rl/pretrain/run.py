@@ -87,8 +87,12 @@ def pretrain(
     *,
     progress_bar: bool = True,
     echo: Callable[[str], None] = print,
+    max_episodes: int | None = None,
 ) -> Path:
-    """Pretrain a policy from ``demo_paths``; returns the path of ``policy.zip``."""
+    """Pretrain a policy from ``demo_paths``; returns the path of ``policy.zip``.
+
+    ``max_episodes`` keeps only the first N episodes of the (concatenated) demo files, for data-size ablations.
+    """
     import torch as th
     from imitation.util import logger as imit_logger
     from stable_baselines3.common.monitor import Monitor
@@ -104,6 +108,10 @@ def pretrain(
         raise ConfigError(f"{run_dir} already holds a pretrained policy; choose another --out")
     demos = load_checked(demo_paths, cfg.vehicle)
     trajs = demos.to_trajectories()
+    if max_episodes is not None:
+        if max_episodes < 1:
+            raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
+        trajs = trajs[:max_episodes]
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
@@ -122,7 +130,7 @@ def pretrain(
         seed=cfg.seed,
         method=cfg.method,
         demo_files=[{"path": str(p), "sha256": file_sha256(p)} for p in demo_paths],
-        episodes={"train": train_idx, "validation": val_idx},
+        episodes={"train": train_idx, "validation": val_idx, "used": len(trajs)},
         gail_horizon=("variable (allow_variable_horizon=True)" if cfg.gail.allow_variable_horizon else "fixed")
         if "gail" in cfg.method
         else None,

@@ -43,8 +43,9 @@ def clean_participant(name: str) -> str:
 def safe_filename(text: str, fallback: str = "anonymous") -> str:
     """Turn user text into a file-name component that cannot leave its folder or surprise a shell.
 
-    Only ASCII letters, digits, ``.``, ``_`` and ``-`` survive (other runs become ``_``); leading dots and
-    dashes are removed, so the result is never ``..``, hidden, or an option.
+    Only ASCII letters, digits, ``.``, ``_`` and ``-`` survive (other runs, and runs of dots, become ``_``);
+    leading and trailing dots, dashes and underscores are removed, so the result is never ``..``, a hidden
+    file, or an option.
 
     Args:
         text: Any text (e.g. a participant name).
@@ -54,7 +55,9 @@ def safe_filename(text: str, fallback: str = "anonymous") -> str:
         A non-empty name of at most 64 characters.
     """
     ascii_text = unicodedata.normalize("NFKD", str(text)).encode("ascii", "ignore").decode("ascii")
-    name = _UNSAFE_FILENAME.sub("_", ascii_text).strip("_").lstrip(".-")[:64].rstrip(".")
+    name = _UNSAFE_FILENAME.sub("_", ascii_text)
+    name = re.sub(r"_{2,}", "_", re.sub(r"\.{2,}", "_", name))
+    name = name.strip("._-")[:64].strip("._-")
     return name or fallback
 
 

@@ -8,12 +8,14 @@ blocking form the CLI uses; tests use :class:`Recorder` directly to drive the pa
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
+import io
 import logging
 import socket
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -28,6 +30,10 @@ from demo_rl.record.timing import LoopTiming
 
 logger = logging.getLogger(__name__)
 
+STALE_AFTER_S = 1.0
+"""A tab silent this long (s) has its keys released and may lose the driver role. Longer than the bridge's
+default: a page busy rendering (software WebGL, a slow laptop) can miss a few 100 ms heartbeats. Blur, hidden
+and closed tabs release their keys at once regardless."""
 TRAINING_MAP_LABELS = ("A", "B", "C")
 """Built-in maps offered in the page (the test maps D and E only when asked for on the command line)."""
 
@@ -78,6 +84,18 @@ def check_port_free(host: str, port: int) -> None:
             if exc.errno == errno.EADDRINUSE:
                 raise RecordError(f"port {port} on {host} is already in use; choose another with --port") from None
             raise RecordError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    """Swallow stdout (viser's unconditional ``rich.print`` banners) while starting or stopping the server."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
+
+
+def _quietly(fn: Callable[[], None]) -> None:
+    with _quiet():
+        fn()
 
 
 def page_url(host: str, port: int) -> str:
@@ -193,14 +211,15 @@ class Recorder:
         self._closers.append(writer.close)  # drops an unfinished episode (the loop already did)
         self.episodes_at_start = writer.episodes_written
 
-        server = viser.ViserServer(host=cfg.host, port=cfg.port, label="demo-rl record", verbose=False)
+        with _quiet():  # viser prints a banner with its websocket URL even when not verbose
+            server = viser.ViserServer(host=cfg.host, port=cfg.port, label="demo-rl record", verbose=False)
         self._server = server
-        self._closers.append(server.stop)
+        self._closers.append(lambda: _quietly(server.stop))
         if cfg.port != 0 and server.get_port() != cfg.port:  # lost a race for the port
             raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")
         server.gui.configure_theme(show_share_button=False)
         server.gui.main_panel.dock_right()
-        bridge = KeyBridge(KeyBridgeConfig(host=cfg.host, port=0)).start()
+        bridge = KeyBridge(KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S)).start()
         self._closers.append(bridge.stop)
         page = KeyCapturePage(server, bridge)
         self._closers.append(page.close)

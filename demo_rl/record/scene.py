@@ -365,8 +365,8 @@ class MazeScene:
                 position=(0.0, 0.0, DRONE_HEIGHT / 2),
                 wxyz=(1.0, 0.0, 0.0, 0.0),
             )
-            rv, rf = disc(2.0 * r, 32)
-            sc.add_mesh_simple("/vehicle/halo", rv, rf, color=VEHICLE, opacity=0.25, position=(0, 0, 0.05))
+            rv, rf = disc(max(2.0, 3.0 * r), 32)  # the disc alone is a few pixels wide on a large map
+            sc.add_mesh_simple("/vehicle/halo", rv, rf, color=VEHICLE, opacity=0.35, position=(0, 0, 0.05))
         n = len(env.ray_angles)
         # The rays are children of the vehicle (its frame), so they move with it even if a slow client
         # re-renders the segments' lengths a little later than it moves the vehicle.

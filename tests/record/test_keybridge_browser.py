@@ -73,9 +73,7 @@ def browser() -> Iterator[Any]:
 def open_tab(context: Any, url: str, role: str) -> tuple[Any, str]:
     tab = context.new_page()
     tab.goto(url)
-    tab.wait_for_function(
-        f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=WAIT * 1e3
-    )
+    tab.wait_for_function(f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=WAIT * 1e3)
     token = tab.evaluate("window.__demoRlKeys.state().token")
     return tab, token
 
@@ -98,9 +96,7 @@ def camera_position(client: Any) -> np.ndarray:
             time.sleep(0.02)
 
 
-def test_keys_reach_bridge_and_not_the_camera(
-    app: tuple[Any, KeyBridge, KeyCapturePage], browser: Any
-) -> None:
+def test_keys_reach_bridge_and_not_the_camera(app: tuple[Any, KeyBridge, KeyCapturePage], browser: Any) -> None:
     server, bridge, page = app
     url = f"http://127.0.0.1:{server.get_port()}"
     context = browser.new_context(viewport={"width": 900, "height": 600})

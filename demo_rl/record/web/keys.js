@@ -95,6 +95,12 @@ function installDemoRlKeys(config) {
     }
   }
 
+  function onWindowBlur(e) {
+    // Capture-phase listeners on window also see every element's blur (focus moving from a button to the
+    // canvas); only the window itself losing focus releases the keys.
+    if (e.target === window) releaseAll();
+  }
+
   function onVisibility() {
     if (document.visibilityState === "hidden") releaseAll();
   }
@@ -157,7 +163,7 @@ function installDemoRlKeys(config) {
   const listeners = [
     [window, "keydown", onKeyDown, true],
     [window, "keyup", onKeyUp, true],
-    [window, "blur", releaseAll, true],
+    [window, "blur", onWindowBlur, true],
     [window, "pagehide", releaseAll, true],
     [window, "beforeunload", releaseAll, true],
     [document, "visibilitychange", onVisibility, true],

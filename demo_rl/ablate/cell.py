@@ -1,0 +1,169 @@
+"""One ablation cell (arm × seed): pretrain → finetune → evaluate, resumable, in its own folder.
+
+``RUNS/<arm>/seed_<s>/`` holds ``pretrain/`` (if the arm pretrains), ``finetune/`` (a finetune run folder,
+with ``progress.csv`` and ``eval.csv``), ``eval.json`` and finally ``cell.json``, written last: a cell whose
+``cell.json`` exists is complete and skipped; an interrupted one resumes (pretraining is redone if it had not
+finished, fine-tuning continues from its last checkpoint).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demo_rl.ablate.spec import Arm, Pipeline, resolve_configs
+from demo_rl.runinfo import write_json
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """An (arm, seed) pair and where it lives."""
+
+    arm: Arm
+    seed: int
+    dir: Path
+
+    @property
+    def key(self) -> str:
+        return f"{self.arm.name}/seed_{self.seed}"
+
+    def done(self) -> bool:
+        return (self.dir / "cell.json").exists()
+
+
+def cells(pipe: Pipeline, arms: list[Arm], runs_dir: str | Path) -> list[Cell]:
+    """Every (arm, seed) cell, arms in order, seeds in order."""
+    root = Path(runs_dir)
+    return [Cell(a, s, root / a.name / f"seed_{s}") for a in arms for s in pipe.seeds]
+
+
+def evaluate_model(
+    model: Any,
+    vehicle: str,
+    maps: tuple[str, ...],
+    random_maps: int,
+    difficulty: float,
+    seed: int,
+    lidar: bool = True,
+    time_limit_s: float = 150.0,
+) -> dict[str, Any]:
+    """Deterministic episodes on named maps and on held-out random maps."""
+    from demo_rl.finetune.vec import env_class
+    from demo_rl.planning.lower_bound import lower_bound_s
+
+    cls = env_class(vehicle)
+
+    def run(env: Any, s: int) -> dict[str, Any]:
+        obs, _ = env.reset(seed=s)
+        while True:
+            a, _ = model.predict(obs, deterministic=True)
+            obs, _, te, tr, info = env.step(a)
+            if te or tr:
+                break
+        lb = lower_bound_s(env.maze_map, vehicle)
+        t = float(info["time_s"]) if info["success"] else time_limit_s
+        return {
+            "map": env.maze_map.name,
+            "seed": s,
+            "success": bool(info["success"]),
+            "time_s": t,
+            "collisions": int(info["collisions"]),
+            "lower_bound_s": lb,
+            "score": lb / t,
+        }
+
+    named = [run(cls(map=m, lidar=lidar, time_limit_s=time_limit_s), seed) for m in maps]
+    env = cls(map=None, difficulty=difficulty, lidar=lidar, time_limit_s=time_limit_s)
+    rand = [run(env, seed + k) for k in range(random_maps)]
+    return {
+        "maps": named,
+        "random": rand,
+        "random_success_rate": float(np.mean([r["success"] for r in rand])) if rand else float("nan"),
+    }
+
+
+def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run (or finish) one cell and return its summary (also written to ``cell.json``)."""
+    import torch as th
+    from stable_baselines3 import PPO
+
+    from demo_rl.config import project_file
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.finetune.train import finetune
+    from demo_rl.pretrain.run import pretrain
+
+    if cell.done():
+        import json
+
+        return dict(json.loads((cell.dir / "cell.json").read_text()))
+    th.set_num_threads(1)
+    t0 = time.perf_counter()
+    cell.dir.mkdir(parents=True, exist_ok=True)
+    pre_cfg, ft_cfg = resolve_configs(pipe, cell.arm, cell.seed)
+    ev = pipe.evaluation
+    ft_cfg = dataclasses.replace(
+        ft_cfg,
+        eval_every=ev.curve_every,
+        eval_episodes=ev.curve_episodes,
+        eval_difficulty=ev.difficulty,
+        eval_seed=ev.seed,
+        eval_time_limit_s=ev.time_limit_s,
+    )
+    init = None
+    if pre_cfg is not None:
+        pre_dir = cell.dir / "pretrain"
+        if not (pre_dir / "policy.zip").exists():
+            import shutil
+
+            shutil.rmtree(pre_dir, ignore_errors=True)
+            pretrain(
+                pre_cfg,
+                [project_file(d) for d in pipe.demos],
+                pre_dir,
+                progress_bar=False,
+                echo=echo,
+                max_episodes=cell.arm.demo_episodes,
+            )
+        init = pre_dir / "policy.zip"
+    if cell.arm.curriculum is None:
+        cur = Curriculum.single(cell.arm.difficulty)
+    else:
+        path = pipe.curriculum if cell.arm.curriculum == "default" else cell.arm.curriculum
+        cur = Curriculum.from_yaml(project_file(path))
+    ft_dir = cell.dir / "finetune"
+    if not (ft_dir / "model.zip").exists():
+        resume = (ft_dir / "checkpoints").is_dir() and any((ft_dir / "checkpoints").glob("step_*.json"))
+        if not resume and ft_dir.exists():
+            import shutil
+
+            shutil.rmtree(ft_dir)
+        finetune(ft_cfg, cur, ft_dir, init=init, resume=resume, progress_bar=False, echo=echo)
+    model = PPO.load(ft_dir / "model.zip", device="cpu")
+    result = evaluate_model(
+        model,
+        pipe.vehicle,
+        ev.maps,
+        ev.random_maps,
+        ev.difficulty,
+        ev.seed,
+        lidar=ft_cfg.lidar,
+        time_limit_s=ev.time_limit_s,
+    )
+    write_json(cell.dir / "eval.json", result)
+    summary = {
+        "arm": cell.arm.name,
+        "seed": cell.seed,
+        "random_success_rate": result["random_success_rate"],
+        "maps": {
+            r["map"]: {"success": r["success"], "time_s": r["time_s"], "score": r["score"]} for r in result["maps"]
+        },
+        "wall_s": time.perf_counter() - t0,
+        "pretrain": None if pre_cfg is None else pre_cfg.method,
+    }
+    write_json(cell.dir / "cell.json", summary)
+    return summary

@@ -1,0 +1,48 @@
+"""``demo-rl ablate``: run an ablation pipeline, or ``demo-rl ablate report RUNS_DIR``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``ablate`` command to ``app``."""
+
+    @app.command("ablate")
+    def ablate_cmd(
+        target: Annotated[str, typer.Argument(metavar="PIPELINE.yaml | report", help="Pipeline file, or 'report'.")],
+        runs_dir: Annotated[
+            Path | None, typer.Argument(metavar="[RUNS_DIR]", help="With 'report': the run folder.")
+        ] = None,
+        out: Annotated[Path | None, typer.Option("--out", help="Run folder of the ablation.")] = None,
+        backend: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
+        workers: Annotated[int, typer.Option(help="Cells run at once.")] = 1,
+        address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
+        dry_run: Annotated[bool, typer.Option("--dry-run", help="List the cells and exit.")] = False,
+    ) -> None:
+        """Run every (arm, seed) cell of an ablation (finished cells are skipped) and write the report."""
+        from demo_rl.errors import ConfigError
+
+        if target == "report":
+            if runs_dir is None:
+                raise ConfigError("usage: demo-rl ablate report RUNS_DIR")
+            from demo_rl.ablate.report import write_report
+
+            typer.echo(f"wrote {write_report(runs_dir)}")
+            return
+        if out is None and not dry_run:
+            raise ConfigError("--out RUNS_DIR is required")
+        from demo_rl.ablate.pipeline import ablate
+
+        ablate(
+            target,
+            out or Path("."),
+            backend=backend,
+            workers=workers,
+            address=address,
+            dry_run=dry_run,
+            echo=typer.echo,
+        )

@@ -1,0 +1,75 @@
+"""Heuristic drivers: scripted controllers used as the paper's "heuristic methods" baseline and as demonstrators.
+
+``make_driver("heuristic", vehicle, env)`` returns a driver with ``reset(env)`` (after every ``env.reset``) and
+``act(obs, env) -> np.float32 (2,)``; ``quantise=True`` wraps it so that every action component is -1, 0 or +1,
+like a keyboard (:mod:`demo_rl.drivers.quantise`). See :mod:`demo_rl.drivers.car` and
+:mod:`demo_rl.drivers.drone` for how they drive and :mod:`demo_rl.drivers.base` for what they read from the env.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+from demo_rl.drivers.base import Driver
+from demo_rl.drivers.car import CarDriverConfig, HeuristicCarDriver
+from demo_rl.drivers.drone import DroneDriverConfig, HeuristicDroneDriver
+from demo_rl.drivers.quantise import QuantisedDriver
+from demo_rl.errors import ConfigError
+from demo_rl.vehicles import VEHICLES
+
+DRIVER_NAMES = ("heuristic",)
+"""Names :func:`make_driver` knows."""
+
+__all__ = [
+    "DRIVER_NAMES",
+    "CarDriverConfig",
+    "Driver",
+    "DroneDriverConfig",
+    "HeuristicCarDriver",
+    "HeuristicDroneDriver",
+    "QuantisedDriver",
+    "make_driver",
+]
+
+
+def make_driver(
+    name: str,
+    vehicle: str,
+    env: gym.Env[Any, Any] | None = None,
+    *,
+    quantise: bool = False,
+    config: CarDriverConfig | DroneDriverConfig | None = None,
+) -> Driver:
+    """A scripted driver by name.
+
+    Args:
+        name: "heuristic".
+        vehicle: "car" or "drone".
+        env: if given, checked to be an env of ``vehicle`` (the driver still needs ``reset(env)`` after every
+            ``env.reset``).
+        quantise: return -1/0/+1 actions per axis (keyboard-like), dithered so that the average is right.
+        config: driver settings (:class:`CarDriverConfig` or :class:`DroneDriverConfig`).
+
+    Raises:
+        ConfigError: unknown name or vehicle, a config for the other vehicle, or an env of another vehicle.
+    """
+    if name not in DRIVER_NAMES:
+        raise ConfigError(f"unknown driver {name!r} (known: {', '.join(DRIVER_NAMES)})")
+    if vehicle not in VEHICLES:
+        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    if env is not None:
+        env_vehicle = getattr(env.unwrapped, "vehicle", None)
+        if env_vehicle != vehicle:
+            raise ConfigError(f"a {vehicle} driver cannot drive a {env_vehicle or type(env.unwrapped).__name__} env")
+    driver: Driver
+    if vehicle == "car":
+        if config is not None and not isinstance(config, CarDriverConfig):
+            raise ConfigError("the car driver needs a CarDriverConfig")
+        driver = HeuristicCarDriver(config)
+    else:
+        if config is not None and not isinstance(config, DroneDriverConfig):
+            raise ConfigError("the drone driver needs a DroneDriverConfig")
+        driver = HeuristicDroneDriver(config)
+    return QuantisedDriver(driver, vehicle) if quantise else driver

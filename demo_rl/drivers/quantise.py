@@ -1,0 +1,129 @@
+"""Keyboard-like actions from any driver: -1/0/+1 per axis, with error diffusion so the average is right.
+
+A human on a keyboard can only hold a key or not. :class:`QuantisedDriver` wraps a continuous driver and turns each
+of its actions into the nearest keyboard action *after* adding the error it has accumulated so far (first-order
+sigma-delta modulation, i.e. PWM/dithering over steps), so that over a few steps the applied actions average to
+the continuous ones:
+
+* car throttle: in units of force, because "down" brakes with 14.4 kN while moving forward but reverses with only
+  4.8 kN from standstill, and "up" drives with 9.6 kN;
+* car steering: in units of heading. A steering key held for one 50 ms step barely turns the car (the tyres build
+  the yaw rate up at about 3 rad/s² and kill it again when the key is released), so dithering the command itself
+  averages to far too little turning. Instead the yaw rate the continuous command asks for is compared, step by
+  step, with the yaw rate a one-step model predicts for each key (rise 0.15 rad/s per step, decay 0.23, capped by
+  the kinematic and the grip limit), and the key that keeps the accumulated heading error smallest is pressed;
+* drone: as a 2-D vector over the nine key combinations, because the env scales a diagonal (±1, ±1) back to unit
+  length.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.drivers.base import Driver
+from demo_rl.geometry import FloatArray
+from demo_rl.vehicles import CarSpec
+
+_LEVELS = np.array([-1.0, 0.0, 1.0])
+_COMBOS = np.array([(x, y) for x in (-1.0, 0.0, 1.0) for y in (-1.0, 0.0, 1.0)])
+_EFFECT = _COMBOS / np.maximum(1.0, np.linalg.norm(_COMBOS, axis=1, keepdims=True))
+MAX_ERROR = 2.0
+"""The accumulated error is clipped to this (in action units) so that a saturated stretch does not wind up."""
+MAX_HEADING_ERROR = 0.15
+"""The car's accumulated heading error is clipped to this (rad); the inner driver corrects the rest."""
+YAW_RISE = 0.15
+"""How much (rad/s) one step with a steering key held raises the car's yaw rate (measured)."""
+YAW_DECAY = 0.23
+"""How much (rad/s) the yaw rate falls in one step towards a smaller target (measured)."""
+GRIP_ACCEL = 8.5
+"""Lateral acceleration (m/s²) at which the tyres stop adding yaw rate (measured)."""
+
+
+class QuantisedDriver:
+    """Wraps ``inner`` and returns actions whose components are -1, 0 or +1.
+
+    Args:
+        inner: the continuous driver.
+        vehicle: "car" or "drone".
+    """
+
+    def __init__(self, inner: Driver, vehicle: str) -> None:
+        self.inner = inner
+        self.vehicle = vehicle
+        self._error = np.zeros(2)
+        self._heading_error = 0.0
+        self._omega_wanted = 0.0
+        self._omega = 0.0
+        self._dt = 0.05
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Reset the inner driver and the accumulated error."""
+        self.inner.reset(env)
+        self._error = np.zeros(2)
+        self._heading_error = 0.0
+        self._omega_wanted = 0.0
+        self._omega = 0.0
+        self._dt = float(env.unwrapped.control_dt)  # type: ignore[attr-defined]
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The keyboard action closest to the inner action plus the accumulated error."""
+        a = np.clip(np.asarray(self.inner.act(obs, env), dtype=np.float64), -1.0, 1.0)
+        if self.vehicle == "drone":
+            out = self._drone(a)
+        else:
+            u = env.unwrapped
+            state = u.vehicle_state()  # type: ignore[attr-defined]
+            self._omega = float(state["angular_velocity"])
+            out = self._car(a, u.vehicle_spec, float(state["v_forward"]))  # type: ignore[attr-defined]
+        return out.astype(np.float32)
+
+    def _car(self, a: FloatArray, spec: CarSpec, v_forward: float) -> FloatArray:
+        # Throttle in units of the engine force, as the env applies it at this speed.
+        down = spec.brake_force if v_forward > 0.3 else spec.reverse_force
+        forces = np.array([-down, 0.0, spec.engine_force]) / spec.engine_force
+        want = a[0] * (spec.engine_force if a[0] >= 0 else down) / spec.engine_force
+        i = int(np.argmin(np.abs(want + self._error[0] - forces)))
+        self._error[0] = float(np.clip(self._error[0] + want - forces[i], -MAX_ERROR, MAX_ERROR))
+        j = self._steer_key(a[1], spec, v_forward)
+        return np.array([_LEVELS[i], _LEVELS[j]])
+
+    def _steer_key(self, steer: float, spec: CarSpec, v_forward: float) -> int:
+        """Index into ``_LEVELS`` of the steering key (see the module docstring)."""
+        omega = self._omega
+        self._heading_error = float(np.clip(self._heading_error + (self._omega_wanted - omega) * self._dt,
+                                            -MAX_HEADING_ERROR, MAX_HEADING_ERROR))
+        if abs(v_forward) < 0.3:
+            self._omega_wanted = 0.0
+            j = int(np.argmin(np.abs(steer + self._error[1] - _LEVELS)))
+            self._error[1] = float(np.clip(self._error[1] + steer - _LEVELS[j], -MAX_ERROR, MAX_ERROR))
+            return j
+
+        def rate(command: float) -> float:
+            w = v_forward * math.tan(-command * spec.max_steer) / spec.wheelbase
+            cap = GRIP_ACCEL / abs(v_forward)
+            return float(np.clip(w, -cap, cap))
+
+        wanted = rate(steer)
+        best, best_err = 1, math.inf
+        for j, q in enumerate(_LEVELS):
+            target = rate(q)
+            step = YAW_RISE if abs(target) > abs(omega) and target * omega >= 0 else YAW_DECAY
+            nxt = omega + float(np.clip(target - omega, -step, step))
+            err = abs(self._heading_error + (wanted - nxt) * self._dt) + (0.0 if q == 0 else 1e-4)
+            if err < best_err:
+                best, best_err = j, err
+        self._omega_wanted = wanted
+        return best
+
+    def _drone(self, a: FloatArray) -> FloatArray:
+        n = math.hypot(a[0], a[1])
+        want = a / n if n > 1.0 else a
+        k = int(np.argmin(np.linalg.norm(want + self._error - _EFFECT, axis=1)))
+        err = self._error + want - _EFFECT[k]
+        norm = float(np.hypot(*err))
+        self._error = err * (MAX_ERROR / norm) if norm > MAX_ERROR else err
+        return np.asarray(_COMBOS[k].copy())

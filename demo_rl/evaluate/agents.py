@@ -1,0 +1,112 @@
+"""Agents to evaluate: the heuristic drivers by name, or Stable-Baselines3 models from ``.zip`` files.
+
+An agent is anything with ``reset(env)`` (called after every ``env.reset``) and ``act(obs, env) -> action``: the
+drivers of :mod:`demo_rl.drivers` are agents as they are. :func:`load_agent` turns an agent spec from the command
+line into one:
+
+* ``heuristic``: the scripted driver of the vehicle; ``heuristic-quantised``: the same with keyboard-like -1/0/+1
+  actions;
+* a path to an SB3 model zip (PPO): deterministic actions from ``model.predict``. The model's observation and
+  action spaces must be the env's, else a :class:`~demo_rl.errors.ModelError` says why (a car model has 22
+  observations, a drone model 35; other shapes or bounds mean another observation layout).
+
+Stable-Baselines3 (and torch) are imported only when a model is loaded.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.drivers import Driver, make_driver
+from demo_rl.errors import ConfigError, ModelError
+
+Agent = Driver
+"""The agent protocol: ``reset(env)`` and ``act(obs, env) -> np.ndarray`` (see :class:`demo_rl.drivers.Driver`)."""
+
+HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
+"""Agent names of the scripted drivers → whether their actions are quantised."""
+
+_OBS_DIMS = {22: "car", 35: "drone"}
+
+
+class ModelAgent:
+    """An SB3 model acting deterministically.
+
+    Args:
+        model: a loaded SB3 algorithm (anything with ``predict(obs, deterministic=True)``).
+    """
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Nothing to reset (the policies are feed-forward)."""
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The model's deterministic action for ``obs``."""
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=np.float32).reshape(-1)
+
+
+def agent_label(spec: str) -> str:
+    """A short name for an agent spec: the heuristic names as they are, a model file by its stem."""
+    if spec in HEURISTIC_AGENTS:
+        return spec
+    p = Path(spec)
+    return p.stem if p.suffix.lower() == ".zip" else p.name
+
+
+def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
+    """The agent for ``spec`` ("heuristic", "heuristic-quantised" or a model ``.zip``), checked against ``env``.
+
+    Raises:
+        ConfigError: an unknown name that is not a file either.
+        ModelError: a model that cannot be read or does not fit the env (other vehicle or observation layout).
+    """
+    if spec in HEURISTIC_AGENTS:
+        return make_driver("heuristic", vehicle, env, quantise=HEURISTIC_AGENTS[spec])
+    path = Path(spec)
+    if path.suffix.lower() != ".zip" and not path.exists():
+        known = ", ".join(HEURISTIC_AGENTS)
+        raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
+    model = _load_model(path)
+    check_spaces(model, env, vehicle, str(path))
+    return ModelAgent(model)
+
+
+def _load_model(path: Path) -> Any:
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
+    if not zipfile.is_zipfile(path):
+        raise ModelError(f"{path}: not a Stable-Baselines3 model (not a zip file)")
+    from stable_baselines3 import PPO
+
+    try:
+        return PPO.load(str(path), device="cpu")
+    except Exception as exc:  # SB3 raises many kinds (KeyError, ValueError, pickle and torch errors)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ModelError(f"{path}: cannot load the model as PPO ({type(exc).__name__}: {reason[:200]})") from None
+
+
+def check_spaces(model: Any, env: gym.Env[Any, Any], vehicle: str, where: str) -> None:
+    """Raise :class:`ModelError` unless the model's observation and action spaces are ``env``'s."""
+    ms, es = model.observation_space, env.observation_space
+    if getattr(ms, "shape", None) != es.shape:
+        shape = getattr(ms, "shape", None)
+        guess = _OBS_DIMS.get(int(np.prod(shape))) if shape else None
+        hint = f" (a {guess} model)" if guess and guess != vehicle else ""
+        raise ModelError(
+            f"{where}: the model expects observations of shape {shape}{hint}, the {vehicle} env gives {es.shape}"
+        )
+    if not (np.allclose(ms.low, es.low) and np.allclose(ms.high, es.high)):
+        raise ModelError(f"{where}: the model's observation bounds differ from the {vehicle} env's "
+                         "(another observation layout)")
+    ma = model.action_space
+    if getattr(ma, "shape", None) != env.action_space.shape:
+        raise ModelError(f"{where}: the model's actions have shape {getattr(ma, 'shape', None)}, "
+                         f"the env expects {env.action_space.shape}")

@@ -1,0 +1,43 @@
+"""The completion-time table printed by ``demo-rl evaluate`` (maps down, agents across, as in the paper's Fig. 1).
+
+Every agent gets three columns: mean completion time (s; a "did not finish" counts as the 150 s limit, and a
+map all of whose episodes failed shows ``DNF``), success rate, and the mean ratio of the time to the map's lower
+bound. Random maps are one row per difficulty, averaged over the maps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from demo_rl.evaluate.records import EpisodeRecord, Summary, summaries_by_map, summaries_of_random
+
+
+def format_table(records: Sequence[EpisodeRecord], agents: Sequence[str]) -> str:
+    """The table as text (one line per named map and per group of random maps)."""
+    named = [s for s in summaries_by_map(records) if not _is_random(s, records)]
+    rows: dict[str, dict[str, Summary]] = {}
+    for s in (*named, *summaries_of_random(records)):
+        rows.setdefault(s.map, {})[s.agent] = s
+    width = max([len("map"), *(len(m) for m in rows)])
+    head1 = f"{'':<{width}}  {'bound':>7}"
+    head2 = f"{'map':<{width}}  {'(s)':>7}"
+    for a in agents:
+        head1 += f" | {a[:22]:^22}"
+        head2 += f" | {'time (s)':>8} {'succ':>5} {'×LB':>6}"
+    lines = [head1, head2, "-" * len(head2)]
+    for name, by_agent in rows.items():
+        bound = next(iter(by_agent.values())).lower_bound_s
+        line = f"{name:<{width}}  {bound:>7.2f}"
+        for a in agents:
+            s = by_agent.get(a)
+            if s is None:
+                line += f" | {'':>22}"
+                continue
+            t = "DNF" if s.success_rate == 0 else f"{s.mean_time_s:.2f}"
+            line += f" | {t:>8} {s.success_rate:>5.0%} {s.ratio_to_lower_bound:>6.2f}"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def _is_random(s: Summary, records: Sequence[EpisodeRecord]) -> bool:
+    return any(r.map == s.map and r.map_seed is not None for r in records)

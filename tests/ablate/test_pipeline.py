@@ -1,0 +1,121 @@
+import json
+from pathlib import Path
+
+import pytest
+
+from demo_rl.ablate.spec import expand_arms, load_pipeline
+from demo_rl.errors import ConfigError
+
+TINY = """
+name: tiny
+vehicle: car
+seeds: [0, 1]
+steps: 256
+curriculum: pipelines/curricula/car.yaml
+demos: [{demos}]
+finetune:
+  checkpoint_every: 128
+  ppo: {{n_envs: 2, n_steps: 64, batch_size: 64, n_epochs: 1, net_arch: [32, 32]}}
+pretrain:
+  bc: {{epochs: 2, batch_size: 64}}
+  eval_maps: []
+evaluation: {{maps: [C], random_maps: 2, difficulty: 0.2, seed: 20000000, curve_every: 256, curve_episodes: 2,
+             time_limit_s: 10.0}}
+arms:
+  - {{name: ppo}}
+  - {{name: bc-ppo, pretrain: {{method: bc}}}}
+"""
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from demo_rl.pretrain.testing import write_scripted_demos
+
+    return write_scripted_demos(tmp_path_factory.mktemp("d") / "car.h5", "car", episodes=4)
+
+
+@pytest.fixture
+def pipeline(tmp_path: Path, demos: Path) -> Path:
+    p = tmp_path / "tiny.yaml"
+    p.write_text(TINY.format(demos=demos))
+    return p
+
+
+def test_expansion_and_validation(pipeline: Path, tmp_path: Path) -> None:
+    pipe = load_pipeline(pipeline)
+    assert [a.name for a in expand_arms(pipe)] == ["ppo", "bc-ppo"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(pipeline.read_text().replace("steps: 256", "steps: 256\nstep: 3"))
+    with pytest.raises(ConfigError, match="unknown key 'step'"):
+        load_pipeline(bad)
+    bad.write_text(pipeline.read_text().replace("n_epochs: 1", "n_epoch: 1"))
+    with pytest.raises(ConfigError, match="unknown key 'n_epoch'"):
+        load_pipeline(bad)
+    bad.write_text(pipeline.read_text().replace("seed: 20000000", "seed: 5"))
+    with pytest.raises(ConfigError, match="held out"):
+        load_pipeline(bad)
+
+
+def test_factorial_expansion(tmp_path: Path, demos: Path) -> None:
+    text = (
+        TINY.format(demos=demos).split("arms:")[0]
+        + """
+factorial:
+  resolution: 3
+  factors:
+    - {name: bc, low: {}, high: {pretrain: {method: bc}}}
+    - {name: curriculum, low: {curriculum: null, difficulty: 0.5}, high: {}}
+    - {name: lidar, low: {finetune: {lidar: false}}, high: {}}
+"""
+    )
+    p = tmp_path / "fac.yaml"
+    p.write_text(text)
+    arms = expand_arms(load_pipeline(p))
+    assert len(arms) == 4  # 2^(3-1)
+    names = {a.name for a in arms}
+    assert "bc+_curriculum+_lidar+" in names and "bc-_curriculum-_lidar+" in names
+
+
+def test_dry_run_lists_cells(pipeline: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from demo_rl.cli.app import main
+
+    assert main(["ablate", str(pipeline), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "todo  ppo/seed_0" in out and "4 cells, 4 to run" in out
+
+
+def test_tiny_ablation_end_to_end_and_resume(pipeline: Path, tmp_path: Path) -> None:
+    from demo_rl.ablate.pipeline import ablate
+
+    runs = tmp_path / "runs"
+    msgs: list[str] = []
+    report = ablate(pipeline, runs, echo=msgs.append)
+    assert report is not None and report.exists()
+    text = report.read_text()
+    assert "| ppo | 2 |" in text and "| bc-ppo | 2 |" in text and "## Every run" in text
+    assert (runs / "curves.png").stat().st_size > 1000 and (runs / "intervals.png").exists()
+    summary = json.loads((runs / "summary.json").read_text())
+    assert "poi_success" in summary["bc-ppo"] and summary["ppo"]["n"] == 2
+    # A second run skips every finished cell.
+    msgs.clear()
+    ablate(pipeline, runs, echo=msgs.append)
+    assert any("0 to run" in m for m in msgs)
+    # Delete one cell's marker: only that cell runs again.
+    (runs / "ppo" / "seed_1" / "cell.json").unlink()
+    msgs.clear()
+    ablate(pipeline, runs, echo=msgs.append)
+    assert any("1 to run" in m for m in msgs)
+
+
+def test_ray_backend_runs_a_cell(pipeline: Path, tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    from demo_rl.ablate.pipeline import ablate
+
+    one = tmp_path / "one.yaml"
+    one.write_text(
+        pipeline.read_text()
+        .replace("seeds: [0, 1]", "seeds: [0]")
+        .replace("  - {name: bc-ppo, pretrain: {method: bc}}\n", "")
+    )
+    report = ablate(one, tmp_path / "ray_runs", backend="ray", workers=1, echo=lambda s: None)
+    assert report is not None and (tmp_path / "ray_runs" / "ppo" / "seed_0" / "cell.json").exists()

@@ -1,0 +1,250 @@
+"""The full recording page in headless Chromium: drive with held keys, record, check the demo file.
+
+* In-process: a :class:`Recorder` on a tiny map; one tab drives (GUI button to start recording, W, a click on
+  the scene, W+D, back to W until the goal), a second tab watches (its keys are ignored). The demo file must
+  validate, its actions must be the held keys step by step, the car must go forward with W and turn right with
+  D. Prints the loop rate and the key → env-step latency.
+* CLI: ``python -m demo_rl record`` in a subprocess on map A, started with the R shortcut, driven for a moment,
+  screenshot, then Ctrl-C: exit code 0 and a valid file without the unfinished episode. With
+  ``DEMO_RL_UPDATE_SCREENSHOT=1`` the screenshot is copied to ``docs/record-screenshot.png``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+WAIT = 20.0  # s; page loads with software WebGL on a busy machine are slow
+SCENE_CANVAS = "canvas[data-engine^='three.js']"
+REPO = Path(__file__).resolve().parents[2]
+SCREENSHOT = REPO / "docs" / "record-screenshot.png"
+KEYDOWN_LOG_JS = """
+window.__keydowns = [];
+window.addEventListener("keydown", (e) => {
+  if (!e.repeat) window.__keydowns.push([e.code, performance.timeOrigin + performance.now()]);
+}, true);
+"""
+"""Installed before viser and keys.js (whose capture listener stops propagation), so it sees every keydown."""
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.timeout(120),
+    pytest.mark.skipif(not CHROMIUM.exists(), reason=f"browser test needs Chromium at {CHROMIUM}"),
+]
+
+playwright_sync = pytest.importorskip("playwright.sync_api", reason="browser test needs Python playwright")
+
+from demo_rl.data import validate  # noqa: E402
+from demo_rl.record.config import RecorderConfig  # noqa: E402
+from demo_rl.record.keymap import keys_from_state_vector, keys_to_action  # noqa: E402
+from demo_rl.record.recorder import Recorder  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with playwright_sync.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def open_tab(context: Any, url: str, role: str) -> Any:
+    tab = context.new_page()
+    tab.goto(url)
+    tab.wait_for_function(f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=WAIT * 1e3)
+    return tab
+
+
+def click_scene(tab: Any) -> None:
+    box = tab.locator(SCENE_CANVAS).bounding_box()
+    assert box is not None and box["width"] > 0
+    tab.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+
+
+def wait_until(predicate: Any, timeout: float = WAIT) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return bool(predicate())
+
+
+def recorded_steps_with(rec: Recorder, keys: set[str]) -> int:
+    return sum(1 for s in rec.step_log() if s.recording and s.keys == keys)
+
+
+def key_latencies_ms(keydowns: list[list[Any]], rec: Recorder) -> list[float]:
+    """Keydown in the page → wall time of the first env step that applied the key."""
+    log = rec.step_log()
+    out = []
+    for code, t_ms in keydowns:
+        t = t_ms / 1e3
+        first = next((s for s in log if s.wall_time >= t and code in s.keys), None)
+        if first is not None:
+            out.append((first.wall_time - t) * 1e3)
+    return out
+
+
+def test_drive_and_record_in_the_browser(browser: Any, tmp_path: Path, bend_map_file: Path) -> None:
+    out = tmp_path / "drive.h5"
+    cfg = RecorderConfig(
+        out=out, map=str(bend_map_file), port=0, participant="Ann <t>", max_episodes=1, time_limit_s=90, seed=5
+    )
+    with Recorder(cfg) as rec:
+        bridge = rec.session.bridge
+        context = browser.new_context(viewport={"width": 640, "height": 400})
+        context.set_default_timeout(WAIT * 1e3)
+        context.add_init_script(KEYDOWN_LOG_JS)
+        tab = open_tab(context, rec.url, "driver")
+        tab.get_by_text("You drive", exact=True).wait_for()
+
+        # A second tab watches: its controls are disabled and its keys never drive.
+        small = browser.new_context(viewport={"width": 480, "height": 320})
+        small.set_default_timeout(WAIT * 1e3)
+        watcher = open_tab(small, rec.url, "watcher")
+        watcher.get_by_text("Watching", exact=True).wait_for()
+        assert watcher.get_by_role("button", name="Start recording (R)").is_disabled()
+        watcher_token = watcher.evaluate("window.__demoRlKeys.state().token")
+        watcher.keyboard.down("KeyS")
+        assert wait_until(lambda: bridge.held_keys(watcher_token) == {"KeyS"})
+        time.sleep(0.2)
+        assert bridge.driver_keys() == frozenset() and rec.status().speed == 0.0
+        watcher.keyboard.up("KeyS")
+        small.close()  # frees the CPU its software WebGL rendering takes
+
+        tab.get_by_role("button", name="Start recording (R)").click()
+        assert wait_until(lambda: rec.status().recording)
+        tab.get_by_role("heading", name=re.compile("REC")).wait_for()
+        kb = tab.keyboard
+        kb.down("KeyW")
+        assert wait_until(lambda: recorded_steps_with(rec, {"KeyW"}) >= 12)
+        click_scene(tab)  # W stays held, and keys keep working after a click on the 3D view
+        kb.down("KeyD")
+        assert wait_until(lambda: rec.session.u.vehicle_state()["heading"] <= -0.3)
+        kb.up("KeyD")
+        assert rec.wait(WAIT), rec.status()  # W reaches the goal; max_episodes=1 ends the session
+        kb.up("KeyW")
+        keydowns = tab.evaluate("window.__keydowns")
+        summary = rec.summary()
+        log = [s for s in rec.step_log() if s.recording]
+        context.close()
+
+    assert rec.error is None and summary.stop_reason == "max episodes"
+    demos = validate(out)
+    assert demos.num_episodes == 1
+    ep = demos.episodes[0]
+    assert ep.success and ep.terminations[-1]
+    assert ep.participant == "Ann <t>" and ep.seed is not None
+    assert ep.key_states is not None
+    held = [keys_from_state_vector(row) for row in ep.key_states]
+    # The actions are the held keys, step by step, and exactly the steps the loop applied.
+    for t, keys in enumerate(held):
+        np.testing.assert_array_equal(ep.actions[t], keys_to_action(keys, "car"))
+    assert [s.keys for s in log[-ep.num_steps :]] == held
+    # The key sequence: (nothing,) W, W+D, W — in that order.
+    phases = [k for i, k in enumerate(held) if i == 0 or held[i - 1] != k]
+    assert phases[-3:] == [frozenset({"KeyW"}), frozenset({"KeyW", "KeyD"}), frozenset({"KeyW"})], phases
+    x, heading, speed = (ep.infos[k] for k in ("vehicle_x", "vehicle_heading", "vehicle_speed"))
+    wd_steps = np.flatnonzero([k == {"KeyW", "KeyD"} for k in held])
+    first_w = held.index(frozenset({"KeyW"}))
+    # Forward with W (info row t+1 is after step t): x grows, the heading stays 0.
+    assert x[wd_steps[0]] - x[first_w] > 1.0 and speed[wd_steps[0]] > 1.0
+    assert heading[wd_steps[0]] == pytest.approx(0.0, abs=1e-6)
+    # Right with D: the heading decreased over the W+D steps.
+    assert heading[wd_steps[-1] + 1] < heading[wd_steps[0]] - 0.2
+    assert np.all(np.diff(heading[wd_steps[0] : wd_steps[-1] + 2]) < 1e-9)
+
+    lat = key_latencies_ms(keydowns, rec)
+    timing = summary.timing
+    print(
+        f"\n{timing.summary()}\nkey latency (page keydown -> first env step applying it): "
+        f"{', '.join(f'{v:.1f}' for v in lat)} ms"
+    )
+    assert len(lat) >= 2 and max(lat) < 200.0
+    assert 18.0 < timing.achieved_hz < 22.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_cli_record_drive_screenshot_and_ctrl_c(browser: Any, tmp_path: Path) -> None:
+    out = tmp_path / "cli.h5"
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "demo_rl", "record", "--map", "A", "--out", str(out), "--port", str(port),
+         "--participant", "cli", "--seed", "2", "--time-limit", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None and proc.stderr is not None
+        lines = []
+        match = None
+        while match is None:
+            line = proc.stdout.readline()
+            assert line, "".join(lines) + proc.stderr.read()  # the process ended without printing the URL
+            lines.append(line)
+            match = re.search(r"recording page: (http://\S+)", line)
+        assert match.group(1) == f"http://127.0.0.1:{port}"
+        context = browser.new_context(viewport={"width": 1280, "height": 720})
+        context.set_default_timeout(WAIT * 1e3)
+        tab = open_tab(context, match.group(1), "driver")
+        click_scene(tab)
+        tab.keyboard.press("KeyR")  # the shortcut starts the recording
+        tab.get_by_role("heading", name=re.compile("REC")).wait_for()
+        with_close = tab.locator(".mantine-Notification-closeButton")
+        if with_close.count():
+            with_close.first.click()  # the "software WebGL" notice of headless Chromium
+        kb = tab.keyboard
+        kb.down("KeyW")  # drive along the first lane of map A, then coast (the page lags on a busy machine)
+        tab.get_by_role("cell", name="1 / 45", exact=True).wait_for()
+        kb.up("KeyW")
+        shot = tmp_path / "record.png"
+        tab.screenshot(path=str(shot))
+        assert shot.stat().st_size > 10_000
+        if os.environ.get("DEMO_RL_UPDATE_SCREENSHOT") == "1":
+            SCREENSHOT.parent.mkdir(exist_ok=True)
+            shutil.copyfile(shot, SCREENSHOT)
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        stdout, stderr = proc.communicate(timeout=WAIT)
+        context.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr
+    assert "stopped: wrote 0 episode(s)" in stdout
+    assert "loop " in stdout and " Hz" in stdout
+    demos = validate(out)  # the unfinished episode was dropped, the file is valid
+    assert demos.num_episodes == 0
