@@ -76,7 +76,9 @@ MAPS = {
     },
     "D": {
         "name": "D",
-        "description": "Complex shapes: concave U, L and star obstacles; the goal sits inside a C-shaped pocket (test).",
+        "description": (
+            "Complex shapes: concave U, L and star obstacles; the goal sits inside a C-shaped pocket (test)."
+        ),
         "size": [90, 70],
         "start": {"x": 6, "y": 6, "heading": 0.7853982},
         "goal": {"x": 51, "y": 50},

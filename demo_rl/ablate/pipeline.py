@@ -35,10 +35,9 @@ def ablate(
     todo = [c for c in all_cells if not c.done()]
     if dry_run:
         for c in all_cells:
-            echo(
-                f"{'done ' if c.done() else 'todo '} {c.key}  ({'pretrain ' + str(c.arm.pretrain.get('method')) if c.arm.pretrain else 'no pretrain'}"
-                f", {'fixed difficulty ' + str(c.arm.difficulty) if c.arm.curriculum is None else 'curriculum'})"
-            )
+            pre = f"pretrain {c.arm.pretrain.get('method')}" if c.arm.pretrain else "no pretrain"
+            cur = "curriculum" if c.arm.curriculum is not None else f"fixed difficulty {c.arm.difficulty}"
+            echo(f"{'done ' if c.done() else 'todo '} {c.key}  ({pre}, {cur})")
         echo(f"{len(all_cells)} cells, {len(todo)} to run")
         return None
     root.mkdir(parents=True, exist_ok=True)
