@@ -80,4 +80,24 @@ def run_env_benchmark(
             }
             rows.append(row)
             echo(f"{vehicle:7s} {len(m.obstacles):9d} {best_fast:9.0f} {best_ref:10.0f} {row['ratio']:5.1f}×")
+    echo("planner (visibility graph + A*, car clearance), ms per plan from scratch, median of 20 random maps:")
+    for n in OBSTACLE_COUNTS:
+        ms = plan_times(n, seed)
+        rows.append({"planner_obstacles": n, "plan_ms_median": float(np.median(ms)), "plan_ms_max": float(np.max(ms))})
+        echo(f"  ~{n:3d} obstacles: median {np.median(ms):6.2f} ms, max {np.max(ms):6.2f} ms")
     return rows
+
+
+def plan_times(n_obstacles: int, seed: int, maps: int = 20) -> list[float]:
+    """Milliseconds per plan on ``maps`` random maps of about ``n_obstacles`` obstacles (car clearance)."""
+    from demo_rl.planning.planner import plan_path
+    from demo_rl.vehicles import CAR
+
+    out = []
+    for k in range(maps):
+        m = bench_map(n_obstacles, seed + 100 + k, "car")
+        plan_path(m, CAR.planning_clearance)  # warm (numba cache)
+        t0 = time.perf_counter()
+        plan_path(m, CAR.planning_clearance)
+        out.append(1000 * (time.perf_counter() - t0))
+    return out

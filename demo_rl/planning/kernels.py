@@ -78,21 +78,6 @@ def segment_clear(
 
 
 @numba.njit(cache=True, nogil=True)
-def node_clearances(nodes: np.ndarray, edge_a: np.ndarray, edge_b: np.ndarray) -> np.ndarray:
-    """Distance from each node to the nearest obstacle edge (inf when there are no obstacles)."""
-    n = nodes.shape[0]
-    out = np.full(n, np.inf)
-    for i in range(n):
-        best = np.inf
-        for e in range(edge_a.shape[0]):
-            d2 = _point_segment_dist2(nodes[i, 0], nodes[i, 1], edge_a[e, 0], edge_a[e, 1], edge_b[e, 0], edge_b[e, 1])
-            if d2 < best:
-                best = d2
-        out[i] = math.sqrt(best)
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
 def _tangent(wx: float, wy: float, din: np.ndarray, dout: np.ndarray, i: int) -> bool:
     # The boundary neighbours of node i lie at -din and +dout; the line is tangent when both are on one side.
     s_prev = -(wx * din[i, 1] - wy * din[i, 0])
@@ -152,3 +137,78 @@ def astar(
                 g[v] = g[u] + d
                 parent[v] = u
     return parent, tests
+
+
+@numba.njit(cache=True, nogil=True)
+def capped_clearances(
+    points: np.ndarray,
+    cap: float,
+    edge_a: np.ndarray,
+    edge_b: np.ndarray,
+    poly_start: np.ndarray,
+    poly_box: np.ndarray,
+) -> np.ndarray:
+    """min(distance to the nearest obstacle edge, cap) for each point; polygons beyond ``cap`` are skipped."""
+    n = points.shape[0]
+    out = np.full(n, cap)
+    for i in range(n):
+        px, py = points[i, 0], points[i, 1]
+        best = cap * cap
+        for p in range(poly_box.shape[0]):
+            bx = max(poly_box[p, 0] - px, 0.0, px - poly_box[p, 2])
+            by = max(poly_box[p, 1] - py, 0.0, py - poly_box[p, 3])
+            if bx * bx + by * by >= best:
+                continue
+            for e in range(poly_start[p], poly_start[p + 1]):
+                d2 = _point_segment_dist2(px, py, edge_a[e, 0], edge_a[e, 1], edge_b[e, 0], edge_b[e, 1])
+                if d2 < best:
+                    best = d2
+        out[i] = math.sqrt(best)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def corner_nodes_kernel(
+    verts: np.ndarray, poly_start: np.ndarray, clearance: float, margin: float, max_arc_step: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Graph nodes around convex corners of CCW polygons (see ``planner.corner_nodes``)."""
+    n_poly = poly_start.shape[0] - 1
+    cap = 0
+    for p in range(n_poly):
+        cap += 4 * (poly_start[p + 1] - poly_start[p])
+    nodes = np.empty((cap, 2))
+    din = np.empty((cap, 2))
+    dout = np.empty((cap, 2))
+    r0 = clearance * (1.0 + margin)
+    k_out = 0
+    for p in range(n_poly):
+        s, e = poly_start[p], poly_start[p + 1]
+        n = e - s
+        for i in range(n):
+            ax, ay = verts[s + (i - 1) % n, 0], verts[s + (i - 1) % n, 1]
+            vx, vy = verts[s + i, 0], verts[s + i, 1]
+            bx, by = verts[s + (i + 1) % n, 0], verts[s + (i + 1) % n, 1]
+            e1x, e1y = vx - ax, vy - ay
+            e2x, e2y = bx - vx, by - vy
+            n1 = math.hypot(e1x, e1y)
+            n2 = math.hypot(e2x, e2y)
+            if n1 <= 1e-12 or n2 <= 1e-12:
+                continue
+            e1x, e1y, e2x, e2y = e1x / n1, e1y / n1, e2x / n2, e2y / n2
+            cross = e1x * e2y - e1y * e2x
+            if cross <= 1e-9:
+                continue
+            a1 = math.atan2(-e1x, e1y)
+            phi = math.atan2(cross, e1x * e2x + e1y * e2y)
+            k = max(1, int(math.ceil(phi / max_arc_step - 1e-9)))
+            r = r0 / math.cos(phi / (2 * k))
+            for j in range(k):
+                theta = a1 + phi * (2 * j + 1) / (2 * k)
+                nodes[k_out, 0] = vx + r * math.cos(theta)
+                nodes[k_out, 1] = vy + r * math.sin(theta)
+                t_in = a1 + phi * j / k
+                t_out = a1 + phi * (j + 1) / k
+                din[k_out, 0], din[k_out, 1] = -math.sin(t_in), math.cos(t_in)
+                dout[k_out, 0], dout[k_out, 1] = -math.sin(t_out), math.cos(t_out)
+                k_out += 1
+    return nodes[:k_out].copy(), din[:k_out].copy(), dout[:k_out].copy()

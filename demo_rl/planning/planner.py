@@ -72,39 +72,18 @@ def corner_nodes(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Graph nodes around the convex corners of CCW polygons.
 
+    A corner with exterior turn φ gets ``k = ⌈φ / 60°⌉`` nodes on the polygon circumscribing the arc of radius
+    ``clearance·(1 + margin)`` around it (one mitred node for blunt corners).
+
     Returns:
         ``(nodes, din, dout)``: node positions and, per node, the unit directions of the inflated boundary
         arriving at and leaving the node (counter-clockwise), used for the tangency test.
     """
-    nodes: list[tuple[float, float]] = []
-    din: list[tuple[float, float]] = []
-    dout: list[tuple[float, float]] = []
-    r0 = clearance * (1.0 + margin)
-    for poly in polys:
-        n = len(poly)
-        for i in range(n):
-            a, v, b = poly[i - 1], poly[i], poly[(i + 1) % n]
-            e1, e2 = v - a, b - v
-            n1, n2 = float(np.linalg.norm(e1)), float(np.linalg.norm(e2))
-            if n1 <= 1e-12 or n2 <= 1e-12:
-                continue
-            e1, e2 = e1 / n1, e2 / n2
-            if e1[0] * e2[1] - e1[1] * e2[0] <= 1e-9:
-                continue  # reflex or straight corner: never on a shortest path
-            a1 = math.atan2(-e1[0], e1[1])  # outward normal of the incoming edge (right of travel)
-            phi = math.atan2(e1[0] * e2[1] - e1[1] * e2[0], float(np.dot(e1, e2)))  # exterior turn, (0, π)
-            k = max(1, math.ceil(phi / _MAX_ARC_STEP - 1e-9))
-            r = r0 / math.cos(phi / (2 * k))
-            for j in range(k):
-                theta = a1 + phi * (2 * j + 1) / (2 * k)
-                nodes.append((v[0] + r * math.cos(theta), v[1] + r * math.sin(theta)))
-                t_in, t_out = a1 + phi * j / k, a1 + phi * (j + 1) / k
-                din.append((-math.sin(t_in), math.cos(t_in)))
-                dout.append((-math.sin(t_out), math.cos(t_out)))
-    if not nodes:
+    if len(polys) == 0:
         z = np.zeros((0, 2))
         return z, z.copy(), z.copy()
-    return np.array(nodes), np.array(din), np.array(dout)
+    arrays = ObstacleArrays.from_polygons(polys)
+    return kernels.corner_nodes_kernel(arrays.edge_a, arrays.poly_start, clearance, margin, _MAX_ARC_STEP)
 
 
 def plan_between(
@@ -136,11 +115,15 @@ def plan_between(
         )
         cnodes, din, dout = cnodes[inside], din[inside], dout[inside]
     if len(cnodes):
-        clear = kernels.node_clearances(np.ascontiguousarray(cnodes), arrays.edge_a, arrays.edge_b)
+        clear = kernels.capped_clearances(
+            np.ascontiguousarray(cnodes), clearance, arrays.edge_a, arrays.edge_b, arrays.poly_start, arrays.poly_box
+        )
         keep = clear >= clearance * (1.0 - 1e-9)
         cnodes, din, dout = cnodes[keep], din[keep], dout[keep]
     ends = np.array([start, goal], dtype=np.float64)
-    end_clear = kernels.node_clearances(ends, arrays.edge_a, arrays.edge_b)
+    end_clear = kernels.capped_clearances(
+        ends, clearance, arrays.edge_a, arrays.edge_b, arrays.poly_start, arrays.poly_box
+    )
     wall = np.minimum.reduce([ends[:, 0], ends[:, 1], w - ends[:, 0], h - ends[:, 1]])
     end_clear = np.minimum(end_clear, wall)
     if np.any(end_clear <= 1e-9):

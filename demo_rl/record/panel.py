@@ -21,7 +21,7 @@ from demo_rl.record.keyproto import Role
 KEY_HELP = (
     "**Keys** (click the 3D view first): **W/↑** throttle · **S/↓** brake/reverse · **A/←**, **D/→** steer "
     "(drone: the four directions) · **R** start/stop recording · **X** or **Backspace** discard and restart "
-    "the episode · **N** new map"
+    "the episode · **N** new map (random maps; a fixed map restarts)"
 )
 
 

@@ -149,7 +149,6 @@ class Recorder:
         self._closed = False
         self._closers: list[Callable[[], None]] = []  # called in reverse order by close()
         self._session: Session | None = None
-        self._server: Any = None
         self.episodes_at_start = 0
         """Episodes the output file held when the session started."""
 
@@ -194,7 +193,7 @@ class Recorder:
         u: Any = env.unwrapped
         meta = DemoMetadata.for_env(
             env,
-            observation_layout=[dataclasses.asdict(f) for f in u.observation_layout],
+            observation_layout=u.observation_layout,
             control_rate_hz=1.0 / float(u.control_dt),
             env_config={},
             key_names=KEY_NAMES,
@@ -213,7 +212,6 @@ class Recorder:
 
         with _quiet():  # viser prints a banner with its websocket URL even when not verbose
             server = viser.ViserServer(host=cfg.host, port=cfg.port, label="demo-rl record", verbose=False)
-        self._server = server
         self._closers.append(lambda: _quietly(server.stop))
         if cfg.port != 0 and server.get_port() != cfg.port:  # lost a race for the port
             raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")

@@ -118,7 +118,10 @@ def test_planner_matches_brute_force_visibility_graph(rng: np.random.Generator) 
         w, h = m.size
         ok = (nodes[:, 0] >= c) & (nodes[:, 0] <= w - c) & (nodes[:, 1] >= c) & (nodes[:, 1] <= h - c)
         nodes = nodes[ok]
-        nodes = nodes[kernels.node_clearances(nodes, arrays.edge_a, arrays.edge_b) >= c * (1 - 1e-9)]
+        nodes = nodes[
+            kernels.capped_clearances(nodes, c, arrays.edge_a, arrays.edge_b, arrays.poly_start, arrays.poly_box)
+            >= c * (1 - 1e-9)
+        ]
         pts = np.vstack([m.start_xy, m.goal_xy, nodes])
         n = len(pts)
         W = np.zeros((n, n))
