@@ -200,7 +200,7 @@ def corner_nodes_kernel(
                 continue
             a1 = math.atan2(-e1x, e1y)
             phi = math.atan2(cross, e1x * e2x + e1y * e2y)
-            k = max(1, int(math.ceil(phi / max_arc_step - 1e-9)))
+            k = max(1, int(math.ceil(phi / max_arc_step - 1e-9)))  # noqa: RUF046 - explicit for numba
             r = r0 / math.cos(phi / (2 * k))
             for j in range(k):
                 theta = a1 + phi * (2 * j + 1) / (2 * k)
