@@ -186,6 +186,7 @@ def resolve_configs(pipe: Pipeline, arm: Arm, seed: int) -> tuple[PretrainConfig
         pr_raw = _merge(_merge({"vehicle": pipe.vehicle}, pipe.pretrain), arm.pretrain)
         pr_raw["seed"] = seed
         pr_raw.setdefault("ppo", ft_raw.get("ppo", {}))
+        pr_raw.setdefault("lidar", ft.lidar)
         pre = from_dict(PretrainConfig, pr_raw, where=f"arm {arm.name}: pretrain")
         if not pipe.demos:
             raise ConfigError(f"arm {arm.name} pretrains but the pipeline lists no demos")

@@ -31,6 +31,10 @@ UNEXPLAINED_HIT = 0.35
 """A lidar hit further than this (m) from every known wall is an obstacle the map does not have."""
 HIT_CELL = 0.5
 """Discovered obstacle points are kept on a grid of this size (m)."""
+HULL_LINK = 1.5
+"""Discovered points closer than this (m) belong to one obstacle."""
+HULL_PAD = 0.3
+"""Discovered obstacles are the convex hulls of their points grown by this (m)."""
 LINE_SPACING = 1.0
 """Point spacing of the optimised line (m)."""
 START_LEAD = 2.0
@@ -193,7 +197,8 @@ class PathFollower:
     def update_hulls(self) -> None:
         """Group the discovered points into convex obstacles for the planner."""
         assert self.field is not None
-        self._hulls = cluster_hulls(self.field.extra_points, link=1.2, pad=0.3)
+        self._hulls = cluster_hulls(self.field.extra_points, link=HULL_LINK, pad=HULL_PAD)
+        self.field.set_hulls(self._hulls)
 
 
 def cluster_hulls(points: FloatArray, link: float, pad: float) -> list[FloatArray]:

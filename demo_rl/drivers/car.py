@@ -308,6 +308,13 @@ class HeuristicCarDriver(PathFollower):
         if self._man_i >= n or self.mode_time > c.manoeuvre_time:
             self.mode = "drive"
             return None
+        # Pinned against something the map and the lidar did not show: search again from here.
+        self.stuck = self.stuck + self.dt if abs(vf) < 0.1 else 0.0
+        if self.stuck > c.stuck_time:
+            self.stuck = 0.0
+            if not self._plan_manoeuvre(pos, h, self._man_goal):
+                self.mode = "drive"
+                return None
         i = self._man_i
         start = self._man_start if i == 0 else tuple(m.poses[i - 1])
         if self._off_arc(pos, start, m.steer[i], m.direction[i] * c.search.step) > c.manoeuvre_tolerance:

@@ -4,7 +4,8 @@ One compiled kernel answers "how far is this point from the nearest wall or obst
 once: positive in free space, negative inside an obstacle or outside the arena, in metres. Obstacles whose
 bounding box is further than the best distance found so far are skipped, so a query costs about the number of
 obstacles nearby. Obstacles the driver discovers on the way (lidar hits the map does not explain) are kept as
-points and folded into :meth:`DistanceField.distance` by brute force (there are few).
+points (folded into :meth:`DistanceField.distance` by brute force: there are few) and as convex hulls around
+groups of them (:meth:`DistanceField.set_hulls`).
 """
 
 from __future__ import annotations
@@ -29,13 +30,14 @@ def signed_distances(
     edge_b: np.ndarray,
     poly_start: np.ndarray,
     poly_box: np.ndarray,
+    walls: bool,
 ) -> np.ndarray:  # pragma: no cover - compiled
-    """Signed distance of each point to the arena border and the polygons (negative inside or outside)."""
+    """Signed distance of each point to the polygons and (if ``walls``) the arena border (negative inside them)."""
     n = points.shape[0]
     out = np.empty(n)
     for i in range(n):
         px, py = points[i, 0], points[i, 1]
-        best = min(px, py, width - px, height - py)
+        best = min(px, py, width - px, height - py) if walls else np.inf
         if best <= 0.0:
             out[i] = best
             continue
@@ -73,6 +75,7 @@ class DistanceField:
         self._arrays = ObstacleArrays.from_polygons(list(maze_map.obstacles))
         self._points = np.zeros((0, 2))
         self._point_keys: set[tuple[int, int]] = set()
+        self._hulls: ObstacleArrays | None = None
 
     # ------------------------------------------------------------------------------------------ discovered
     @property
@@ -92,19 +95,26 @@ class DistanceField:
             self._points = np.concatenate([self._points, np.array(new)], axis=0)
         return len(new)
 
+    def set_hulls(self, polygons: list[FloatArray]) -> None:
+        """Polygons (CCW) around groups of discovered points, counted as obstacles by :meth:`distance`."""
+        self._hulls = ObstacleArrays.from_polygons(polygons) if polygons else None
+
     # --------------------------------------------------------------------------------------------- queries
     def static_distance(self, points: FloatArray) -> FloatArray:
         """Signed distance (m) of ``points`` (``(n, 2)``) to the map's walls and obstacles only."""
         p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
         a = self._arrays
         return np.asarray(signed_distances(p, self.size[0], self.size[1], a.edge_a, a.edge_b, a.poly_start,
-                                           a.poly_box))
+                                           a.poly_box, True))
 
     def distance(self, points: FloatArray) -> FloatArray:
-        """Signed distance (m) of ``points`` to the nearest wall, obstacle or discovered obstacle point."""
+        """Signed distance (m) of ``points`` to the nearest wall, obstacle, discovered point or hull."""
         d = self.static_distance(points)
+        p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        if self._hulls is not None:
+            h = self._hulls
+            d = np.minimum(d, signed_distances(p, 0.0, 0.0, h.edge_a, h.edge_b, h.poly_start, h.poly_box, False))
         if len(self._points):
-            p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
             diff = p[:, None, :] - self._points[None, :, :]
             d = np.minimum(d, np.sqrt(np.min(np.sum(diff * diff, axis=2), axis=1)))
         return d

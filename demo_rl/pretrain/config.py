@@ -75,3 +75,5 @@ class PretrainConfig:
     """GAIL."""
     eval_maps: tuple[str, ...] = ("A", "B", "C")
     """Validation maps for the success rate reported after training (never D or E)."""
+    lidar: bool = True
+    """Lidar in the observation. When off, the demos' lidar slots are zeroed too, as the env's are (ablations)."""

@@ -53,14 +53,27 @@ def make_model(cfg: PretrainConfig, venv: Any, tb_dir: Path | None = None) -> An
     )
 
 
-def evaluate_on_maps(model: Any, vehicle: str, maps: Sequence[str], seed: int = 0) -> dict[str, Any]:
+def _without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
+    """The trajectory with its lidar slots zeroed (as the env does with ``lidar=False``)."""
+    import dataclasses
+
+    obs = np.array(traj.obs, copy=True)
+    for f in layout:
+        if f.name == "lidar":
+            obs[:, f.start : f.stop] = 0.0
+    return dataclasses.replace(traj, obs=obs)
+
+
+def evaluate_on_maps(
+    model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, lidar: bool = True
+) -> dict[str, Any]:
     """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
     from demo_rl.finetune.vec import env_class
 
     cls = env_class(vehicle)
     rows = []
     for name in maps:
-        env = cls(map=name)
+        env = cls(map=name, lidar=lidar)
         obs, _ = env.reset(seed=seed)
         while True:
             action, _ = model.predict(obs, deterministic=True)
@@ -112,6 +125,8 @@ def pretrain(
         if max_episodes < 1:
             raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
         trajs = trajs[:max_episodes]
+    if not cfg.lidar:
+        trajs = [_without_lidar(t, demos.metadata.observation_layout) for t in trajs]
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
@@ -143,7 +158,7 @@ def pretrain(
     n_envs = cfg.ppo.n_envs if "gail" in cfg.method else 1
 
     def make(i: int) -> Callable[[], Any]:
-        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty))
+        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty, lidar=cfg.lidar))
 
     venv = DummyVecEnv([make(i) for i in range(n_envs)])
     venv.seed(cfg.seed)
@@ -174,7 +189,7 @@ def pretrain(
         th.save(trainer.reward_train, run_dir / "reward_net.pt")
     policy_path = run_dir / "policy.zip"
     model.save(policy_path)
-    metrics["validation_maps"] = evaluate_on_maps(model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed)
+    metrics["validation_maps"] = evaluate_on_maps(model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, lidar=cfg.lidar)
     write_json(run_dir / "metrics.json", metrics)
     v = metrics["validation_maps"]
     echo(
