@@ -98,7 +98,7 @@ class _ReferenceMixin:
     def _advance_checkpoints(self, prev: Any, pos: Any) -> int:
         env: Any = self
         lo = env._next_cp
-        hi = min(len(env.checkpoints), lo + env.config.n_checkpoints)
+        hi = min(len(env.checkpoints) - 1, lo + env.config.n_checkpoints)  # the goal is passed only at the goal
         a, b = np.asarray(prev), np.asarray(pos)
         d = b - a
         gained = 0

@@ -1,6 +1,7 @@
 """``demo-rl demos``: inspect, check and export demonstration files.
 
-Commands: ``info FILE``, ``validate FILE`` and ``export FILE --format minari --out DIR``. Each body parses its
+Commands: ``info FILE``, ``validate FILE``, ``export FILE --format minari --out DIR`` and
+``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.data.generate.generate_demos`). Each body parses its
 options and calls one function of :mod:`demo_rl.data` (imported inside the body, so ``demo-rl --help`` does
 not import h5py). A :class:`~demo_rl.errors.DemoFileError` propagates to :func:`demo_rl.cli.app.main`, which
 prints ``error: <message>`` and exits with code 1.
@@ -18,7 +19,7 @@ import typer
 
 app = typer.Typer(
     name="demos",
-    help="Inspect, validate and export demonstration (HDF5) files.",
+    help="Inspect, validate, export and generate demonstration (HDF5) files.",
     no_args_is_help=True,
 )
 
@@ -85,9 +86,117 @@ def export_command(
     typer.echo(f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\"")
 
 
-# `demos generate` (scripted demonstrations from the heuristic drivers) goes here: define it with
-# `@app.command("generate")` in this module, its body importing the generator from demo_rl.drivers or
-# demo_rl.data.
+class VehicleChoice(enum.StrEnum):
+    """Vehicles ``demos generate`` can drive."""
+
+    car = "car"
+    drone = "drone"
+
+
+class DriverChoice(enum.StrEnum):
+    """Scripted drivers ``demos generate`` can use (:data:`demo_rl.drivers.DRIVER_NAMES`)."""
+
+    heuristic = "heuristic"
+
+
+@app.command("generate")
+def generate_command(
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            metavar="FILE.h5",
+            help="Demo file to write (refused if it exists, unless --append).",
+            show_default=False,
+        ),
+    ],
+    driver: Annotated[DriverChoice, typer.Option(help="Scripted driver.")] = DriverChoice.heuristic,
+    vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+    episodes: Annotated[int, typer.Option(min=1, metavar="N", help="Episodes to write.")] = 10,
+    difficulty: Annotated[
+        float | None,
+        typer.Option(
+            min=0.0,
+            max=1.0,
+            metavar="D",
+            help="Difficulty of the random maps (one per episode); default 0.5.",
+            show_default=False,
+        ),
+    ] = None,
+    map_spec: Annotated[
+        str | None,
+        typer.Option(
+            "--map",
+            metavar="NAME|PATH",
+            help="A fixed map instead of random ones: built-in A–C or a map JSON file (never D or E).",
+            show_default=False,
+        ),
+    ] = None,
+    seed: Annotated[
+        int, typer.Option(min=0, metavar="S", help="First seed: attempt j uses map and reset seed S+j (< 10,000,000).")
+    ] = 0,
+    quantise: Annotated[
+        bool,
+        typer.Option(
+            "--quantise/--no-quantise",
+            help="Keyboard-like -1/0/+1 actions per axis, with the key states a keyboard would have held.",
+        ),
+    ] = False,
+    only_success: Annotated[
+        bool,
+        typer.Option(
+            "--only-success/--keep-failures",
+            help="Write only successful episodes (retrying failures with the next seed), or failed ones too.",
+        ),
+    ] = True,
+    max_retries: Annotated[
+        int, typer.Option(min=1, help="With --only-success: give up after this many failed attempts in a row.")
+    ] = 20,
+    participant: Annotated[str, typer.Option(help="The participant stored with every episode.")] = "heuristic",
+    infos: Annotated[
+        bool,
+        typer.Option("--infos/--no-infos", help="Also store the recorder's per-step infos (about doubles the size)."),
+    ] = False,
+    append: Annotated[
+        bool, typer.Option("--append", help="Add the episodes to an existing FILE made with the same settings.")
+    ] = False,
+    in_place: Annotated[
+        bool,
+        typer.Option(
+            "--in-place",
+            help="Commit episodes in place, not through a renamed copy: faster for thousands of episodes, "
+            "but a kill during a commit can damage FILE.",
+        ),
+    ] = False,
+    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+) -> None:
+    """Drive scripted episodes (heuristic driver) and write them as a demo file in the recorder's format."""
+    from demo_rl.data.generate import generate_demos
+    from demo_rl.errors import DemoRLError
+
+    summary = generate_demos(
+        out,
+        vehicle=vehicle.value,
+        episodes=episodes,
+        difficulty=difficulty,
+        seed=seed,
+        quantise=quantise,
+        map_spec=map_spec,
+        only_success=only_success,
+        max_retries=max_retries,
+        driver=driver.value,
+        participant=participant,
+        infos=infos,
+        append=append,
+        atomic=not in_place,
+        progress=progress,
+    )
+    typer.echo(summary.describe())
+    if not summary.complete:
+        raise DemoRLError(
+            f"only {summary.episodes} of {episodes} episodes succeeded: gave up after {max_retries} failed attempts "
+            "in a row (the episodes written are in the file; --keep-failures writes failed ones too)"
+        )
 
 
 def register(parent: typer.Typer) -> None:

@@ -35,6 +35,8 @@ HULL_LINK = 1.5
 """Discovered points closer than this (m) belong to one obstacle."""
 HULL_PAD = 0.3
 """Discovered obstacles are the convex hulls of their points grown by this (m)."""
+REPLAN_RETRY = 1.0
+"""While the line is blocked by a discovered obstacle, re-plan attempts repeat this often (s)."""
 LINE_SPACING = 1.0
 """Point spacing of the optimised line (m)."""
 START_LEAD = 2.0
@@ -106,7 +108,12 @@ class PathFollower:
         self.index = 0
         self.replans = 0
         self._hulls: list[FloatArray] = []
+        self._since_check = 0.0
+        self.prepare(u)
         self._set_route(np.asarray(u.plan.waypoints, dtype=np.float64))  # type: ignore[attr-defined]
+
+    def prepare(self, env: Any) -> None:
+        """Vehicle-specific state to set up before the line is built (subclasses; ``env`` is unwrapped)."""
 
     def _set_route(self, waypoints: FloatArray) -> None:
         """Optimise the line along ``waypoints``, starting along :meth:`start_direction` when that fits."""
@@ -157,8 +164,11 @@ class PathFollower:
     def replan(self, pos: FloatArray) -> bool:
         """Plan a new route from ``pos`` around the map's and the discovered obstacles; False if none exists."""
         m = self.maze_map
-        obstacles = [*m.obstacles, *self._hulls]
-        for clearance in (self.spec.planning_clearance, 0.85 * self.spec.planning_clearance):
+        # A discovered obstacle the vehicle is touching cannot be planned around from inside: leave it out.
+        hulls = [p for p in self._hulls if not _touches(p, pos, 0.05)]
+        obstacles = [*m.obstacles, *hulls]
+        spec = self.spec
+        for clearance in (spec.planning_clearance, 0.85 * spec.planning_clearance, spec.min_clearance + 0.25):
             try:
                 plan = plan_between(pos, self.goal, m.size, obstacles, clearance)
             except PlanningError:
@@ -184,6 +194,22 @@ class PathFollower:
             return False
         return self.field.add_points(unexplained, HIT_CELL) > 0
 
+    def avoid_discovered(self, pos: FloatArray, ray_heading: float, lookahead: float) -> bool:
+        """Read the lidar; re-plan when a discovered obstacle blocks the line within ``lookahead`` m.
+
+        The check runs when the lidar found something new, and once a second while the line stays blocked (a
+        re-plan may fail while the vehicle is too close to plan from). Returns True if the route changed.
+        """
+        self._since_check += self.dt
+        if self.discover(pos, ray_heading):
+            self.update_hulls()
+        elif self._since_check < REPLAN_RETRY or len(self._hulls) == 0:
+            return False
+        self._since_check = 0.0
+        if self.blocked_ahead(lookahead, self.clearance - 0.4):
+            return self.replan(pos)
+        return False
+
     def blocked_ahead(self, distance: float, clearance: float) -> bool:
         """True if a discovered obstacle comes closer than ``clearance`` to the line within ``distance`` ahead."""
         assert self.path is not None and self.field is not None
@@ -199,6 +225,13 @@ class PathFollower:
         assert self.field is not None
         self._hulls = cluster_hulls(self.field.extra_points, link=HULL_LINK, pad=HULL_PAD)
         self.field.set_hulls(self._hulls)
+
+
+def _touches(poly: FloatArray, p: FloatArray, tol: float) -> bool:
+    from demo_rl.geometry import point_polygon_distance, points_in_polygon
+
+    q = np.asarray(p, dtype=np.float64)[None, :]
+    return bool(points_in_polygon(q, poly)[0] or point_polygon_distance(q, poly)[0] <= tol)
 
 
 def cluster_hulls(points: FloatArray, link: float, pad: float) -> list[FloatArray]:

@@ -148,11 +148,8 @@ class HeuristicCarDriver(PathFollower):
         st = self._env.vehicle_state()  # type: ignore[attr-defined]
         pos = np.array([st["x"], st["y"]])
         h, vf = st["heading"], st["v_forward"]
-        if self.discover(pos, h):
-            self.update_hulls()
-            if self.blocked_ahead(max(15.0, vf * vf / (2 * c.brake_decel) + 8.0), self.clearance - 0.4):
-                self.replan(pos)
-                self.mode = "drive"
+        if self.avoid_discovered(pos, h, max(15.0, vf * vf / (2 * c.brake_decel) + 8.0)):
+            self.mode = "drive"
         if self.mode == "manoeuvre":
             action = self._manoeuvre_step(pos, h, vf)
             if action is not None:

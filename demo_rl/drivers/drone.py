@@ -39,7 +39,7 @@ class DroneDriverConfig:
     """Distance (m) the optimised line keeps from walls where the route allows it."""
     soft_radius: float = 4.0
     """Turns of the line tighter than this (m) are weighted up while optimising it."""
-    accel_budget: float = 0.8
+    accel_budget: float = 0.95
     """Fraction of the current maximum acceleration the speed profile plans with."""
     max_speed: float = 17.5
     """Speed cap (m/s)."""
@@ -53,7 +53,7 @@ class DroneDriverConfig:
     """The centripetal feed-forward reads the curvature this far ahead (s of travel)."""
     preview_time: float = 0.2
     """The speed target is the lowest planned speed over this much travel (s) ahead."""
-    safety_distance: float = 0.6
+    safety_distance: float = 0.35
     """Below this clearance (m) of the body the drone brakes towards walls and pushes away."""
     replan_distance: float = 4.0
     """Re-plan the route when this far (m) from the line."""
@@ -79,17 +79,9 @@ class HeuristicDroneDriver(PathFollower):
         assert isinstance(self.spec, DroneSpec)
         return self.spec
 
-    def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Build the line and the speed profile for the new episode."""
-        self._env = env.unwrapped
-        self.max_accel = float(self._env.vehicle_spec.max_accel)  # type: ignore[attr-defined]
-        super().reset(env)
-
-    def start_direction(self) -> FloatArray | None:
-        """The direction of flight when moving (a re-plan at speed starts along it), else None."""
-        vel = world_velocity(self._env.vehicle_state())  # type: ignore[attr-defined]
-        speed = float(np.hypot(*vel))
-        return vel / speed if speed > 2.0 else None
+    def prepare(self, env: Any) -> None:
+        """Start the episode at the full maximum acceleration (the speed profile depends on it)."""
+        self.max_accel = float(self.drone.max_accel)
 
     def profile(self, path: ReferencePath) -> ReferencePath:
         """The speed profile for the current maximum acceleration."""
@@ -125,11 +117,7 @@ class HeuristicDroneDriver(PathFollower):
         pos = np.array([st["x"], st["y"]])
         vel = world_velocity(st)
         speed = float(np.hypot(*vel))
-        if self.discover(pos, 0.0):
-            self.update_hulls()
-            stop = speed * speed / (2.0 * c.accel_budget * self.max_accel)
-            if self.blocked_ahead(max(10.0, stop + 6.0), self.clearance - 0.4):
-                self.replan(pos)
+        self.avoid_discovered(pos, 0.0, max(10.0, speed * speed / (2.0 * c.accel_budget * self.max_accel) + 6.0))
         self.track(pos)
         path = self.path
         assert path is not None
@@ -145,15 +133,15 @@ class HeuristicDroneDriver(PathFollower):
         t_j = path.tangents[j]
         centripetal = v_ref * v_ref * float(path.curvature[j]) * np.array([-t_j[1], t_j[0]])
         acc = c.velocity_gain * (v_ref * t + correction * normal - vel) + spec.drag * vel + centripetal
-        acc += self._wall_push(pos, vel)
+        acc = self._safe(acc, pos, vel)
         u = acc / max(self.max_accel, 1e-6)
         norm = float(np.hypot(*u))
         if norm > 1.0:
             u = u / norm
         return u.astype(np.float32)
 
-    def _wall_push(self, pos: FloatArray, vel: FloatArray) -> FloatArray:
-        """Acceleration away from a wall closer than the safety distance, braking the approach."""
+    def _safe(self, acc: FloatArray, pos: FloatArray, vel: FloatArray) -> FloatArray:
+        """``acc`` without its push towards a wall closer than the safety distance, plus braking and a push away."""
         assert self.field is not None
         c = self.config
         probe = 0.25
@@ -161,13 +149,15 @@ class HeuristicDroneDriver(PathFollower):
         d = self.field.distance(pts)
         clearance = float(d[0]) - self.drone.radius
         if clearance >= c.safety_distance:
-            return np.zeros(2)
+            return acc
         grad = np.array([d[1] - d[2], d[3] - d[4]]) / (2 * probe)
         g = float(np.hypot(*grad))
         if g < 1e-9:
-            return np.zeros(2)
+            return acc
         away = grad / g
+        toward = float(acc @ away)
+        if toward < 0.0:
+            acc = acc - toward * away
         closing = max(0.0, -float(vel @ away))
         depth = (c.safety_distance - clearance) / c.safety_distance
-        return (c.velocity_gain * closing + 4.0 * depth * self.max_accel) * away
-
+        return acc + (c.velocity_gain * closing + depth * self.max_accel) * away

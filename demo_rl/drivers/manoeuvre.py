@@ -92,7 +92,9 @@ class SearchConfig:
     heading_tolerance: float = math.radians(25)
     """How close to the goal heading counts (rad)."""
     heuristic_weight: float = 1.5
-    """Weighted A*: the straight-line distance to the goal times this."""
+    """Weighted A*: the estimate of the remaining cost times this."""
+    turn_weight: float = 1.0
+    """The estimate adds the heading still to turn times the turning radius times this."""
     max_expansions: int = 2500
     """Give up after this many expansions."""
 
@@ -108,12 +110,18 @@ def search(
 ) -> Manoeuvre | None:
     """The cheapest arc sequence from ``start`` (x, y, heading) to ``goal`` with ``goal_heading``, or None."""
     cfg = config or SearchConfig()
-    frac = np.array([1.0 / 3.0, 2.0 / 3.0, 1.0])
+    frac = np.array([0.5, 1.0])
+    radius = spec.wheelbase / math.tan(spec.max_steer)
+    gx, gy = float(goal[0]), float(goal[1])
+
+    def estimate(x: float, y: float, h: float) -> float:
+        turn = abs((h - goal_heading + math.pi) % (2 * math.pi) - math.pi)
+        return cfg.heuristic_weight * (math.hypot(gx - x, gy - y) + cfg.turn_weight * radius * turn)
+
     steers = np.concatenate([STEERS, STEERS])
     dirs = np.concatenate([np.ones(len(STEERS)), -np.ones(len(STEERS))])
     here = float(outline_clearance(field, outline, np.array([start]))[0])
     margin = max(0.01, min(cfg.margin, here - 0.01))
-    gx, gy = float(goal[0]), float(goal[1])
 
     def key(x: float, y: float, h: float) -> tuple[int, int, int]:
         b = int(round(h / (2 * math.pi) * cfg.heading_bins)) % cfg.heading_bins
@@ -124,7 +132,7 @@ def search(
     steer_of = [0.0]
     dir_of = [0.0]
     cost = [0.0]
-    heap = [(cfg.heuristic_weight * math.hypot(gx - start[0], gy - start[1]), 0)]
+    heap = [(estimate(*start), 0)]
     closed: set[tuple[int, int, int]] = set()
     expansions = 0
     while heap and expansions < cfg.max_expansions:
@@ -154,7 +162,7 @@ def search(
             steer_of.append(float(steers[j]))
             dir_of.append(float(dirs[j]))
             cost.append(g)
-            heapq.heappush(heap, (g + cfg.heuristic_weight * math.hypot(gx - ex, gy - ey), len(poses) - 1))
+            heapq.heappush(heap, (g + estimate(ex, ey, eh), len(poses) - 1))
     return None
 
 

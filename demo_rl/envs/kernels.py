@@ -86,9 +86,13 @@ def advance_checkpoints(
     bx: float,
     by: float,
 ) -> int:
-    """Index of the next checkpoint after the motion a→b: the furthest window checkpoint within ``radius``."""
+    """Index of the next checkpoint after the motion a→b: the furthest window checkpoint within ``radius``.
+
+    The last checkpoint is the goal: it is passed only by reaching the goal radius (checked by the env), never by
+    coming within ``radius`` of it — else a policy could collect every reward and park short of the goal.
+    """
     k = checkpoints.shape[0]
-    hi = min(k, next_cp + window)
+    hi = min(k - 1, next_cp + window)
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy
     r2 = radius * radius

@@ -495,9 +495,10 @@ class CarMazeEnv(MazeEnv):
     the same table in code.
 
     ## Rewards
-    +1 for every checkpoint passed within the observed window, plus one for every checkpoint skipped before it
-    (reaching the goal pays the remaining ones); -0.1 per simulated second (-0.005 per step); -3 per crash
-    (a crash is the car starting to touch a wall or obstacle).
+    +1 for every checkpoint passed within the observed window (coming within ``checkpoint_radius``), plus one
+    for every checkpoint skipped before it; the last checkpoint is the goal, passed only by reaching the goal
+    radius, which pays the remaining ones; -0.1 per simulated second (-0.005 per step); -3 per crash (a crash is
+    the car starting to touch a wall or obstacle).
 
     ## Starting State
     At the map's start pose, at rest. Random maps start facing the path when easy and in a random direction when

@@ -246,3 +246,13 @@ def test_lidar_off_zeroes_the_slots() -> None:
     env = CarMazeEnv(map="A", lidar=False)
     obs, _ = env.reset(seed=0)
     assert np.all(obs[10:] == 0.0)
+
+
+def test_the_goal_checkpoint_is_only_passed_at_the_goal() -> None:
+    m = MazeMap("open", (60.0, 20.0), Pose(5.0, 10.0, 0.0), (55.0, 10.0), ())
+    env = CarMazeEnv(map=m)
+    env.reset(seed=0)
+    k = len(env.checkpoints)
+    # A motion ending 2.8 m short of the goal: inside the checkpoint radius (3 m), outside the goal radius (2.5 m).
+    gained = env._advance_checkpoints((5.0, 10.0), (52.2, 10.0))
+    assert gained == k - 1 and env._next_cp == k - 1

@@ -1,0 +1,503 @@
+"""Scripted demonstrations: the heuristic drivers write demo files in the browser recorder's format.
+
+:func:`generate_demos` (``demo-rl demos generate``) drives ``episodes`` episodes with a heuristic driver
+(:func:`demo_rl.drivers.make_driver`) and writes them with :class:`~demo_rl.data.writer.DemoWriter`.
+
+Maps and seeds. With ``map_spec=None`` every attempt gets its own random map: attempt ``j`` of a call uses seed
+``s = seed + j`` (seeds already used by episodes of an appended file are skipped), the map
+``generate_map(s, difficulty, vehicle)`` and ``env.reset(seed=s)``; the episode stores ``s``, the difficulty
+and the map's full JSON, so the same seed gives the same file (except the creation and recording times) and
+every episode can be replayed. Seeds must stay below :data:`MAX_DEMO_SEED` (training seeds are small,
+evaluation map seeds start at 10,000,000 and above), so no demo map is an evaluation map. With a fixed
+map (a built-in name or a JSON file) every episode starts from the same pose; the drivers are deterministic,
+so the episodes repeat. The test maps D and E (and copies of their geometry) are refused: training must never
+see them.
+
+Quantisation. With ``quantise=True`` the driver's actions are -1, 0 or +1 per axis, like a keyboard
+(:class:`demo_rl.drivers.QuantisedDriver`), and every step also stores ``key_states``: the arrow keys a
+keyboard would have held to produce the action, in the recorder's :data:`~demo_rl.record.keymap.KEY_NAMES`
+columns. The table is the inverse of :func:`~demo_rl.record.keymap.keys_to_action`, built from it, so
+``keys_to_action(keys_from_state_vector(key_states[t]), vehicle) == actions[t]`` holds by construction.
+
+Format. The metadata is the recorder's where it can be: ``env_config = {}`` (map, difficulty and seed are
+per episode, so runs at several difficulties can be appended to one file) and, with quantisation, the
+recorder's key names. Per-step infos are off by default: the HDF5 format (``LIBVER`` v1.8) costs about 3 kB
+per dataset, and the recorder's eleven info datasets would double the size of these short episodes; a replay
+from the stored map and seed recovers them. With ``infos=True`` the recorder's :data:`INFO_KEYS` are stored
+(``wall_time_s`` holding the simulated time, so the file stays deterministic), and a quantised file then has
+exactly the metadata of a browser file of the same vehicle, so the two load together
+(:func:`~demo_rl.data.load_many`).
+
+Successes. By default only successful episodes are written: a failed attempt is discarded and retried with the
+next seed, at most ``max_retries`` times in a row; the summary reports a shortfall. ``only_success=False`` writes
+failed episodes too (``success=False``). The file description says which, and appending requires a file with
+the same description (the same settings).
+
+Crash safety. Each episode is committed when it ends (the writer's semantics, :mod:`demo_rl.data.writer`): killing
+the generator loses at most the episode being driven; running it again with ``--append``, the same seed and the
+missing number of episodes completes the file as an uninterrupted run would have (the seeds in the file are
+skipped). By default every commit is atomic: a copy of the file is fsynced and renamed over it, so even a kill
+during the commit leaves a complete file. That costs about 10 ms plus 2 ms per MB of file per episode, against
+0.1–0.3 s of simulation per episode (measured: 100 car episodes, 4.3 MB, took 24.7 s atomic and 21.7 s in place);
+the cost grows with the square of the episode count, to about a quarter of the time at 1,000 episodes.
+``atomic=False`` (``--in-place``) writes in place for such large files; a kill during a commit (about a millisecond
+per episode) can then damage the file, which is regenerated with the same command.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.data.h5io import episode_ids, open_h5
+from demo_rl.data.h5io import read_metadata as _read_metadata
+from demo_rl.data.schema import DemoMetadata
+from demo_rl.data.writer import DemoWriter
+from demo_rl.errors import ConfigError, DemoFileError
+from demo_rl.maps.builtin import BUILTIN_NAMES, TEST_MAPS, builtin_map, resolve_map
+from demo_rl.maps.generator import generate_map
+from demo_rl.maps.model import MazeMap
+from demo_rl.record.keymap import KEY_NAMES, key_state_vector, keys_to_action
+
+if TYPE_CHECKING:
+    from demo_rl.drivers import Driver
+
+MAX_DEMO_SEED = 10_000_000
+"""Demo map seeds must be below this: they are training data, and evaluation map seeds start at 10,000,000."""
+DEFAULT_DIFFICULTY = 0.5
+"""Difficulty of the random maps when none is given."""
+DEFAULT_MAX_RETRIES = 20
+"""Failed attempts in a row (with ``only_success``) before the generator gives up."""
+DEFAULT_PARTICIPANT = "heuristic"
+"""The ``participant`` attribute of generated episodes."""
+
+ENV_INFO_KEYS = ("time_s", "checkpoints_passed", "checkpoints_total", "collisions", "success", "path_length_m")
+"""Env info keys recorded per step (as :data:`demo_rl.record.session.ENV_INFO_KEYS`)."""
+VEHICLE_INFO_KEYS = ("vehicle_x", "vehicle_y", "vehicle_heading", "vehicle_speed", "wall_time_s")
+"""Pose (m, rad), speed (m/s) and time since the reset (s), as the recorder adds them."""
+INFO_KEYS = ENV_INFO_KEYS + VEHICLE_INFO_KEYS
+"""The ``info_keys`` of generated files: the recorder's (:data:`demo_rl.record.session.INFO_KEYS`; kept equal to
+it by a test, so that this module does not import the recorder and viser)."""
+
+ARROW_KEYS = ("ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight")
+"""The keys a quantised driver "holds": the arrows (a keyboard driver uses either the arrows or WASD)."""
+
+
+@dataclass(frozen=True)
+class GenerationSummary:
+    """What :func:`generate_demos` did.
+
+    Attributes:
+        path: the demo file.
+        vehicle: "car" or "drone".
+        driver: the ``driver`` attribute of the written episodes ("heuristic" or "heuristic-quantised").
+        requested: episodes asked for.
+        episodes: episodes written by this call.
+        successes: successful episodes among them.
+        steps: steps written by this call.
+        attempts: episodes driven (written ones and discarded failures).
+        failures: failed attempts (discarded with ``only_success``, else written).
+        seeds: the reset seeds of the attempts, in order.
+        file_episodes: episodes in the file afterwards.
+        file_steps: steps in the file afterwards.
+        elapsed_s: wall-clock duration (s).
+    """
+
+    path: Path
+    vehicle: str
+    driver: str
+    requested: int
+    episodes: int
+    successes: int
+    steps: int
+    attempts: int
+    failures: int
+    seeds: tuple[int, ...]
+    file_episodes: int
+    file_steps: int
+    elapsed_s: float
+
+    @property
+    def complete(self) -> bool:
+        """Whether all requested episodes were written (False when the retries ran out)."""
+        return self.episodes == self.requested
+
+    def describe(self) -> str:
+        """One line for the CLI, e.g. ``wrote 10 episodes (1234 steps, 100% success) to FILE in 2.1 s; ...``."""
+        rate = 100.0 * self.successes / self.episodes if self.episodes else 0.0
+        seeds = f"seeds {min(self.seeds)}–{max(self.seeds)}" if self.seeds else "no seeds"
+        return (
+            f"wrote {_count(self.episodes, 'episode')} ({self.steps} steps, {rate:.0f}% success) to {self.path} "
+            f"in {self.elapsed_s:.1f} s; {_count(self.attempts, 'attempt')}, {self.failures} failed; {seeds}; "
+            f"the file now holds {_count(self.file_episodes, 'episode')}, {self.file_steps} steps"
+        )
+
+
+def driver_label(driver: str, quantise: bool) -> str:
+    """The ``driver`` attribute of generated episodes: ``"heuristic"`` or ``"heuristic-quantised"``."""
+    return f"{driver}-quantised" if quantise else driver
+
+
+def file_description(vehicle: str, driver: str, *, quantise: bool, only_success: bool, infos: bool) -> str:
+    """The description of a generated file; appending requires the same one (the same settings)."""
+    label = driver_label(driver, quantise)
+    parts = [
+        f"Scripted demonstrations ({vehicle}) from the {driver} driver (demo_rl.drivers, episode driver "
+        f"{label!r}), written by `demo-rl demos generate`.",
+        "Actions quantised to -1/0/+1 per axis like a keyboard (demo_rl.drivers.quantise); key_states are the "
+        "arrow keys a keyboard would have held for each action, in the recorder's key columns."
+        if quantise
+        else "Continuous actions (not quantised); no key_states.",
+        "Only successful episodes: a failed attempt was discarded and retried with the next seed."
+        if only_success
+        else "Successful and failed episodes (see each episode's success attribute).",
+        "Every episode stores its map (built-in name or full JSON), difficulty and seed; a random map is "
+        "generate_map(seed, difficulty, vehicle), and the episode starts with env.reset(seed=seed).",
+        "Infos as the recorder's, except that wall_time_s is the simulated time."
+        if infos
+        else "No per-step infos (replay an episode from its map and seed to get them).",
+    ]
+    return " ".join(parts)
+
+
+def action_key_table(vehicle: str) -> dict[tuple[float, float], np.ndarray]:
+    """Keyboard action → key-state vector (:data:`KEY_NAMES` columns) for the nine arrow-key combinations.
+
+    Built by applying :func:`~demo_rl.record.keymap.keys_to_action` to every combination of at most one key
+    per axis, so it is the exact inverse of the recorder's mapping.
+
+    Raises:
+        ConfigError: for an unknown vehicle.
+    """
+    up, down, left, right = ARROW_KEYS
+    table: dict[tuple[float, float], np.ndarray] = {}
+    for vertical, horizontal in itertools.product((None, up, down), (None, left, right)):
+        held = frozenset(k for k in (vertical, horizontal) if k is not None)
+        action = keys_to_action(held, vehicle)
+        table[(float(action[0]), float(action[1]))] = key_state_vector(held)
+    assert len(table) == 9, "each key combination must give its own action"
+    return table
+
+
+def resolve_demo_map(spec: str | Path) -> MazeMap:
+    """The fixed map of ``spec`` (built-in name or JSON file), refusing the test maps D and E.
+
+    Raises:
+        ConfigError: if ``spec`` names a test map or a file holds a test map's geometry.
+        MapError: if the map cannot be loaded.
+    """
+    text = str(spec)
+    if text.upper() in TEST_MAPS:
+        raise ConfigError(
+            f"map {text} is a test map ({', '.join(TEST_MAPS)}): demonstrations are training data and must never "
+            "use them"
+        )
+    m = resolve_map(spec)
+    geometry = _geometry(m)
+    for name in TEST_MAPS:
+        if geometry == _geometry(builtin_map(name)):
+            raise ConfigError(f"{text} has the geometry of test map {name}: demonstrations must never use it")
+    return m
+
+
+def generate_demos(
+    out: str | Path,
+    *,
+    vehicle: str,
+    episodes: int,
+    difficulty: float | None = None,
+    seed: int = 0,
+    quantise: bool = False,
+    map_spec: str | Path | None = None,
+    only_success: bool = True,
+    max_retries: int = DEFAULT_MAX_RETRIES,
+    driver: str = "heuristic",
+    participant: str = DEFAULT_PARTICIPANT,
+    infos: bool = False,
+    append: bool = False,
+    atomic: bool = True,
+    progress: bool = False,
+) -> GenerationSummary:
+    """Drive ``episodes`` episodes with a scripted driver and write them to the demo file ``out``.
+
+    Args:
+        out: the demo file (.h5) to create, or to append to with ``append``.
+        vehicle: "car" or "drone".
+        episodes: episodes to write (with ``only_success``: successful ones).
+        difficulty: difficulty of the random maps, in [0, 1]; default :data:`DEFAULT_DIFFICULTY`. Not with
+            ``map_spec``.
+        seed: first seed; attempt ``j`` uses seed ``seed + j`` (skipping seeds the file already has).
+        quantise: keyboard-like -1/0/+1 actions, with ``key_states``.
+        map_spec: a fixed map (built-in name other than D/E, or a JSON file) instead of random maps.
+        only_success: write only successful episodes, retrying failures with the next seed.
+        max_retries: with ``only_success``, give up after this many failed attempts in a row.
+        driver: the driver name for :func:`~demo_rl.drivers.make_driver`.
+        participant: the ``participant`` attribute of the episodes.
+        infos: also record the recorder's per-step infos (:data:`INFO_KEYS`); about doubles the file size.
+        append: add to an existing file (which must have been generated with the same settings).
+        atomic: commit every episode through a renamed copy of the file (see the module docstring); false
+            writes in place, which is faster for files of thousands of episodes but a kill during a commit can
+            damage the file.
+        progress: show a tqdm progress bar (on stderr).
+
+    Returns:
+        What was written; ``summary.complete`` is False if the retries ran out first (the episodes written
+        until then are in the file).
+
+    Raises:
+        ConfigError: for bad arguments, a test map, or seeds reaching :data:`MAX_DEMO_SEED`.
+        DemoFileError: if ``out`` exists and ``append`` is false, or cannot be appended to.
+        MapError: if ``map_spec`` cannot be loaded.
+    """
+    from demo_rl.drivers import make_driver
+    from demo_rl.envs.registration import ENV_IDS, register_envs
+
+    started = time.perf_counter()
+    path = Path(out)
+    fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
+    fixed_name = _builtin_name(map_spec) if fixed is not None else None  # stored by name; other maps as JSON
+    level = DEFAULT_DIFFICULTY if difficulty is None else float(difficulty)
+    label = driver_label(driver, quantise)
+    description = file_description(vehicle, driver, quantise=quantise, only_success=only_success, infos=infos)
+    used: set[int] = set()
+    if path.exists():
+        used = _check_appendable(path, description)
+
+    register_envs()
+    env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
+    try:
+        episode = _EpisodeDriver(env, make_driver(driver, vehicle, env, quantise=quantise), vehicle, quantise, infos)
+        meta = DemoMetadata.for_env(
+            env,
+            env_config={},
+            key_names=KEY_NAMES if quantise else (),
+            info_keys=INFO_KEYS if infos else (),
+            description=description,
+        )
+        seeds: list[int] = []
+        written = successes = steps = failures = in_a_row = 0
+        candidates = (s for s in itertools.count(seed) if s not in used)
+        with DemoWriter(path, meta, atomic=atomic) as writer, _progress_bar(episodes, label, progress) as bar:
+            while written < episodes and (not only_success or in_a_row < max_retries):
+                s = next(candidates)
+                if s >= MAX_DEMO_SEED:
+                    raise ConfigError(f"seed {s} reached {MAX_DEMO_SEED:,}: demo seeds must stay below it")
+                seeds.append(s)
+                m = fixed if fixed is not None else generate_map(s, level, vehicle)
+                ok, time_s = episode.drive(
+                    writer,
+                    m,
+                    seed=s,
+                    map_spec=fixed_name or m.to_json(),
+                    difficulty=None if fixed is not None else level,
+                    driver=label,
+                    participant=participant,
+                )
+                failures += not ok
+                in_a_row = 0 if ok else in_a_row + 1
+                bar.set_postfix(attempts=len(seeds), failed=failures, refresh=False)
+                if ok or not only_success:
+                    steps += writer.episode_steps
+                    writer.end_episode(success=ok, time_s=time_s)
+                    written += 1
+                    successes += ok
+                    bar.update(1)
+                else:
+                    writer.discard_episode()
+            file_episodes, file_steps = writer.episodes_written, writer.steps_written
+    finally:
+        env.close()
+    return GenerationSummary(
+        path=path,
+        vehicle=vehicle,
+        driver=label,
+        requested=episodes,
+        episodes=written,
+        successes=successes,
+        steps=steps,
+        attempts=len(seeds),
+        failures=failures,
+        seeds=tuple(seeds),
+        file_episodes=file_episodes,
+        file_steps=file_steps,
+        elapsed_s=time.perf_counter() - started,
+    )
+
+
+class _EpisodeDriver:
+    """Drives one episode into a writer: reset, the driver's actions, key states and infos per step."""
+
+    def __init__(self, env: gym.Env[Any, Any], pilot: Driver, vehicle: str, quantise: bool, infos: bool) -> None:
+        self.env = env
+        self.pilot = pilot
+        self.keys = action_key_table(vehicle) if quantise else None
+        self.infos = infos
+
+    def drive(
+        self,
+        writer: DemoWriter,
+        m: MazeMap,
+        *,
+        seed: int,
+        map_spec: str,
+        difficulty: float | None,
+        driver: str,
+        participant: str,
+    ) -> tuple[bool, float]:
+        """Drive an episode on ``m`` into ``writer`` (left in progress); return its success and time (s)."""
+        env = self.env
+        obs, info = env.reset(seed=seed, options={"map": m})
+        self.pilot.reset(env)
+        writer.begin_episode(
+            obs,
+            map_spec=map_spec,
+            driver=driver,
+            seed=seed,
+            difficulty=difficulty,
+            participant=participant,
+            info=self._info(info),
+        )
+        while True:
+            action = self.pilot.act(obs, env)
+            obs, reward, terminated, truncated, info = env.step(action)
+            keys = self._key_states(action) if self.keys is not None else None
+            writer.add_step(action, obs, reward, terminated, truncated, keys=keys, info=self._info(info))
+            if terminated or truncated:
+                return bool(info["success"]), float(info["time_s"])
+
+    def _key_states(self, action: np.ndarray) -> np.ndarray:
+        assert self.keys is not None
+        try:
+            return self.keys[(float(action[0]), float(action[1]))]
+        except KeyError:
+            raise DemoFileError(f"the quantised driver returned {action.tolist()}, not a keyboard action") from None
+
+    def _info(self, info: Mapping[str, Any]) -> dict[str, float] | None:
+        """The recorder's per-step infos (the env's, the vehicle pose and speed, the simulated time), or None."""
+        if not self.infos:
+            return None
+        state = self.env.unwrapped.vehicle_state()  # type: ignore[attr-defined]
+        out = {key: float(info[key]) for key in ENV_INFO_KEYS}
+        out.update(
+            vehicle_x=state["x"],
+            vehicle_y=state["y"],
+            vehicle_heading=state["heading"],
+            vehicle_speed=state["speed"],
+            wall_time_s=float(info["time_s"]),
+        )
+        return out
+
+
+# --------------------------------------------------------------------------------------------------- helpers
+def _check_arguments(
+    path: Path,
+    vehicle: str,
+    episodes: int,
+    difficulty: float | None,
+    seed: int,
+    map_spec: str | Path | None,
+    max_retries: int,
+    append: bool,
+) -> MazeMap | None:
+    """Check the arguments (cheap checks first); return the fixed map, if any."""
+    from demo_rl.vehicles import VEHICLES
+
+    if vehicle not in VEHICLES:
+        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    if episodes < 1:
+        raise ConfigError(f"episodes must be at least 1, got {episodes}")
+    if max_retries < 1:
+        raise ConfigError(f"max_retries must be at least 1, got {max_retries}")
+    if not 0 <= seed < MAX_DEMO_SEED - episodes:
+        raise ConfigError(
+            f"seed must be in [0, {MAX_DEMO_SEED - episodes:,}) (demo seeds stay below {MAX_DEMO_SEED:,}), got {seed}"
+        )
+    if path.exists() and not append:
+        raise DemoFileError(f"{path} already exists; use --append to add episodes to it, or choose another file")
+    if path.exists() and not path.is_file():
+        raise DemoFileError(f"{path} is not a file")
+    if map_spec is None:
+        if difficulty is not None and not 0.0 <= difficulty <= 1.0:
+            raise ConfigError(f"difficulty must be in [0, 1], got {difficulty}")
+        return None
+    if difficulty is not None:
+        raise ConfigError("a difficulty applies to random maps only; give either a map or a difficulty")
+    return resolve_demo_map(map_spec)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+def _geometry(m: MazeMap) -> dict[str, Any]:
+    d = m.to_dict()
+    d.pop("name", None)
+    d.pop("description", None)
+    return d
+
+
+def _builtin_name(spec: str | Path | None) -> str | None:
+    """The built-in map name of ``spec`` (upper case), or None for a file."""
+    text = str(spec) if spec is not None else ""
+    return text.upper() if text.upper() in BUILTIN_NAMES else None
+
+
+def _check_appendable(path: Path, description: str) -> set[int]:
+    """Check that an existing file was generated with the same settings; return the seeds of its episodes."""
+    with open_h5(path, "r") as f:
+        meta = _read_metadata(f, str(path))
+        if meta.description != description:
+            raise DemoFileError(
+                f"{path}: cannot append, it was not generated with these settings (vehicle, driver, quantisation, "
+                "infos, failures kept or not); write a new file"
+            )
+        ids, _ = episode_ids(f)
+        groups = [f[f"episode_{i}"] for i in ids]
+        return {int(g.attrs["seed"]) for g in groups if "seed" in g.attrs}
+
+
+class _NoBar:
+    """Stands in for a tqdm bar when progress is off."""
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def set_postfix(self, **kwargs: Any) -> None:
+        pass
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+
+def _progress_bar(total: int, label: str, enabled: bool) -> Any:
+    if not enabled:
+        return _NoBar()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=label, unit="ep", dynamic_ncols=True)
+
+
+__all__ = [
+    "ARROW_KEYS",
+    "DEFAULT_DIFFICULTY",
+    "DEFAULT_MAX_RETRIES",
+    "DEFAULT_PARTICIPANT",
+    "INFO_KEYS",
+    "MAX_DEMO_SEED",
+    "GenerationSummary",
+    "action_key_table",
+    "driver_label",
+    "file_description",
+    "generate_demos",
+    "resolve_demo_map",
+]

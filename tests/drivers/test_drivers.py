@@ -1,0 +1,90 @@
+"""The heuristic drivers finish small maps without crashing, continuous and keyboard-quantised."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from demo_rl.drivers import CarDriverConfig, HeuristicCarDriver, make_driver
+from demo_rl.envs.registration import ENV_IDS
+from demo_rl.errors import ConfigError
+from demo_rl.maps.model import MazeMap
+
+
+def drive(vehicle: str, m: MazeMap, quantise: bool = False, **env_kw: Any) -> tuple[dict[str, Any], list[np.ndarray]]:
+    env = gym.make(ENV_IDS[vehicle], map=m, **env_kw)
+    driver = make_driver("heuristic", vehicle, env, quantise=quantise)
+    obs, info = env.reset(seed=3)
+    driver.reset(env)
+    actions = []
+    done = False
+    while not done:
+        a = driver.act(obs, env)
+        actions.append(a)
+        obs, _, terminated, truncated, info = env.step(a)
+        done = terminated or truncated
+    return info, actions
+
+
+@pytest.mark.parametrize("vehicle", ["car", "drone"])
+@pytest.mark.parametrize("quantise", [False, True])
+def test_finishes_the_wall_map_without_crashing(vehicle: str, quantise: bool, wall_map: MazeMap) -> None:
+    info, actions = drive(vehicle, wall_map, quantise)
+    assert info["success"] and info["collisions"] == 0
+    assert info["time_s"] < 6.0  # the lower bound is about 3.2 s
+    assert all(a.dtype == np.float32 and a.shape == (2,) for a in actions)
+    if quantise:
+        assert set(np.unique(np.concatenate(actions)).tolist()) <= {-1.0, 0.0, 1.0}
+
+
+@pytest.mark.parametrize("vehicle", ["car", "drone"])
+def test_turns_around_when_starting_backwards(vehicle: str, backwards_map: MazeMap) -> None:
+    info, _ = drive(vehicle, backwards_map)
+    assert info["success"] and info["collisions"] == 0
+
+
+def test_car_manoeuvres_out_of_a_dead_end_start(backwards_map: MazeMap) -> None:
+    # Facing the left wall 6 m away: the forward turn does not fit, so it must back up first.
+    env = gym.make(ENV_IDS["car"], map=backwards_map)
+    driver = HeuristicCarDriver()
+    obs, _ = env.reset(seed=0)
+    driver.reset(env)
+    done, throttles = False, []
+    while not done:
+        a = driver.act(obs, env)
+        throttles.append(a[0])
+        obs, _, terminated, truncated, info = env.step(a)
+        done = terminated or truncated
+    assert info["success"] and info["collisions"] == 0
+    assert driver.manoeuvres >= 1 and min(throttles) < 0
+
+
+@pytest.mark.parametrize("vehicle", ["car", "drone"])
+def test_avoids_unexpected_obstacles(vehicle: str, wall_map: MazeMap) -> None:
+    info, _ = drive(vehicle, wall_map, unexpected_obstacles=2)
+    assert info["success"]
+
+
+def test_deterministic(wall_map: MazeMap) -> None:
+    a1 = drive("car", wall_map)[1]
+    a2 = drive("car", wall_map)[1]
+    assert len(a1) == len(a2) and all(np.array_equal(x, y) for x, y in zip(a1, a2, strict=True))
+
+
+def test_make_driver_rejects_bad_input(wall_map: MazeMap) -> None:
+    car_env = gym.make(ENV_IDS["car"], map=wall_map)
+    with pytest.raises(ConfigError, match="unknown driver"):
+        make_driver("pid", "car")
+    with pytest.raises(ConfigError, match="unknown vehicle"):
+        make_driver("heuristic", "boat")
+    with pytest.raises(ConfigError, match="cannot drive"):
+        make_driver("heuristic", "drone", car_env)
+    with pytest.raises(ConfigError, match="DroneDriverConfig"):
+        make_driver("heuristic", "drone", config=CarDriverConfig())
+    drone_driver = make_driver("heuristic", "drone")
+    car_env.reset(seed=0)
+    with pytest.raises(ConfigError, match="cannot drive"):
+        drone_driver.reset(car_env)
