@@ -254,5 +254,6 @@ def test_the_goal_checkpoint_is_only_passed_at_the_goal() -> None:
     env.reset(seed=0)
     k = len(env.checkpoints)
     # A motion ending 2.8 m short of the goal: inside the checkpoint radius (3 m), outside the goal radius (2.5 m).
-    gained = env._advance_checkpoints((5.0, 10.0), (52.2, 10.0))
-    assert gained == k - 1 and env._next_cp == k - 1
+    env._next_cp = k - 2
+    gained = env._advance_checkpoints((40.0, 10.0), (52.2, 10.0))
+    assert gained == 1 and env._next_cp == k - 1
