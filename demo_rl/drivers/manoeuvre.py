@@ -81,8 +81,10 @@ class SearchConfig:
     """Position grid of the closed set (m)."""
     heading_bins: int = 48
     """Heading grid of the closed set (bins per turn)."""
-    margin: float = 0.2
+    margin: float = 0.25
     """Least clearance (m) of the swept outline."""
+    escape_distance: float = 1.6
+    """Starting closer than ``margin``, the arcs within this cost (m) of the start may keep less."""
     reverse_cost: float = 1.5
     """Cost per metre backwards, relative to forwards."""
     switch_cost: float = 2.0
@@ -110,7 +112,7 @@ def search(
 ) -> Manoeuvre | None:
     """The cheapest arc sequence from ``start`` (x, y, heading) to ``goal`` with ``goal_heading``, or None."""
     cfg = config or SearchConfig()
-    frac = np.array([0.5, 1.0])
+    frac = np.array([0.25, 0.5, 0.75, 1.0])
     radius = spec.wheelbase / math.tan(spec.max_steer)
     gx, gy = float(goal[0]), float(goal[1])
 
@@ -121,7 +123,8 @@ def search(
     steers = np.concatenate([STEERS, STEERS])
     dirs = np.concatenate([np.ones(len(STEERS)), -np.ones(len(STEERS))])
     here = float(outline_clearance(field, outline, np.array([start]))[0])
-    margin = max(0.01, min(cfg.margin, here - 0.01))
+    # Starting closer than the margin (it is usually why we are here), the first arcs may keep less.
+    relaxed = max(0.01, min(cfg.margin, here - 0.01))
 
     def key(x: float, y: float, h: float) -> tuple[int, int, int]:
         b = int(round(h / (2 * math.pi) * cfg.heading_bins)) % cfg.heading_bins
@@ -149,6 +152,7 @@ def search(
         expansions += 1
         ends = arc_poses(spec, x, y, h, steers, dirs * cfg.step, frac)
         clear = np.min(outline_clearance(field, outline, ends), axis=1)
+        margin = relaxed if cost[i] < cfg.escape_distance else cfg.margin
         for j in np.nonzero(clear >= margin)[0]:
             ex, ey, eh = (float(v) for v in ends[j, -1])
             if key(ex, ey, eh) in closed:

@@ -227,7 +227,8 @@ def test_cli_record_drive_screenshot_and_ctrl_c(browser: Any, tmp_path: Path) ->
             with_close.first.click()  # the "software WebGL" notice of headless Chromium
         kb = tab.keyboard
         kb.down("KeyW")  # drive along the first lane of map A, then coast (the page lags on a busy machine)
-        tab.get_by_role("cell", name="1 / 45", exact=True).wait_for()
+        # Any checkpoint count above 0: on a lagging page the HUD may skip "1 / 45".
+        tab.get_by_role("cell", name=re.compile(r"^[1-9][0-9]* [/] 45$")).first.wait_for()
         kb.up("KeyW")
         shot = tmp_path / "record.png"
         tab.screenshot(path=str(shot))
