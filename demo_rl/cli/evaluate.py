@@ -15,8 +15,11 @@ def evaluate_command(
     vehicle: Annotated[str, typer.Option("--vehicle", help="car or drone.")] = "car",
     maps: Annotated[
         str | None,
-        typer.Option("--maps", help="Comma-separated built-in maps (A–E) or map JSON files. "
-                                    "Default: A,B,C,D,E unless --random is given.", show_default=False),
+        typer.Option(
+            "--maps",
+            help="Comma-separated built-in maps (A–E) or map JSON files. Default: A,B,C,D,E unless --random is given.",
+            show_default=False,
+        ),
     ] = None,
     random_maps: Annotated[int, typer.Option("--random", help="Also evaluate on K random maps.")] = 0,
     difficulty: Annotated[float, typer.Option("--difficulty", help="Difficulty of the random maps, 0–1.")] = 0.5,
@@ -33,17 +36,26 @@ def evaluate_command(
         Path | None, typer.Option("--json", help="Write the episode records and summaries here.", show_default=False)
     ] = None,
     plot_dir: Annotated[
-        Path | None, typer.Option("--plot", help="Write one path plot (PNG) per map and agent here.",
-                                  show_default=False)
+        Path | None,
+        typer.Option("--plot", help="Write one path plot (PNG) per map and agent here.", show_default=False),
     ] = None,
     video_dir: Annotated[
-        Path | None, typer.Option("--video", help="Write one video per episode here (MP4, or GIF without ffmpeg).",
-                                  show_default=False)
+        Path | None,
+        typer.Option(
+            "--video", help="Write one video per episode here (MP4, or GIF without ffmpeg).", show_default=False
+        ),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
 ) -> None:
     """Run agents on maps and print completion times, success rates and the ratio to the lower bound."""
-    from demo_rl.evaluate import EVAL_SEED_OFFSET, EvaluationConfig, evaluate, format_table, write_json
+    from demo_rl.evaluate import (
+        EVAL_SEED_OFFSET,
+        EpisodeRecord,
+        EvaluationConfig,
+        evaluate,
+        format_table,
+        write_json,
+    )
     from demo_rl.runinfo import run_metadata
 
     agents = (agent, *(a.strip() for c in (compare or ()) for a in c.split(",") if a.strip()))
@@ -52,27 +64,36 @@ def evaluate_command(
     else:
         map_list = tuple(m.strip() for m in maps.split(",") if m.strip())
     config = EvaluationConfig(
-        vehicle=vehicle, agents=agents, maps=map_list, random_maps=random_maps, difficulty=difficulty,
-        episodes=episodes, seed=seed, unexpected_obstacles=unexpected, plot_dir=plot_dir, video_dir=video_dir,
+        vehicle=vehicle,
+        agents=agents,
+        maps=map_list,
+        random_maps=random_maps,
+        difficulty=difficulty,
+        episodes=episodes,
+        seed=seed,
+        unexpected_obstacles=unexpected,
+        plot_dir=plot_dir,
+        video_dir=video_dir,
     )
 
-    def progress(r: object) -> None:
+    def progress(rec: EpisodeRecord) -> None:
         if not quiet:
-            rec = r  # an EpisodeRecord
-            typer.echo(
-                f"{rec.agent} {rec.map} ep{rec.episode}: "  # type: ignore[attr-defined]
-                f"{'%.2f s' % rec.time_s if rec.success else 'DNF'}, "  # type: ignore[attr-defined]
-                f"{rec.collisions} crashes",  # type: ignore[attr-defined]
-                err=True,
-            )
+            outcome = f"{rec.time_s:.2f} s" if rec.success else "DNF"
+            typer.echo(f"{rec.agent} {rec.map} ep{rec.episode}: {outcome}, {rec.collisions} crashes", err=True)
 
     result = evaluate(config, progress=progress)
     typer.echo(format_table(result.records, result.agents))
     if json_out is not None:
         meta = run_metadata(
-            vehicle=vehicle, agents=dict(zip(result.agents, agents, strict=True)), maps=list(map_list),
-            random_maps=random_maps, difficulty=difficulty, episodes=episodes, seed=seed,
-            eval_seed_offset=EVAL_SEED_OFFSET, unexpected_obstacles=unexpected,
+            vehicle=vehicle,
+            agents=dict(zip(result.agents, agents, strict=True)),
+            maps=list(map_list),
+            random_maps=random_maps,
+            difficulty=difficulty,
+            episodes=episodes,
+            seed=seed,
+            eval_seed_offset=EVAL_SEED_OFFSET,
+            unexpected_obstacles=unexpected,
         )
         typer.echo(f"wrote {write_json(json_out, result.records, meta)}")
     if result.plots:

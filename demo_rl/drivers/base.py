@@ -21,8 +21,8 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.drivers.field import DistanceField
-from demo_rl.envs.maze_env import LIDAR_RANGE
 from demo_rl.drivers.path import ReferencePath, optimise_path
+from demo_rl.envs.maze_env import LIDAR_RANGE
 from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.planning.planner import plan_between
@@ -127,8 +127,15 @@ class PathFollower:
             if ahead and self._segment_free(waypoints[0], lead) and self._segment_free(lead, waypoints[1]):
                 waypoints = np.concatenate([waypoints[:1], lead[None, :], waypoints[1:]], axis=0)
                 fixed = int(START_LEAD / LINE_SPACING) + 1
-        line = optimise_path(waypoints, self.field, self.clearance, reach=self.reach, spacing=LINE_SPACING,
-                             soft_radius=self.soft_radius, fixed_start=fixed)
+        line = optimise_path(
+            waypoints,
+            self.field,
+            self.clearance,
+            reach=self.reach,
+            spacing=LINE_SPACING,
+            soft_radius=self.soft_radius,
+            fixed_start=fixed,
+        )
         self.path = self.profile(ReferencePath.from_points(line))
         self.index = 0
 
@@ -217,7 +224,7 @@ class PathFollower:
             return False
         i = self.index
         j = self.path.index_at(self.path.s[i] + distance)
-        pts = self.path.points[i:j + 1]
+        pts = self.path.points[i : j + 1]
         return bool(np.min(self.field.distance(pts)) < clearance)
 
     def update_hulls(self) -> None:

@@ -23,6 +23,7 @@ How it drives:
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -101,8 +102,12 @@ class HeuristicCarDriver(PathFollower):
 
     def __init__(self, config: CarDriverConfig | None = None) -> None:
         self.config = config or CarDriverConfig()
-        super().__init__(self.config.clearance, reach=4.0, replan_distance=self.config.replan_distance,
-                         soft_radius=self.config.soft_radius)
+        super().__init__(
+            self.config.clearance,
+            reach=4.0,
+            replan_distance=self.config.replan_distance,
+            soft_radius=self.config.soft_radius,
+        )
         self.mode = "drive"
 
     @property
@@ -172,11 +177,15 @@ class HeuristicCarDriver(PathFollower):
             radius = spec.wheelbase / math.tan(spec.max_steer)
             side = math.copysign(1.0, alpha)
             half = 0.5 * spec.wheelbase
-            centre = pos - half * np.array([math.cos(h), math.sin(h)]) + side * radius * np.array(
-                [-math.sin(h), math.cos(h)])
+            centre = (
+                pos
+                - half * np.array([math.cos(h), math.sin(h)])
+                + side * radius * np.array([-math.sin(h), math.cos(h)])
+            )
             inside = float(np.hypot(*(target - centre))) < 0.95 * radius
-            if inside or (abs(alpha) > math.radians(100)
-                          and self._sweep(pos, h, -side, abs(alpha) * radius * 1.1) < c.margin):
+            if inside or (
+                abs(alpha) > math.radians(100) and self._sweep(pos, h, -side, abs(alpha) * radius * 1.1) < c.margin
+            ):
                 return self._recover(pos, h, vf, s_here)
         # No progress along the line for a while (circling, dithering at an obstacle): manoeuvre.
         if s_here > self._best_s + 1.0:
@@ -231,8 +240,15 @@ class HeuristicCarDriver(PathFollower):
     def _best_clear_steer(self, pos: FloatArray, h: float, horizon: float, target: FloatArray) -> float | None:
         """Among a few steering angles whose sweep is clear, the one ending nearest ``target``; None if none is."""
         cands = np.array([-1.0, -0.6, -0.3, 0.0, 0.3, 0.6, 1.0])
-        poses = arc_poses(self.car, pos[0], pos[1], h, cands, np.full(len(cands), horizon),
-                          np.linspace(0.0, 1.0, max(2, math.ceil(horizon / 0.3)) + 1)[1:])
+        poses = arc_poses(
+            self.car,
+            pos[0],
+            pos[1],
+            h,
+            cands,
+            np.full(len(cands), horizon),
+            np.linspace(0.0, 1.0, max(2, math.ceil(horizon / 0.3)) + 1)[1:],
+        )
         clear = np.min(outline_clearance(self.field, self._outline, poses), axis=1)  # type: ignore[arg-type]
         ok = np.nonzero(clear >= self.config.margin)[0]
         if len(ok) == 0:
@@ -252,8 +268,7 @@ class HeuristicCarDriver(PathFollower):
     def _sweep(self, pos: FloatArray, h: float, steer: float, distance: float) -> float:
         """Least clearance (m) of the body outline driven ``distance`` m (negative: backwards) along ``steer``."""
         n = max(2, math.ceil(abs(distance) / 0.3))
-        poses = arc_poses(self.car, pos[0], pos[1], h, np.array([steer]), np.array([distance]),
-                          np.arange(1, n + 1) / n)
+        poses = arc_poses(self.car, pos[0], pos[1], h, np.array([steer]), np.array([distance]), np.arange(1, n + 1) / n)
         return float(np.min(outline_clearance(self.field, self._outline, poses)))  # type: ignore[arg-type]
 
     # -------------------------------------------------------------------------------------- recovery
@@ -279,8 +294,15 @@ class HeuristicCarDriver(PathFollower):
         assert self.path is not None and self.field is not None
         i = self.path.index_at(s_goal)
         goal, t = self.path.points[i], self.path.tangents[i]
-        m = search(self.field, self._outline, self.car, (float(pos[0]), float(pos[1]), float(h)), goal,
-                   math.atan2(t[1], t[0]), self.config.search)
+        m = search(
+            self.field,
+            self._outline,
+            self.car,
+            (float(pos[0]), float(pos[1]), float(h)),
+            goal,
+            math.atan2(t[1], t[0]),
+            self.config.search,
+        )
         if m is None:
             return False
         self._man: Manoeuvre = m
@@ -335,8 +357,15 @@ class HeuristicCarDriver(PathFollower):
 
     def _off_arc(self, pos: FloatArray, start: tuple[float, ...], steer: float, distance: float) -> float:
         """Distance (m) of ``pos`` from the arc of ``steer`` from pose ``start`` (extended a little both ways)."""
-        poses = arc_poses(self.car, start[0], start[1], start[2], np.array([steer]), np.array([distance]),
-                          np.linspace(-0.25, 1.25, 13))[0]
+        poses = arc_poses(
+            self.car,
+            start[0],
+            start[1],
+            start[2],
+            np.array([steer]),
+            np.array([distance]),
+            np.linspace(-0.25, 1.25, 13),
+        )[0]
         return float(np.min(np.hypot(poses[:, 0] - pos[0], poses[:, 1] - pos[1])))
 
     def _reverse_step(self, pos: FloatArray, h: float, vf: float) -> np.ndarray | None:
@@ -379,7 +408,7 @@ def _outline(length: float, width: float, spacing: float) -> FloatArray:
     hl, hw = length / 2.0, width / 2.0
     corners = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, hw]])
     pts = []
-    for a, b in zip(corners[:-1], corners[1:], strict=True):
+    for a, b in itertools.pairwise(corners):
         k = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
         pts.append(a + (b - a) * (np.arange(k)[:, None] / k))
     return np.concatenate(pts, axis=0)

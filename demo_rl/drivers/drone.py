@@ -70,8 +70,12 @@ class HeuristicDroneDriver(PathFollower):
 
     def __init__(self, config: DroneDriverConfig | None = None) -> None:
         self.config = config or DroneDriverConfig()
-        super().__init__(self.config.clearance, reach=4.0, replan_distance=self.config.replan_distance,
-                         soft_radius=self.config.soft_radius)
+        super().__init__(
+            self.config.clearance,
+            reach=4.0,
+            replan_distance=self.config.replan_distance,
+            soft_radius=self.config.soft_radius,
+        )
 
     @property
     def drone(self) -> DroneSpec:
@@ -145,7 +149,7 @@ class HeuristicDroneDriver(PathFollower):
         assert self.field is not None
         c = self.config
         probe = 0.25
-        pts = np.array([pos, pos + [probe, 0.0], pos - [probe, 0.0], pos + [0.0, probe], pos - [0.0, probe]])
+        pts = pos + np.array([[0.0, 0.0], [probe, 0.0], [-probe, 0.0], [0.0, probe], [0.0, -probe]])
         d = self.field.distance(pts)
         clearance = float(d[0]) - self.drone.radius
         if clearance >= c.safety_distance:

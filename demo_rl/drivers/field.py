@@ -104,8 +104,9 @@ class DistanceField:
         """Signed distance (m) of ``points`` (``(n, 2)``) to the map's walls and obstacles only."""
         p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
         a = self._arrays
-        return np.asarray(signed_distances(p, self.size[0], self.size[1], a.edge_a, a.edge_b, a.poly_start,
-                                           a.poly_box, True))
+        return np.asarray(
+            signed_distances(p, self.size[0], self.size[1], a.edge_a, a.edge_b, a.poly_start, a.poly_box, True)
+        )
 
     def distance(self, points: FloatArray) -> FloatArray:
         """Signed distance (m) of ``points`` to the nearest wall, obstacle, discovered point or hull."""

@@ -24,8 +24,9 @@ STEERS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
 """Steering commands of the arcs."""
 
 
-def arc_poses(spec: CarSpec, x: float, y: float, h: float, steers: FloatArray, dists: FloatArray,
-              fractions: FloatArray) -> FloatArray:
+def arc_poses(
+    spec: CarSpec, x: float, y: float, h: float, steers: FloatArray, dists: FloatArray, fractions: FloatArray
+) -> FloatArray:
     """Centre poses ``(m, k, 3)`` along ``m`` kinematic-bicycle arcs at ``k`` fractions of their length.
 
     Args:
@@ -127,8 +128,8 @@ def search(
     relaxed = max(0.01, min(cfg.margin, here - 0.01))
 
     def key(x: float, y: float, h: float) -> tuple[int, int, int]:
-        b = int(round(h / (2 * math.pi) * cfg.heading_bins)) % cfg.heading_bins
-        return int(math.floor(x / cfg.cell)), int(math.floor(y / cfg.cell)), b
+        b = round(h / (2 * math.pi) * cfg.heading_bins) % cfg.heading_bins
+        return math.floor(x / cfg.cell), math.floor(y / cfg.cell), b
 
     poses = [start]
     parent = [-1]
@@ -145,9 +146,10 @@ def search(
         if k in closed:
             continue
         closed.add(k)
-        if math.hypot(gx - x, gy - y) <= cfg.position_tolerance and abs(
-            (h - goal_heading + math.pi) % (2 * math.pi) - math.pi
-        ) <= cfg.heading_tolerance:
+        if (
+            math.hypot(gx - x, gy - y) <= cfg.position_tolerance
+            and abs((h - goal_heading + math.pi) % (2 * math.pi) - math.pi) <= cfg.heading_tolerance
+        ):
             return _unwind(i, poses, parent, steer_of, dir_of)
         expansions += 1
         ends = arc_poses(spec, x, y, h, steers, dirs * cfg.step, frac)
@@ -170,8 +172,9 @@ def search(
     return None
 
 
-def _unwind(i: int, poses: list[tuple[float, float, float]], parent: list[int], steer_of: list[float],
-            dir_of: list[float]) -> Manoeuvre:
+def _unwind(
+    i: int, poses: list[tuple[float, float, float]], parent: list[int], steer_of: list[float], dir_of: list[float]
+) -> Manoeuvre:
     chain = []
     while parent[i] >= 0:
         chain.append(i)

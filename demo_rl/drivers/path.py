@@ -124,8 +124,9 @@ def optimise_path(
     return pts
 
 
-def _solve_offsets(pts: FloatArray, n: FloatArray, lo: FloatArray, hi: FloatArray, length_weight: float,
-                   weights: FloatArray) -> FloatArray:
+def _solve_offsets(
+    pts: FloatArray, n: FloatArray, lo: FloatArray, hi: FloatArray, length_weight: float, weights: FloatArray
+) -> FloatArray:
     """Offsets ``e`` (within ``[lo, hi]``) minimising ``Σ wᵢ|D2 (p + e n)|ᵢ² + λ |D1 (p + e n)|²``."""
     m = len(pts)
     rows: list[np.ndarray] = []
@@ -227,14 +228,14 @@ class ReferencePath:
         s0 = self.s[hint]
         lo = int(np.searchsorted(self.s, s0 - back, side="left"))
         hi = int(np.searchsorted(self.s, s0 + ahead, side="right"))
-        seg = self.points[lo:max(hi, lo + 1)]
+        seg = self.points[lo : max(hi, lo + 1)]
         d2 = np.sum((seg - p) ** 2, axis=1)
         j = int(np.argmin(d2))
         return lo + j, float(math.sqrt(d2[j]))
 
     def index_at(self, s: float) -> int:
         """The index of the first point at or beyond arc length ``s`` (clamped)."""
-        return int(min(len(self.s) - 1, np.searchsorted(self.s, s, side="left")))
+        return min(len(self.s) - 1, int(np.searchsorted(self.s, s, side="left")))
 
     def point_at(self, s: float) -> FloatArray:
         """The position at arc length ``s`` (linear interpolation, clamped)."""
@@ -243,4 +244,4 @@ class ReferencePath:
     def min_speed(self, s0: float, s1: float) -> float:
         """The least planned speed over ``[s0, s1]``."""
         i, j = self.index_at(s0), self.index_at(s1)
-        return float(np.min(self.speed[i:j + 1]))
+        return float(np.min(self.speed[i : j + 1]))

@@ -94,8 +94,11 @@ class QuantisedDriver:
     def _steer_key(self, steer: float, spec: CarSpec, v_forward: float) -> int:
         """Index into ``_LEVELS`` of the steering key (see the module docstring)."""
         omega = self._omega
-        self._heading_error = float(np.clip(self._heading_error + (self._omega_wanted - omega) * self._dt,
-                                            -MAX_HEADING_ERROR, MAX_HEADING_ERROR))
+        self._heading_error = float(
+            np.clip(
+                self._heading_error + (self._omega_wanted - omega) * self._dt, -MAX_HEADING_ERROR, MAX_HEADING_ERROR
+            )
+        )
         if abs(v_forward) < 0.3:
             self._omega_wanted = 0.0
             j = int(np.argmin(np.abs(steer + self._error[1] - _LEVELS)))

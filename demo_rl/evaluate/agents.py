@@ -96,6 +96,7 @@ def _load_model(path: Path) -> Any:
 def check_spaces(model: Any, env: gym.Env[Any, Any], vehicle: str, where: str) -> None:
     """Raise :class:`ModelError` unless the model's observation and action spaces are ``env``'s."""
     ms, es = model.observation_space, env.observation_space
+    assert isinstance(es, gym.spaces.Box)
     if getattr(ms, "shape", None) != es.shape:
         shape = getattr(ms, "shape", None)
         guess = _OBS_DIMS.get(int(np.prod(shape))) if shape else None
@@ -103,10 +104,13 @@ def check_spaces(model: Any, env: gym.Env[Any, Any], vehicle: str, where: str) -
         raise ModelError(
             f"{where}: the model expects observations of shape {shape}{hint}, the {vehicle} env gives {es.shape}"
         )
-    if not (np.allclose(ms.low, es.low) and np.allclose(ms.high, es.high)):
-        raise ModelError(f"{where}: the model's observation bounds differ from the {vehicle} env's "
-                         "(another observation layout)")
+    if not (isinstance(ms, gym.spaces.Box) and np.allclose(ms.low, es.low) and np.allclose(ms.high, es.high)):
+        raise ModelError(
+            f"{where}: the model's observation bounds differ from the {vehicle} env's (another observation layout)"
+        )
     ma = model.action_space
     if getattr(ma, "shape", None) != env.action_space.shape:
-        raise ModelError(f"{where}: the model's actions have shape {getattr(ma, 'shape', None)}, "
-                         f"the env expects {env.action_space.shape}")
+        raise ModelError(
+            f"{where}: the model's actions have shape {getattr(ma, 'shape', None)}, "
+            f"the env expects {env.action_space.shape}"
+        )

@@ -141,12 +141,15 @@ def unique_labels(specs: tuple[str, ...]) -> list[str]:
 
 def make_env(vehicle: str, maze_map: MazeMap, unexpected_obstacles: int, render: bool) -> gym.Env[Any, Any]:
     """The env of ``vehicle`` on ``maze_map``."""
-    return gym.make(ENV_IDS[vehicle], map=maze_map, unexpected_obstacles=unexpected_obstacles,
-                    render_mode="rgb_array" if render else None)
+    return gym.make(
+        ENV_IDS[vehicle],
+        map=maze_map,
+        unexpected_obstacles=unexpected_obstacles,
+        render_mode="rgb_array" if render else None,
+    )
 
 
-def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], None] | None = None
-             ) -> EvaluationResult:
+def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], None] | None = None) -> EvaluationResult:
     """Run every agent for ``config.episodes`` episodes on every map; write plots and videos if asked.
 
     Bad input fails before any episode runs: an unknown map (MapError), an unknown agent (ConfigError), a model
@@ -182,8 +185,9 @@ def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], No
     return result
 
 
-def _record(config: EvaluationConfig, task: MapTask, label: str, seed: int, episode: int, roll: Rollout,
-            time_limit: float) -> EpisodeRecord:
+def _record(
+    config: EvaluationConfig, task: MapTask, label: str, seed: int, episode: int, roll: Rollout, time_limit: float
+) -> EpisodeRecord:
     info = roll.info
     success = bool(info["success"])
     time_s = round(float(info["time_s"]), 6) if success else time_limit
@@ -211,13 +215,22 @@ def _record(config: EvaluationConfig, task: MapTask, label: str, seed: int, epis
 def _plot(path: Path, env: gym.Env[Any, Any], roll: Rollout, record: EpisodeRecord) -> Path:
     from demo_rl.evaluate.plots import plot_path
 
-    u = env.unwrapped
+    u: Any = env.unwrapped
     outcome = f"{record.time_s:.2f} s" if record.success else "did not finish"
-    title = (f"map {record.map} · {record.vehicle} · {record.agent}: {outcome}, {record.collisions} crashes "
-             f"(lower bound {record.lower_bound_s:.2f} s)")
-    return plot_path(path, u.maze_map, roll.positions, roll.drive,  # type: ignore[attr-defined]
-                     checkpoints=u.checkpoints, checkpoint_radius=u.config.checkpoint_radius,  # type: ignore[attr-defined]
-                     unexpected=getattr(u, "unexpected", ()), title=title)
+    title = (
+        f"map {record.map} · {record.vehicle} · {record.agent}: {outcome}, {record.collisions} crashes "
+        f"(lower bound {record.lower_bound_s:.2f} s)"
+    )
+    return plot_path(
+        path,
+        u.maze_map,
+        roll.positions,
+        roll.drive,
+        checkpoints=u.checkpoints,
+        checkpoint_radius=u.config.checkpoint_radius,
+        unexpected=getattr(u, "unexpected", ()),
+        title=title,
+    )
 
 
 def _safe(name: str) -> str:

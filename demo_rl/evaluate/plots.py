@@ -62,18 +62,33 @@ def plot_path(
         ax.add_patch(Circle(maze_map.goal, maze_map.goal_radius, fill=False, edgecolor=ACCELERATING, linewidth=1.5))
         ax.plot(*maze_map.goal, marker="*", markersize=14, color=ACCELERATING, linestyle="none", label="goal")
         heading = maze_map.start.heading
-        ax.plot(maze_map.start.x, maze_map.start.y, marker=(3, 0, math.degrees(heading) - 90), markersize=12,
-                color="#1f5fbf", linestyle="none", label="start")
+        ax.plot(
+            maze_map.start.x,
+            maze_map.start.y,
+            marker=(3, 0, math.degrees(heading) - 90),
+            markersize=12,
+            color="#1f5fbf",
+            linestyle="none",
+            label="start",
+        )
         pos = np.asarray(positions, dtype=np.float64)
         if len(pos) >= 2:
             d = np.asarray(drive, dtype=np.float64)[: len(pos) - 1]
             colors = np.where(d > DRIVE_THRESHOLD, ACCELERATING, np.where(d < -DRIVE_THRESHOLD, BRAKING, COASTING))
             segments = np.stack([pos[:-1], pos[1:]], axis=1)
-            ax.add_collection(LineCollection(segments, colors=list(colors), linewidths=2.0))
+            ax.add_collection(LineCollection(list(segments), colors=list(colors), linewidths=2.0))
         ax.plot([], [], color=ACCELERATING, label="accelerating")
         ax.plot([], [], color=BRAKING, label="braking")
-        ax.plot([], [], marker="o", markersize=8, markerfacecolor="none", color=CHECKPOINT, linestyle="none",
-                label="checkpoints")
+        ax.plot(
+            [],
+            [],
+            marker="o",
+            markersize=8,
+            markerfacecolor="none",
+            color=CHECKPOINT,
+            linestyle="none",
+            label="checkpoints",
+        )
         ax.set_xlim(-1, w + 1)
         ax.set_ylim(-1, h + 1)
         ax.set_aspect("equal")

@@ -29,10 +29,10 @@ def format_table(records: Sequence[EpisodeRecord], agents: Sequence[str]) -> str
         bound = next(iter(by_agent.values())).lower_bound_s
         line = f"{name:<{width}}  {bound:>7.2f}"
         for a in agents:
-            s = by_agent.get(a)
-            if s is None:
+            if a not in by_agent:
                 line += f" | {'':>22}"
                 continue
+            s = by_agent[a]
             t = "DNF" if s.success_rate == 0 else f"{s.mean_time_s:.2f}"
             line += f" | {t:>8} {s.success_rate:>5.0%} {s.ratio_to_lower_bound:>6.2f}"
         lines.append(line)

@@ -14,8 +14,7 @@ from demo_rl.vehicles import CAR
 
 
 def test_arcs_follow_the_kinematic_bicycle() -> None:
-    poses = arc_poses(CAR, 0.0, 0.0, 0.0, np.array([0.0, -1.0, 1.0]), np.array([2.0, 2.0, -2.0]),
-                      np.array([0.5, 1.0]))
+    poses = arc_poses(CAR, 0.0, 0.0, 0.0, np.array([0.0, -1.0, 1.0]), np.array([2.0, 2.0, -2.0]), np.array([0.5, 1.0]))
     np.testing.assert_allclose(poses[0, -1], [2.0, 0.0, 0.0], atol=1e-12)  # straight ahead
     kappa = math.tan(CAR.max_steer) / CAR.wheelbase
     assert abs(poses[1, -1, 2] - 2.0 * kappa) < 1e-12  # full left: heading grows by κ·s

@@ -1,0 +1,145 @@
+"""Evaluation runs: complete records, DNF as the time limit, determinism, random-map seeds, plots and videos."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import demo_rl.evaluate.evaluation as evaluation
+from demo_rl.evaluate import (
+    EVAL_SEED_OFFSET,
+    EpisodeRecord,
+    EvaluationConfig,
+    evaluate,
+    format_table,
+    summaries_by_map,
+    write_json,
+)
+from demo_rl.maps.io import load_map, save_map
+from demo_rl.maps.model import MazeMap
+from demo_rl.planning.lower_bound import lower_bound_s
+
+FIELDS = {
+    "map",
+    "vehicle",
+    "agent",
+    "seed",
+    "success",
+    "time_s",
+    "collisions",
+    "checkpoints_passed",
+    "checkpoints_total",
+    "path_length_m",
+    "lower_bound_s",
+}
+
+
+@pytest.fixture
+def wall_file(tmp_path: Path, wall_map: MazeMap) -> Path:
+    return save_map(wall_map, tmp_path / "wall.json")
+
+
+@pytest.mark.parametrize("vehicle", ["car", "drone"])
+def test_heuristic_records_are_complete(vehicle: str, wall_file: Path, tmp_path: Path) -> None:
+    result = evaluate(EvaluationConfig(vehicle=vehicle, maps=(str(wall_file),), episodes=2))
+    assert [r.episode for r in result.records] == [0, 1]
+    for r in result.records:
+        d = r.to_dict()
+        assert set(d) >= FIELDS
+        assert r.map == "wall" and r.vehicle == vehicle and r.agent == "heuristic"
+        assert r.success and r.collisions == 0 and r.checkpoints_passed == r.checkpoints_total
+        assert r.lower_bound_s == pytest.approx(lower_bound_s(load_map(wall_file), vehicle), abs=1e-6)
+        assert r.lower_bound_s < r.time_s < 150.0
+        assert r.ratio_to_lower_bound == pytest.approx(r.time_s / r.lower_bound_s, rel=1e-5)
+        assert r.seed == EVAL_SEED_OFFSET + r.episode
+    out = write_json(tmp_path / "out.json", result.records, {"vehicle": vehicle})
+    doc = json.loads(out.read_text())
+    assert len(doc["episodes"]) == 2 and doc["summary"][0]["success_rate"] == 1.0
+    assert doc["summary"][0]["episodes"] == 2
+
+
+class Idle:
+    """An agent that never moves."""
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        return np.zeros(2, dtype=np.float32)
+
+
+def test_did_not_finish_counts_as_the_time_limit(wall_file: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(evaluation, "load_agent", lambda spec, vehicle, env: Idle())
+    (r,) = evaluate(EvaluationConfig(vehicle="drone", agents=("idle",), maps=(str(wall_file),))).records
+    assert not r.success and r.time_s == 150.0 and r.steps == 3000
+    assert r.ratio_to_lower_bound == pytest.approx(150.0 / r.lower_bound_s)
+    table = format_table([r], ["idle"])
+    assert "DNF" in table and "0%" in table
+
+
+def test_same_agent_map_and_seed_give_the_same_record(wall_file: Path) -> None:
+    config = EvaluationConfig(
+        vehicle="car", agents=("heuristic-quantised",), maps=(str(wall_file),), unexpected_obstacles=1, seed=7
+    )
+    first, second = evaluate(config).records, evaluate(config).records
+    assert first == second
+    assert first[0].seed == 7 + EVAL_SEED_OFFSET
+
+
+def test_random_maps_use_held_out_seeds(monkeypatch: pytest.MonkeyPatch) -> None:
+    made: list[int] = []
+    real = evaluation.generate_map
+
+    def small_map(seed: int, difficulty: float, vehicle: str) -> MazeMap:
+        made.append(seed)
+        from demo_rl.maps.generator import GeneratorConfig
+
+        return real(seed, difficulty, vehicle, GeneratorConfig(size=(40.0, 40.0)))
+
+    monkeypatch.setattr(evaluation, "generate_map", small_map)
+    result = evaluate(EvaluationConfig(vehicle="drone", random_maps=2, difficulty=0.3, seed=5))
+    assert made == [5 + EVAL_SEED_OFFSET, 6 + EVAL_SEED_OFFSET]
+    assert [r.map_seed for r in result.records] == made and all(r.difficulty == 0.3 for r in result.records)
+    assert all(r.success for r in result.records)
+    assert "random(d=0.3)" in format_table(result.records, ["heuristic"])
+
+
+def test_plots_and_videos_are_written(wall_file: Path, tmp_path: Path) -> None:
+    result = evaluate(
+        EvaluationConfig(
+            vehicle="car", maps=(str(wall_file),), plot_dir=tmp_path / "plots", video_dir=tmp_path / "videos"
+        )
+    )
+    (plot,) = result.plots
+    (video,) = result.videos
+    assert plot == tmp_path / "plots" / "wall_heuristic.png" and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert video.stem == "wall_heuristic_ep0" and video.suffix in (".gif", ".mp4") and video.stat().st_size > 1000
+
+
+def test_side_by_side_summary_and_table(wall_file: Path) -> None:
+    records = evaluate(
+        EvaluationConfig(
+            vehicle="car", agents=("heuristic", "heuristic-quantised", "heuristic"), maps=(str(wall_file),)
+        )
+    ).records
+    assert [r.agent for r in records] == ["heuristic", "heuristic-quantised", "heuristic#2"]
+    summaries = summaries_by_map(records)
+    assert [s.agent for s in summaries] == ["heuristic", "heuristic-quantised", "heuristic#2"]
+    assert records[0] == dataclasses.replace(records[2], agent="heuristic")
+    lines = format_table(records, ["heuristic", "heuristic-quantised", "heuristic#2"]).splitlines()
+    assert lines[3].startswith("wall") and lines[3].count("100%") == 3
+
+
+def test_summary_of_a_group() -> None:
+    def rec(t: float, ok: bool) -> EpisodeRecord:
+        return EpisodeRecord("m", "car", "a", 0, 0, ok, t, 1, 3, 5, 10.0, 5.0, t / 5.0, 100)
+
+    (s,) = summaries_by_map([rec(10.0, True), rec(150.0, False)])
+    assert s.success_rate == 0.5 and s.mean_time_s == 80.0 and s.best_time_s == 10.0
+    assert s.ratio_to_lower_bound == 16.0 and s.mean_collisions == 1.0 and s.episodes == 2
