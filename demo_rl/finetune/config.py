@@ -20,8 +20,8 @@ class PPOConfig:
     """Passes over each rollout."""
     learning_rate: float = 3e-4
     """Adam step size (constant: schedules are distorted by resumes and by GAIL's rounds)."""
-    gamma: float = 0.995
-    """Discount factor (0.995: a 10 s horizon at 20 Hz, long enough to plan a turn and to value the goal)."""
+    gamma: float = 0.99
+    """Discount factor (a 5 s horizon at 20 Hz; 0.995 let the car settle into standing still in a trial)."""
     gae_lambda: float = 0.95
     """GAE λ."""
     clip_range: float = 0.2
