@@ -155,17 +155,12 @@ class PathFollower:
 
     # ------------------------------------------------------------------------------------------- progress
     def track(self, pos: FloatArray) -> float:
-        """Update the progress index for position ``pos``; re-plan when far off the line.
-
-        Returns:
-            The distance (m) to the line, or -1 when the route was re-planned.
-        """
+        """Update the progress index for position ``pos``; re-plan when far off the line. Returns the distance."""
         assert self.path is not None
         self.index, dist = self.path.closest(pos, self.index)
         if dist > self.replan_distance and self.replan(pos):
             assert self.path is not None
             self.index, dist = self.path.closest(pos, 0)
-            return -1.0
         return dist
 
     def replan(self, pos: FloatArray) -> bool:
@@ -242,49 +237,21 @@ def _touches(poly: FloatArray, p: FloatArray, tol: float) -> bool:
 
 
 def cluster_hulls(points: FloatArray, link: float, pad: float) -> list[FloatArray]:
-    """Convex hulls (CCW, padded by ``pad`` m) of the groups of ``points`` closer than ``link`` to each other."""
-    n = len(points)
-    if n == 0:
+    """Convex hulls (CCW, grown by ``pad`` m) of the groups of ``points`` that chain within ``link`` m.
+
+    Groups are single-linkage clusters cut at ``link``; every point contributes the corners of a ``2·pad`` square,
+    so a group of collinear points still has an area.
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+    from scipy.spatial import ConvexHull
+
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts) == 0:
         return []
-    label = -np.ones(n, dtype=np.int64)
-    current = 0
-    for i in range(n):
-        if label[i] >= 0:
-            continue
-        label[i] = current
-        stack = [i]
-        while stack:
-            j = stack.pop()
-            near = np.nonzero((label < 0) & (np.sum((points - points[j]) ** 2, axis=1) <= link * link))[0]
-            label[near] = current
-            stack.extend(near.tolist())
-        current += 1
-    hulls = []
+    labels = fcluster(linkage(pts, "single"), t=link, criterion="distance") if len(pts) > 1 else np.ones(1)
     offsets = np.array([[-pad, -pad], [pad, -pad], [pad, pad], [-pad, pad]])
-    for c in range(current):
-        pts = points[label == c]
-        corners = (pts[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
-        hulls.append(convex_hull(corners))
+    hulls = []
+    for c in np.unique(labels):
+        corners = (pts[labels == c][:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+        hulls.append(corners[ConvexHull(corners).vertices])  # counter-clockwise in 2-D
     return hulls
-
-
-def convex_hull(points: FloatArray) -> FloatArray:
-    """Counter-clockwise convex hull (Andrew's monotone chain)."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])

@@ -23,7 +23,6 @@ How it drives:
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -32,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.drivers.base import PathFollower, wrap
-from demo_rl.drivers.manoeuvre import Manoeuvre, SearchConfig, arc_poses, outline_clearance, search
+from demo_rl.drivers.manoeuvre import Manoeuvre, SearchConfig, arc_poses, body_outline, outline_clearance, search
 from demo_rl.drivers.path import ReferencePath
 from demo_rl.drivers.speed import curvature_cap, speed_profile
 from demo_rl.geometry import FloatArray
@@ -119,13 +118,14 @@ class HeuristicCarDriver(PathFollower):
     def reset(self, env: gym.Env[Any, Any]) -> None:
         """Build the line for the new episode and clear the manoeuvre state."""
         super().reset(env)
-        self._outline = _outline(self.car.length, self.car.width, 0.2)
+        self._outline = body_outline(self.car.length, self.car.width, 0.2)
         self.mode = "drive"
         self.mode_time = 0.0
         self.stuck = 0.0
         self.manoeuvres = 0
         self._t = 0.0
         self._best_s, self._best_t = 0.0, 0.0
+        self._progress_path = self.path
 
     def start_direction(self) -> FloatArray | None:
         """The car's heading: the line leaves the car straight ahead when the route allows it."""
@@ -164,7 +164,9 @@ class HeuristicCarDriver(PathFollower):
             if action is not None:
                 return action
         self._t += self.dt
-        if self.track(pos) < 0.0:  # the route was re-planned: progress starts again
+        self.track(pos)
+        if self.path is not self._progress_path:  # a new route: progress starts again
+            self._progress_path = self.path
             self._best_s, self._best_t = 0.0, self._t
         path = self.path
         s_here = path.s[self.index]
@@ -401,14 +403,3 @@ class HeuristicCarDriver(PathFollower):
             return True
         here = self._sweep(pos, h, 0.0, 1e-3)
         return sweep_clearance > 0.03 and sweep_clearance >= here - 0.005
-
-
-def _outline(length: float, width: float, spacing: float) -> FloatArray:
-    """Points (body frame) along the rectangle's outline, at most ``spacing`` apart."""
-    hl, hw = length / 2.0, width / 2.0
-    corners = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, hw]])
-    pts = []
-    for a, b in itertools.pairwise(corners):
-        k = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
-        pts.append(a + (b - a) * (np.arange(k)[:, None] / k))
-    return np.concatenate(pts, axis=0)

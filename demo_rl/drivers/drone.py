@@ -11,8 +11,9 @@ How it flies:
 3. **Control.** A PD law on velocity: the desired velocity is the planned speed along the line's tangent plus a
    correction towards the line; the command is ``K·(v_des − v)`` plus drag compensation plus the centripetal
    feed-forward ``v²κ`` (read a little ahead), divided by the maximum acceleration and clipped to the unit disc.
-4. **Safety.** Near a wall (the distance field, with what the lidar found) the component of the velocity towards
-   it is braked and a push away is added. Unexpected obstacles near the line ahead trigger a re-plan.
+4. **Safety.** Near a wall (the distance field, with what the lidar found) the command loses its component towards
+   the wall, the approach is braked and a push away is added. Unexpected obstacles near the line ahead trigger a
+   re-plan.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ metres driven, with reversing and changes of direction costing extra.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -46,6 +47,17 @@ def arc_poses(
     rx = np.where(straight[:, None], rx0 + s * math.cos(h), rx0 + (np.sin(heads) - math.sin(h)) / k_safe)
     ry = np.where(straight[:, None], ry0 + s * math.sin(h), ry0 - (np.cos(heads) - math.cos(h)) / k_safe)
     return np.stack([rx + half * np.cos(heads), ry + half * np.sin(heads), heads], axis=-1)
+
+
+def body_outline(length: float, width: float, spacing: float) -> FloatArray:
+    """Points (body frame, centre at the origin, x forward) along the car's rectangle, at most ``spacing`` apart."""
+    hl, hw = length / 2.0, width / 2.0
+    corners = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, hw]])
+    pts = []
+    for a, b in itertools.pairwise(corners):
+        k = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
+        pts.append(a + (b - a) * (np.arange(k)[:, None] / k))
+    return np.concatenate(pts, axis=0)
 
 
 def outline_clearance(field: DistanceField, outline: FloatArray, poses: FloatArray) -> FloatArray:

@@ -14,6 +14,9 @@ the continuous ones:
   the kinematic and the grip limit), and the key that keeps the accumulated heading error smallest is pressed;
 * drone: as a 2-D vector over the nine key combinations, because the env scales a diagonal (±1, ±1) back to unit
   length.
+
+Besides what the inner driver reads, the car's quantiser reads ``env.unwrapped.vehicle_state()`` (forward speed,
+yaw rate) and ``vehicle_spec``.
 """
 
 from __future__ import annotations

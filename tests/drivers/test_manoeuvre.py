@@ -6,9 +6,8 @@ import math
 
 import numpy as np
 
-from demo_rl.drivers.car import _outline
 from demo_rl.drivers.field import DistanceField
-from demo_rl.drivers.manoeuvre import arc_poses, outline_clearance, search
+from demo_rl.drivers.manoeuvre import arc_poses, body_outline, outline_clearance, search
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.vehicles import CAR
 
@@ -27,7 +26,7 @@ def test_search_finds_a_clear_way_out_of_a_dead_end() -> None:
     top = np.array([[0.0, 9.0], [30.0, 9.0], [30.0, 10.0], [0.0, 10.0]])
     m = MazeMap("corridor", (30.0, 15.0), Pose(24.0, 4.5, 0.0), (3.0, 4.5), (top,))
     field = DistanceField(m)
-    outline = _outline(CAR.length, CAR.width, 0.2)
+    outline = body_outline(CAR.length, CAR.width, 0.2)
     found = search(field, outline, CAR, (24.0, 4.5, 0.0), np.array([16.0, 4.5]), math.pi)
     assert found is not None
     assert np.any(found.direction < 0)  # it backs up at least once
