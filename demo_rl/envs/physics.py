@@ -183,6 +183,7 @@ class DroneDynamics:
             return s
 
         self.body, self.shape = _make_body(world.space, spec.mass, shape_fn, x, y, 0.0)
+        self.body.moment = float("inf")  # the drone never rotates, not even when it scrapes a wall
         self.max_accel = spec.max_accel
         self.accel = (0.0, 0.0)
 

@@ -257,3 +257,18 @@ def test_the_goal_checkpoint_is_only_passed_at_the_goal() -> None:
     env._next_cp = k - 2
     gained = env._advance_checkpoints((40.0, 10.0), (52.2, 10.0))
     assert gained == 1 and env._next_cp == k - 1
+
+
+def test_the_drone_never_rotates_even_after_a_crash() -> None:
+    wall = np.array([[30.0, 0.0], [31.0, 0.0], [31.0, 40.0], [30.0, 40.0]])
+    env = DroneMazeEnv(map=MazeMap("wall", (40.0, 40.0), Pose(20.0, 20.0, 0.0), (20.0, 35.0), (wall,)))
+    env.reset(seed=0)
+    for _ in range(60):
+        _, _, _, _, info = env.step(np.array([1.0, 0.3]))
+    for _ in range(40):
+        env.step(np.zeros(2))
+    st = env.vehicle_state()
+    assert info["collisions"] >= 1
+    assert st["heading"] == 0.0 and st["angular_velocity"] == 0.0
+    vx, vy = env.world_body.velocity
+    assert st["v_forward"] == pytest.approx(vx) and st["v_lateral"] == pytest.approx(vy)
