@@ -104,6 +104,10 @@ def train_bc(
         bar.close()
     policy.load_state_dict(best_state)
     learned_std = th.exp(policy.log_std.detach()).tolist()
+    trained = {
+        "train": evaluate_clone(policy, tr_obs, tr_acts),
+        "validation": evaluate_clone(policy, val_obs, val_acts),
+    }
     with th.no_grad():
         policy.log_std.fill_(math.log(cfg.post_bc_std))
     final = {"train": evaluate_clone(policy, tr_obs, tr_acts), "validation": evaluate_clone(policy, val_obs, val_acts)}
@@ -112,6 +116,7 @@ def train_bc(
         "history": history,
         "best_epoch": best_epoch,
         "epochs_run": len(history),
+        "trained": trained,
         "final": final,
         "learned_std": learned_std,
         "post_bc_std": cfg.post_bc_std,

@@ -14,8 +14,8 @@ Method = Literal["bc", "gail", "bc+gail"]
 class BCConfig:
     """Behaviour cloning (imitation's ``bc.BC``) on the PPO policy."""
 
-    epochs: int = 30
-    """Most passes over the training episodes."""
+    epochs: int = 100
+    """Most passes over the training episodes (early stopping usually ends sooner)."""
     batch_size: int = 256
     """Transitions per gradient step."""
     learning_rate: float = 1e-3

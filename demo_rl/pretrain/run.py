@@ -178,10 +178,11 @@ def pretrain(
             progress_bar=progress_bar,
         )
         b = metrics["bc"]
-        iv, fv = b["initial"]["validation"], b["final"]["validation"]
+        iv, fv = b["initial"]["validation"], b["trained"]["validation"]
         echo(
             f"BC: validation NLL {iv['neglogp']:.3f} → {fv['neglogp']:.3f}, action MSE {iv['action_mse']:.3f} → "
-            f"{fv['action_mse']:.3f} (best epoch {b['best_epoch']}, std set to {cfg.bc.post_bc_std})"
+            f"{fv['action_mse']:.3f} (best epoch {b['best_epoch']} of {b['epochs_run']}; the learned std "
+            f"{', '.join(f'{x:.2f}' for x in b['learned_std'])} is then set to {cfg.bc.post_bc_std})"
         )
     if cfg.method in ("gail", "bc+gail"):
         trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)

@@ -27,6 +27,7 @@ def test_bc_lowers_the_loss_and_matches_the_demonstrator(car_demos: Path, tmp_pa
     policy = _quiet(cfg, [car_demos], tmp_path / "bc")
     m = json.loads((tmp_path / "bc" / "metrics.json").read_text())["bc"]
     assert m["final"]["validation"]["action_mse"] < 0.25 * m["initial"]["validation"]["action_mse"]
+    assert m["trained"]["validation"]["neglogp"] < m["initial"]["validation"]["neglogp"]
     assert m["history"][-1]["train"]["neglogp"] < m["history"][0]["train"]["neglogp"]
     assert m["post_bc_std"] == 0.15
     from stable_baselines3 import PPO
