@@ -53,18 +53,16 @@ def evaluate_model(
     time_limit_s: float = 150.0,
 ) -> dict[str, Any]:
     """Deterministic episodes on named maps and on held-out random maps."""
+    from demo_rl.envs.rollout import ModelAgent, run_episode
     from demo_rl.finetune.vec import env_class
     from demo_rl.planning.lower_bound import lower_bound_s
 
     cls = env_class(vehicle)
 
+    agent = ModelAgent(model)
+
     def run(env: Any, s: int) -> dict[str, Any]:
-        obs, _ = env.reset(seed=s)
-        while True:
-            a, _ = model.predict(obs, deterministic=True)
-            obs, _, te, tr, info = env.step(a)
-            if te or tr:
-                break
+        info = run_episode(agent, env, s).info
         lb = lower_bound_s(env.maze_map, vehicle)
         t = float(info["time_s"]) if info["success"] else time_limit_s
         return {

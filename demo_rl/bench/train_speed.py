@@ -12,46 +12,26 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from demo_rl.finetune.config import FinetuneConfig, PPOConfig
+from demo_rl.policy import PPOConfig
 
 EVAL_SEED_OFFSET = 10_000_000
 """Evaluation maps come from seeds this far above the training seeds (disjoint)."""
 
 
 def _make(config: str, vehicle: str, difficulty: float, seed: int) -> Any:
-    import torch as th
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.finetune.train import policy_kwargs
     from demo_rl.finetune.vec import env_class
+    from demo_rl.policy import make_ppo
 
     cls = env_class(vehicle)
-    if config == "sb3-default":
-        th.set_num_threads(th.get_num_threads())
-        venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty)])
-        venv.seed(seed)
-        return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
-    cfg = FinetuneConfig(vehicle=vehicle, seed=seed)  # type: ignore[arg-type]
-    p: PPOConfig = cfg.ppo
-    venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty) for _ in range(p.n_envs)])
+    n_envs = 1 if config == "sb3-default" else PPOConfig().n_envs
+    venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty) for _ in range(n_envs)])
     venv.seed(seed)
-    return PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=p.n_steps,
-        batch_size=p.batch_size,
-        n_epochs=p.n_epochs,
-        learning_rate=p.learning_rate,
-        gamma=p.gamma,
-        gae_lambda=p.gae_lambda,
-        clip_range=p.clip_range,
-        ent_coef=p.ent_coef,
-        policy_kwargs=policy_kwargs(cfg),
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    if config == "sb3-default":
+        return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
+    return make_ppo(PPOConfig(), venv, seed)
 
 
 def _learn(model: Any, steps: int, threads: int) -> float:
@@ -65,18 +45,14 @@ def _learn(model: Any, steps: int, threads: int) -> float:
 
 def evaluate_success(model: Any, vehicle: str, difficulty: float, episodes: int, seed: int) -> float:
     """Deterministic success rate on ``episodes`` held-out random maps."""
+    from demo_rl.envs.rollout import ModelAgent, run_episode
     from demo_rl.finetune.vec import env_class
 
     env = env_class(vehicle)(map=None, difficulty=difficulty)
+    agent = ModelAgent(model)
     wins = 0
     for k in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED_OFFSET + seed * 1000 + k)
-        while True:
-            a, _ = model.predict(obs, deterministic=True)
-            obs, _, te, tr, info = env.step(a)
-            if te or tr:
-                break
-        wins += int(info["success"])
+        wins += int(run_episode(agent, env, EVAL_SEED_OFFSET + seed * 1000 + k).info["success"])
     return wins / episodes
 
 

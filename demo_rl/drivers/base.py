@@ -15,7 +15,7 @@ env's planner.
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -23,6 +23,7 @@ import numpy as np
 from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath, optimise_path
 from demo_rl.envs.maze_env import LIDAR_RANGE
+from demo_rl.envs.rollout import Agent
 from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.planning.planner import plan_between
@@ -43,14 +44,8 @@ START_LEAD = 2.0
 """The line leaves the vehicle straight along its direction of travel for this long (m), when that fits."""
 
 
-class Driver(Protocol):
-    """A controller that drives one episode at a time (the heuristic drivers and the evaluated agents)."""
-
-    def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Prepare for the episode that ``env`` has just been reset to."""
-
-    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
-        """The action (``np.float32``, shape ``(2,)``) for observation ``obs``."""
+Driver = Agent
+"""A controller that drives one episode at a time: the protocol of :mod:`demo_rl.envs.rollout`."""
 
 
 def world_velocity(state: dict[str, float]) -> FloatArray:

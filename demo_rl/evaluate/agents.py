@@ -22,35 +22,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.drivers import Driver, make_driver
+from demo_rl.drivers import make_driver
+from demo_rl.envs.rollout import Agent, ModelAgent
 from demo_rl.errors import ConfigError, ModelError
-
-Agent = Driver
-"""The agent protocol: ``reset(env)`` and ``act(obs, env) -> np.ndarray`` (see :class:`demo_rl.drivers.Driver`)."""
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
 
 _OBS_DIMS = {22: "car", 35: "drone"}
-
-
-class ModelAgent:
-    """An SB3 model acting deterministically.
-
-    Args:
-        model: a loaded SB3 algorithm (anything with ``predict(obs, deterministic=True)``).
-    """
-
-    def __init__(self, model: Any) -> None:
-        self.model = model
-
-    def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Nothing to reset (the policies are feed-forward)."""
-
-    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
-        """The model's deterministic action for ``obs``."""
-        action, _ = self.model.predict(obs, deterministic=True)
-        return np.asarray(action, dtype=np.float32).reshape(-1)
 
 
 def agent_label(spec: str) -> str:

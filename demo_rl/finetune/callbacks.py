@@ -220,19 +220,16 @@ class EvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         """Run the evaluation now and append a row."""
+        from demo_rl.envs.rollout import ModelAgent, run_episode
         from demo_rl.finetune.vec import env_class
 
         env = env_class(self.vehicle)(
             map=None, difficulty=self.difficulty, lidar=self.lidar, time_limit_s=self.time_limit_s
         )
+        agent = ModelAgent(self.model)
         wins, times = 0, []
         for k in range(self.episodes):
-            obs, _ = env.reset(seed=self.seed + k)
-            while True:
-                a, _ = self.model.predict(obs, deterministic=True)
-                obs, _, te, tr, info = env.step(a)
-                if te or tr:
-                    break
+            info = run_episode(agent, env, self.seed + k).info
             wins += int(info["success"])
             times.append(float(info["time_s"]) if info["success"] else self.time_limit_s)
         row = {"steps": self.num_timesteps, "success_rate": wins / self.episodes, "mean_time_s": float(np.mean(times))}

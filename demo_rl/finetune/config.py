@@ -5,43 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from demo_rl.policy import PPOConfig
 
-@dataclass(frozen=True)
-class PPOConfig:
-    """PPO hyperparameters. The defaults are the fast configuration measured by ``demo-rl bench train``."""
-
-    n_envs: int = 16
-    """Environments stepped together in one process (DummyVecEnv)."""
-    n_steps: int = 256
-    """Steps per env per rollout (rollout size = n_envs × n_steps)."""
-    batch_size: int = 1024
-    """Minibatch size of the gradient steps."""
-    n_epochs: int = 5
-    """Passes over each rollout."""
-    learning_rate: float = 3e-4
-    """Adam step size (constant: schedules are distorted by resumes and by GAIL's rounds)."""
-    gamma: float = 0.99
-    """Discount factor (a 5 s horizon at 20 Hz; 0.995 let the car settle into standing still in a trial)."""
-    gae_lambda: float = 0.95
-    """GAE λ."""
-    clip_range: float = 0.2
-    """PPO ratio clip."""
-    ent_coef: float = 0.0
-    """Entropy bonus."""
-    vf_coef: float = 0.5
-    """Value-loss weight."""
-    max_grad_norm: float = 0.5
-    """Gradient clipping."""
-    target_kl: float | None = None
-    """Stop an update early past this KL (None: never)."""
-    net_arch: tuple[int, ...] = (128, 128)
-    """Hidden layers of the separate actor and critic MLPs."""
-    activation: Literal["tanh", "relu"] = "tanh"
-    """Hidden activation."""
-    log_std_init: float = -0.5
-    """Initial log standard deviation of the Gaussian policy (from scratch)."""
-    torch_threads: int = 1
-    """torch intra-op threads (1 is fastest for these small networks)."""
+__all__ = ["FinetuneConfig", "GailRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
 
 
 @dataclass(frozen=True)

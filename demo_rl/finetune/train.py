@@ -26,16 +26,8 @@ from demo_rl.config import to_dict
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
+from demo_rl.policy import make_ppo
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
-
-
-def policy_kwargs(cfg: FinetuneConfig) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` for the shared actor-critic architecture (pretraining builds the same)."""
-    import torch as th
-
-    act = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[cfg.ppo.activation]
-    arch = list(cfg.ppo.net_arch)
-    return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": act, "log_std_init": cfg.ppo.log_std_init}
 
 
 def resolve_init(init: str | Path) -> Path:
@@ -67,27 +59,13 @@ def build_model(
     """A fresh :class:`DemoPPO`, optionally initialised from a pretrained policy."""
     from demo_rl.finetune.ppo import DemoPPO
 
-    p = cfg.ppo
     reg = cfg.regulariser
-    model = DemoPPO(
-        "MlpPolicy",
+    model = make_ppo(
+        cfg.ppo,
         venv,
-        n_steps=p.n_steps,
-        batch_size=p.batch_size,
-        n_epochs=p.n_epochs,
-        learning_rate=p.learning_rate,
-        gamma=p.gamma,
-        gae_lambda=p.gae_lambda,
-        clip_range=p.clip_range,
-        ent_coef=p.ent_coef,
-        vf_coef=p.vf_coef,
-        max_grad_norm=p.max_grad_norm,
-        target_kl=p.target_kl,
-        policy_kwargs=policy_kwargs(cfg),
-        seed=cfg.seed,
-        verbose=0,
+        cfg.seed,
+        algo=DemoPPO,
         tensorboard_log=str(run_dir / "tb"),
-        device="cpu",
         warmup_rollouts=cfg.warmup.rollouts,
         regulariser="none",
         reg_strength=reg.strength,
@@ -291,4 +269,4 @@ def finetune(
     return final
 
 
-__all__ = ["finetune", "policy_kwargs", "resolve_init"]
+__all__ = ["finetune", "resolve_init"]

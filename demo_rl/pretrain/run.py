@@ -24,33 +24,11 @@ from demo_rl.pretrain.config import PretrainConfig
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
 
 
-def make_model(cfg: PretrainConfig, venv: Any, tb_dir: Path | None = None) -> Any:
-    """The SB3 PPO model (architecture of fine-tuning) whose policy pretraining trains."""
-    from stable_baselines3 import PPO
+def make_model(cfg: PretrainConfig, venv: Any) -> Any:
+    """The SB3 PPO model (the architecture fine-tuning continues) whose policy pretraining trains."""
+    from demo_rl.policy import make_ppo
 
-    from demo_rl.finetune.config import FinetuneConfig
-    from demo_rl.finetune.train import policy_kwargs
-
-    p = cfg.ppo
-    return PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=p.n_steps,
-        batch_size=p.batch_size,
-        n_epochs=p.n_epochs,
-        learning_rate=p.learning_rate,
-        gamma=p.gamma,
-        gae_lambda=p.gae_lambda,
-        clip_range=p.clip_range,
-        ent_coef=p.ent_coef,
-        vf_coef=p.vf_coef,
-        max_grad_norm=p.max_grad_norm,
-        policy_kwargs=policy_kwargs(FinetuneConfig(ppo=p)),
-        seed=cfg.seed,
-        device="cpu",
-        verbose=0,
-        tensorboard_log=None if tb_dir is None else str(tb_dir),
-    )
+    return make_ppo(cfg.ppo, venv, cfg.seed)
 
 
 def _without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
@@ -68,18 +46,13 @@ def evaluate_on_maps(
     model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, lidar: bool = True
 ) -> dict[str, Any]:
     """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
+    from demo_rl.envs.rollout import ModelAgent, run_episode
     from demo_rl.finetune.vec import env_class
 
     cls = env_class(vehicle)
     rows = []
     for name in maps:
-        env = cls(map=name, lidar=lidar)
-        obs, _ = env.reset(seed=seed)
-        while True:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, te, tr, info = env.step(action)
-            if te or tr:
-                break
+        info = run_episode(ModelAgent(model), cls(map=name, lidar=lidar), seed).info
         rows.append(
             {
                 "map": name,

@@ -1,0 +1,115 @@
+"""Run one episode of an agent and keep what records, plots and videos need (the one rollout loop of demo-rl).
+
+Every stage that drives an env to the end of an episode — evaluation, the learning-curve callback of
+fine-tuning, pretraining's validation maps, ablation cells, benchmarks — goes through :func:`run_episode`
+with an :class:`Agent`: a scripted driver or :class:`ModelAgent` (an SB3 model acting deterministically).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.geometry import FloatArray
+
+
+class Agent(Protocol):
+    """Anything that drives: ``reset(env)`` after every ``env.reset``, then ``act(obs, env)`` each step."""
+
+    def reset(self, env: gym.Env[Any, Any]) -> None: ...
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray: ...
+
+
+class ModelAgent:
+    """An SB3 model acting deterministically.
+
+    Args:
+        model: a loaded SB3 algorithm (anything with ``predict(obs, deterministic=True)``).
+    """
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Nothing to reset (the policies are feed-forward)."""
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The model's deterministic action for ``obs``."""
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=np.float32).reshape(-1)
+
+
+VIDEO_EVERY = 2
+"""Keep every this many rendered frames (10 frames per second at the 20 Hz control rate)."""
+
+
+@dataclass
+class Rollout:
+    """What one episode produced.
+
+    Attributes:
+        info: the env's last info dict.
+        steps: env steps taken.
+        positions: ``(T + 1, 2)`` vehicle positions, start first.
+        drive: ``(T,)`` per step, > 0 accelerating, < 0 braking (car: the throttle; drone: the commanded
+            acceleration along the velocity), 0 coasting.
+        frames: rendered RGB frames (only when asked for).
+    """
+
+    info: dict[str, Any]
+    steps: int
+    positions: FloatArray
+    drive: FloatArray
+    frames: list[np.ndarray] = field(default_factory=list)
+
+
+def drive_signal(vehicle: str, action: np.ndarray, velocity: FloatArray) -> float:
+    """How much a step accelerates (> 0) or brakes (< 0): the car's throttle, the drone's thrust along its motion."""
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+    if vehicle == "car":
+        return float(a[0])
+    n = math.hypot(a[0], a[1])
+    if n > 1.0:
+        a = a / n
+    speed = float(np.hypot(*velocity))
+    return float(a @ velocity / speed) if speed > 1e-6 else float(n)
+
+
+def run_episode(agent: Agent, env: gym.Env[Any, Any], seed: int, *, render: bool = False) -> Rollout:
+    """Reset ``env`` with ``seed``, let ``agent`` drive until the episode ends, and return the :class:`Rollout`.
+
+    Args:
+        agent: the agent (reset after the env).
+        env: the env (its map and options already set).
+        seed: the ``env.reset`` seed.
+        render: keep every :data:`VIDEO_EVERY`-th frame of ``env.render()`` (``render_mode="rgb_array"``).
+    """
+    u = env.unwrapped
+    vehicle = str(getattr(u, "vehicle", "car"))
+    obs, info = env.reset(seed=seed)
+    agent.reset(env)
+    state = u.vehicle_state()  # type: ignore[attr-defined]
+    positions = [(state["x"], state["y"])]
+    drive: list[float] = []
+    frames: list[np.ndarray] = []
+    if render:
+        frames.append(np.asarray(env.render()))
+    steps = 0
+    done = False
+    while not done:
+        velocity = np.array(u.world_body.velocity, dtype=np.float64)  # type: ignore[attr-defined]
+        action = agent.act(obs, env)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        done = bool(terminated or truncated)
+        state = u.vehicle_state()  # type: ignore[attr-defined]
+        positions.append((state["x"], state["y"]))
+        drive.append(drive_signal(vehicle, action, velocity))
+        if render and (steps % VIDEO_EVERY == 0 or done):
+            frames.append(np.asarray(env.render()))
+    return Rollout(info=dict(info), steps=steps, positions=np.array(positions), drive=np.array(drive), frames=frames)

@@ -1,0 +1,88 @@
+"""The shared actor-critic: PPO hyperparameters and the one constructor of PPO models.
+
+Pretraining (BC's policy, GAIL's generator), fine-tuning and the training benchmark all build their SB3 PPO
+models here, so a pretrained policy always has the architecture fine-tuning continues.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters. The defaults are the fast configuration measured by ``demo-rl bench train``."""
+
+    n_envs: int = 16
+    """Environments stepped together in one process (DummyVecEnv)."""
+    n_steps: int = 256
+    """Steps per env per rollout (rollout size = n_envs × n_steps)."""
+    batch_size: int = 1024
+    """Minibatch size of the gradient steps."""
+    n_epochs: int = 5
+    """Passes over each rollout."""
+    learning_rate: float = 3e-4
+    """Adam step size (constant: schedules are distorted by resumes and by GAIL's rounds)."""
+    gamma: float = 0.99
+    """Discount factor (a 5 s horizon at 20 Hz; 0.995 let the car settle into standing still in a trial)."""
+    gae_lambda: float = 0.95
+    """GAE λ."""
+    clip_range: float = 0.2
+    """PPO ratio clip."""
+    ent_coef: float = 0.0
+    """Entropy bonus."""
+    vf_coef: float = 0.5
+    """Value-loss weight."""
+    max_grad_norm: float = 0.5
+    """Gradient clipping."""
+    target_kl: float | None = None
+    """Stop an update early past this KL (None: never)."""
+    net_arch: tuple[int, ...] = (128, 128)
+    """Hidden layers of the separate actor and critic MLPs."""
+    activation: Literal["tanh", "relu"] = "tanh"
+    """Hidden activation."""
+    log_std_init: float = -0.5
+    """Initial log standard deviation of the Gaussian policy (from scratch)."""
+    torch_threads: int = 1
+    """torch intra-op threads (1 is fastest for these small networks)."""
+
+
+def policy_kwargs(ppo: PPOConfig) -> dict[str, Any]:
+    """SB3 ``policy_kwargs``: separate actor and critic MLPs of ``ppo.net_arch``."""
+    import torch as th
+
+    act = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation]
+    arch = list(ppo.net_arch)
+    return {"net_arch": {"pi": arch, "vf": arch}, "activation_fn": act, "log_std_init": ppo.log_std_init}
+
+
+def make_ppo(
+    ppo: PPOConfig, venv: Any, seed: int, *, algo: Any = None, tensorboard_log: str | None = None, **extra: Any
+) -> Any:
+    """An SB3 PPO model (or subclass ``algo``, e.g. :class:`~demo_rl.finetune.ppo.DemoPPO`) on ``venv``."""
+    if algo is None:
+        from stable_baselines3 import PPO
+
+        algo = PPO
+    return algo(
+        "MlpPolicy",
+        venv,
+        n_steps=ppo.n_steps,
+        batch_size=ppo.batch_size,
+        n_epochs=ppo.n_epochs,
+        learning_rate=ppo.learning_rate,
+        gamma=ppo.gamma,
+        gae_lambda=ppo.gae_lambda,
+        clip_range=ppo.clip_range,
+        ent_coef=ppo.ent_coef,
+        vf_coef=ppo.vf_coef,
+        max_grad_norm=ppo.max_grad_norm,
+        target_kl=ppo.target_kl,
+        policy_kwargs=policy_kwargs(ppo),
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=tensorboard_log,
+        **extra,
+    )
