@@ -9,8 +9,8 @@ something", so scraping along a wall is one crash, not one per sub-step.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk
@@ -42,7 +42,6 @@ class ContactCounter:
 
     touching: int = 0
     crashes: int = 0
-    listeners: list = field(default_factory=list)
 
     def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         if self.touching == 0:
@@ -93,7 +92,14 @@ class World:
         self.space.step(dt)
 
 
-def _make_body(space: pymunk.Space, mass: float, shape_fn, x: float, y: float, heading: float):  # type: ignore[no-untyped-def]
+def _make_body(
+    space: pymunk.Space,
+    mass: float,
+    shape_fn: Callable[[pymunk.Body], pymunk.Shape],
+    x: float,
+    y: float,
+    heading: float,
+) -> tuple[pymunk.Body, pymunk.Shape]:
     body = pymunk.Body(mass, 1.0)
     shape = shape_fn(body)
     body.moment = shape.moment if math.isfinite(shape.moment) and shape.moment > 0 else 1.0

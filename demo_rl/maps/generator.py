@@ -22,7 +22,7 @@ import numpy as np
 from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray, clean_polygon, ensure_ccw, find_self_intersection, signed_area
 from demo_rl.maps.model import MazeMap, Pose
-from demo_rl.planning.planner import plan_path
+from demo_rl.planning.planner import Plan, plan_path
 from demo_rl.vehicles import spec_for
 
 
@@ -174,7 +174,8 @@ def _near(poly: FloatArray, p: FloatArray, r: float) -> bool:
     return bool(points_in_polygon(pt, poly)[0] or point_polygon_distance(pt, poly)[0] < r)
 
 
-def _make_solvable(m: MazeMap, clearance: float, rng: np.random.Generator):  # type: ignore[no-untyped-def]
+def _make_solvable(m: MazeMap, clearance: float, rng: np.random.Generator) -> tuple[MazeMap, Plan]:
+    """Remove likely blockers (obstacles near the start–goal line, a few at a time) until the planner succeeds."""
     obstacles = list(m.obstacles)
     while True:
         try:
@@ -182,7 +183,6 @@ def _make_solvable(m: MazeMap, clearance: float, rng: np.random.Generator):  # t
             return m.with_obstacles(tuple(obstacles)), plan
         except PlanningError:
             pass
-        # Remove obstacles near the straight line from start to goal (the most likely blockers), a few at a time.
         s, g = m.start_xy, m.goal_xy
         d = g - s
         L2 = float(d @ d)

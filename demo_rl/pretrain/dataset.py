@@ -7,10 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from demo_rl.data.reader import DemoFile
 from demo_rl.errors import DemoFileError
 
 
-def load_checked(paths: Sequence[str | Path], vehicle: str):  # type: ignore[no-untyped-def]
+def load_checked(paths: Sequence[str | Path], vehicle: str) -> DemoFile:
     """Load and concatenate demo files, checking them against the ``vehicle`` env (id, spaces, layout)."""
     import gymnasium as gym
 
