@@ -37,6 +37,9 @@ VELOCITY_SCALE = 20.0
 """Velocities are divided by this (m/s) ..."""
 VELOCITY_CLIP = 2.0
 """... and clipped to ±this."""
+RANDOM_MAP_SEEDS = 10_000_000
+"""Random maps drawn at reset come from generator seeds below this; evaluation maps use seeds at or above it,
+so an evaluation map is never a training map."""
 LIDAR_RANGE = 30.0
 """Lidar range (m); rays report distance / range in [0, 1]."""
 
@@ -230,7 +233,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             m = self._fixed_map
         else:
             m = generate_map(
-                int(rng.integers(0, 2**31 - 1)), self.config.difficulty, self.vehicle, self.config.generator
+                int(rng.integers(0, RANDOM_MAP_SEEDS)), self.config.difficulty, self.vehicle, self.config.generator
             )
         self.maze_map = m
         plan, checkpoints = self._plan(m)
