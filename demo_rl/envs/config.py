@@ -1,0 +1,65 @@
+"""Constants and the task configuration shared by the maze envs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from demo_rl.errors import ConfigError
+from demo_rl.maps.generator import GeneratorConfig
+
+CONTROL_DT = 0.05
+"""Seconds of simulated time per env step (20 Hz control)."""
+SUBSTEPS = 3
+"""Physics sub-steps per env step (60 Hz physics)."""
+TIME_LIMIT_S = 150.0
+"""Simulated seconds before truncation: the competition's "did not finish" time."""
+CHECKPOINT_SCALE = 25.0
+"""Checkpoint offsets are divided by this (m) ..."""
+CHECKPOINT_CLIP = 4.0
+"""... and clipped to ±this (so ±100 m)."""
+VELOCITY_SCALE = 20.0
+"""Velocities are divided by this (m/s) ..."""
+VELOCITY_CLIP = 2.0
+"""... and clipped to ±this."""
+RANDOM_MAP_SEEDS = 10_000_000
+"""Random maps drawn at reset come from generator seeds below this; evaluation maps use seeds at or above it,
+so an evaluation map is never a training map."""
+LIDAR_RANGE = 30.0
+"""Lidar range (m); rays report distance / range in [0, 1]."""
+
+
+@dataclass(frozen=True)
+class MazeEnvConfig:
+    """Task settings shared by both vehicles (env keyword arguments)."""
+
+    difficulty: float = 0.5
+    """Difficulty of random maps, in [0, 1] (ignored for a fixed map)."""
+    n_checkpoints: int = 4
+    """How many upcoming checkpoints the observation holds."""
+    checkpoint_spacing: float = 6.0
+    """Longest distance between consecutive checkpoints (m); long path legs are subdivided."""
+    checkpoint_radius: float = 3.0
+    """A checkpoint is passed when the vehicle's centre comes this close (m)."""
+    time_penalty: float = 0.1
+    """Reward lost per simulated second."""
+    collision_penalty: float | None = None
+    """Reward lost per crash; default 3 for the car, 0.1 for the drone (as in the paper)."""
+    time_limit_s: float = TIME_LIMIT_S
+    """Truncation time (simulated seconds)."""
+    unexpected_obstacles: int = 0
+    """Obstacles added after planning (seen by the lidar and the physics, not by the planner)."""
+    lidar: bool = True
+    """Include the lidar rays in the observation (turn off for ablations; the slots are then zero)."""
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    """Random map settings."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.difficulty <= 1.0):
+            raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
+        if self.n_checkpoints < 1:
+            raise ConfigError(f"n_checkpoints must be at least 1, got {self.n_checkpoints}")
+        for name in ("checkpoint_spacing", "checkpoint_radius", "time_limit_s"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.unexpected_obstacles < 0:
+            raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
