@@ -7,7 +7,7 @@ from typing import Literal
 
 from demo_rl.policy import PPOConfig
 
-__all__ = ["FinetuneConfig", "GailRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
+__all__ = ["FinetuneConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
 
 
 @dataclass(frozen=True)
@@ -34,16 +34,6 @@ class RegulariserConfig:
 
 
 @dataclass(frozen=True)
-class GailRewardConfig:
-    """Keep a GAIL discriminator's reward during fine-tuning, normalised and mixed with the env reward."""
-
-    strength: float = 0.0
-    """Weight of the normalised GAIL reward at step 0 (0 disables)."""
-    fade_steps: int = 0
-    """Env steps over which it fades to zero (0: constant)."""
-
-
-@dataclass(frozen=True)
 class FinetuneConfig:
     """Everything a ``demo-rl finetune`` run needs besides the curriculum."""
 
@@ -59,8 +49,6 @@ class FinetuneConfig:
     """Critic warm-up."""
     regulariser: RegulariserConfig = field(default_factory=RegulariserConfig)
     """BC or KL regulariser."""
-    gail_reward: GailRewardConfig = field(default_factory=GailRewardConfig)
-    """GAIL reward mixing."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (and at the end)."""
     lidar: bool = True
