@@ -159,9 +159,9 @@ def finetune(
         raise ConfigError(f"{run_dir}: nothing to resume (no checkpoints/step_*.zip with its .json)")
     if not resume and (run_dir / "progress.csv").exists():
         raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
+    init_path = resolve_init(init) if init is not None else None
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
-    init_path = resolve_init(init) if init is not None else None
 
     tracker = CurriculumTracker(curriculum)
     fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, {"lidar": cfg.lidar})
