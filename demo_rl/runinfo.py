@@ -1,4 +1,4 @@
-"""Run-folder metadata shared by every stage: versions, git SHA, command line, hashes."""
+"""Provenance shared by every stage (run folders and demo files): versions, time, git SHA, command line, hashes."""
 
 from __future__ import annotations
 
@@ -16,16 +16,15 @@ PACKAGES = ("numpy", "torch", "gymnasium", "stable-baselines3", "imitation", "py
 
 
 def package_versions() -> dict[str, str]:
-    """Installed versions of the packages that shape results."""
-    out = {"python": platform.python_version()}
+    """Installed versions of Python, demo-rl and :data:`PACKAGES` (those not installed are skipped)."""
+    import demo_rl
+
+    out = {"python": platform.python_version(), "demo-rl": demo_rl.__version__}
     for name in PACKAGES:
         try:
             out[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    import demo_rl
-
-    out["demo-rl"] = demo_rl.__version__
+            continue
     return out
 
 
@@ -49,8 +48,8 @@ def file_sha256(path: str | Path) -> str:
 
 
 def utc_now() -> str:
-    """The current UTC time, ISO 8601."""
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    """The current UTC time as ISO 8601 with second resolution, e.g. ``2025-01-31T12:00:00Z``."""
+    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
 
 def run_metadata(**extra: Any) -> dict[str, Any]:

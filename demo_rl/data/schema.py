@@ -12,11 +12,8 @@ be mixed (appending to a file, concatenating files); provenance fields are ignor
 
 from __future__ import annotations
 
-import datetime as _dt
-import importlib.metadata
 import json
 import math
-import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,15 +26,13 @@ from demo_rl import __version__
 from demo_rl.config import from_dict, to_dict
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.layout import ObsField
+from demo_rl.runinfo import package_versions, utc_now
 
 SCHEMA_VERSION = 1
 """The schema version written by this demo-rl; readers accept files up to this version."""
 
 FORMAT_NAME = "demo_rl.demos"
 """Value of the root attribute ``format`` that marks a demo-rl demonstration file."""
-
-PACKAGES = ("numpy", "h5py", "gymnasium", "pymunk", "torch", "stable-baselines3", "imitation")
-"""Packages whose installed versions are recorded in every new file (those not installed are skipped)."""
 
 
 def layout_from_dicts(items: Sequence[Any]) -> tuple[ObsField, ...]:
@@ -64,22 +59,6 @@ def layout_from_dicts(items: Sequence[Any]) -> tuple[ObsField, ...]:
 
 
 _FIELD_KEYS = ("name", "start", "stop", "scale", "description")
-
-
-def package_versions() -> dict[str, str]:
-    """Return the installed versions of Python and of :data:`PACKAGES` (those not installed are skipped)."""
-    versions = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            versions[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            continue
-    return versions
-
-
-def utc_now() -> str:
-    """Return the current UTC time as ISO 8601 with second resolution, e.g. ``2025-01-31T12:00:00Z``."""
-    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
 
 def space_to_dict(space: gymnasium.spaces.Space[Any]) -> dict[str, Any]:

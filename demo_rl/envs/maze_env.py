@@ -203,7 +203,6 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._crashes = 0
         self._path_length = 0.0
         self._success = False
-        self._last_action = (0.0, 0.0)
         px, py = self.world_body.position
         self._pos = (px, py)
         self._goal = (float(m.goal[0]), float(m.goal[1]))
@@ -285,7 +284,6 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         pos = (px, py)
         self._pos = pos
         self._path_length += math.hypot(px - prev[0], py - prev[1])
-        self._last_action = a
 
         reward = -self.config.time_penalty * self.control_dt - self.collision_penalty * new_crashes
         passed = self._advance_checkpoints(prev, pos)
