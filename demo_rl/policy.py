@@ -16,11 +16,12 @@ class PPOConfig:
 
     n_envs: int = 16
     """Environments stepped together in one process (DummyVecEnv)."""
-    n_steps: int = 256
-    """Steps per env per rollout (rollout size = n_envs × n_steps)."""
-    batch_size: int = 1024
-    """Minibatch size of the gradient steps."""
-    n_epochs: int = 5
+    n_steps: int = 128
+    """Steps per env per rollout (rollout size = n_envs × n_steps = 2048, SB3's default rollout)."""
+    batch_size: int = 128
+    """Minibatch size of the gradient steps (160 per rollout; 1024 × 5 epochs, 20 per rollout, was 6× faster
+    but learnt almost nothing in 200k steps)."""
+    n_epochs: int = 10
     """Passes over each rollout."""
     learning_rate: float = 3e-4
     """Adam step size (constant: schedules are distorted by resumes and by GAIL's rounds)."""
@@ -42,8 +43,9 @@ class PPOConfig:
     """Hidden layers of the separate actor and critic MLPs."""
     activation: Literal["tanh", "relu"] = "tanh"
     """Hidden activation."""
-    log_std_init: float = -0.5
-    """Initial log standard deviation of the Gaussian policy (from scratch)."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policy (from scratch; SB3's default. -0.5 explored too
+    little: the car rarely found full throttle)."""
     torch_threads: int = 1
     """torch intra-op threads (1 is fastest for these small networks)."""
 

@@ -2,8 +2,9 @@
 
 Both train PPO from scratch on the same env (random car maps at a fixed difficulty, DummyVecEnv) for the same
 number of env steps; the measurement alternates between them so that load on the machine hits both alike.
-Optionally (``learning_steps``) both then train longer and are evaluated on the same held-out random maps, to
-show that the faster configuration learns at least as much per env step.
+Optionally (``learning_steps``) both then train longer from scratch, once per seed (``learning_seeds``), and are
+evaluated on the same held-out random maps, to show whether the faster configuration learns as much per env step
+(single seeds differ a lot: 0 % and 67 % after 200k steps happen with one configuration).
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ def run_train_benchmark(
     difficulty: float = 0.1,
     seed: int = 0,
     learning_steps: int = 0,
+    learning_seeds: int = 3,
     eval_episodes: int = 30,
     echo: Callable[[str], None] = print,
 ) -> dict[str, Any]:
@@ -100,15 +102,21 @@ def run_train_benchmark(
     echo(f"  ratio: {ratio:.2f}×")
     result: dict[str, Any] = {"steps_per_s": best, "all": fps, "ratio": ratio}
     if learning_steps > 0:
-        succ = {}
-        for name in models:
-            m = _make(name, vehicle, difficulty, seed)
-            t = _learn(m, learning_steps, threads[name])
-            succ[name] = {"success": evaluate_success(m, vehicle, difficulty, eval_episodes, seed), "wall_s": t}
+        succ: dict[str, dict[str, Any]] = {name: {"success": [], "wall_s": []} for name in models}
+        for k in range(learning_seeds):
+            for name in models:
+                m = _make(name, vehicle, difficulty, seed + k)
+                succ[name]["wall_s"].append(_learn(m, learning_steps, threads[name]))
+                succ[name]["success"].append(evaluate_success(m, vehicle, difficulty, eval_episodes, seed + k))
+        for v in succ.values():
+            v["mean_success"] = float(sum(v["success"]) / len(v["success"]))
         echo(
             f"learning per step: after {learning_steps} env steps from scratch, success on {eval_episodes} "
-            f"held-out maps: " + ", ".join(f"{k} {v['success']:.2f} ({v['wall_s']:.0f} s)" for k, v in succ.items())
+            f"held-out maps per seed, seeds {seed}..{seed + learning_seeds - 1}:"
         )
+        for name, v in succ.items():
+            each = ", ".join(f"{x:.2f}" for x in v["success"])
+            echo(f"  {name:12s} mean {v['mean_success']:.2f}  ({each}); {sum(v['wall_s']):.0f} s of training")
         result["learning"] = succ
 
     return result

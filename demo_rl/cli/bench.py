@@ -30,6 +30,7 @@ def bench_train(
     learning_steps: Annotated[
         int, typer.Option(help="Also train both this many steps and compare success on held-out maps (0: skip).")
     ] = 0,
+    learning_seeds: Annotated[int, typer.Option(help="Seeds of the learning comparison (mean reported).")] = 3,
     seed: Annotated[int, typer.Option(help="Seed.")] = 0,
 ) -> None:
     """End-to-end PPO env steps/s of the default fine-tuning configuration beside SB3's defaults, in one run."""
@@ -44,5 +45,6 @@ def bench_train(
         difficulty=difficulty,
         seed=seed,
         learning_steps=learning_steps,
+        learning_seeds=learning_seeds,
         echo=typer.echo,
     )

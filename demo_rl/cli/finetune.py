@@ -32,7 +32,11 @@ def register(app: typer.Typer) -> None:
             float | None, typer.Option(help="Train at one fixed difficulty instead of a curriculum.")
         ] = None,
         resume: Annotated[
-            bool, typer.Option("--resume", help="Continue the run in --out from its last checkpoint.")
+            bool,
+            typer.Option(
+                "--resume",
+                help="Continue the run in --out from its last checkpoint with its own settings (only --steps applies).",
+            ),
         ] = False,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
     ) -> None:

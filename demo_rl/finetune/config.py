@@ -7,7 +7,7 @@ from typing import Literal
 
 from demo_rl.policy import PPOConfig
 
-__all__ = ["FinetuneConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
+__all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,24 @@ class RegulariserConfig:
 
 
 @dataclass(frozen=True)
+class GAILRewardConfig:
+    """Keep GAIL's discriminator reward while fine-tuning (ML-Agents' ``gail`` reward signal).
+
+    The reward PPO sees is the environment's plus ``strength`` × the discriminator's reward normalised to unit
+    variance by a running estimate; the weight fades linearly to zero over ``fade_steps``. The discriminator is
+    frozen (the one GAIL pretraining saved); progress logs and the curriculum see the environment's reward only.
+    """
+
+    strength: float = 0.0
+    """Weight of the normalised GAIL reward at step 0 (0 disables it)."""
+    fade_steps: int = 0
+    """Env steps over which the weight fades linearly to zero (0: it never fades)."""
+    reward_net: str | None = None
+    """A ``reward_net.pt`` written by ``demo-rl pretrain --method gail|bc+gail`` (None: the one in the
+    ``--init`` run folder)."""
+
+
+@dataclass(frozen=True)
 class FinetuneConfig:
     """Everything a ``demo-rl finetune`` run needs besides the curriculum."""
 
@@ -49,6 +67,8 @@ class FinetuneConfig:
     """Critic warm-up."""
     regulariser: RegulariserConfig = field(default_factory=RegulariserConfig)
     """BC or KL regulariser."""
+    gail_reward: GAILRewardConfig = field(default_factory=GAILRewardConfig)
+    """A GAIL reward mixed into the environment's."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (and at the end)."""
     lidar: bool = True

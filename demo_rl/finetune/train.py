@@ -103,6 +103,23 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     model.policy.load_state_dict(theirs)
 
 
+def _resumed_config(
+    run_dir: Path, cfg: FinetuneConfig, curriculum: Curriculum, init: str | Path | None
+) -> tuple[FinetuneConfig, Curriculum, str | Path | None]:
+    """A resumed run keeps the settings it started with (``config.json``); only ``steps`` comes from ``cfg``."""
+    import dataclasses
+
+    from demo_rl.config import from_dict
+
+    path = run_dir / "config.json"
+    if not path.exists():
+        return cfg, curriculum, init
+    saved = json.loads(path.read_text())
+    started = from_dict(FinetuneConfig, saved["finetune"], where=str(path))
+    cur = from_dict(Curriculum, saved["curriculum"], where=f"{path} (curriculum)")
+    return dataclasses.replace(started, steps=cfg.steps), cur, init if init is not None else saved.get("init")
+
+
 def _rng_state(wrappers: list[Any]) -> dict[str, Any]:
     import torch as th
 
@@ -159,14 +176,26 @@ def finetune(
         raise ConfigError(f"{run_dir}: nothing to resume (no checkpoints/step_*.zip with its .json)")
     if not resume and (run_dir / "progress.csv").exists():
         raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
+    if latest is not None:
+        cfg, curriculum, init = _resumed_config(run_dir, cfg, curriculum, init)
     init_path = resolve_init(init) if init is not None else None
-    run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
 
     tracker = CurriculumTracker(curriculum)
     fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, {"lidar": cfg.lidar})
     venv = DummyVecEnv(fns)
     wrappers = list(venv.envs)
+    train_env: Any = venv
+    gail_wrapper = None
+    if cfg.gail_reward.strength > 0:
+        from demo_rl.finetune.gail_reward import find_reward_net, load_reward_net, wrap_with_gail_reward
+
+        net_path = find_reward_net(cfg.gail_reward, init_path)
+        net = load_reward_net(net_path, venv.observation_space, venv.action_space)
+        gail_wrapper = wrap_with_gail_reward(venv, net, cfg.gail_reward.strength)
+        train_env = gail_wrapper
+        echo(f"GAIL reward from {net_path}, strength {cfg.gail_reward.strength}")
+    run_dir.mkdir(parents=True, exist_ok=True)
 
     if latest is None:
         resolved = {
@@ -183,7 +212,7 @@ def finetune(
                 init_sha256=None if init_path is None else file_sha256(init_path),
             ),
         )
-        model = build_model(cfg, venv, run_dir, init_path, demos)
+        model = build_model(cfg, train_env, run_dir, init_path, demos)
         wall_offset = 0.0
         reset = True
     else:
@@ -191,7 +220,7 @@ def finetune(
 
         zip_path, state_path = latest
         state = json.loads(state_path.read_text())
-        model = DemoPPO.load(zip_path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        model = DemoPPO.load(zip_path, env=train_env, device="cpu", tensorboard_log=str(run_dir / "tb"))
         if demos is not None:
             model._demo_obs = th.as_tensor(demos[0], dtype=th.float32)
             model._demo_acts = th.as_tensor(demos[1], dtype=th.float32)
@@ -203,13 +232,18 @@ def finetune(
         tracker.state = CurriculumState.from_dict(state["curriculum"])
         _restore_rng(state["rng"], wrappers)
         venv._reset_seeds()
-        model._last_obs = venv.reset()  # type: ignore[assignment]
+        if gail_wrapper is not None and "gail_rms" in state:
+            from demo_rl.finetune.gail_reward import restore_rms
+
+            restore_rms(gail_wrapper, state["gail_rms"])
+        model._last_obs = train_env.reset()
         model._last_episode_starts = np.ones((venv.num_envs,), dtype=bool)
         wall_offset = float(state.get("wall_s", 0.0))
         reset = False
         echo(f"resuming {run_dir} from step {model.num_timesteps} (lesson {tracker.lesson.name})")
 
     t_start = time.perf_counter()
+    from demo_rl.finetune.gail_reward import rms_state
 
     def save_checkpoint() -> None:
         ck = run_dir / "checkpoints"
@@ -223,6 +257,7 @@ def finetune(
                 "curriculum": tracker.state.to_dict(),
                 "rng": _rng_state(wrappers),
                 "wall_s": wall_offset + time.perf_counter() - t_start,
+                **({} if gail_wrapper is None else {"gail_rms": rms_state(gail_wrapper)}),
             },
         )
 
@@ -245,6 +280,10 @@ def finetune(
                 time_limit_s=cfg.eval_time_limit_s,
             )
         )
+    if gail_wrapper is not None:
+        from demo_rl.finetune.gail_reward import GAILRewardCallback
+
+        cbs.append(GAILRewardCallback(gail_wrapper, cfg.gail_reward))
     callbacks = CallbackList(cbs)
     remaining = cfg.steps - model.num_timesteps
     if remaining > 0:
@@ -265,7 +304,7 @@ def finetune(
         plot_progress(run_dir / "progress.csv", run_dir / "curve.png")
     except Exception as exc:  # a missing plot must not lose a trained model
         echo(f"warning: could not draw the training curve ({exc})")
-    venv.close()
+    train_env.close()
     return final
 
 
