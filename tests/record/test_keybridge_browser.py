@@ -10,24 +10,14 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from tests.record.browser import CHROMIUM, SCENE_CANVAS, launch_chromium
+
 WAIT = 5.0  # s
-SCENE_CANVAS = "canvas[data-engine^='three.js']"
 HIDE_TAB_JS = """
 Object.defineProperty(document, "visibilityState", {value: "hidden", configurable: true});
 document.dispatchEvent(new Event("visibilitychange"));
@@ -63,7 +53,7 @@ def app() -> Iterator[tuple[Any, KeyBridge, KeyCapturePage]]:
 @pytest.fixture
 def browser() -> Iterator[Any]:
     with playwright_sync.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        b = launch_chromium(p)
         try:
             yield b
         finally:

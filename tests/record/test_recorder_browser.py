@@ -26,18 +26,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from tests.record.browser import CHROMIUM, SCENE_CANVAS, launch_chromium
+
 WAIT = 20.0  # s; page loads with software WebGL on a busy machine are slow
-SCENE_CANVAS = "canvas[data-engine^='three.js']"
 REPO = Path(__file__).resolve().parents[2]
 SCREENSHOT = REPO / "docs" / "record-screenshot.png"
 KEYDOWN_LOG_JS = """
@@ -65,7 +56,7 @@ from demo_rl.record.recorder import Recorder  # noqa: E402
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     with playwright_sync.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        b = launch_chromium(p)
         try:
             yield b
         finally:
