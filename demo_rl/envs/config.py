@@ -44,6 +44,11 @@ class MazeEnvConfig:
     """Reward lost per simulated second."""
     collision_penalty: float | None = None
     """Reward lost per crash; default 3 for the car, 0.1 for the drone (as in the paper)."""
+    progress_reward: float = 0.0
+    """Reward per metre by which the remaining planned path (vehicle → next checkpoint → … → goal) got shorter
+    in a step; negative when it grew. Potential-based shaping (Ng et al., 1999): over an episode it sums to
+    ``progress_reward × (path length at the start − at the end)``, so it cannot pay for loops. 0: the paper's
+    reward."""
     time_limit_s: float = TIME_LIMIT_S
     """Truncation time (simulated seconds)."""
     unexpected_obstacles: int = 0

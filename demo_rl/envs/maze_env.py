@@ -207,6 +207,9 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._pos = (px, py)
         self._goal = (float(m.goal[0]), float(m.goal[1]))
         self._goal_r2 = float(m.goal_radius) ** 2
+        seg = np.hypot(*np.diff(self.checkpoints, axis=0).T)
+        self._tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]).tolist()
+        self._remaining = self._remaining_path(self._pos)
         obs = self._observe()
         return obs, self._info()
 
@@ -295,12 +298,22 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._next_cp = len(self.checkpoints)
             self._success = True
             terminated = True
+        if self.config.progress_reward:
+            remaining = 0.0 if terminated else self._remaining_path(pos)
+            reward += self.config.progress_reward * (self._remaining - remaining)
+            self._remaining = remaining
         truncated = (not terminated) and self.sim_time >= self.config.time_limit_s - 1e-9
         obs = self._observe()
         return obs, float(reward), terminated, truncated, self._info()
 
     def _on_crashes(self, n: int) -> None:
         pass
+
+    def _remaining_path(self, pos: tuple[float, float]) -> float:
+        """Metres from ``pos`` to the next checkpoint, then along the checkpoints to the goal."""
+        i = min(self._next_cp, len(self.checkpoints) - 1)
+        cx, cy = self.checkpoints[i]
+        return math.hypot(float(cx) - pos[0], float(cy) - pos[1]) + self._tail[i]
 
     def _advance_checkpoints(self, prev: tuple[float, float], pos: tuple[float, float]) -> int:
         """Mark checkpoints in the observed window whose radius the step's motion segment touched."""
@@ -453,7 +466,8 @@ class CarMazeEnv(MazeEnv):
     +1 for every checkpoint passed within the observed window (coming within ``checkpoint_radius``), plus one
     for every checkpoint skipped before it; the last checkpoint is the goal, passed only by reaching the goal
     radius, which pays the remaining ones; -0.1 per simulated second (-0.005 per step); -3 per crash (a crash is
-    the car starting to touch a wall or obstacle).
+    the car starting to touch a wall or obstacle). With ``progress_reward`` k > 0, also k per metre by which the
+    remaining planned path got shorter (potential-based shaping; off by default, the paper's reward).
 
     ## Starting State
     At the map's start pose, at rest. Random maps start facing the path when easy and in a random direction when
@@ -467,8 +481,8 @@ class CarMazeEnv(MazeEnv):
     ``gymnasium.make("demo_rl/CarMaze-v0", map=None, difficulty=0.5, render_mode=None, **config)`` where the
     keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
-    ``time_penalty``, ``collision_penalty``, ``time_limit_s``, ``unexpected_obstacles``, ``lidar``,
-    ``generator``. ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
+    ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``time_limit_s``, ``unexpected_obstacles``,
+    ``lidar``, ``generator``. ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
 
     ## Info
     ``time_s``, ``checkpoints_passed``, ``checkpoints_total``, ``collisions``, ``success`` (also as SB3's

@@ -73,6 +73,9 @@ class FinetuneConfig:
     """Env steps between checkpoints (and at the end)."""
     lidar: bool = True
     """Lidar in the observation (off for ablations)."""
+    progress_reward: float = 0.0
+    """The training envs' ``progress_reward`` (reward per metre of planned path covered, potential-based
+    shaping on top of the paper's reward; 0: the paper's reward). Evaluation never depends on the reward."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
     eval_episodes: int = 10

@@ -272,3 +272,45 @@ def test_the_drone_never_rotates_even_after_a_crash() -> None:
     assert st["heading"] == 0.0 and st["angular_velocity"] == 0.0
     vx, vy = env.world_body.velocity
     assert st["v_forward"] == pytest.approx(vx) and st["v_lateral"] == pytest.approx(vy)
+
+
+@pytest.mark.parametrize("cls", [CarMazeEnv, DroneMazeEnv])
+def test_progress_reward_is_potential_based_shaping(cls: type) -> None:
+    """With k > 0 the reward gains k × the shrinkage of the remaining path: k × its length at the start over a
+    whole successful episode, nothing for driving in a circle, and the paper's reward is unchanged."""
+    plain, shaped = cls(map="C"), cls(map="C", progress_reward=0.5)
+    plain.reset(seed=3)
+    shaped.reset(seed=3)
+    start = shaped._remaining_path(shaped._pos)
+    assert start == pytest.approx(
+        np.hypot(*(shaped.checkpoints[0] - shaped.maze_map.start_xy))
+        + np.hypot(*np.diff(shaped.checkpoints, axis=0).T).sum()
+    )
+    from demo_rl.drivers import make_driver
+
+    driver = make_driver("heuristic", cls.vehicle, shaped)
+    driver.reset(shaped)
+    obs = shaped._observe()
+    extra = 0.0
+    for _ in range(3000):
+        a = driver.act(obs, shaped)
+        _, r0, te0, tr0, i0 = plain.step(a)
+        obs, r1, te1, tr1, i1 = shaped.step(a)
+        assert (te0, tr0) == (te1, tr1)
+        extra += r1 - r0
+        if te1 or tr1:
+            break
+    assert i1["success"]
+    assert extra == pytest.approx(0.5 * start, rel=1e-6)
+    # Going round in a circle near the start pays back (almost) nothing: the potential only depends on position.
+    circle = cls(map="C", progress_reward=0.5)
+    circle.reset(seed=3)
+    p0, total = circle._remaining_path(circle._pos), 0.0
+    ref = cls(map="C")
+    ref.reset(seed=3)
+    for t in range(200):
+        a = np.array([0.6, 1.0]) if cls is CarMazeEnv else np.array([np.cos(t / 10), np.sin(t / 10)])
+        _, r1, *_ = circle.step(a)
+        _, r0, *_ = ref.step(a)
+        total += r1 - r0
+    assert total == pytest.approx(0.5 * (p0 - circle._remaining_path(circle._pos)), abs=1e-6)
