@@ -182,7 +182,9 @@ def finetune(
     th.set_num_threads(cfg.ppo.torch_threads)
 
     tracker = CurriculumTracker(curriculum)
-    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, {"lidar": cfg.lidar, "progress_reward": cfg.progress_reward})
+    fns = make_env_fns(
+        cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, {"lidar": cfg.lidar, "progress_reward": cfg.progress_reward}
+    )
     venv = DummyVecEnv(fns)
     wrappers = list(venv.envs)
     train_env: Any = venv

@@ -294,7 +294,7 @@ def test_progress_reward_is_potential_based_shaping(cls: type) -> None:
     extra = 0.0
     for _ in range(3000):
         a = driver.act(obs, shaped)
-        _, r0, te0, tr0, i0 = plain.step(a)
+        _, r0, te0, tr0, _ = plain.step(a)
         obs, r1, te1, tr1, i1 = shaped.step(a)
         assert (te0, tr0) == (te1, tr1)
         extra += r1 - r0
