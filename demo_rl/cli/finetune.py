@@ -38,6 +38,10 @@ def register(app: typer.Typer) -> None:
                 help="Continue the run in --out from its last checkpoint with its own settings (only --steps applies).",
             ),
         ] = False,
+        max_minutes: Annotated[
+            float | None,
+            typer.Option("--max-minutes", help="Stop (and finalise) after this much total training time."),
+        ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
     ) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init)."""
@@ -74,6 +78,14 @@ def register(app: typer.Typer) -> None:
 
             demo_arrays = load_demo_arrays(demos, vehicle)
         final = finetune(
-            cfg, cur, out, init=init, resume=resume, demos=demo_arrays, progress_bar=progress, echo=typer.echo
+            cfg,
+            cur,
+            out,
+            init=init,
+            resume=resume,
+            demos=demo_arrays,
+            progress_bar=progress,
+            echo=typer.echo,
+            max_minutes=max_minutes,
         )
         typer.echo(f"wrote {final}")

@@ -180,6 +180,27 @@ class CheckpointCallback(BaseCallback):
             self.next_at = (self.num_timesteps // self.every + 1) * self.every
 
 
+class WallClockCallback(BaseCallback):
+    """Stops ``learn()`` once the run's total training time (``offset_s`` from earlier sessions plus this one)
+    reaches ``limit_s``; the run then ends as usual (checkpoint, model, curve) and stays resumable."""
+
+    def __init__(self, limit_s: float, offset_s: float = 0.0) -> None:
+        super().__init__()
+        self.limit_s = limit_s
+        self.offset_s = offset_s
+        self.t0 = time.perf_counter()
+        self.stopped = False
+
+    def _on_training_start(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.offset_s + time.perf_counter() - self.t0 >= self.limit_s:
+            self.stopped = True
+            return False
+        return True
+
+
 class EvalCallback(BaseCallback):
     """Every ``every`` steps, deterministic episodes on fixed held-out random maps → ``eval.csv``."""
 

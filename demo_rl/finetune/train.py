@@ -157,13 +157,24 @@ def finetune(
     demos: tuple[np.ndarray, np.ndarray] | None = None,
     progress_bar: bool = True,
     echo: Callable[[str], None] = print,
+    max_minutes: float | None = None,
 ) -> Path:
-    """Train (or continue training) and return the path of the final model."""
+    """Train (or continue training) and return the path of the final model.
+
+    ``max_minutes`` caps the run's total training time (including earlier sessions of a resumed run): training
+    stops at the first env step past it and the run is finalised as if ``steps`` had been reached.
+    """
     import torch as th
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.finetune.callbacks import CheckpointCallback, CurriculumCallback, EvalCallback, ProgressCallback
+    from demo_rl.finetune.callbacks import (
+        CheckpointCallback,
+        CurriculumCallback,
+        EvalCallback,
+        ProgressCallback,
+        WallClockCallback,
+    )
     from demo_rl.finetune.vec import make_env_fns
 
     run_dir = Path(out)
@@ -286,6 +297,10 @@ def finetune(
         from demo_rl.finetune.gail_reward import GAILRewardCallback
 
         cbs.append(GAILRewardCallback(gail_wrapper, cfg.gail_reward))
+    clock = None
+    if max_minutes is not None:
+        clock = WallClockCallback(60.0 * max_minutes, wall_offset)
+        cbs.append(clock)
     callbacks = CallbackList(cbs)
     remaining = cfg.steps - model.num_timesteps
     if remaining > 0:
@@ -296,6 +311,8 @@ def finetune(
             tb_log_name="ppo",
             progress_bar=False,
         )
+    if clock is not None and clock.stopped:
+        echo(f"stopped at the {max_minutes:g}-minute limit after {model.num_timesteps} steps")
     save_checkpoint()
     final = run_dir / "model.zip"
     model.save(final)

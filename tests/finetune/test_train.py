@@ -67,6 +67,19 @@ def test_resume_restores_lesson_and_step_count(tmp_path: Path) -> None:
     assert rows[-1]["lesson_name"] == "b"
 
 
+def test_time_limit_stops_and_finalises_a_resumable_run(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    msgs: list[str] = []
+    finetune(_cfg(steps=10**7), _cur(), out, progress_bar=False, echo=msgs.append, max_minutes=0.0)
+    assert any("stopped at the 0-minute limit" in m for m in msgs)
+    assert (out / "model.zip").exists()
+    (stopped,) = [int(p.stem.split("_")[1]) for p in (out / "checkpoints").glob("step_*.json")]
+    assert 0 < stopped < 10**7  # it stopped long before --steps
+    (out / "model.zip").unlink()
+    finetune(_cfg(steps=stopped + 256), _cur(), out, resume=True, progress_bar=False, echo=msgs.append)
+    assert (out / "checkpoints" / f"step_{stopped + 256}.json").exists() and (out / "model.zip").exists()
+
+
 def test_resume_without_checkpoint_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="nothing to resume"):
         finetune(_cfg(), _cur(), tmp_path / "none", resume=True, progress_bar=False, echo=lambda s: None)
