@@ -4,7 +4,9 @@ Both train PPO from scratch on the same env (random car maps at a fixed difficul
 number of env steps; the measurement alternates between them so that load on the machine hits both alike.
 Optionally (``learning_steps``) both then train longer from scratch, once per seed (``learning_seeds``), and are
 evaluated on the same held-out random maps, to show whether the faster configuration learns as much per env step
-(single seeds differ a lot: 0 % and 67 % after 200k steps happen with one configuration).
+(single seeds differ a lot: 0 % and 67 % after 200k steps happen with one configuration). demo-rl's default
+configuration trains with the fine-tuning default ``progress_reward`` (reward shaping); SB3's defaults train on the
+paper's reward, and once more with the same shaping ("sb3-default+shaping") to separate the two effects.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.policy import PPOConfig
 
 EVAL_SEED_OFFSET = 10_000_000
@@ -27,10 +30,12 @@ def _make(config: str, vehicle: str, difficulty: float, seed: int) -> Any:
     from demo_rl.policy import make_ppo
 
     cls = env_class(vehicle)
-    n_envs = 1 if config == "sb3-default" else PPOConfig().n_envs
-    venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty) for _ in range(n_envs)])
+    sb3 = config.startswith("sb3-default")
+    n_envs = 1 if sb3 else PPOConfig().n_envs
+    shaping = 0.0 if config == "sb3-default" else FinetuneConfig().progress_reward
+    venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty, progress_reward=shaping) for _ in range(n_envs)])
     venv.seed(seed)
-    if config == "sb3-default":
+    if sb3:
         return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
     return make_ppo(PPOConfig(), venv, seed)
 
@@ -102,9 +107,11 @@ def run_train_benchmark(
     echo(f"  ratio: {ratio:.2f}×")
     result: dict[str, Any] = {"steps_per_s": best, "all": fps, "ratio": ratio}
     if learning_steps > 0:
-        succ: dict[str, dict[str, Any]] = {name: {"success": [], "wall_s": []} for name in models}
+        names = [*models, "sb3-default+shaping"]
+        succ: dict[str, dict[str, Any]] = {name: {"success": [], "wall_s": []} for name in names}
+        threads["sb3-default+shaping"] = default_threads
         for k in range(learning_seeds):
-            for name in models:
+            for name in names:
                 m = _make(name, vehicle, difficulty, seed + k)
                 succ[name]["wall_s"].append(_learn(m, learning_steps, threads[name]))
                 succ[name]["success"].append(evaluate_success(m, vehicle, difficulty, eval_episodes, seed + k))
@@ -116,7 +123,7 @@ def run_train_benchmark(
         )
         for name, v in succ.items():
             each = ", ".join(f"{x:.2f}" for x in v["success"])
-            echo(f"  {name:12s} mean {v['mean_success']:.2f}  ({each}); {sum(v['wall_s']):.0f} s of training")
+            echo(f"  {name:20s} mean {v['mean_success']:.2f}  ({each}); {sum(v['wall_s']):.0f} s of training")
         result["learning"] = succ
 
     return result

@@ -4,10 +4,11 @@ from demo_rl.bench.train_speed import run_train_benchmark
 def test_train_benchmark_measures_both_configurations_and_their_learning() -> None:
     lines: list[str] = []
     r = run_train_benchmark(
-        steps=2048, repeats=1, difficulty=0.0, learning_steps=2048, learning_seeds=2, eval_episodes=1, echo=lines.append
+        steps=2048, repeats=1, difficulty=0.0, learning_steps=2048, learning_seeds=1, eval_episodes=1, echo=lines.append
     )
     assert set(r["steps_per_s"]) == {"sb3-default", "demo-rl"} and min(r["steps_per_s"].values()) > 0
     assert r["ratio"] == r["steps_per_s"]["demo-rl"] / r["steps_per_s"]["sb3-default"]
+    assert set(r["learning"]) == {"sb3-default", "demo-rl", "sb3-default+shaping"}
     for v in r["learning"].values():
-        assert len(v["success"]) == 2 and len(v["wall_s"]) == 2 and 0.0 <= v["mean_success"] <= 1.0
-    assert any(line.startswith("  ratio:") for line in lines) and any("seeds 0..1" in line for line in lines)
+        assert len(v["success"]) == 1 and len(v["wall_s"]) == 1 and 0.0 <= v["mean_success"] <= 1.0
+    assert any(line.startswith("  ratio:") for line in lines) and any("seeds 0..0" in line for line in lines)
