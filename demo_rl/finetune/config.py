@@ -76,8 +76,9 @@ class FinetuneConfig:
     progress_reward: float = 0.3
     """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
     on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of
-    3 seeds (0 % held-out success after 200k steps at difficulty 0.1; with 0.3: 43 % and 90 %), and BC-seeded
-    fine-tuning could unlearn driving to avoid the crash penalty. Evaluation never depends on the reward."""
+    3 seeds (held-out success after 200k steps at difficulty 0.1, seeds 0–2: 67 %, 0 %, 0 %; with 0.1: 80 %, 33 %,
+    0 %; with 0.3: 33 %, 43 %, 90 %), and BC-seeded fine-tuning could unlearn driving to avoid the crash penalty.
+    Evaluation never depends on the reward."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
     eval_episodes: int = 10

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -79,7 +80,9 @@ def train_bc(
 
         bar = tqdm(total=cfg.epochs, desc="BC epochs", unit="epoch", dynamic_ncols=True)
     for epoch in range(1, cfg.epochs + 1):
-        trainer.train(n_epochs=1, progress_bar=False, log_interval=10**9)
+        with warnings.catch_warnings():  # imitation 1.0.1 logs its loss tensors with float(tensor)
+            warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True to a scalar")
+            trainer.train(n_epochs=1, progress_bar=False, log_interval=10**9)
         row: dict[str, Any] = {
             "epoch": epoch,
             "train": evaluate_clone(policy, tr_obs, tr_acts),
