@@ -115,7 +115,9 @@ def _resumed_config(
     if not path.exists():
         return cfg, curriculum, init
     saved = json.loads(path.read_text())
-    started = from_dict(FinetuneConfig, saved["finetune"], where=str(path))
+    raw = dict(saved["finetune"])
+    raw.setdefault("progress_reward", 0.0)  # runs from before the field trained on the paper's reward
+    started = from_dict(FinetuneConfig, raw, where=str(path))
     cur = from_dict(Curriculum, saved["curriculum"], where=f"{path} (curriculum)")
     return dataclasses.replace(started, steps=cfg.steps), cur, init if init is not None else saved.get("init")
 
