@@ -38,3 +38,7 @@ class ModelError(DemoRLError):
 
 class RecordError(DemoRLError):
     """The recording server could not start or run (e.g. port in use)."""
+
+
+class CellError(DemoRLError):
+    """One or more cells of an ablation failed (the others finished and are kept)."""

@@ -69,7 +69,7 @@ def ablate(
         f"{len(all_cells)} cells ({len(arms)} arms × {len(pipe.seeds)} seeds), {len(todo)} to run, "
         f"backend {backend}, {workers} worker(s)"
     )
-    run_cells(pipeline_path, pipe, todo, backend=backend, workers=workers, address=address, echo=echo)
+    run_cells(pipe, todo, backend=backend, workers=workers, address=address, echo=echo)
     report = write_report(root)
     echo(f"wrote {report}")
     return report

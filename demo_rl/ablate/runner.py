@@ -12,21 +12,34 @@ from pathlib import Path
 from typing import Any
 
 from demo_rl.ablate.cell import Cell, run_cell
-from demo_rl.ablate.spec import Pipeline, load_pipeline
-from demo_rl.errors import ConfigError
+from demo_rl.ablate.spec import Pipeline
+from demo_rl.errors import CellError, ConfigError
 
 
-def _run_one(pipeline_path: str, cell_dir: str, arm_name: str, seed: int) -> dict[str, Any]:
-    """Top-level (picklable) entry point of a worker: reload the pipeline and run one cell."""
+def _run_one(pipe: Pipeline, cell_dir: str, arm_name: str, seed: int) -> dict[str, Any]:
+    """Top-level (picklable) entry point of a worker: run one cell of ``pipe``.
+
+    The worker gets the pipeline as loaded when the ablation started (not its file): editing the file during a
+    run cannot change the cells still to run, and Ray workers on other machines need no copy of it. A failing
+    cell returns an ``error`` entry instead of stopping the other cells.
+    """
     from demo_rl.ablate.spec import expand_arms
 
-    pipe = load_pipeline(pipeline_path)
     arm = next(a for a in expand_arms(pipe) if a.name == arm_name)
-    return run_cell(pipe, Cell(arm, seed, Path(cell_dir)), echo=lambda s: None)
+    try:
+        return run_cell(pipe, Cell(arm, seed, Path(cell_dir)), echo=lambda s: None)
+    except Exception as exc:  # reported per cell; the ablation goes on and fails at the end
+        return {"arm": arm_name, "seed": seed, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def _report(res: dict[str, Any], echo: Callable[[str], None]) -> None:
+    if "error" in res:
+        echo(f"FAILED {res['arm']}/seed_{res['seed']}: {res['error']}")
+    else:
+        echo(f"finished {res['arm']}/seed_{res['seed']}: held-out success {res['random_success_rate']:.2f}")
 
 
 def run_cells(
-    pipeline_path: str | Path,
     pipe: Pipeline,
     todo: list[Cell],
     *,
@@ -35,18 +48,21 @@ def run_cells(
     address: str | None = None,
     echo: Callable[[str], None] = print,
 ) -> list[dict[str, Any]]:
-    """Run ``todo`` with the chosen backend; returns the cell summaries in completion order."""
-    path = str(Path(pipeline_path).resolve())
-    args = [(path, str(c.dir.resolve()), c.arm.name, c.seed) for c in todo]
+    """Run ``todo`` with the chosen backend; returns the cell summaries in completion order.
+
+    Raises:
+        CellError: after all cells ran, if any failed (the others' results are on disk).
+    """
+    args = [(pipe, str(c.dir.resolve()), c.arm.name, c.seed) for c in todo]
     results: list[dict[str, Any]] = []
     if not todo:
         return results
     if backend == "local" and workers <= 1:
-        for c in todo:
-            echo(f"running {c.key}")
-            results.append(run_cell(pipe, c, echo=lambda s: None))
-            echo(f"finished {c.key}: held-out success {results[-1]['random_success_rate']:.2f}")
-        return results
+        for a in args:
+            echo(f"running {a[2]}/seed_{a[3]}")
+            results.append(_run_one(*a))
+            _report(results[-1], echo)
+        return _check(results)
     if backend == "local":
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -54,10 +70,9 @@ def run_cells(
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(_run_one, *a): a for a in args}
             for fut in as_completed(futures):
-                res = fut.result()
-                results.append(res)
-                echo(f"finished {res['arm']}/seed_{res['seed']}: held-out success {res['random_success_rate']:.2f}")
-        return results
+                results.append(fut.result())
+                _report(results[-1], echo)
+        return _check(results)
     if backend == "ray":
         try:
             import ray
@@ -76,11 +91,17 @@ def run_cells(
             pending = list(refs)
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                res = ray.get(ready[0])
-                results.append(res)
-                echo(f"finished {res['arm']}/seed_{res['seed']}: held-out success {res['random_success_rate']:.2f}")
+                results.append(ray.get(ready[0]))
+                _report(results[-1], echo)
         finally:
             if started:
                 ray.shutdown()
-        return results
+        return _check(results)
     raise ConfigError(f"--backend must be local or ray, got {backend!r}")
+
+
+def _check(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    failed = [f"{r['arm']}/seed_{r['seed']}" for r in results if "error" in r]
+    if failed:
+        raise CellError(f"{len(failed)} of {len(results)} cells failed ({', '.join(failed)}); rerun to retry them")
+    return results

@@ -119,3 +119,33 @@ def test_ray_backend_runs_a_cell(pipeline: Path, tmp_path: Path) -> None:
     )
     report = ablate(one, tmp_path / "ray_runs", backend="ray", workers=1, echo=lambda s: None)
     assert report is not None and (tmp_path / "ray_runs" / "ppo" / "seed_0" / "cell.json").exists()
+
+
+def test_a_failing_cell_does_not_stop_the_others(pipeline: Path, tmp_path: Path) -> None:
+    from demo_rl.ablate.pipeline import ablate
+    from demo_rl.errors import CellError
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        pipeline.read_text().replace(
+            "  - {name: bc-ppo, pretrain: {method: bc}}\n",
+            "  - {name: bad, finetune: {regulariser: {kind: kl}}}\n",  # KL needs a pretrained policy: fails at run time
+        )
+    )
+    msgs: list[str] = []
+    with pytest.raises(CellError, match=r"2 of 4 cells failed \(bad/seed_0, bad/seed_1\)"):
+        ablate(bad, tmp_path / "runs", echo=msgs.append)
+    assert any(m.startswith("FAILED bad/seed_0: ConfigError: regulariser.kind = kl") for m in msgs)
+    assert all((tmp_path / "runs" / "ppo" / f"seed_{s}" / "cell.json").exists() for s in (0, 1))
+
+
+def test_pool_workers_get_the_pipeline_not_its_file(pipeline: Path, tmp_path: Path) -> None:
+    """Editing or deleting the pipeline file during a run cannot change the cells still to run."""
+    from demo_rl.ablate.cell import cells
+    from demo_rl.ablate.runner import run_cells
+
+    pipe = load_pipeline(pipeline)
+    todo = [c for c in cells(pipe, expand_arms(pipe), tmp_path / "runs") if c.arm.name == "ppo"]
+    pipeline.unlink()
+    results = run_cells(pipe, todo, workers=2, echo=lambda s: None)
+    assert sorted(r["seed"] for r in results) == [0, 1] and all("error" not in r for r in results)
