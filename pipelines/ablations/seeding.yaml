@@ -12,6 +12,7 @@ curriculum: pipelines/curricula/car.yaml
 demos: [demos/car_heuristic_keys.h5]
 finetune:
   checkpoint_every: 100000
+  progress_reward: 0.0   # the paper's reward, as in the committed result (pipelines/results/seeding, commit cde73d1)
 pretrain:
   bc: {epochs: 30, patience: 5}
   gail: {total_timesteps: 100000, reward: mixed, strength: 0.1, difficulty: 0.3}
