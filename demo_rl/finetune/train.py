@@ -103,6 +103,11 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     model.policy.load_state_dict(theirs)
 
 
+def latest_steps(latest: tuple[Path, Path]) -> int:
+    """The step count of a checkpoint pair from :func:`_latest_checkpoint`."""
+    return int(latest[0].stem.split("_")[1])
+
+
 def _resumed_config(
     run_dir: Path, cfg: FinetuneConfig, curriculum: Curriculum, init: str | Path | None
 ) -> tuple[FinetuneConfig, Curriculum, str | Path | None]:
@@ -180,10 +185,6 @@ def finetune(
     from demo_rl.finetune.vec import make_env_fns
 
     run_dir = Path(out)
-    if cfg.regulariser.kind == "bc" and demos is None:
-        raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
-    if cfg.regulariser.kind != "none" and init is None and cfg.regulariser.kind == "kl":
-        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
     latest = _latest_checkpoint(run_dir) if resume else None
     if resume and latest is None:
         raise ConfigError(f"{run_dir}: nothing to resume (no checkpoints/step_*.zip with its .json)")
@@ -191,6 +192,10 @@ def finetune(
         raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
     if latest is not None:
         cfg, curriculum, init = _resumed_config(run_dir, cfg, curriculum, init)
+    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > (latest_steps(latest) if latest else 0):
+        raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
+    if cfg.regulariser.kind == "kl" and init is None:
+        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
     init_path = resolve_init(init) if init is not None else None
     th.set_num_threads(cfg.ppo.torch_threads)
 
