@@ -47,7 +47,7 @@ def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
     ck = run_dir / "checkpoints"
     if not ck.is_dir():
         return None
-    steps = sorted(int(p.stem.split("_")[1]) for p in ck.glob("step_*.zip") if (ck / f"{p.stem}.json").exists())
+    steps = sorted(_checkpoint_step(p) for p in ck.glob("step_*.zip") if (ck / f"{p.stem}.json").exists())
     if not steps:
         return None
     return ck / f"step_{steps[-1]}.zip", ck / f"step_{steps[-1]}.json"
@@ -103,9 +103,9 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     model.policy.load_state_dict(theirs)
 
 
-def latest_steps(latest: tuple[Path, Path]) -> int:
-    """The step count of a checkpoint pair from :func:`_latest_checkpoint`."""
-    return int(latest[0].stem.split("_")[1])
+def _checkpoint_step(path: Path) -> int:
+    """The env step count in a checkpoint's name (``step_<N>.zip`` / ``.json``)."""
+    return int(path.stem.split("_")[1])
 
 
 def _resumed_config(
@@ -192,7 +192,7 @@ def finetune(
         raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
     if latest is not None:
         cfg, curriculum, init = _resumed_config(run_dir, cfg, curriculum, init)
-    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > (latest_steps(latest) if latest else 0):
+    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > (_checkpoint_step(latest[0]) if latest else 0):
         raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
     if cfg.regulariser.kind == "kl" and init is None:
         raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
