@@ -19,7 +19,8 @@ BASE = dict(n_envs=16, n_steps=256, batch_size=1024, n_epochs=5, log_std_init=-0
 """The defaults before the sweep (6× SB3's throughput, but little learning)."""
 
 CONFIGS: dict[str, tuple[dict[str, Any], float]] = {
-    # name: (PPOConfig fields over BASE, env progress_reward)
+    # name: (PPOConfig fields over BASE, env progress_reward); names ending in "stall" also get the fine-tuning
+    # envs' stall limit (FinetuneConfig.stall_timeout_s / stall_penalty)
     "old-defaults": ({}, 0.0),
     "e16s128b256x10": (dict(n_steps=128, batch_size=256, n_epochs=10), 0.0),
     "e16s128b512x10lr6": (dict(n_steps=128, batch_size=512, n_epochs=10, learning_rate=6e-4), 0.0),
@@ -34,6 +35,9 @@ CONFIGS: dict[str, tuple[dict[str, Any], float]] = {
     "b64pr": (dict(n_steps=128, batch_size=64, n_epochs=10, log_std_init=0.0), 0.1),
     "pr01": (dict(n_steps=128, batch_size=128, n_epochs=10, log_std_init=0.0), 0.1),
     "pr03": (dict(n_steps=128, batch_size=128, n_epochs=10, log_std_init=0.0), 0.3),
+    "pr03stall": (dict(n_steps=128, batch_size=128, n_epochs=10, log_std_init=0.0), 0.3),
+    "b256pr03stall": (dict(n_steps=128, batch_size=256, n_epochs=10, log_std_init=0.0), 0.3),
+    "b256x6pr03stall": (dict(n_steps=128, batch_size=256, n_epochs=6, log_std_init=0.0), 0.3),
 }
 """``sb3`` (not listed) is SB3's PPO with its defaults on one env and the paper's reward."""
 
@@ -45,6 +49,7 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from demo_rl.bench.train_speed import evaluate_success
+    from demo_rl.finetune.config import FinetuneConfig
     from demo_rl.finetune.vec import env_class
     from demo_rl.policy import PPOConfig, make_ppo
 
@@ -57,7 +62,11 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
     else:
         fields, shaping = CONFIGS[name]
         cfg = replace(PPOConfig(), **{**BASE, **fields})
-        venv = DummyVecEnv([lambda: cls(map=None, difficulty=0.1, progress_reward=shaping) for _ in range(cfg.n_envs)])
+        opts: dict[str, Any] = {"progress_reward": shaping}
+        if name.endswith("stall"):
+            ft = FinetuneConfig()
+            opts.update(stall_timeout_s=ft.stall_timeout_s, stall_penalty=ft.stall_penalty)
+        venv = DummyVecEnv([lambda: cls(map=None, difficulty=0.1, **opts) for _ in range(cfg.n_envs)])
         venv.seed(seed)
         model = make_ppo(cfg, venv, seed)
     t0 = time.perf_counter()

@@ -5,8 +5,9 @@ number of env steps; the measurement alternates between them so that load on the
 Optionally (``learning_steps``) both then train longer from scratch, once per seed (``learning_seeds``), and are
 evaluated on the same held-out random maps, to show whether the faster configuration learns as much per env step
 (single seeds differ a lot: 0 % and 67 % after 200k steps happen with one configuration). demo-rl's default
-configuration trains with the fine-tuning default ``progress_reward`` (reward shaping); SB3's defaults train on the
-paper's reward, and once more with the same shaping ("sb3-default+shaping") to separate the two effects.
+configuration trains with the fine-tuning envs' options (``progress_reward`` shaping and the ``stall_timeout_s`` limit);
+SB3's defaults train on the paper's task, and once more with the same options ("sb3-default+shaping") to separate
+the two effects.
 """
 
 from __future__ import annotations
@@ -23,21 +24,30 @@ EVAL_SEED_OFFSET = 10_000_000
 
 
 def _make(config: str, vehicle: str, difficulty: float, seed: int) -> Any:
+    import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.finetune.ppo import DemoPPO
+    from demo_rl.finetune.vec import LeanDummyVecEnv, env_class
     from demo_rl.policy import make_ppo
 
     cls = env_class(vehicle)
-    sb3 = config.startswith("sb3-default")
-    n_envs = 1 if sb3 else PPOConfig().n_envs
-    shaping = 0.0 if config == "sb3-default" else FinetuneConfig().progress_reward
-    venv = DummyVecEnv([lambda: cls(map=None, difficulty=difficulty, progress_reward=shaping) for _ in range(n_envs)])
-    venv.seed(seed)
-    if sb3:
+    # the paper's task for SB3's defaults; the fine-tuning envs' shaping and stall limit for the others
+    options: dict[str, Any] = {} if config == "sb3-default" else FinetuneConfig().train_env_options()
+
+    def make() -> gym.Env:
+        return cls(map=None, difficulty=difficulty, **options)
+
+    fns: list[Callable[[], gym.Env]] = [make] * PPOConfig().n_envs
+    if config.startswith("sb3-default"):
+        venv = DummyVecEnv(fns[:1])
+        venv.seed(seed)
         return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
-    return make_ppo(PPOConfig(), venv, seed)
+    # what `demo-rl finetune` builds from scratch: its vec env, its PPO class, the default PPOConfig
+    lean = LeanDummyVecEnv(fns)
+    lean.seed(seed)
+    return make_ppo(PPOConfig(), lean, seed, algo=DemoPPO)
 
 
 def _learn(model: Any, steps: int, threads: int) -> float:

@@ -49,6 +49,12 @@ class MazeEnvConfig:
     in a step; negative when it grew. Potential-based shaping (Ng et al., 1999): over an episode it sums to
     ``progress_reward × (path length at the start − at the end)``, so it cannot pay for loops. 0: the paper's
     reward."""
+    stall_timeout_s: float = 0.0
+    """End the episode (``terminated``, ``info["stalled"]``) once this many simulated seconds pass without a
+    checkpoint being passed; 0: never (the paper's task). A training device: a policy that stands still or
+    pushes against a wall ends its episode instead of filling the rollout with 3000 idle steps."""
+    stall_penalty: float = 0.0
+    """Reward lost when the episode ends for stalling (so that standing still is worse than trying)."""
     time_limit_s: float = TIME_LIMIT_S
     """Truncation time (simulated seconds)."""
     unexpected_obstacles: int = 0
@@ -63,6 +69,9 @@ class MazeEnvConfig:
             raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
         if self.n_checkpoints < 1:
             raise ConfigError(f"n_checkpoints must be at least 1, got {self.n_checkpoints}")
+        for name in ("stall_timeout_s", "stall_penalty"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} must be ≥ 0, got {getattr(self, name)}")
         for name in ("checkpoint_spacing", "checkpoint_radius", "time_limit_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")

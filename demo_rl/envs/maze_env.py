@@ -203,6 +203,11 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._crashes = 0
         self._path_length = 0.0
         self._success = False
+        self._stalled = False
+        self._progress_step = 0
+        self._stall_steps = (
+            max(1, round(self.config.stall_timeout_s / self.control_dt)) if self.config.stall_timeout_s else 0
+        )
         px, py = self.world_body.position
         self._pos = (px, py)
         self._goal = (float(m.goal[0]), float(m.goal[1]))
@@ -291,6 +296,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         reward = -self.config.time_penalty * self.control_dt - self.collision_penalty * new_crashes
         passed = self._advance_checkpoints(prev, pos)
         reward += passed
+        if passed:
+            self._progress_step = self._steps
         terminated = False
         gx, gy = self._goal
         if (px - gx) ** 2 + (py - gy) ** 2 <= self._goal_r2:
@@ -302,6 +309,10 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             remaining = 0.0 if terminated else self._remaining_path(pos)
             reward += self.config.progress_reward * (self._remaining - remaining)
             self._remaining = remaining
+        if self._stall_steps and not terminated and self._steps - self._progress_step >= self._stall_steps:
+            reward -= self.config.stall_penalty
+            self._stalled = True
+            terminated = True
         truncated = (not terminated) and self.sim_time >= self.config.time_limit_s - 1e-9
         obs = self._observe()
         return obs, float(reward), terminated, truncated, self._info()
@@ -400,6 +411,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             "collisions": int(self._crashes),
             "success": bool(self._success),
             "is_success": bool(self._success),
+            "stalled": bool(self._stalled),
             "path_length_m": float(self._path_length),
             "map": self.maze_map.name if self.maze_map else "",
         }
@@ -467,7 +479,8 @@ class CarMazeEnv(MazeEnv):
     for every checkpoint skipped before it; the last checkpoint is the goal, passed only by reaching the goal
     radius, which pays the remaining ones; -0.1 per simulated second (-0.005 per step); -3 per crash (a crash is
     the car starting to touch a wall or obstacle). With ``progress_reward`` k > 0, also k per metre by which the
-    remaining planned path got shorter (potential-based shaping; off by default, the paper's reward).
+    remaining planned path got shorter (potential-based shaping; off by default, the paper's reward). With
+    ``stall_timeout_s`` > 0, -``stall_penalty`` when the episode ends for stalling.
 
     ## Starting State
     At the map's start pose, at rest. Random maps start facing the path when easy and in a random direction when
@@ -475,19 +488,22 @@ class CarMazeEnv(MazeEnv):
 
     ## Episode End
     Terminated when the car's centre is within the goal radius (2.5 m by default). Truncated at 150 s of
-    simulated time (3000 steps), the competition's "did not finish" time.
+    simulated time (3000 steps), the competition's "did not finish" time. With ``stall_timeout_s`` > 0 (off by
+    default; fine-tuning turns it on), also terminated, with ``info["stalled"]``, after that many seconds without
+    passing a checkpoint.
 
     ## Arguments
     ``gymnasium.make("demo_rl/CarMaze-v0", map=None, difficulty=0.5, render_mode=None, **config)`` where the
     keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
-    ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``time_limit_s``, ``unexpected_obstacles``,
+    ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``stall_timeout_s``, ``stall_penalty``,
+    ``time_limit_s``, ``unexpected_obstacles``,
     ``lidar``, ``generator``. ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})``
     changes the task.
 
     ## Info
     ``time_s``, ``checkpoints_passed``, ``checkpoints_total``, ``collisions``, ``success`` (also as SB3's
-    ``is_success``), ``path_length_m`` (distance driven), ``map``.
+    ``is_success``), ``stalled``, ``path_length_m`` (distance driven), ``map``.
 
     ## Version History
     * v0: initial version.
@@ -540,7 +556,8 @@ class DroneMazeEnv(MazeEnv):
     At the map's start position, at rest, full acceleration.
 
     ## Episode End
-    As for the car: goal reached (terminated) or 150 s (truncated).
+    As for the car: goal reached (terminated), stalled if ``stall_timeout_s`` is set (terminated) or 150 s
+    (truncated).
 
     ## Arguments
     As for ``CarMaze-v0``.

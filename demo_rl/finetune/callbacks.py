@@ -23,6 +23,7 @@ PROGRESS_FIELDS = (
     "episode_return",
     "episode_time_s",
     "episode_collisions",
+    "stall_rate",
     "fps",
     "wall_s",
 )
@@ -42,6 +43,7 @@ class CurriculumCallback(BaseCallback):
         self.returns: deque[float] = deque(maxlen=window)
         self.times: deque[float] = deque(maxlen=window)
         self.collisions: deque[float] = deque(maxlen=window)
+        self.stalls: deque[float] = deque(maxlen=window)
         self.echo = echo
 
     def _on_step(self) -> bool:
@@ -56,6 +58,7 @@ class CurriculumCallback(BaseCallback):
             self.returns.append(ret)
             self.times.append(float(info.get("time_s", 0.0)))
             self.collisions.append(float(info.get("collisions", 0)))
+            self.stalls.append(float(info.get("stalled", False)))
             change = self.tracker.record(
                 success=success, episode_return=ret, lesson_index=int(info.get("lesson", 0)), step=self.num_timesteps
             )
@@ -74,10 +77,11 @@ class CurriculumCallback(BaseCallback):
                     self.returns.clear()
                     self.times.clear()
                     self.collisions.clear()
+                    self.stalls.clear()
         return True
 
     def summary(self) -> dict[str, float]:
-        """Mean success, return, time and collisions over the recent episodes."""
+        """Mean success, return, time, collisions and stalls over the recent episodes."""
 
         def mean(d: deque[float]) -> float:
             return float(np.mean(d)) if d else float("nan")
@@ -87,6 +91,7 @@ class CurriculumCallback(BaseCallback):
             "episode_return": mean(self.returns),
             "episode_time_s": mean(self.times),
             "episode_collisions": mean(self.collisions),
+            "stall_rate": mean(self.stalls),
         }
 
 
@@ -138,15 +143,18 @@ class ProgressCallback(BaseCallback):
             "wall_s": self.wall_offset + now - self.t0,
         }
         self.last_steps, self.last_t = self.num_timesteps, now
-        write_header = not (self.run_dir / "progress.csv").exists()
-        with open(self.run_dir / "progress.csv", "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
+        path = self.run_dir / "progress.csv"
+        write_header = not path.exists()
+        # A resumed run keeps its file's columns (runs from before a column was added lack it; the JSONL has all).
+        fields = PROGRESS_FIELDS if write_header else _csv_header(path) or PROGRESS_FIELDS
+        with open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             if write_header:
                 w.writeheader()
             w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})
         with open(self.run_dir / "progress.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
-        for k in ("success_rate", "episode_return", "episode_time_s"):
+        for k in ("success_rate", "episode_return", "episode_time_s", "stall_rate"):
             v = float(row[k])  # type: ignore[arg-type]
             if np.isfinite(v):
                 self.logger.record(f"demo_rl/{k}", v)
@@ -157,6 +165,11 @@ class ProgressCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def _csv_header(path: Path) -> tuple[str, ...]:
+    with open(path, newline="") as f:
+        return tuple(next(csv.reader(f), ()))
 
 
 class CheckpointCallback(BaseCallback):

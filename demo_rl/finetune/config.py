@@ -79,6 +79,13 @@ class FinetuneConfig:
     3 seeds (held-out success after 200k steps at difficulty 0.1, seeds 0–2: 67 %, 0 %, 0 %; with 0.1: 80 %, 33 %,
     0 %; with 0.3: 33 %, 43 %, 90 %), and BC-seeded fine-tuning could unlearn driving to avoid the crash penalty.
     Evaluation never depends on the reward."""
+    stall_timeout_s: float = 8.0
+    """The training envs' ``stall_timeout_s``: an episode with no checkpoint passed for this many simulated
+    seconds ends (0: never, the paper's task). Trained agents otherwise settled into standing still against a
+    wall (deterministic throttle 0): with γ = 0.99 the time penalty of waiting out 150 s is invisible, a crash
+    while backing out is not. Evaluation never stops for stalling."""
+    stall_penalty: float = 5.0
+    """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
     eval_episodes: int = 10
@@ -89,3 +96,12 @@ class FinetuneConfig:
     """Time limit of the evaluation episodes (simulated s)."""
     eval_seed: int = 20_000_000
     """First seed of the held-out maps (far from the training seeds, so never a training map)."""
+
+    def train_env_options(self) -> dict[str, float | bool]:
+        """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""
+        return {
+            "lidar": self.lidar,
+            "progress_reward": self.progress_reward,
+            "stall_timeout_s": self.stall_timeout_s,
+            "stall_penalty": self.stall_penalty,
+        }

@@ -121,7 +121,9 @@ def _resumed_config(
         return cfg, curriculum, init
     saved = json.loads(path.read_text())
     raw = dict(saved["finetune"])
-    raw.setdefault("progress_reward", 0.0)  # runs from before the field trained on the paper's reward
+    # runs from before these fields trained on the paper's reward and task
+    for key in ("progress_reward", "stall_timeout_s", "stall_penalty"):
+        raw.setdefault(key, 0.0)
     started = from_dict(FinetuneConfig, raw, where=str(path))
     cur = from_dict(Curriculum, saved["curriculum"], where=f"{path} (curriculum)")
     return dataclasses.replace(started, steps=cfg.steps), cur, init if init is not None else saved.get("init")
@@ -173,7 +175,6 @@ def finetune(
     """
     import torch as th
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from demo_rl.finetune.callbacks import (
         CheckpointCallback,
@@ -182,7 +183,7 @@ def finetune(
         ProgressCallback,
         WallClockCallback,
     )
-    from demo_rl.finetune.vec import make_env_fns
+    from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
 
     run_dir = Path(out)
     latest = _latest_checkpoint(run_dir) if resume else None
@@ -200,10 +201,8 @@ def finetune(
     th.set_num_threads(cfg.ppo.torch_threads)
 
     tracker = CurriculumTracker(curriculum)
-    fns = make_env_fns(
-        cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, {"lidar": cfg.lidar, "progress_reward": cfg.progress_reward}
-    )
-    venv = DummyVecEnv(fns)
+    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, cfg.train_env_options())
+    venv = LeanDummyVecEnv(fns)
     wrappers = list(venv.envs)
     train_env: Any = venv
     gail_wrapper = None

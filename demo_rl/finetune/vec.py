@@ -7,6 +7,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv, MazeEnv
 from demo_rl.finetune.curriculum import CurriculumTracker
@@ -44,6 +46,28 @@ class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         if te or tr:
             info["episode_return"] = self._return
         return obs, float(r), te, tr, info
+
+
+class LeanDummyVecEnv(DummyVecEnv):
+    """SB3's DummyVecEnv without the deep copy of every step's infos.
+
+    ``DummyVecEnv.step_wait`` returns ``deepcopy(self.buf_infos)`` because an env may hand out the same info dict
+    twice; the maze envs build a fresh dict at every step and reset, so a shallow list is the same data. The deep
+    copy was 8 % of a profiled training run (16 envs, 20k steps). Everything else is ``DummyVecEnv``'s: SB3's
+    ``TimeLimit.truncated`` and ``terminal_observation`` keys, automatic reset, the observation buffers.
+    """
+
+    def step_wait(self) -> VecEnvStepReturn:
+        for i in range(self.num_envs):
+            obs, self.buf_rews[i], terminated, truncated, info = self.envs[i].step(self.actions[i])
+            self.buf_dones[i] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            if self.buf_dones[i]:
+                info["terminal_observation"] = obs
+                obs, self.reset_infos[i] = self.envs[i].reset()
+            self.buf_infos[i] = info
+            self._save_obs(i, obs)
+        return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
 
 
 def env_class(vehicle: str) -> type[MazeEnv]:

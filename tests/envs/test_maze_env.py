@@ -314,3 +314,43 @@ def test_progress_reward_is_potential_based_shaping(cls: type) -> None:
         _, r0, *_ = ref.step(a)
         total += r1 - r0
     assert total == pytest.approx(0.5 * (p0 - circle._remaining_path(circle._pos)), abs=1e-6)
+
+
+@pytest.mark.parametrize("cls", [CarMazeEnv, DroneMazeEnv])
+def test_stalling_ends_the_episode_only_when_asked(cls: type) -> None:
+    """With ``stall_timeout_s`` an idle vehicle's episode ends (terminated, ``stalled``, minus the penalty) once that
+    long passes without a checkpoint; a driver that keeps passing checkpoints is never stopped; off by default."""
+    idle = cls(map="A", stall_timeout_s=2.0, stall_penalty=4.0)
+    ref = cls(map="A", time_limit_s=3.0)
+    idle.reset(seed=0)
+    ref.reset(seed=0)
+    t = 0
+    while t < 100:
+        t += 1
+        _, r, te, tr, info = idle.step(np.zeros(2))
+        _, r0, te0, tr0, info0 = ref.step(np.zeros(2))
+        if te:
+            break
+        assert not info["stalled"] and r == pytest.approx(r0)
+    assert t == 40 and te and not tr and info["stalled"] and not info["success"]
+    assert r == pytest.approx(r0 - 4.0)
+    # The reference (no stall limit) runs on until its time limit and never reports a stall.
+    for _ in range(100):
+        _, _, te0, tr0, info0 = ref.step(np.zeros(2))
+        if te0 or tr0:
+            break
+    assert tr0 and not te0 and not info0["stalled"]
+    # The heuristic driver passes a checkpoint at least every 3 s and finishes despite a 3 s limit.
+    from demo_rl.drivers import make_driver
+
+    env = cls(map="C", stall_timeout_s=3.0, stall_penalty=4.0)
+    obs, _ = env.reset(seed=0)
+    driver = make_driver("heuristic", cls.vehicle, env)
+    driver.reset(env)
+    for _ in range(3000):
+        obs, _, te, tr, info = env.step(driver.act(obs, env))
+        if te or tr:
+            break
+    assert info["success"] and not info["stalled"]
+    with pytest.raises(ConfigError, match="stall_penalty"):
+        cls(map="A", stall_penalty=-1.0)

@@ -148,3 +148,30 @@ def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
             progress_bar=False,
             echo=lambda s: None,
         )
+
+
+def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path: Path) -> None:
+    """The config's stall limit reaches the training envs (an untrained policy stalls, progress logs the rate); a run
+    whose config.json predates the stall and shaping fields resumes with them off, as it was trained."""
+    out = tmp_path / "run"
+    cfg = _cfg(steps=1024, stall_timeout_s=2.0, progress_reward=0.0)
+    finetune(cfg, _cur(), out, progress_bar=False, echo=lambda s: None)
+    rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
+    # Without the limit no episode of an untrained car ends within 1024 steps (150 s = 3000 steps each).
+    assert rows[-1]["episodes"] >= 10
+    assert 0.5 < rows[-1]["stall_rate"] <= 1.0
+    assert "stall_rate" in (out / "progress.csv").read_text().splitlines()[0].split(",")
+    saved = json.loads((out / "config.json").read_text())
+    for key in ("progress_reward", "stall_timeout_s", "stall_penalty"):
+        del saved["finetune"][key]
+    (out / "config.json").write_text(json.dumps(saved))
+    header = "steps,episodes,lesson,lesson_name,success_rate"  # an old run's columns
+    (out / "progress.csv").write_text(header + "\n")
+    from demo_rl.finetune.train import _resumed_config
+
+    resumed, _, _ = _resumed_config(out, FinetuneConfig(steps=2048), _cur(), None)
+    assert (resumed.progress_reward, resumed.stall_timeout_s, resumed.stall_penalty) == (0.0, 0.0, 0.0)
+    assert resumed.steps == 2048
+    finetune(_cfg(steps=1280), _cur(), out, resume=True, progress_bar=False, echo=lambda s: None)
+    lines = (out / "progress.csv").read_text().splitlines()
+    assert lines[0] == header and len(lines) > 1 and all(len(x.split(",")) == 5 for x in lines)
