@@ -18,9 +18,11 @@ class PPOConfig:
     """Environments stepped together in one process (DummyVecEnv)."""
     n_steps: int = 128
     """Steps per env per rollout (rollout size = n_envs × n_steps = 2048, SB3's default rollout)."""
-    batch_size: int = 128
-    """Minibatch size of the gradient steps (160 per rollout; 1024 × 5 epochs, 20 per rollout, was 6× faster
-    but learnt almost nothing in 200k steps)."""
+    batch_size: int = 256
+    """Minibatch size of the gradient steps (80 per rollout, SB3's defaults take 320 of 64). With the fine-tuning
+    envs' shaping and stall limit, batch 256 and 128 learnt alike (held-out success after 200k steps at
+    difficulty 0.1, seeds 0–2: 0.90/0.93/0.97 and 1.00/0.93/1.00) and 256 trained 1.3× faster; without the stall
+    limit both often learnt to stand still. 1024 × 5 epochs was 6× SB3's speed but learnt almost nothing."""
     n_epochs: int = 10
     """Passes over each rollout."""
     learning_rate: float = 3e-4
