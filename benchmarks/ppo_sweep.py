@@ -39,7 +39,8 @@ CONFIGS: dict[str, tuple[dict[str, Any], float]] = {
     "b256pr03stall": (dict(n_steps=128, batch_size=256, n_epochs=10, log_std_init=0.0), 0.3),
     "b256x6pr03stall": (dict(n_steps=128, batch_size=256, n_epochs=6, log_std_init=0.0), 0.3),
 }
-"""``sb3`` (not listed) is SB3's PPO with its defaults on one env and the paper's reward."""
+"""``sb3`` (not listed) is SB3's PPO with its defaults on one env and the paper's reward; ``sb3pr03stall`` the same
+on the fine-tuning envs (progress reward 0.3, stall limit)."""
 
 
 def run(job: tuple[str, int, int]) -> dict[str, Any]:
@@ -55,8 +56,10 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
 
     th.set_num_threads(1)
     cls = env_class("car")
-    if name == "sb3":
-        venv = DummyVecEnv([lambda: cls(map=None, difficulty=0.1)])
+    if name in ("sb3", "sb3pr03stall"):
+        ft = FinetuneConfig()
+        opts = {} if name == "sb3" else ft.train_env_options()
+        venv = DummyVecEnv([lambda: cls(map=None, difficulty=0.1, **opts)])
         venv.seed(seed)
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
     else:
@@ -85,7 +88,7 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("jobs", help="NAME:SEED,... (names: sb3, " + ", ".join(CONFIGS) + ")")
+    ap.add_argument("jobs", help="NAME:SEED,... (names: sb3, sb3pr03stall, " + ", ".join(CONFIGS) + ")")
     ap.add_argument("--steps", type=int, default=200_000)
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args()
