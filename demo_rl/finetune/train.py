@@ -193,7 +193,9 @@ def finetune(
         raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
     if latest is not None:
         cfg, curriculum, init = _resumed_config(run_dir, cfg, curriculum, init)
-    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > (_checkpoint_step(latest[0]) if latest else 0):
+    start = _checkpoint_step(latest[0]) if latest else 0
+    # The BC term needs the demos only while its weight is still above zero (it fades to 0 at fade_steps).
+    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > start and start < cfg.regulariser.fade_steps:
         raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
     if cfg.regulariser.kind == "kl" and init is None:
         raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")

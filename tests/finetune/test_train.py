@@ -148,6 +148,13 @@ def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
             progress_bar=False,
             echo=lambda s: None,
         )
+    # Once the term has faded to zero a resume needs no demos; before that it does.
+    faded = _cfg(steps=256, regulariser=RegulariserConfig(kind="bc", strength=1.0, fade_steps=128, batch_size=32))
+    finetune(faded, _cur(), tmp_path / "faded", demos=demos, progress_bar=False, echo=lambda s: None)
+    finetune(_cfg(steps=384), _cur(), tmp_path / "faded", resume=True, progress_bar=False, echo=lambda s: None)
+    assert json.loads((tmp_path / "faded" / "progress.jsonl").read_text().splitlines()[-1])["steps"] == 384
+    with pytest.raises(ConfigError, match="needs demonstrations"):
+        finetune(_cfg(steps=512), _cur(), tmp_path / "bc", resume=True, progress_bar=False, echo=lambda s: None)
 
 
 def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path: Path) -> None:
