@@ -57,18 +57,17 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
     th.set_num_threads(1)
     cls = env_class("car")
     if name in ("sb3", "sb3pr03stall"):
-        ft = FinetuneConfig()
-        opts = {} if name == "sb3" else ft.train_env_options()
+        opts = {} if name == "sb3" else FinetuneConfig().train_env_options()
         venv = DummyVecEnv([lambda: cls(map=None, difficulty=0.1, **opts)])
         venv.seed(seed)
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0)
     else:
         fields, shaping = CONFIGS[name]
         cfg = replace(PPOConfig(), **{**BASE, **fields})
-        opts: dict[str, Any] = {"progress_reward": shaping}
-        if name.endswith("stall"):
-            ft = FinetuneConfig()
-            opts.update(stall_timeout_s=ft.stall_timeout_s, stall_penalty=ft.stall_penalty)
+        # the fine-tuning envs' options with this entry's shaping, and the stall limit only for the "stall" entries
+        opts = replace(FinetuneConfig(), progress_reward=shaping).train_env_options()
+        if not name.endswith("stall"):
+            opts.update(stall_timeout_s=0.0, stall_penalty=0.0)
         venv = DummyVecEnv([lambda: cls(map=None, difficulty=0.1, **opts) for _ in range(cfg.n_envs)])
         venv.seed(seed)
         model = make_ppo(cfg, venv, seed)

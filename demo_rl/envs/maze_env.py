@@ -497,9 +497,8 @@ class CarMazeEnv(MazeEnv):
     keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
     ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``stall_timeout_s``, ``stall_penalty``,
-    ``time_limit_s``, ``unexpected_obstacles``,
-    ``lidar``, ``generator``. ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})``
-    changes the task.
+    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``generator``.
+    ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
 
     ## Info
     ``time_s``, ``checkpoints_passed``, ``checkpoints_total``, ``collisions``, ``success`` (also as SB3's

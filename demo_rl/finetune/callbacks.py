@@ -116,9 +116,13 @@ class ProgressCallback(BaseCallback):
         self.wall_offset = wall_offset
         self.last_steps = 0
         self.last_t = self.t0
+        self.csv_fields: tuple[str, ...] = PROGRESS_FIELDS
 
     def _on_training_start(self) -> None:
         self.last_steps = self.num_timesteps
+        path = self.run_dir / "progress.csv"
+        # A resumed run keeps its file's columns (runs from before a column was added lack it; the JSONL has all).
+        self.csv_fields = (_csv_header(path) if path.exists() else ()) or PROGRESS_FIELDS
         if self.progress_bar:
             from tqdm.auto import tqdm
 
@@ -145,10 +149,8 @@ class ProgressCallback(BaseCallback):
         self.last_steps, self.last_t = self.num_timesteps, now
         path = self.run_dir / "progress.csv"
         write_header = not path.exists()
-        # A resumed run keeps its file's columns (runs from before a column was added lack it; the JSONL has all).
-        fields = PROGRESS_FIELDS if write_header else _csv_header(path) or PROGRESS_FIELDS
         with open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+            w = csv.DictWriter(f, fieldnames=self.csv_fields, extrasaction="ignore")
             if write_header:
                 w.writeheader()
             w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})
