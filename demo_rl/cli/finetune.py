@@ -27,7 +27,10 @@ def register(app: typer.Typer) -> None:
         config: Annotated[
             Path | None, typer.Option(help="FinetuneConfig YAML (keys as in demo_rl.finetune.config).")
         ] = None,
-        demos: Annotated[list[Path] | None, typer.Option(help="Demo files for the BC regulariser.")] = None,
+        demos: Annotated[
+            list[Path] | None,
+            typer.Option(help="Demo HDF5 files, or a DAgger run's dagger_data.npz, for the BC regulariser."),
+        ] = None,
         difficulty: Annotated[
             float | None, typer.Option(help="Train at one fixed difficulty instead of a curriculum.")
         ] = None,

@@ -1,4 +1,4 @@
-"""``demo-rl pretrain``: behaviour cloning or GAIL from demo files."""
+"""``demo-rl pretrain``: behaviour cloning or GAIL from demo files, or DAgger with the heuristic expert."""
 
 from __future__ import annotations
 
@@ -13,9 +13,12 @@ def register(app: typer.Typer) -> None:
 
     @app.command("pretrain")
     def pretrain_cmd(
-        demos: Annotated[list[Path], typer.Option("--demos", help="Demo HDF5 files (repeat or list).")],
         out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
-        method: Annotated[str, typer.Option(help="bc, gail or bc+gail.")] = "bc",
+        demos: Annotated[
+            list[Path] | None,
+            typer.Option("--demos", help="Demo HDF5 files (repeat or list; optional for dagger)."),
+        ] = None,
+        method: Annotated[str, typer.Option(help="bc, gail, bc+gail or dagger.")] = "bc",
         vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
         config: Annotated[
             Path | None, typer.Option(help="PretrainConfig YAML (e.g. pipelines/pretrain/bc.yaml).")
@@ -24,18 +27,18 @@ def register(app: typer.Typer) -> None:
         gail_steps: Annotated[int | None, typer.Option("--gail-steps", help="GAIL generator env steps.")] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
     ) -> None:
-        """Pretrain a policy from demonstrations with BC, GAIL or BC then GAIL."""
+        """Pretrain a policy from demos by BC, GAIL or BC then GAIL, or by DAgger with the heuristic expert."""
         import dataclasses
 
         from demo_rl.config import from_dict, load_yaml
         from demo_rl.errors import ConfigError
-        from demo_rl.pretrain.config import PretrainConfig
+        from demo_rl.pretrain.config import METHODS, PretrainConfig
         from demo_rl.pretrain.run import pretrain
         from demo_rl.vehicles import spec_for
 
         spec_for(vehicle)
-        if method not in ("bc", "gail", "bc+gail"):
-            raise ConfigError(f"--method must be bc, gail or bc+gail, got {method!r}")
+        if method not in METHODS:
+            raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
         raw = load_yaml(config) if config is not None else {}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
         changes: dict[str, object] = {"method": method, "vehicle": vehicle}
@@ -44,5 +47,5 @@ def register(app: typer.Typer) -> None:
         if gail_steps is not None:
             changes["gail"] = dataclasses.replace(cfg.gail, total_timesteps=gail_steps)
         cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
-        path = pretrain(cfg, demos, out, progress_bar=progress, echo=typer.echo)
+        path = pretrain(cfg, demos or [], out, progress_bar=progress, echo=typer.echo)
         typer.echo(f"wrote {path}")

@@ -22,7 +22,7 @@ import torch as th
 from demo_rl.pretrain.config import BCConfig
 
 
-def _flat(trajs: Sequence[Any]) -> tuple[th.Tensor, th.Tensor]:
+def flatten_trajectories(trajs: Sequence[Any]) -> tuple[th.Tensor, th.Tensor]:
     obs = np.concatenate([t.obs[:-1] for t in trajs]).astype(np.float32)
     acts = np.concatenate([t.acts for t in trajs]).astype(np.float32)
     return th.as_tensor(obs), th.as_tensor(acts)
@@ -64,8 +64,8 @@ def train_bc(
         l2_weight=cfg.l2_weight,
         custom_logger=logger,
     )
-    tr_obs, tr_acts = _flat(train_trajs)
-    val_obs, val_acts = _flat(val_trajs) if val_trajs else (tr_obs, tr_acts)
+    tr_obs, tr_acts = flatten_trajectories(train_trajs)
+    val_obs, val_acts = flatten_trajectories(val_trajs) if val_trajs else (tr_obs, tr_acts)
     initial = {
         "train": evaluate_clone(policy, tr_obs, tr_acts),
         "validation": evaluate_clone(policy, val_obs, val_acts),

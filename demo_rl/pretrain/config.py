@@ -7,7 +7,9 @@ from typing import Literal
 
 from demo_rl.finetune.config import PPOConfig
 
-Method = Literal["bc", "gail", "bc+gail"]
+Method = Literal["bc", "gail", "bc+gail", "dagger"]
+METHODS: tuple[str, ...] = ("bc", "gail", "bc+gail", "dagger")
+"""The pretraining methods ``demo-rl pretrain --method`` knows."""
 
 
 @dataclass(frozen=True)
@@ -58,11 +60,52 @@ class GAILConfig:
 
 
 @dataclass(frozen=True)
+class DAggerConfig:
+    """DAgger (Ross et al. 2011) with a scripted expert that labels every state the learner visits.
+
+    Round 0 lets the expert drive (β = 1); in round r ≥ 1 each step executes the expert's action with probability
+    β_r = max(0, 1 − r / beta_rampdown_rounds) and the learner's deterministic action otherwise (imitation's
+    ``LinearBetaSchedule``), and every visited state is labelled with the expert's action. After each round the
+    policy trains ``epochs_per_round`` epochs of BC on everything gathered so far, and the round's weights are
+    scored on validation maps; the best round's weights are kept.
+    """
+
+    expert: Literal["heuristic"] = "heuristic"
+    """The labelling expert: the scripted driver of ``demo_rl.drivers`` (it reads the map and the vehicle's state,
+    which the policy does not see)."""
+    rounds: int = 10
+    """Rounds after round 0."""
+    expert_episodes: int = 100
+    """Episodes the expert drives in round 0."""
+    episodes_per_round: int = 50
+    """Episodes per later round."""
+    beta_rampdown_rounds: int = 3
+    """Rounds over which the share of expert actions falls from 1 to 0."""
+    epochs_per_round: int = 4
+    """BC epochs over the aggregated data after each round."""
+    difficulty_min: float = 0.3
+    """Training maps are random maps with a difficulty drawn uniformly from [difficulty_min, difficulty_max]."""
+    difficulty_max: float = 1.0
+    """Upper end of the training maps' difficulty."""
+    stall_timeout_s: float = 8.0
+    """A collection episode ends after this many simulated seconds without a checkpoint (a stuck learner would
+    otherwise fill the data with one state)."""
+    validation_maps: int = 20
+    """Random maps at ``validation_difficulty`` scored after every round (map seeds from ``validation_seed``)."""
+    validation_difficulty: float = 1.0
+    """Difficulty of the validation maps."""
+    validation_seed: int = 20_000_000
+    """First map seed of the validation maps (never a training map: those stay below 10,000,000)."""
+    validation_stall_s: float = 20.0
+    """A validation episode counts as failed after this long without a checkpoint (0: only the 150 s limit)."""
+
+
+@dataclass(frozen=True)
 class PretrainConfig:
     """A pretraining run."""
 
     method: Method = "bc"
-    """bc, gail, or bc+gail (BC warm start, then GAIL)."""
+    """bc, gail, bc+gail (BC warm start, then GAIL), or dagger (a scripted expert labels the learner's states)."""
     vehicle: Literal["car", "drone"] = "car"
     """Which vehicle the demos and the policy are for."""
     seed: int = 0
@@ -73,6 +116,8 @@ class PretrainConfig:
     """Behaviour cloning."""
     gail: GAILConfig = field(default_factory=GAILConfig)
     """GAIL."""
+    dagger: DAggerConfig = field(default_factory=DAggerConfig)
+    """DAgger with a scripted expert."""
     eval_maps: tuple[str, ...] = ("A", "B", "C")
     """Validation maps for the success rate reported after training (never D or E)."""
     lidar: bool = True

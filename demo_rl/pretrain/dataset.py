@@ -38,10 +38,45 @@ def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[l
     return sorted(order[k:]), sorted(order[:k])
 
 
-def load_demo_arrays(paths: Sequence[str | Path], vehicle: str) -> tuple[np.ndarray, np.ndarray]:
-    """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning)."""
-    demos = load_checked(paths, vehicle)
-    trajs = demos.to_trajectories()
-    obs = np.concatenate([t.obs[:-1] for t in trajs]).astype(np.float32)
-    acts = np.concatenate([t.acts for t in trajs]).astype(np.float32)
+def load_labelled_pairs(path: str | Path, vehicle: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (observation, expert action) pairs of a DAgger run's ``dagger_data.npz``, checked against the env."""
+    from demo_rl.finetune.vec import env_class
+
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as f:
+            obs, acts = np.asarray(f["obs"], dtype=np.float32), np.asarray(f["acts"], dtype=np.float32)
+    except (OSError, ValueError, KeyError) as e:
+        raise DemoFileError(f"{p}: not a DAgger data file with 'obs' and 'acts' arrays ({e})") from None
+    env = env_class(vehicle)(map="C")
+    n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
+    env.close()
+    if obs.ndim != 2 or obs.shape[1] != n_obs or acts.shape != (len(obs), n_act):
+        raise DemoFileError(
+            f"{p}: holds observations {obs.shape} and actions {acts.shape}, the {vehicle} env has "
+            f"({n_obs},) and ({n_act},)"
+        )
+    if not (np.isfinite(obs).all() and np.isfinite(acts).all()):
+        raise DemoFileError(f"{p}: holds NaN or infinite values")
     return obs, acts
+
+
+def load_demo_arrays(paths: Sequence[str | Path], vehicle: str) -> tuple[np.ndarray, np.ndarray]:
+    """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning).
+
+    HDF5 demo files give their recorded pairs; a DAgger run's ``dagger_data.npz`` gives the states it visited
+    labelled with its expert's actions.
+    """
+    hdf5 = [p for p in paths if Path(p).suffix != ".npz"]
+    parts: list[tuple[np.ndarray, np.ndarray]] = [
+        load_labelled_pairs(p, vehicle) for p in paths if Path(p).suffix == ".npz"
+    ]
+    if hdf5 or not parts:
+        trajs = load_checked(hdf5, vehicle).to_trajectories()
+        parts.append(
+            (
+                np.concatenate([t.obs[:-1] for t in trajs]).astype(np.float32),
+                np.concatenate([t.acts for t in trajs]).astype(np.float32),
+            )
+        )
+    return np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])

@@ -1,9 +1,10 @@
-"""``pretrain()``: BC, GAIL or BC+GAIL from demo files into a run folder.
+"""``pretrain()``: BC, GAIL or BC+GAIL from demo files, or DAgger with a scripted expert, into a run folder.
 
 Run folder::
 
     RUN_DIR/policy.zip     SB3 PPO zip with the pretrained policy (PPO.load, finetune --init, evaluate --agent)
     RUN_DIR/reward_net.pt  GAIL's discriminator reward net (gail methods; for fine-tuning with a GAIL reward)
+    RUN_DIR/dagger_data.npz  DAgger's aggregated data: ``obs`` and the expert's ``acts`` (dagger)
     RUN_DIR/config.json    the resolved PretrainConfig
     RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment
     RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, success on the validation maps
@@ -77,6 +78,8 @@ def pretrain(
 ) -> Path:
     """Pretrain a policy from ``demo_paths``; returns the path of ``policy.zip``.
 
+    DAgger needs no demos (its expert drives and labels); demo files given to it join its data from round 0.
+
     ``max_episodes`` keeps only the first N episodes of the (concatenated) demo files, for data-size ablations.
     """
     import torch as th
@@ -92,14 +95,18 @@ def pretrain(
     run_dir = Path(out)
     if (run_dir / "policy.zip").exists():
         raise ConfigError(f"{run_dir} already holds a pretrained policy; choose another --out")
-    demos = load_checked(demo_paths, cfg.vehicle)
-    trajs = demos.to_trajectories()
-    if max_episodes is not None:
-        if max_episodes < 1:
-            raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
-        trajs = trajs[:max_episodes]
-    if not cfg.lidar:
-        trajs = [_without_lidar(t, demos.metadata.observation_layout) for t in trajs]
+    if not demo_paths and cfg.method != "dagger":
+        raise ConfigError(f"--method {cfg.method} needs demo files (--demos)")
+    trajs: list[Any] = []
+    if demo_paths:
+        demos = load_checked(demo_paths, cfg.vehicle)
+        trajs = demos.to_trajectories()
+        if max_episodes is not None:
+            if max_episodes < 1:
+                raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
+            trajs = trajs[:max_episodes]
+        if not cfg.lidar:
+            trajs = [_without_lidar(t, demos.metadata.observation_layout) for t in trajs]
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
@@ -157,6 +164,29 @@ def pretrain(
             f"{fv['action_mse']:.3f} (best epoch {b['best_epoch']} of {b['epochs_run']}; the learned std "
             f"{', '.join(f'{x:.2f}' for x in b['learned_std'])} is then set to {cfg.bc.post_bc_std})"
         )
+    if cfg.method == "dagger":
+        from demo_rl.pretrain.bc import flatten_trajectories
+        from demo_rl.pretrain.dagger import train_dagger
+
+        seed_data = None
+        if trajs:
+            o, a = flatten_trajectories(trajs)
+            seed_data = (o.numpy(), a.numpy())
+        metrics["dagger"], (d_obs, d_acts) = train_dagger(
+            model.policy,
+            cfg.vehicle,
+            venv.observation_space,
+            venv.action_space,
+            cfg.dagger,
+            cfg.bc,
+            rng,
+            lidar=cfg.lidar,
+            seed_data=seed_data,
+            logger=logger,
+            echo=echo,
+            progress_bar=progress_bar,
+        )
+        np.savez_compressed(run_dir / "dagger_data.npz", obs=d_obs, acts=d_acts)
     if cfg.method in ("gail", "bc+gail"):
         trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
         metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)

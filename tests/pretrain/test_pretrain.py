@@ -102,7 +102,7 @@ def test_cli_one_line_errors(car_demos: Path, tmp_path: Path, capsys: pytest.Cap
     rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--vehicle", "drone"])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err.startswith("error: env id mismatch") and "\n" not in err
-    rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--method", "dagger"])
+    rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--method", "dqn"])
     assert rc == 1 and "--method must be" in capsys.readouterr().err
 
 

@@ -1,0 +1,300 @@
+"""DAgger with a scripted expert: the learner drives, the heuristic driver labels every state it reaches.
+
+Behaviour cloning only sees the states a good driver visits; a clone that drifts off them has never been shown
+how to recover, and its errors compound (Ross et al. 2011). DAgger fixes that with an expert that can be asked
+at any state: here the heuristic drivers of :mod:`demo_rl.drivers`, which re-plan from wherever the vehicle is.
+The expert reads the map and the vehicle's state (privileged information); the policy only sees its
+observation, so the clone must learn to infer what the expert knows from the checkpoints and the lidar.
+
+imitation's ``SimpleDAggerTrainer`` asks its expert for actions through the observation alone, which our
+expert cannot work from, so the loop is here. The BC steps minimise imitation's BC loss
+(``BehaviorCloningLossCalculator``: negative log-likelihood, entropy bonus, L2) on minibatches drawn straight from
+tensors (``bc.BC``'s data loader collates sample by sample, which dominated at DAgger's data sizes), and the β
+schedule is imitation's ``LinearBetaSchedule``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from demo_rl.envs.config import RANDOM_MAP_SEEDS
+from demo_rl.pretrain.bc import evaluate_clone
+from demo_rl.pretrain.config import BCConfig, DAggerConfig
+
+
+def beta(round_num: int, rampdown_rounds: int) -> float:
+    """The share of expert actions in round ``round_num`` (imitation's ``LinearBetaSchedule``; round 0 is 1)."""
+    if rampdown_rounds <= 0:
+        return 1.0 if round_num == 0 else 0.0
+    return min(1.0, max(0.0, (rampdown_rounds - round_num) / rampdown_rounds))
+
+
+@dataclass
+class RoundData:
+    """What one round of collection gathered.
+
+    Attributes:
+        obs: ``(N, obs_dim)`` the visited observations.
+        acts: ``(N, act_dim)`` the expert's action at each of them (clipped to [-1, 1]).
+        episodes: episodes driven.
+        successes: of which reached the goal.
+        steps_by_learner: steps whose executed action was the learner's.
+    """
+
+    obs: np.ndarray
+    acts: np.ndarray
+    episodes: int
+    successes: int
+    steps_by_learner: int
+
+
+def predict(policy: Any, obs: np.ndarray) -> np.ndarray:
+    """The policy's deterministic action for one observation, clipped to [-1, 1]."""
+    with th.no_grad():
+        t = th.as_tensor(obs, dtype=th.float32).reshape(1, -1)
+        a = policy._predict(t, deterministic=True)
+    return np.clip(a.numpy().reshape(-1), -1.0, 1.0).astype(np.float32)
+
+
+def collect_round(
+    policy: Any,
+    env: Any,
+    expert: Any,
+    maps: list[tuple[int, float]],
+    beta_r: float,
+    rng: np.random.Generator,
+) -> RoundData:
+    """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
+
+    Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one.
+    ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes).
+    """
+    from demo_rl.maps.generator import generate_map
+
+    vehicle = env.unwrapped.vehicle
+    obs_rows: list[np.ndarray] = []
+    act_rows: list[np.ndarray] = []
+    successes = by_learner = 0
+    if beta_r < 1.0:
+        policy.set_training_mode(False)
+    for seed, difficulty in maps:
+        m = generate_map(seed, difficulty, vehicle)
+        obs, _ = env.reset(seed=seed, options={"map": m})
+        expert.reset(env)
+        done = False
+        info: dict[str, Any] = {}
+        while not done:
+            label = np.clip(np.asarray(expert.act(obs, env), dtype=np.float32).reshape(-1), -1.0, 1.0)
+            obs_rows.append(np.asarray(obs, dtype=np.float32))
+            act_rows.append(label)
+            if beta_r >= 1.0 or rng.random() < beta_r:
+                action = label
+            else:
+                action = predict(policy, obs)
+                by_learner += 1
+            obs, _, terminated, truncated, info = env.step(action)
+            done = bool(terminated or truncated)
+        successes += bool(info.get("success", False))
+    return RoundData(
+        obs=np.stack(obs_rows),
+        acts=np.stack(act_rows),
+        episodes=len(maps),
+        successes=successes,
+        steps_by_learner=by_learner,
+    )
+
+
+def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
+    """Success rate and mean time (successes only) of the deterministic policy on ``maps``."""
+    from demo_rl.maps.generator import generate_map
+
+    vehicle = env.unwrapped.vehicle
+    policy.set_training_mode(False)
+    wins: list[float] = []
+    for seed, difficulty in maps:
+        obs, _ = env.reset(seed=seed, options={"map": generate_map(seed, difficulty, vehicle)})
+        done = False
+        info: dict[str, Any] = {}
+        while not done:
+            obs, _, terminated, truncated, info = env.step(predict(policy, obs))
+            done = bool(terminated or truncated)
+        if info.get("success"):
+            wins.append(float(info["time_s"]))
+    return {
+        "success_rate": len(wins) / len(maps) if maps else 0.0,
+        "mean_time_s": float(np.mean(wins)) if wins else math.nan,
+    }
+
+
+def fit_epochs(
+    policy: Any,
+    optimiser: th.optim.Optimizer,
+    loss_fn: Any,
+    obs: np.ndarray,
+    acts: np.ndarray,
+    epochs: int,
+    batch_size: int,
+    rng: np.random.Generator,
+) -> float:
+    """``epochs`` shuffled passes of minibatch BC over (obs, acts); returns the last epoch's mean loss."""
+    policy.set_training_mode(True)
+    o, a = th.as_tensor(obs), th.as_tensor(acts)
+    n = len(o)
+    mean = math.nan
+    for _ in range(epochs):
+        order = th.as_tensor(rng.permutation(n))
+        total = 0.0
+        batches = 0
+        for start in range(0, n - batch_size + 1 if n >= batch_size else 1, batch_size):
+            idx = order[start : start + batch_size]
+            metrics = loss_fn(policy, o[idx], a[idx])
+            optimiser.zero_grad()
+            metrics.loss.backward()
+            optimiser.step()
+            total += float(metrics.loss.detach())
+            batches += 1
+        mean = total / max(1, batches)
+    policy.set_training_mode(False)
+    return mean
+
+
+def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
+    """``n`` (map seed, difficulty) pairs: seeds below :data:`RANDOM_MAP_SEEDS`, difficulties uniform."""
+    seeds = rng.integers(0, RANDOM_MAP_SEEDS, size=n)
+    levels = rng.uniform(cfg.difficulty_min, cfg.difficulty_max, size=n)
+    return [(int(s), round(float(d), 3)) for s, d in zip(seeds, levels, strict=True)]
+
+
+def train_dagger(
+    policy: Any,
+    vehicle: str,
+    observation_space: Any,
+    action_space: Any,
+    cfg: DAggerConfig,
+    bc_cfg: BCConfig,
+    rng: np.random.Generator,
+    *,
+    lidar: bool = True,
+    seed_data: tuple[np.ndarray, np.ndarray] | None = None,
+    logger: Any = None,
+    echo: Callable[[str], None] = print,
+    progress_bar: bool = True,
+) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray]]:
+    """Run DAgger on ``policy`` (in place; the best round's weights are kept).
+
+    Returns the metrics and the aggregated data (observations, expert actions).
+
+    ``seed_data`` (observations, actions), e.g. from demo files, joins the aggregated data from the start.
+    """
+    from imitation.algorithms.bc import BehaviorCloningLossCalculator
+
+    from demo_rl.drivers import make_driver
+    from demo_rl.finetune.vec import env_class
+
+    cls = env_class(vehicle)
+    env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.stall_timeout_s)
+    val_env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.validation_stall_s)
+    expert = make_driver(cfg.expert, vehicle, env)
+    val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
+    loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)
+    optimiser = th.optim.Adam(policy.parameters(), lr=bc_cfg.learning_rate)
+    obs_parts: list[np.ndarray] = []
+    act_parts: list[np.ndarray] = []
+    if seed_data is not None:
+        obs_parts.append(np.asarray(seed_data[0], dtype=np.float32))
+        act_parts.append(np.asarray(seed_data[1], dtype=np.float32))
+    history: list[dict[str, Any]] = []
+    best: tuple[float, float] = (-1.0, -math.inf)
+    best_state = copy.deepcopy(policy.state_dict())
+    best_round = -1
+    bar: Any = None
+    if progress_bar:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.rounds + 1, desc="DAgger rounds", unit="round", dynamic_ncols=True)
+    try:
+        for r in range(cfg.rounds + 1):
+            started = time.perf_counter()
+            b = beta(r, cfg.beta_rampdown_rounds)
+            n = cfg.expert_episodes if r == 0 else cfg.episodes_per_round
+            data = collect_round(policy, env, expert, training_maps(cfg, n, rng), b, rng)
+            collect_s = time.perf_counter() - started
+            obs_parts.append(data.obs)
+            act_parts.append(data.acts)
+            all_obs, all_acts = np.concatenate(obs_parts), np.concatenate(act_parts)
+            loss = fit_epochs(
+                policy, optimiser, loss_fn, all_obs, all_acts, cfg.epochs_per_round, bc_cfg.batch_size, rng
+            )
+            train_s = time.perf_counter() - started - collect_s
+            val = validation_success(policy, val_env, val_maps)
+            fit = evaluate_clone(policy, th.as_tensor(data.obs), th.as_tensor(data.acts))
+            row = {
+                "round": r,
+                "beta": b,
+                "episodes": data.episodes,
+                "round_success_rate": data.successes / max(1, data.episodes),
+                "round_steps": len(data.obs),
+                "learner_steps": data.steps_by_learner,
+                "aggregated_steps": len(all_obs),
+                "bc_loss": loss,
+                "round_action_mse": fit["action_mse"],
+                "validation_success_rate": val["success_rate"],
+                "validation_mean_time_s": None if math.isnan(val["mean_time_s"]) else val["mean_time_s"],
+                "collect_s": round(collect_s, 2),
+                "train_s": round(train_s, 2),
+                "validate_s": round(time.perf_counter() - started - collect_s - train_s, 2),
+            }
+            history.append(row)
+            echo(
+                f"DAgger round {r}: β {b:.2f}, {data.episodes} episodes ({row['round_success_rate']:.0%} reached "
+                f"the goal), {len(all_obs):,} labelled steps; validation success {val['success_rate']:.0%}"
+                + (f", mean time {val['mean_time_s']:.1f} s" if not math.isnan(val["mean_time_s"]) else "")
+            )
+            if logger is not None:
+                for k, v in row.items():
+                    if v is not None:
+                        logger.record(f"dagger/{k}", v)
+                logger.dump(r)
+            score = (val["success_rate"], -val["mean_time_s"] if not math.isnan(val["mean_time_s"]) else -math.inf)
+            if score >= best:
+                best, best_round = score, r
+                best_state = copy.deepcopy(policy.state_dict())
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(f"val {val['success_rate']:.0%}")
+    finally:
+        if bar is not None:
+            bar.close()
+        env.close()
+        val_env.close()
+    policy.load_state_dict(best_state)
+    learned_std = th.exp(policy.log_std.detach()).tolist()
+    with th.no_grad():
+        policy.log_std.fill_(math.log(bc_cfg.post_bc_std))
+    echo(
+        f"DAgger: kept round {best_round} (validation success {best[0]:.0%}); the learned std "
+        f"{', '.join(f'{x:.2f}' for x in learned_std)} is then set to {bc_cfg.post_bc_std}"
+    )
+    metrics = {
+        "history": history,
+        "best_round": best_round,
+        "best_validation_success_rate": best[0],
+        "validation_maps": {
+            "count": cfg.validation_maps,
+            "difficulty": cfg.validation_difficulty,
+            "first_seed": cfg.validation_seed,
+            "stall_s": cfg.validation_stall_s,
+        },
+        "aggregated_steps": int(sum(len(o) for o in obs_parts)),
+        "learned_std": learned_std,
+        "post_bc_std": bc_cfg.post_bc_std,
+    }
+    return metrics, (np.concatenate(obs_parts), np.concatenate(act_parts))

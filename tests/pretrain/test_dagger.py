@@ -1,0 +1,113 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demo_rl.errors import ConfigError
+from demo_rl.finetune.config import PPOConfig
+from demo_rl.pretrain.config import BCConfig, DAggerConfig, PretrainConfig
+from demo_rl.pretrain.dagger import beta, collect_round
+from demo_rl.pretrain.run import pretrain
+
+SMALL = PPOConfig(n_envs=1, n_steps=64, batch_size=64, n_epochs=2, net_arch=(64, 64))
+TINY = DAggerConfig(
+    rounds=2,
+    expert_episodes=3,
+    episodes_per_round=2,
+    epochs_per_round=3,
+    validation_maps=2,
+    difficulty_min=0.2,
+    difficulty_max=0.4,
+    beta_rampdown_rounds=2,
+)
+
+
+def _quiet(cfg: PretrainConfig, out: Path, demos: list[Path] | None = None) -> Path:
+    return pretrain(cfg, demos or [], out, progress_bar=False, echo=lambda s: None)
+
+
+def test_beta_ramps_down_like_imitations_linear_schedule() -> None:
+    assert [beta(r, 3) for r in range(5)] == [1.0, pytest.approx(2 / 3), pytest.approx(1 / 3), 0.0, 0.0]
+    assert [beta(r, 0) for r in range(3)] == [1.0, 0.0, 0.0]
+
+
+def _policy():
+    from stable_baselines3 import PPO
+
+    from demo_rl.envs.maze_env import CarMazeEnv
+
+    return PPO("MlpPolicy", CarMazeEnv(map=None), n_steps=64, batch_size=64, seed=0).policy
+
+
+def test_collection_labels_learner_states_with_the_expert() -> None:
+    from demo_rl.drivers import make_driver
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.maps.generator import generate_map
+
+    env = CarMazeEnv(map=None, stall_timeout_s=4.0)
+    expert = make_driver("heuristic", "car", env)
+    policy = _policy()
+    maps = [(123, 0.3)]
+    rng = np.random.default_rng(0)
+    by_expert = collect_round(policy, env, expert, maps, 1.0, rng)
+    assert by_expert.steps_by_learner == 0 and by_expert.successes == 1
+    # β = 1 is exactly the expert's own episode.
+    obs, _ = env.reset(seed=123, options={"map": generate_map(123, 0.3, "car")})
+    expert.reset(env)
+    for t in range(20):
+        a = expert.act(obs, env)
+        assert np.allclose(by_expert.obs[t], obs) and np.allclose(by_expert.acts[t], np.clip(a, -1, 1))
+        obs, *_ = env.step(a)
+    # β = 0: the untrained learner drives every step (and gets stuck), the labels are still the expert's.
+    by_learner = collect_round(policy, env, expert, maps, 0.0, rng)
+    assert by_learner.steps_by_learner == len(by_learner.obs) and by_learner.successes == 0
+    assert np.all(np.abs(by_learner.acts) <= 1.0)
+    learner_acts = np.stack([policy.predict(o, deterministic=True)[0] for o in by_learner.obs[:50]])
+    assert not np.allclose(np.clip(learner_acts, -1, 1), by_learner.acts[:50], atol=0.05)
+    assert not np.allclose(by_learner.obs[:50], by_expert.obs[:50])
+
+
+def test_dagger_pretrains_without_demos_and_is_deterministic(tmp_path: Path) -> None:
+    cfg = PretrainConfig(method="dagger", ppo=SMALL, bc=BCConfig(batch_size=64), dagger=TINY, eval_maps=("C",))
+    path = _quiet(cfg, tmp_path / "a")
+    m = json.loads((tmp_path / "a" / "metrics.json").read_text())["dagger"]
+    rows = m["history"]
+    assert [r["round"] for r in rows] == [0, 1, 2] and [r["beta"] for r in rows] == [1.0, 0.5, 0.0]
+    assert rows[0]["learner_steps"] == 0 and rows[2]["learner_steps"] == rows[2]["round_steps"] > 0
+    assert [r["aggregated_steps"] for r in rows] == list(np.cumsum([r["round_steps"] for r in rows]))
+    assert all(0.0 <= r["validation_success_rate"] <= 1.0 for r in rows)
+    assert m["best_round"] in (0, 1, 2)
+    data = np.load(tmp_path / "a" / "dagger_data.npz")
+    assert data["obs"].shape == (m["aggregated_steps"], 22) and data["acts"].shape == (m["aggregated_steps"], 2)
+    from stable_baselines3 import PPO
+
+    model = PPO.load(path)
+    assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
+    # The clone is closer to the expert's labels than an untrained policy is.
+    pred = model.policy.predict(data["obs"], deterministic=True)[0]
+    untrained = _policy().predict(data["obs"], deterministic=True)[0]
+    assert ((pred - data["acts"]) ** 2).mean() < 0.5 * ((untrained - data["acts"]) ** 2).mean()
+    _quiet(cfg, tmp_path / "b")
+    again = np.load(tmp_path / "b" / "dagger_data.npz")
+    assert np.array_equal(again["obs"], data["obs"]) and np.array_equal(again["acts"], data["acts"])
+    timings = ("collect_s", "train_s", "validate_s")
+    rerun = json.loads((tmp_path / "b" / "metrics.json").read_text())["dagger"]["history"]
+    assert [{k: v for k, v in r.items() if k not in timings} for r in rerun] == [
+        {k: v for k, v in r.items() if k not in timings} for r in rows
+    ]
+
+
+def test_dagger_config_errors_and_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from demo_rl.cli.app import main
+
+    with pytest.raises(ConfigError, match="needs demo files"):
+        _quiet(PretrainConfig(method="bc", ppo=SMALL), tmp_path / "x")
+    rc = main(["pretrain", "--out", str(tmp_path / "o"), "--method", "gail"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and err == "error: --method gail needs demo files (--demos)"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("dagger: {rounds: 2, betas: 3}\n")
+    rc = main(["pretrain", "--out", str(tmp_path / "o"), "--method", "dagger", "--config", str(bad)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and "betas" in err and "\n" not in err
