@@ -60,6 +60,8 @@ class Lesson:
     """Override of the obstacle density (fraction of the arena), else derived from the difficulty."""
     heading_randomisation: float | None = None
     """Override of the start-heading randomisation (fraction of π), else derived from the difficulty."""
+    serpentine_fraction: float = 0.0
+    """Share of the lesson's maps that are serpentines (hairpin corridors; ``GeneratorConfig.serpentine_fraction``)."""
     unexpected_obstacles: int = 0
     """Obstacles added after planning, seen only by the lidar."""
     completion: Completion = field(default_factory=Completion)
@@ -68,6 +70,10 @@ class Lesson:
     def __post_init__(self) -> None:
         if not (0.0 <= self.difficulty <= 1.0):
             raise ConfigError(f"lesson {self.name!r}: difficulty must be in [0, 1], got {self.difficulty}")
+        if not (0.0 <= self.serpentine_fraction <= 1.0):
+            raise ConfigError(
+                f"lesson {self.name!r}: serpentine_fraction must be in [0, 1], got {self.serpentine_fraction}"
+            )
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"lesson {self.name!r}: unexpected_obstacles must be ≥ 0")
 
@@ -77,6 +83,7 @@ class Lesson:
             base or GeneratorConfig(),
             obstacle_density=self.obstacle_density,
             heading_randomisation=self.heading_randomisation,
+            serpentine_fraction=self.serpentine_fraction,
         )
         return {"difficulty": self.difficulty, "unexpected_obstacles": self.unexpected_obstacles, "generator": gen}
 

@@ -8,6 +8,10 @@ Difficulty ``d ∈ [0, 1]`` sets three things (each can be overridden in :class:
 * start-heading randomisation: the start heading deviates from the direction of the planned path by up to
   ``d·π`` (easy maps start facing the path, the hardest in any direction).
 
+With ``serpentine_fraction`` > 0 that share of maps is a *serpentine* instead: parallel walls across the arena
+with their gaps at alternating ends, so the route doubles back in hairpin turns around thin walls (which
+scattered obstacles almost never make), plus scattered small obstacles (density ``0.1·d``) in the corridors.
+
 Every map is solvable for the vehicle it is made for: obstacles that block the path at the vehicle's planning
 clearance are removed until the planner connects start and goal. The same seed gives the same map.
 """
@@ -48,6 +52,8 @@ class GeneratorConfig:
     """Start and goal keep this distance from the arena wall (m)."""
     max_obstacles: int = 400
     """Hard cap on the number of obstacles."""
+    serpentine_fraction: float = 0.0
+    """Share of maps drawn as serpentines (hairpin corridors between parallel walls), in [0, 1]."""
 
     def __post_init__(self) -> None:
         for name in ("obstacle_density", "large_fraction", "concave_fraction", "heading_randomisation"):
@@ -55,6 +61,8 @@ class GeneratorConfig:
             hi = 0.5 if name == "obstacle_density" else 1.0
             if v is not None and not (0.0 <= v <= hi):
                 raise ConfigError(f"GeneratorConfig.{name} must be in [0, {hi:g}], got {v}")
+        if not (0.0 <= self.serpentine_fraction <= 1.0):
+            raise ConfigError(f"GeneratorConfig.serpentine_fraction must be in [0, 1], got {self.serpentine_fraction}")
         if self.size[0] < 20 or self.size[1] < 20:
             raise ConfigError(f"GeneratorConfig.size must be at least 20 × 20 m, got {self.size}")
 
@@ -115,6 +123,9 @@ def generate_map(
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     name_seed = seed if isinstance(seed, int) else int(rng.integers(0, 2**31))
     clearance = spec_for(vehicle).planning_clearance
+    # Only draw when serpentines are on, so that the scattered maps of every seed stay what they were.
+    if cfg.serpentine_fraction > 0.0 and rng.random() < cfg.serpentine_fraction:
+        return _serpentine(rng, name_seed, difficulty, vehicle, cfg)
     w, h = cfg.size
     density = cfg.obstacle_density if cfg.obstacle_density is not None else 0.02 + 0.22 * difficulty
     large_frac = cfg.large_fraction if cfg.large_fraction is not None else 1.0 - 0.6 * difficulty
@@ -161,10 +172,98 @@ def generate_map(
         description=f"random map, difficulty {difficulty:.2f}, vehicle {vehicle}",
     )
     m, plan = _make_solvable(base, clearance, rng)
+    return _face_path(m, plan, rng, heading_rand)
+
+
+def _face_path(m: MazeMap, plan: Plan, rng: np.random.Generator, heading_rand: float) -> MazeMap:
+    """``m`` starting along its planned path, deviated by up to ``heading_rand``·π."""
     first = plan.waypoints[1] - plan.waypoints[0]
     heading = math.atan2(first[1], first[0]) + rng.uniform(-1.0, 1.0) * math.pi * heading_rand
     heading = (heading + math.pi) % (2 * math.pi) - math.pi
     return m.with_start(Pose(m.start.x, m.start.y, float(heading)))
+
+
+SERPENTINE_WALLS = (2, 6)
+"""Least and most walls of a serpentine map."""
+SERPENTINE_GAP = (8.0, 14.0)
+"""Range of the gap (m) each wall leaves at one end."""
+SERPENTINE_THICKNESS = (0.8, 2.0)
+"""Range of the walls' thickness (m)."""
+
+
+def _serpentine(
+    rng: np.random.Generator, name_seed: int, difficulty: float, vehicle: str, cfg: GeneratorConfig
+) -> MazeMap:
+    """A serpentine map: walls across the arena, gaps at alternating ends, start and goal at the two ends."""
+    clearance = spec_for(vehicle).planning_clearance
+    w, h = cfg.size
+    k = int(rng.integers(SERPENTINE_WALLS[0], SERPENTINE_WALLS[1] + 1))
+    spacing = w / (k + 1)
+    gap_first_at_top = bool(rng.random() < 0.5)
+    walls: list[FloatArray] = []
+    for i in range(k):
+        x = spacing * (i + 1) + rng.uniform(-0.1, 0.1) * spacing
+        t = rng.uniform(*SERPENTINE_THICKNESS) / 2.0
+        g = rng.uniform(*SERPENTINE_GAP)
+        lo, hi = (0.0, h - g) if (i % 2 == 0) == gap_first_at_top else (g, h)
+        walls.append(np.array([[x - t, lo], [x + t, lo], [x + t, hi], [x - t, hi]]))
+    m_ = cfg.wall_margin
+    first_x = float(walls[0][0, 0])
+    last_x = float(walls[-1][1, 0])
+    # The start is at the far end of the first corridor from its gap; the goal anywhere in the last corridor.
+    start_y = rng.uniform(m_, h / 3) if gap_first_at_top else rng.uniform(2 * h / 3, h - m_)
+    start = np.array([rng.uniform(min(m_, first_x / 2), max(min(m_, first_x / 2), first_x - m_)), start_y])
+    goal = np.array(
+        [rng.uniform(min(last_x + m_, (last_x + w) / 2), max(last_x + m_, w - m_)), rng.uniform(m_, h - m_)]
+    )
+    extras: list[FloatArray] = []
+    target_area = 0.1 * difficulty * w * h
+    area = 0.0
+    attempts = 0
+    while area < target_area and attempts < 20 * cfg.max_obstacles:
+        attempts += 1
+        c = rng.uniform([0.0, 0.0], [w, h])
+        poly = clean_polygon(np.clip(_sample_obstacle(rng, c, False, False), 0.0, [w, h]))
+        if len(poly) < 3 or abs(signed_area(poly)) < 0.5 or find_self_intersection(poly) is not None:
+            continue
+        if _near(poly, start, cfg.clear_radius) or _near(poly, goal, cfg.clear_radius):
+            continue
+        extras.append(ensure_ccw(poly))
+        area += abs(signed_area(poly))
+    # Turn and mirror the layout at random (quarter turns only on a square arena).
+    turns = int(rng.integers(0, 4)) if w == h else 2 * int(rng.integers(0, 2))
+    mirror = bool(rng.random() < 0.5)
+
+    def place(p: FloatArray) -> FloatArray:
+        q = np.array(p, dtype=np.float64).reshape(-1, 2)
+        if mirror:
+            q[:, 0] = w - q[:, 0]
+        for _ in range(turns):
+            q = np.stack([w - q[:, 1], q[:, 0]], axis=1) if w == h else np.stack([w - q[:, 0], h - q[:, 1]], axis=1)
+        return q
+
+    start_xy, goal_xy = place(start)[0], place(goal)[0]
+    fixed = [ensure_ccw(place(p)) for p in walls]
+    loose = [ensure_ccw(place(p)) for p in extras]
+    base = MazeMap(
+        name=f"serpentine-d{difficulty:.2f}-s{name_seed}",
+        size=(float(w), float(h)),
+        start=Pose(float(start_xy[0]), float(start_xy[1]), 0.0),
+        goal=(float(goal_xy[0]), float(goal_xy[1])),
+        obstacles=tuple(fixed + loose),
+        description=f"random serpentine map ({k} walls), difficulty {difficulty:.2f}, vehicle {vehicle}",
+    )
+    heading_rand = cfg.heading_randomisation if cfg.heading_randomisation is not None else difficulty
+    while True:  # the walls alone always leave a route (gaps ≥ 8 m); drop scattered obstacles until one exists
+        try:
+            plan = plan_path(base, clearance)
+            return _face_path(base, plan, rng, heading_rand)
+        except PlanningError:
+            if not loose:
+                raise
+            for idx in sorted(rng.choice(len(loose), size=max(1, len(loose) // 10), replace=False), reverse=True):
+                del loose[int(idx)]
+            base = base.with_obstacles(tuple(fixed + loose))
 
 
 def _near(poly: FloatArray, p: FloatArray, r: float) -> bool:

@@ -87,6 +87,8 @@ class DAggerConfig:
     """Training maps are random maps with a difficulty drawn uniformly from [difficulty_min, difficulty_max]."""
     difficulty_max: float = 1.0
     """Upper end of the training maps' difficulty."""
+    serpentine_fraction: float = 0.0
+    """Share of training maps that are serpentines (hairpin corridors; ``GeneratorConfig.serpentine_fraction``)."""
     stall_timeout_s: float = 8.0
     """A collection episode ends after this many simulated seconds without a checkpoint (a stuck learner would
     otherwise fill the data with one state)."""

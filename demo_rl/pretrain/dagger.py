@@ -71,11 +71,13 @@ def collect_round(
     maps: list[tuple[int, float]],
     beta_r: float,
     rng: np.random.Generator,
+    generator: Any = None,
 ) -> RoundData:
     """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
 
     Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one.
-    ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes).
+    ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes); the maps are
+    ``generate_map(seed, difficulty, vehicle, generator)``.
     """
     from demo_rl.maps.generator import generate_map
 
@@ -86,7 +88,7 @@ def collect_round(
     if beta_r < 1.0:
         policy.set_training_mode(False)
     for seed, difficulty in maps:
-        m = generate_map(seed, difficulty, vehicle)
+        m = generate_map(seed, difficulty, vehicle, generator)
         obs, _ = env.reset(seed=seed, options={"map": m})
         expert.reset(env)
         done = False
@@ -198,11 +200,13 @@ def train_dagger(
 
     from demo_rl.drivers import make_driver
     from demo_rl.finetune.vec import env_class
+    from demo_rl.maps.generator import GeneratorConfig
 
     cls = env_class(vehicle)
     env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.stall_timeout_s)
     val_env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.validation_stall_s)
     expert = make_driver(cfg.expert, vehicle, env)
+    generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)
     optimiser = th.optim.Adam(policy.parameters(), lr=bc_cfg.learning_rate)
@@ -225,7 +229,7 @@ def train_dagger(
             started = time.perf_counter()
             b = beta(r, cfg.beta_rampdown_rounds)
             n = cfg.expert_episodes if r == 0 else cfg.episodes_per_round
-            data = collect_round(policy, env, expert, training_maps(cfg, n, rng), b, rng)
+            data = collect_round(policy, env, expert, training_maps(cfg, n, rng), b, rng, generator)
             collect_s = time.perf_counter() - started
             obs_parts.append(data.obs)
             act_parts.append(data.acts)

@@ -87,3 +87,18 @@ def test_shipped_curricula_load(vehicle: str) -> None:
     cur = Curriculum.from_yaml(project_file(f"pipelines/curricula/{vehicle}.yaml"))
     diffs = [lesson.difficulty for lesson in cur.lessons]
     assert diffs == sorted(diffs) and diffs[-1] == 1.0
+
+
+def test_lessons_can_mix_in_serpentine_maps(tmp_path: Path) -> None:
+    from demo_rl.envs.maze_env import DroneMazeEnv
+
+    p = tmp_path / "c.yaml"
+    p.write_text("lessons:\n  - {name: hairpins, difficulty: 0.5, serpentine_fraction: 1.0}\n")
+    lesson = Curriculum.from_yaml(p).lessons[0]
+    env = DroneMazeEnv(map=None)
+    env.set_task(**lesson.task())
+    env.reset(seed=3)
+    assert env.maze_map.name.startswith("serpentine-d0.50")
+    p.write_text("lessons:\n  - {name: hairpins, difficulty: 0.5, serpentine_fraction: 2}\n")
+    with pytest.raises(ConfigError, match="serpentine_fraction"):
+        Curriculum.from_yaml(p)

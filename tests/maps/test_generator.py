@@ -68,3 +68,27 @@ def test_bad_difficulty_and_config() -> None:
         generate_map(0, 1.5)
     with pytest.raises(ConfigError, match="obstacle_density"):
         GeneratorConfig(obstacle_density=0.9)
+
+
+def test_serpentine_maps_double_back_around_walls() -> None:
+    cfg = GeneratorConfig(serpentine_fraction=1.0)
+    for seed, vehicle in [(1, "car"), (2, "drone"), (3, "car")]:
+        m = generate_map(seed, 0.8, vehicle, cfg)
+        assert m.name.startswith("serpentine-") and m.to_json() == generate_map(seed, 0.8, vehicle, cfg).to_json()
+        check_map(m)
+        walls = [p for p in m.obstacles if max(np.ptp(p, axis=0)) > 0.7 * min(m.size)]
+        assert 2 <= len(walls) <= 6
+        plan = plan_path(m, spec_for(vehicle).planning_clearance)
+        straight = math.dist(m.start_xy, m.goal_xy)
+        # The route crosses the arena once per wall, so it is several times the start–goal distance.
+        assert plan.length > len(walls) * 0.6 * min(m.size) > straight
+    # The default draws no serpentine and leaves the scattered maps of every seed as they were.
+    assert generate_map(4242, 0.6, "car").to_json() == generate_map(4242, 0.6, "car", GeneratorConfig()).to_json()
+    import hashlib
+
+    digest = hashlib.sha256(generate_map(4242, 0.6, "car").to_json().encode()).hexdigest()
+    assert digest == "bcb2f073ee3a4ab12fd7512a7e15cdf6cb81cd571c5a32637364e4c3128ef8e1"
+    mixed = [generate_map(s, 0.5, "drone", GeneratorConfig(serpentine_fraction=0.5)).name for s in range(40)]
+    assert 10 <= sum(n.startswith("serpentine-") for n in mixed) <= 30
+    with pytest.raises(ConfigError, match="serpentine_fraction"):
+        GeneratorConfig(serpentine_fraction=1.5)

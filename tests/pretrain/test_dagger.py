@@ -111,3 +111,22 @@ def test_dagger_config_errors_and_cli(tmp_path: Path, capsys: pytest.CaptureFixt
     rc = main(["pretrain", "--out", str(tmp_path / "o"), "--method", "dagger", "--config", str(bad)])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and "betas" in err and "\n" not in err
+
+
+def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
+    from demo_rl.errors import DemoFileError
+    from demo_rl.pretrain.dataset import load_demo_arrays
+
+    obs = np.zeros((5, 22), dtype=np.float32)
+    acts = np.full((5, 2), 0.5, dtype=np.float32)
+    np.savez_compressed(tmp_path / "d.npz", obs=obs, acts=acts)
+    o, a = load_demo_arrays([tmp_path / "d.npz"], "car")
+    assert o.shape == (5, 22) and np.array_equal(a, acts)
+    with pytest.raises(DemoFileError, match=r"the drone env has \(35,\) and \(2,\)"):
+        load_demo_arrays([tmp_path / "d.npz"], "drone")
+    np.savez_compressed(tmp_path / "nan.npz", obs=obs, acts=np.full((5, 2), np.nan, dtype=np.float32))
+    with pytest.raises(DemoFileError, match="NaN"):
+        load_demo_arrays([tmp_path / "nan.npz"], "car")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(DemoFileError, match="not a DAgger data file"):
+        load_demo_arrays([tmp_path / "junk.npz"], "car")
