@@ -189,12 +189,15 @@ def train_dagger(
     logger: Any = None,
     echo: Callable[[str], None] = print,
     progress_bar: bool = True,
+    on_round: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
 ) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray]]:
     """Run DAgger on ``policy`` (in place; the best round's weights are kept).
 
     Returns the metrics and the aggregated data (observations, expert actions).
 
     ``seed_data`` (observations, actions), e.g. from demo files, joins the aggregated data from the start.
+    ``on_round(r, obs, acts)`` is called after every round with the aggregated data (the policy then holds the
+    round's weights), so a long run can keep its data and policies as it goes.
     """
     from imitation.algorithms.bc import BehaviorCloningLossCalculator
 
@@ -268,6 +271,8 @@ def train_dagger(
                         logger.record(f"dagger/{k}", v)
                 logger.dump(r)
             score = (val["success_rate"], -val["mean_time_s"] if not math.isnan(val["mean_time_s"]) else -math.inf)
+            if on_round is not None:
+                on_round(r, all_obs, all_acts)
             if score >= best:
                 best, best_round = score, r
                 best_state = copy.deepcopy(policy.state_dict())

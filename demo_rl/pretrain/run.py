@@ -4,7 +4,8 @@ Run folder::
 
     RUN_DIR/policy.zip     SB3 PPO zip with the pretrained policy (PPO.load, finetune --init, evaluate --agent)
     RUN_DIR/reward_net.pt  GAIL's discriminator reward net (gail methods; for fine-tuning with a GAIL reward)
-    RUN_DIR/dagger_data.npz  DAgger's aggregated data: ``obs`` and the expert's ``acts`` (dagger)
+    RUN_DIR/dagger_data.npz  DAgger's aggregated data: ``obs`` and the expert's ``acts`` (dagger; after every round)
+    RUN_DIR/rounds/round_R.zip  the policy after DAgger round R, learned std kept (policy.zip: the best round)
     RUN_DIR/config.json    the resolved PretrainConfig
     RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment
     RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, success on the validation maps
@@ -168,11 +169,15 @@ def pretrain(
         from demo_rl.pretrain.bc import flatten_trajectories
         from demo_rl.pretrain.dagger import train_dagger
 
+        def keep_round(r: int, obs: np.ndarray, acts: np.ndarray) -> None:
+            np.savez_compressed(run_dir / "dagger_data.npz", obs=obs, acts=acts)
+            model.save(run_dir / "rounds" / f"round_{r}.zip")
+
         seed_data = None
         if trajs:
             o, a = flatten_trajectories(trajs)
             seed_data = (o.numpy(), a.numpy())
-        metrics["dagger"], (d_obs, d_acts) = train_dagger(
+        metrics["dagger"], _ = train_dagger(
             model.policy,
             cfg.vehicle,
             venv.observation_space,
@@ -185,8 +190,8 @@ def pretrain(
             logger=logger,
             echo=echo,
             progress_bar=progress_bar,
+            on_round=keep_round,
         )
-        np.savez_compressed(run_dir / "dagger_data.npz", obs=d_obs, acts=d_acts)
     if cfg.method in ("gail", "bc+gail"):
         trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
         metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)

@@ -78,6 +78,7 @@ def test_dagger_pretrains_without_demos_and_is_deterministic(tmp_path: Path) -> 
     assert [r["aggregated_steps"] for r in rows] == list(np.cumsum([r["round_steps"] for r in rows]))
     assert all(0.0 <= r["validation_success_rate"] <= 1.0 for r in rows)
     assert m["best_round"] in (0, 1, 2)
+    assert sorted(p.name for p in (tmp_path / "a" / "rounds").iterdir()) == [f"round_{r}.zip" for r in range(3)]
     data = np.load(tmp_path / "a" / "dagger_data.npz")
     assert data["obs"].shape == (m["aggregated_steps"], 22) and data["acts"].shape == (m["aggregated_steps"], 2)
     from stable_baselines3 import PPO
