@@ -188,6 +188,6 @@ def resolve_configs(pipe: Pipeline, arm: Arm, seed: int) -> tuple[PretrainConfig
         pr_raw.setdefault("ppo", ft_raw.get("ppo", {}))
         pr_raw.setdefault("lidar", ft.lidar)
         pre = from_dict(PretrainConfig, pr_raw, where=f"arm {arm.name}: pretrain")
-        if not pipe.demos:
-            raise ConfigError(f"arm {arm.name} pretrains but the pipeline lists no demos")
+        if not pipe.demos and pre.method != "dagger":
+            raise ConfigError(f"arm {arm.name} pretrains by {pre.method} but the pipeline lists no demos")
     return pre, ft
