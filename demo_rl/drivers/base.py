@@ -7,6 +7,10 @@ What a driver reads from the env (``env.unwrapped``), and nothing else:
 * at every :meth:`PathFollower.act`: ``vehicle_state()`` and ``lidar_distances()`` with ``ray_angles``; the
   drone also reads its current maximum acceleration from the observation's last slot.
 
+With ``rejoin_route`` (DAgger's expert) a driver also reads the env's ``checkpoints`` and
+``next_checkpoint_index`` when it re-plans: it then heads back to the observed checkpoints instead of planning a new
+route to the goal, so that its actions agree with what the policy it labels observes.
+
 Obstacles that are not on the map (``unexpected_obstacles``) are only known through the lidar: hits the map does
 not explain are remembered, and when they come near the line ahead the driver re-plans around them with the
 env's planner.
@@ -71,12 +75,22 @@ class PathFollower:
         reach: how far (m) a line point may move sideways per optimisation round.
         replan_distance: re-plan from the vehicle's position when it is this far (m) from the line.
         soft_radius: see :func:`demo_rl.drivers.path.optimise_path`.
+        rejoin_route: re-plan to the best checkpoint of the env's window and continue along the remaining
+            checkpoints, instead of re-planning to the goal.
     """
 
     vehicle: ClassVar[str] = ""
     """The env vehicle this driver drives ("car" or "drone")."""
 
-    def __init__(self, clearance: float, reach: float, replan_distance: float, soft_radius: float = 0.0) -> None:
+    def __init__(
+        self,
+        clearance: float,
+        reach: float,
+        replan_distance: float,
+        soft_radius: float = 0.0,
+        rejoin_route: bool = False,
+    ) -> None:
+        self.rejoin_route = rejoin_route
         self.clearance = clearance
         self.soft_radius = soft_radius
         self.reach = reach
@@ -165,15 +179,34 @@ class PathFollower:
         hulls = [p for p in self._hulls if not _touches(p, pos, 0.05)]
         obstacles = [*m.obstacles, *hulls]
         spec = self.spec
+        target, tail = self.goal, np.zeros((0, 2))
+        if self.rejoin_route:
+            target, tail = self.rejoin_point(pos)
         for clearance in (spec.planning_clearance, 0.85 * spec.planning_clearance, spec.min_clearance + 0.25):
             try:
-                plan = plan_between(pos, self.goal, m.size, obstacles, clearance)
+                plan = plan_between(pos, target, m.size, obstacles, clearance)
             except PlanningError:
                 continue
             self.replans += 1
-            self._set_route(plan.waypoints)
+            self._set_route(np.concatenate([plan.waypoints, tail]) if len(tail) else plan.waypoints)
             return True
         return False
+
+    def rejoin_point(self, pos: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The window checkpoint to head for from ``pos``, and the checkpoints after it (the goal last).
+
+        Of the env's next ``n_checkpoints`` checkpoints (any of them counts as passed), the one with the least
+        straight distance from ``pos`` plus remaining route length; the route between checkpoints is the
+        planner's (every corner of it is a checkpoint).
+        """
+        u = self._env
+        cps = np.asarray(u.checkpoints, dtype=np.float64)  # type: ignore[attr-defined]
+        i = min(int(u.next_checkpoint_index), len(cps) - 1)  # type: ignore[attr-defined]
+        window = range(i, min(len(cps), i + int(u.config.n_checkpoints)))  # type: ignore[attr-defined]
+        legs = np.hypot(*np.diff(cps, axis=0).T)
+        remaining = np.concatenate([np.cumsum(legs[::-1])[::-1], [0.0]])
+        best = min(window, key=lambda j: float(np.hypot(*(cps[j] - pos))) + float(remaining[j]))
+        return cps[best], cps[best + 1 :]
 
     # ---------------------------------------------------------------------------------------------- lidar
     def discover(self, pos: FloatArray, ray_heading: float) -> bool:

@@ -86,6 +86,9 @@ class CarDriverConfig:
     """Longest fallback back-up (s)."""
     replan_distance: float = 5.0
     """Re-plan the route when this far (m) from the line."""
+    rejoin_route: bool = False
+    """Re-plan back to the env's observed checkpoints rather than to the goal (DAgger's expert: its labels must
+    agree with the checkpoints the policy sees)."""
     progress_time: float = 8.0
     """Manoeuvre when the car has not advanced a metre along the line for this long (s)."""
 
@@ -106,6 +109,7 @@ class HeuristicCarDriver(PathFollower):
             reach=4.0,
             replan_distance=self.config.replan_distance,
             soft_radius=self.config.soft_radius,
+            rejoin_route=self.config.rejoin_route,
         )
         self.mode = "drive"
 

@@ -58,6 +58,9 @@ class DroneDriverConfig:
     """Below this clearance (m) of the body the drone brakes towards walls and pushes away."""
     replan_distance: float = 4.0
     """Re-plan the route when this far (m) from the line."""
+    rejoin_route: bool = False
+    """Re-plan back to the env's observed checkpoints rather than to the goal (DAgger's expert: its labels must
+    agree with the checkpoints the policy sees)."""
 
 
 class HeuristicDroneDriver(PathFollower):
@@ -76,6 +79,7 @@ class HeuristicDroneDriver(PathFollower):
             reach=4.0,
             replan_distance=self.config.replan_distance,
             soft_radius=self.config.soft_radius,
+            rejoin_route=self.config.rejoin_route,
         )
 
     @property

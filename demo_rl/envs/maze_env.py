@@ -317,6 +317,11 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         obs = self._observe()
         return obs, float(reward), terminated, truncated, self._info()
 
+    @property
+    def next_checkpoint_index(self) -> int:
+        """Index into ``checkpoints`` of the next one to pass (``len(checkpoints)`` once the goal is reached)."""
+        return int(self._next_cp)
+
     def _on_crashes(self, n: int) -> None:
         pass
 
@@ -598,6 +603,11 @@ class DroneMazeEnv(MazeEnv):
 
     def _ray_heading(self) -> float:
         return 0.0
+
+    @property
+    def next_checkpoint_index(self) -> int:
+        """Index into ``checkpoints`` of the next one to pass (``len(checkpoints)`` once the goal is reached)."""
+        return int(self._next_cp)
 
     def _on_crashes(self, n: int) -> None:
         for _ in range(n):

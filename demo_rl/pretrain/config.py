@@ -71,8 +71,9 @@ class DAggerConfig:
     """
 
     expert: Literal["heuristic"] = "heuristic"
-    """The labelling expert: the scripted driver of ``demo_rl.drivers`` (it reads the map and the vehicle's state,
-    which the policy does not see)."""
+    """The labelling expert: the scripted driver of ``demo_rl.drivers`` with ``rejoin_route`` on (it reads the map
+    and the vehicle's state, which the policy does not see; when it re-plans it heads back to the observed
+    checkpoints, so that its labels agree with the policy's observation)."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100

@@ -168,6 +168,13 @@ def fit_epochs(
     return mean
 
 
+def expert_config(vehicle: str) -> Any:
+    """The heuristic driver's settings as DAgger's expert: re-plans head back to the observed checkpoints."""
+    from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
+
+    return CarDriverConfig(rejoin_route=True) if vehicle == "car" else DroneDriverConfig(rejoin_route=True)
+
+
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
     """``n`` (map seed, difficulty) pairs: seeds below :data:`RANDOM_MAP_SEEDS`, difficulties uniform."""
     seeds = rng.integers(0, RANDOM_MAP_SEEDS, size=n)
@@ -208,7 +215,7 @@ def train_dagger(
     cls = env_class(vehicle)
     env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.stall_timeout_s)
     val_env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.validation_stall_s)
-    expert = make_driver(cfg.expert, vehicle, env)
+    expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle))
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)
