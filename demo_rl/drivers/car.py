@@ -86,6 +86,9 @@ class CarDriverConfig:
     """Longest fallback back-up (s)."""
     replan_distance: float = 5.0
     """Re-plan the route when this far (m) from the line."""
+    research_manoeuvres: bool = True
+    """When the car leaves a manoeuvre's arcs, search a new manoeuvre from where it is (True) or go back to driving
+    and decide afresh (False: DAgger's expert, labelling states that the policy, not the expert, drove into)."""
     rejoin_route: bool = False
     """Re-plan back to the env's observed checkpoints rather than to the goal (DAgger's expert: its labels must
     agree with the checkpoints the policy sees)."""
@@ -343,7 +346,7 @@ class HeuristicCarDriver(PathFollower):
         i = self._man_i
         start = self._man_start if i == 0 else tuple(m.poses[i - 1])
         if self._off_arc(pos, start, m.steer[i], m.direction[i] * c.search.step) > c.manoeuvre_tolerance:
-            if not self._plan_manoeuvre(pos, h, self._man_goal):
+            if not c.research_manoeuvres or not self._plan_manoeuvre(pos, h, self._man_goal):
                 self.mode = "drive"
                 return None
             return self._manoeuvre_step(pos, h, vf)

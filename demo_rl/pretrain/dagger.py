@@ -169,10 +169,16 @@ def fit_epochs(
 
 
 def expert_config(vehicle: str) -> Any:
-    """The heuristic driver's settings as DAgger's expert: re-plans head back to the observed checkpoints."""
+    """The heuristic driver's settings as DAgger's expert.
+
+    Re-plans head back to the observed checkpoints, and the car leaves a manoeuvre the learner has strayed from
+    instead of searching a new one towards the old goal (which labelled full-speed states with braking).
+    """
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
-    return CarDriverConfig(rejoin_route=True) if vehicle == "car" else DroneDriverConfig(rejoin_route=True)
+    if vehicle == "car":
+        return CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
+    return DroneDriverConfig(rejoin_route=True)
 
 
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:

@@ -88,3 +88,26 @@ def test_make_driver_rejects_bad_input(wall_map: MazeMap) -> None:
     car_env.reset(seed=0)
     with pytest.raises(ConfigError, match="cannot drive"):
         drone_driver.reset(car_env)
+
+
+def test_car_expert_decides_afresh_when_pushed_off_its_manoeuvre() -> None:
+    from demo_rl.drivers import CarDriverConfig, make_driver
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.maps.generator import generate_map
+
+    env = CarMazeEnv(map=None)
+    outcome = {}
+    for research in (True, False):
+        obs, _ = env.reset(seed=0, options={"map": generate_map(0, 1.0, "car")})
+        driver = make_driver("heuristic", "car", env, config=CarDriverConfig(research_manoeuvres=research))
+        driver.reset(env)
+        driver.act(obs, env)
+        assert driver.mode == "manoeuvre"  # this start faces away from the route
+        # Someone else drives: full throttle, steering against the manoeuvre's first arc.
+        push = np.array([1.0, -np.sign(driver._man.steer[0] or 1.0)], dtype=np.float32)
+        for _ in range(30):
+            obs, *_ = env.step(push)
+            driver.act(obs, env)
+        outcome[research] = driver.manoeuvres
+    # The default re-searches the same manoeuvre in place; DAgger's setting leaves it and decides again.
+    assert outcome[True] == 1 and outcome[False] > 1
