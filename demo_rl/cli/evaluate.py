@@ -23,6 +23,9 @@ def evaluate_command(
     ] = None,
     random_maps: Annotated[int, typer.Option("--random", help="Also evaluate on K random maps.")] = 0,
     difficulty: Annotated[float, typer.Option("--difficulty", help="Difficulty of the random maps, 0–1.")] = 0.5,
+    serpentines: Annotated[
+        float, typer.Option("--serpentines", help="Share of the random maps that are serpentines (hairpins), 0–1.")
+    ] = 0.0,
     episodes: Annotated[int, typer.Option("--episodes", help="Episodes per map and agent.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Base seed (evaluation seeds are seed + 10,000,000 + i).")] = 0,
     unexpected: Annotated[
@@ -69,6 +72,7 @@ def evaluate_command(
         maps=map_list,
         random_maps=random_maps,
         difficulty=difficulty,
+        serpentine_fraction=serpentines,
         episodes=episodes,
         seed=seed,
         unexpected_obstacles=unexpected,
@@ -90,6 +94,7 @@ def evaluate_command(
             maps=list(map_list),
             random_maps=random_maps,
             difficulty=difficulty,
+            serpentine_fraction=serpentines,
             episodes=episodes,
             seed=seed,
             eval_seed_offset=EVAL_SEED_OFFSET,

@@ -23,7 +23,7 @@ from demo_rl.evaluate.agents import Agent, agent_label, load_agent
 from demo_rl.evaluate.records import EpisodeRecord, ratio
 from demo_rl.evaluate.rollout import VIDEO_EVERY, Rollout, run_episode
 from demo_rl.maps.builtin import resolve_map
-from demo_rl.maps.generator import generate_map
+from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.lower_bound import lower_bound_s
 from demo_rl.vehicles import VEHICLES
@@ -46,6 +46,8 @@ class EvaluationConfig:
     """How many random maps to add."""
     difficulty: float = 0.5
     """Difficulty of the random maps, in [0, 1]."""
+    serpentine_fraction: float = 0.0
+    """Share of the random maps that are serpentines (``GeneratorConfig.serpentine_fraction``; 0: none)."""
     episodes: int = 1
     """Episodes per map and agent."""
     seed: int = 0
@@ -68,6 +70,8 @@ class EvaluationConfig:
             raise ConfigError(f"the number of random maps must be ≥ 0, got {self.random_maps}")
         if not (0.0 <= self.difficulty <= 1.0):
             raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
+        if not (0.0 <= self.serpentine_fraction <= 1.0):
+            raise ConfigError(f"the serpentine fraction must be in [0, 1], got {self.serpentine_fraction}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected obstacles must be ≥ 0, got {self.unexpected_obstacles}")
         if self.seed < 0:
@@ -115,7 +119,8 @@ def map_tasks(config: EvaluationConfig) -> list[MapTask]:
         tasks.append(MapTask(m, _bound(m, config.vehicle)))
     for i in range(config.random_maps):
         s = random_map_seed(config.seed, i)
-        m = generate_map(s, config.difficulty, config.vehicle)
+        gen = GeneratorConfig(serpentine_fraction=config.serpentine_fraction) if config.serpentine_fraction else None
+        m = generate_map(s, config.difficulty, config.vehicle, gen)
         tasks.append(MapTask(m, _bound(m, config.vehicle), map_seed=s, difficulty=config.difficulty))
     return tasks
 

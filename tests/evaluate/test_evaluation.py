@@ -96,11 +96,13 @@ def test_random_maps_use_held_out_seeds(monkeypatch: pytest.MonkeyPatch) -> None
     made: list[int] = []
     real = evaluation.generate_map
 
-    def small_map(seed: int, difficulty: float, vehicle: str) -> MazeMap:
-        made.append(seed)
+    def small_map(seed: int, difficulty: float, vehicle: str, config: Any = None) -> MazeMap:
+        import dataclasses
+
         from demo_rl.maps.generator import GeneratorConfig
 
-        return real(seed, difficulty, vehicle, GeneratorConfig(size=(40.0, 40.0)))
+        made.append(seed)
+        return real(seed, difficulty, vehicle, dataclasses.replace(config or GeneratorConfig(), size=(40.0, 40.0)))
 
     monkeypatch.setattr(evaluation, "generate_map", small_map)
     result = evaluate(EvaluationConfig(vehicle="drone", random_maps=2, difficulty=0.3, seed=5))
@@ -108,6 +110,12 @@ def test_random_maps_use_held_out_seeds(monkeypatch: pytest.MonkeyPatch) -> None
     assert [r.map_seed for r in result.records] == made and all(r.difficulty == 0.3 for r in result.records)
     assert all(r.success for r in result.records)
     assert "random(d=0.3)" in format_table(result.records, ["heuristic"])
+    serp = evaluate(EvaluationConfig(vehicle="drone", random_maps=2, difficulty=0.3, seed=5, serpentine_fraction=1.0))
+    assert all(r.map.startswith("serpentine-") for r in serp.records) and all(r.success for r in serp.records)
+    from demo_rl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="serpentine"):
+        EvaluationConfig(vehicle="drone", random_maps=2, serpentine_fraction=2.0)
 
 
 def test_plots_and_videos_are_written(wall_file: Path, tmp_path: Path) -> None:
