@@ -114,20 +114,32 @@ def collect_round(
     )
 
 
+class PolicyAgent:
+    """An SB3 policy acting deterministically, as an :class:`~demo_rl.envs.rollout.Agent`."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+
+    def reset(self, env: Any) -> None:
+        """Nothing to reset (the policy is feed-forward)."""
+
+    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
+        """The policy's deterministic action."""
+        return predict(self.policy, obs)
+
+
 def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
     """Success rate and mean time (successes only) of the deterministic policy on ``maps``."""
+    from demo_rl.envs.rollout import run_episode
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
     policy.set_training_mode(False)
+    agent = PolicyAgent(policy)
     wins: list[float] = []
     for seed, difficulty in maps:
-        obs, _ = env.reset(seed=seed, options={"map": generate_map(seed, difficulty, vehicle)})
-        done = False
-        info: dict[str, Any] = {}
-        while not done:
-            obs, _, terminated, truncated, info = env.step(predict(policy, obs))
-            done = bool(terminated or truncated)
+        env.unwrapped.set_task(map=generate_map(seed, difficulty, vehicle))
+        info = run_episode(agent, env, seed).info
         if info.get("success"):
             wins.append(float(info["time_s"]))
     return {
