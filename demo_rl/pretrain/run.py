@@ -169,6 +169,8 @@ def pretrain(
         from demo_rl.pretrain.bc import flatten_trajectories
         from demo_rl.pretrain.dagger import train_dagger
 
+        (run_dir / "rounds").mkdir(exist_ok=True)
+
         def keep_round(r: int, obs: np.ndarray, acts: np.ndarray) -> None:
             np.savez_compressed(run_dir / "dagger_data.npz", obs=obs, acts=acts)
             model.save(run_dir / "rounds" / f"round_{r}.zip")
