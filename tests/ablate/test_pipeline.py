@@ -149,3 +149,22 @@ def test_pool_workers_get_the_pipeline_not_its_file(pipeline: Path, tmp_path: Pa
     pipeline.unlink()
     results = run_cells(pipe, todo, workers=2, echo=lambda s: None)
     assert sorted(r["seed"] for r in results) == [0, 1] and all("error" not in r for r in results)
+
+
+def test_dagger_arms_need_no_demos(pipeline: Path, tmp_path: Path) -> None:
+    from demo_rl.ablate.spec import resolve_configs
+
+    text = pipeline.read_text()
+    start = text.index("demos: [")
+    text = text[:start] + "demos: []" + text[text.index("]", start) + 1 :]
+    p = tmp_path / "dagger.yaml"
+    p.write_text(
+        text.replace("{name: bc-ppo, pretrain: {method: bc}}", "{name: dagger-ppo, pretrain: {method: dagger}}")
+    )
+    pipe = load_pipeline(p)
+    pre, _ = resolve_configs(pipe, expand_arms(pipe)[1], 0)
+    assert pre is not None and pre.method == "dagger"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match="pretrains by bc but the pipeline lists no demos"):
+        pipe = load_pipeline(p)
+        resolve_configs(pipe, expand_arms(pipe)[1], 0)
