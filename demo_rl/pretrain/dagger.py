@@ -56,14 +56,6 @@ class RoundData:
     steps_by_learner: int
 
 
-def predict(policy: Any, obs: np.ndarray) -> np.ndarray:
-    """The policy's deterministic action for one observation, clipped to [-1, 1]."""
-    with th.no_grad():
-        t = th.as_tensor(obs, dtype=th.float32).reshape(1, -1)
-        a = policy._predict(t, deterministic=True)
-    return np.clip(a.numpy().reshape(-1), -1.0, 1.0).astype(np.float32)
-
-
 def collect_round(
     policy: Any,
     env: Any,
@@ -75,18 +67,19 @@ def collect_round(
 ) -> RoundData:
     """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
 
-    Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one.
+    Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one
+    (:class:`~demo_rl.envs.rollout.ModelAgent`: an SB3 policy predicts like a model).
     ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes); the maps are
     ``generate_map(seed, difficulty, vehicle, generator)``.
     """
+    from demo_rl.envs.rollout import ModelAgent
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
+    learner = ModelAgent(policy)
     obs_rows: list[np.ndarray] = []
     act_rows: list[np.ndarray] = []
     successes = by_learner = 0
-    if beta_r < 1.0:
-        policy.set_training_mode(False)
     for seed, difficulty in maps:
         m = generate_map(seed, difficulty, vehicle, generator)
         obs, _ = env.reset(seed=seed, options={"map": m})
@@ -100,7 +93,7 @@ def collect_round(
             if beta_r >= 1.0 or rng.random() < beta_r:
                 action = label
             else:
-                action = predict(policy, obs)
+                action = learner.act(obs, env)
                 by_learner += 1
             obs, _, terminated, truncated, info = env.step(action)
             done = bool(terminated or truncated)
@@ -114,28 +107,13 @@ def collect_round(
     )
 
 
-class PolicyAgent:
-    """An SB3 policy acting deterministically, as an :class:`~demo_rl.envs.rollout.Agent`."""
-
-    def __init__(self, policy: Any) -> None:
-        self.policy = policy
-
-    def reset(self, env: Any) -> None:
-        """Nothing to reset (the policy is feed-forward)."""
-
-    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
-        """The policy's deterministic action."""
-        return predict(self.policy, obs)
-
-
 def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
     """Success rate and mean time (successes only) of the deterministic policy on ``maps``."""
-    from demo_rl.envs.rollout import run_episode
+    from demo_rl.envs.rollout import ModelAgent, run_episode
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
-    policy.set_training_mode(False)
-    agent = PolicyAgent(policy)
+    agent = ModelAgent(policy)
     wins: list[float] = []
     for seed, difficulty in maps:
         env.unwrapped.set_task(map=generate_map(seed, difficulty, vehicle))
@@ -203,8 +181,6 @@ def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[t
 def train_dagger(
     policy: Any,
     vehicle: str,
-    observation_space: Any,
-    action_space: Any,
     cfg: DAggerConfig,
     bc_cfg: BCConfig,
     rng: np.random.Generator,
@@ -215,10 +191,8 @@ def train_dagger(
     echo: Callable[[str], None] = print,
     progress_bar: bool = True,
     on_round: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
-) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray]]:
-    """Run DAgger on ``policy`` (in place; the best round's weights are kept).
-
-    Returns the metrics and the aggregated data (observations, expert actions).
+) -> dict[str, Any]:
+    """Run DAgger on ``policy`` (in place; the best round's weights are kept); returns the metrics.
 
     ``seed_data`` (observations, actions), e.g. from demo files, joins the aggregated data from the start.
     ``on_round(r, obs, acts)`` is called after every round with the aggregated data (the policy then holds the
@@ -331,4 +305,4 @@ def train_dagger(
         "learned_std": learned_std,
         "post_bc_std": bc_cfg.post_bc_std,
     }
-    return metrics, (np.concatenate(obs_parts), np.concatenate(act_parts))
+    return metrics

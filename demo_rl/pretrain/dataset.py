@@ -72,11 +72,8 @@ def load_demo_arrays(paths: Sequence[str | Path], vehicle: str) -> tuple[np.ndar
         load_labelled_pairs(p, vehicle) for p in paths if Path(p).suffix == ".npz"
     ]
     if hdf5 or not parts:
-        trajs = load_checked(hdf5, vehicle).to_trajectories()
-        parts.append(
-            (
-                np.concatenate([t.obs[:-1] for t in trajs]).astype(np.float32),
-                np.concatenate([t.acts for t in trajs]).astype(np.float32),
-            )
-        )
+        from demo_rl.pretrain.bc import flatten_trajectories
+
+        obs, acts = flatten_trajectories(load_checked(hdf5, vehicle).to_trajectories())
+        parts.append((obs.numpy(), acts.numpy()))
     return np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])

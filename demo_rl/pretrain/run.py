@@ -179,11 +179,9 @@ def pretrain(
         if trajs:
             o, a = flatten_trajectories(trajs)
             seed_data = (o.numpy(), a.numpy())
-        metrics["dagger"], _ = train_dagger(
+        metrics["dagger"] = train_dagger(
             model.policy,
             cfg.vehicle,
-            venv.observation_space,
-            venv.action_space,
             cfg.dagger,
             cfg.bc,
             rng,
