@@ -75,5 +75,7 @@ class MazeEnvConfig:
         for name in ("checkpoint_spacing", "checkpoint_radius", "time_limit_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.collision_penalty is not None and not self.collision_penalty >= 0:
+            raise ConfigError(f"collision_penalty must be ≥ 0, got {self.collision_penalty}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")

@@ -86,6 +86,11 @@ class FinetuneConfig:
     while backing out is not. Evaluation never stops for stalling."""
     stall_penalty: float = 5.0
     """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
+    collision_penalty: float | None = None
+    """The training envs' ``collision_penalty`` (reward lost per crash); ``None``: the env's default (car 3, drone
+    0.1, as in the paper). A crash halves the drone's acceleration for the rest of the episode, which the paper's
+    0.1 barely prices in: ``drone_dagger.zip`` took 1.27× the lower bound on the held-out maps it crossed without
+    a crash, 2.0× with one crash and 3.3× with two (58, 24 and 15 of 100 maps)."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
     eval_episodes: int = 10
@@ -99,9 +104,12 @@ class FinetuneConfig:
 
     def train_env_options(self) -> dict[str, float | bool]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""
-        return {
+        options: dict[str, float | bool] = {
             "lidar": self.lidar,
             "progress_reward": self.progress_reward,
             "stall_timeout_s": self.stall_timeout_s,
             "stall_penalty": self.stall_penalty,
         }
+        if self.collision_penalty is not None:
+            options["collision_penalty"] = self.collision_penalty
+        return options

@@ -182,3 +182,19 @@ def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path
     finetune(_cfg(steps=1280), _cur(), out, resume=True, progress_bar=False, echo=lambda s: None)
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0] == header and len(lines) > 1 and all(len(x.split(",")) == 5 for x in lines)
+
+
+def test_collision_penalty_reaches_the_training_envs() -> None:
+    """``collision_penalty`` overrides the env's per-crash penalty in training; unset, the paper's default stays."""
+    from demo_rl.finetune.curriculum import CurriculumTracker
+    from demo_rl.finetune.vec import make_env_fns
+
+    tracker = CurriculumTracker(_cur())
+    for penalty, expected in ((None, 0.1), (5.0, 5.0)):
+        cfg = FinetuneConfig(vehicle="drone", collision_penalty=penalty)
+        env = make_env_fns("drone", 1, tracker, 0, cfg.train_env_options())[0]()
+        assert env.unwrapped.collision_penalty == expected
+        env.close()
+    bad = FinetuneConfig(vehicle="drone", collision_penalty=-1.0)
+    with pytest.raises(ConfigError, match="collision_penalty"):
+        make_env_fns("drone", 1, tracker, 0, bad.train_env_options())[0]()
