@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import PPOConfig
 
 Method = Literal["bc", "gail", "bc+gail", "dagger"]
@@ -74,6 +75,10 @@ class DAggerConfig:
     """The labelling expert: the scripted driver of ``demo_rl.drivers`` with ``rejoin_route`` on (it reads the map
     and the vehicle's state, which the policy does not see; when it re-plans it heads back to the observed
     checkpoints, so that its labels agree with the policy's observation)."""
+    expert_margin: float = 0.0
+    """Extra distance (m) the expert keeps from walls: added to its line's clearance and to its safety distance
+    (drone) or the swept outline's margin (car). A clone drives less precisely than its expert; the drone's
+    crashes, which halve its acceleration, are where it loses its time."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100
@@ -101,6 +106,22 @@ class DAggerConfig:
     """First map seed of the validation maps (never a training map: those stay below 10,000,000)."""
     validation_stall_s: float = 20.0
     """A validation episode counts as failed after this long without a checkpoint (0: only the 150 s limit)."""
+
+    def __post_init__(self) -> None:
+        for name in ("expert_episodes", "episodes_per_round", "beta_rampdown_rounds", "epochs_per_round"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"dagger.{name} must be ≥ 1, got {getattr(self, name)}")
+        for name in ("rounds", "validation_maps", "stall_timeout_s", "validation_stall_s", "expert_margin"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"dagger.{name} must be ≥ 0, got {getattr(self, name)}")
+        if not 0.0 <= self.difficulty_min <= self.difficulty_max <= 1.0:
+            raise ConfigError(
+                f"dagger difficulties need 0 ≤ difficulty_min ≤ difficulty_max ≤ 1, got "
+                f"{self.difficulty_min} and {self.difficulty_max}"
+            )
+        for name in ("validation_difficulty", "serpentine_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"dagger.{name} must be in [0, 1], got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)

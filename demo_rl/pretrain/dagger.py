@@ -158,8 +158,8 @@ def fit_epochs(
     return mean
 
 
-def expert_config(vehicle: str) -> Any:
-    """The heuristic driver's settings as DAgger's expert.
+def expert_config(vehicle: str, margin: float = 0.0) -> Any:
+    """The heuristic driver's settings as DAgger's expert, keeping ``margin`` metres more from walls.
 
     Re-plans head back to the observed checkpoints, and the car leaves a manoeuvre the learner has strayed from
     instead of searching a new one towards the old goal (which labelled full-speed states with braking).
@@ -167,8 +167,17 @@ def expert_config(vehicle: str) -> Any:
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
     if vehicle == "car":
-        return CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
-    return DroneDriverConfig(rejoin_route=True)
+        car = CarDriverConfig()
+        return CarDriverConfig(
+            rejoin_route=True,
+            research_manoeuvres=False,
+            clearance=car.clearance + margin,
+            margin=car.margin + margin,
+        )
+    drone = DroneDriverConfig()
+    return DroneDriverConfig(
+        rejoin_route=True, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin
+    )
 
 
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
@@ -207,7 +216,7 @@ def train_dagger(
     cls = env_class(vehicle)
     env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.stall_timeout_s)
     val_env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.validation_stall_s)
-    expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle))
+    expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle, cfg.expert_margin))
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)

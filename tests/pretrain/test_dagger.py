@@ -112,6 +112,31 @@ def test_dagger_config_errors_and_cli(tmp_path: Path, capsys: pytest.CaptureFixt
     rc = main(["pretrain", "--out", str(tmp_path / "o"), "--method", "dagger", "--config", str(bad)])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and "betas" in err and "\n" not in err
+    bad.write_text("dagger: {expert_margin: -0.5}\n")
+    rc = main(["pretrain", "--out", str(tmp_path / "o"), "--method", "dagger", "--config", str(bad)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and "expert_margin must be ≥ 0" in err and "\n" not in err
+    for kw in ({"rounds": -1}, {"epochs_per_round": 0}, {"difficulty_min": 0.9, "difficulty_max": 0.5}):
+        with pytest.raises(ConfigError):
+            DAggerConfig(**kw)  # type: ignore[arg-type]
+
+
+def test_expert_margin_widens_the_experts_berth() -> None:
+    """``expert_margin`` adds to the expert's line clearance and its wall margin; 0 is the plain DAgger expert."""
+    from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
+    from demo_rl.pretrain.dagger import expert_config
+
+    car, drone = CarDriverConfig(), DroneDriverConfig()
+    plain = expert_config("drone")
+    assert (plain.clearance, plain.safety_distance) == (drone.clearance, drone.safety_distance)
+    assert plain.rejoin_route
+    wide = expert_config("drone", 0.4)
+    assert wide.clearance == pytest.approx(drone.clearance + 0.4)
+    assert wide.safety_distance == pytest.approx(drone.safety_distance + 0.4)
+    wide_car = expert_config("car", 0.4)
+    assert wide_car.clearance == pytest.approx(car.clearance + 0.4)
+    assert wide_car.margin == pytest.approx(car.margin + 0.4)
+    assert not wide_car.research_manoeuvres and wide_car.rejoin_route
 
 
 def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
