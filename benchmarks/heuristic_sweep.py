@@ -15,6 +15,7 @@ import numpy as np
 
 from demo_rl.drivers import CarDriverConfig, DroneDriverConfig, make_driver
 from demo_rl.evaluate.evaluation import EvaluationConfig, MapTask, make_env, map_tasks
+from demo_rl.evaluate.records import ratio
 from demo_rl.evaluate.rollout import run_episode
 
 EVAL_SEED = 10_000_000
@@ -40,12 +41,12 @@ def main(vehicle: str, settings: list[dict[str, Any]], n_maps: int) -> None:
         for task in named:
             ok, t, crashes = episode(vehicle, cfg, task, EVAL_SEED)
             cells.append(
-                f"{task.maze_map.name} {t:.2f} s {t / task.lower_bound_s:.2f}×LB {crashes} crashes"
+                f"{task.maze_map.name} {t:.2f} s {ratio(t, task.lower_bound_s):.2f}×LB {crashes} crashes"
                 if ok
                 else f"{task.maze_map.name} DNF"
             )
         runs = [(episode(vehicle, cfg, t, int(t.map_seed or 0)), t.lower_bound_s) for t in val]
-        done = [(t, t / lb) for (ok, t, _), lb in runs if ok]
+        done = [(t, ratio(t, lb)) for (ok, t, _), lb in runs if ok]
         mean_t, mean_r = (np.mean([d[0] for d in done]), np.mean([d[1] for d in done])) if done else (np.nan, np.nan)
         print(
             f"{json.dumps(kw)} | "

@@ -164,20 +164,15 @@ def expert_config(vehicle: str, margin: float = 0.0) -> Any:
     Re-plans head back to the observed checkpoints, and the car leaves a manoeuvre the learner has strayed from
     instead of searching a new one towards the old goal (which labelled full-speed states with braking).
     """
+    from dataclasses import replace
+
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
     if vehicle == "car":
-        car = CarDriverConfig()
-        return CarDriverConfig(
-            rejoin_route=True,
-            research_manoeuvres=False,
-            clearance=car.clearance + margin,
-            margin=car.margin + margin,
-        )
-    drone = DroneDriverConfig()
-    return DroneDriverConfig(
-        rejoin_route=True, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin
-    )
+        car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
+        return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
+    drone = DroneDriverConfig(rejoin_route=True)
+    return replace(drone, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin)
 
 
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
