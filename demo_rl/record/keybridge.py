@@ -7,9 +7,9 @@ which tab drives:
 
 * the first client to connect becomes the **driver**; other tabs are **watchers** (their keys and shortcut
   events are ignored, and their page is told ``watching``);
-* a client whose heartbeat is older than :attr:`KeyBridgeConfig.stale_after_s` has its keys released; if it
-  is the driver and another live client exists, the role passes to the earliest-connected live client; a
-  driver that disconnects hands the role on the same way.
+* a client whose heartbeat is older than :attr:`KeyBridgeConfig.stale_after_s` has its keys released; a
+  driver silent for longer than :attr:`KeyBridgeConfig.handover_after_s` hands the role to the
+  earliest-connected live client, if there is one; a driver that disconnects hands it on at once.
 
 The wire protocol, the settings and the snapshot types live in :mod:`demo_rl.record.keyproto`.
 
@@ -417,18 +417,16 @@ class KeyBridge:
 
     # ------------------------------------------------------------------ internals
 
-    def _is_live(self, client: _Client, now: float) -> bool:
-        return (
-            client.ws is not None
-            and client.last_seen is not None
-            and now - client.last_seen <= self._config.stale_after_s
-        )
+    def _is_live(self, client: _Client, now: float, within_s: float | None = None) -> bool:
+        limit = self._config.stale_after_s if within_s is None else within_s
+        return client.ws is not None and client.last_seen is not None and now - client.last_seen <= limit
 
     def _arbitrate(self, now: float) -> None:
-        """Re-pick the driver (lock held): keep a live driver, else the earliest-connected live client."""
+        """Re-pick the driver (lock held): keep a connected driver heard from within the hand-over time, else
+        the earliest-connected live client."""
         live = sorted((c for c in self._clients.values() if self._is_live(c, now)), key=lambda c: c.order)
         current = self._clients.get(self._driver) if self._driver is not None else None
-        if current is not None and current.ws is not None and self._is_live(current, now):
+        if current is not None and self._is_live(current, now, self._config.handover_after_s):
             return
         if current is not None and current.ws is not None and not live:
             return  # a stale driver with nobody to take over keeps the role (its keys are released)

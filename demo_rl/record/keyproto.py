@@ -40,7 +40,11 @@ class KeyBridgeConfig:
     port: int = 0
     """TCP port; 0 picks a free ephemeral port (read it back from :attr:`KeyBridge.port`)."""
     stale_after_s: float = 0.5
-    """A client silent for longer than this (s) has its keys released and can lose the driver role."""
+    """A client silent for longer than this (s) has its keys released and cannot take the driver role."""
+    handover_after_s: float = 3.0
+    """A driver silent for longer than this (s) loses the role to a live client, if there is one. Longer than
+    :attr:`stale_after_s`, so that a page too busy rendering to send its heartbeats on time has its keys
+    released at once but keeps control; a closed tab hands the role on at once regardless."""
     watchdog_period_s: float = 0.05
     """How often (s) the server checks for stale clients and re-arbitrates the driver role."""
     hello_timeout_s: float = 5.0
@@ -58,10 +62,15 @@ class KeyBridgeConfig:
         Raises:
             ValueError: If a duration is not positive or the port is out of range.
         """
-        for name in ("stale_after_s", "watchdog_period_s", "hello_timeout_s", "start_timeout_s"):
+        for name in ("stale_after_s", "handover_after_s", "watchdog_period_s", "hello_timeout_s", "start_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"KeyBridgeConfig.{name} must be a positive number, got {value!r}")
+        if self.handover_after_s < self.stale_after_s:
+            raise ValueError(
+                f"KeyBridgeConfig.handover_after_s ({self.handover_after_s}) must be at least "
+                f"stale_after_s ({self.stale_after_s})"
+            )
         if not 0 <= self.port <= 65535:
             raise ValueError(f"KeyBridgeConfig.port must be in [0, 65535], got {self.port}")
 

@@ -31,9 +31,12 @@ from demo_rl.record.timing import LoopTiming
 logger = logging.getLogger(__name__)
 
 STALE_AFTER_S = 1.0
-"""A tab silent this long (s) has its keys released and may lose the driver role. Longer than the bridge's
-default: a page busy rendering (software WebGL, a slow laptop) can miss a few 100 ms heartbeats. Blur, hidden
-and closed tabs release their keys at once regardless."""
+"""A tab silent this long (s) has its keys released. Longer than the bridge's default: a page busy rendering
+(software WebGL, a slow laptop) can miss a few 100 ms heartbeats. Blur, hidden and closed tabs release their
+keys at once regardless."""
+HANDOVER_AFTER_S = 5.0
+"""A driving tab silent this long (s) hands the driver role to another open tab. A tab stalled by rendering
+(e.g. while a second tab loads the page) keeps control; a closed tab hands it on at once."""
 TRAINING_MAP_LABELS = ("A", "B", "C")
 """Built-in maps offered in the page (the test maps D and E only when asked for on the command line)."""
 
@@ -217,7 +220,9 @@ class Recorder:
             raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")
         server.gui.configure_theme(show_share_button=False)
         server.gui.main_panel.dock_right()
-        bridge = KeyBridge(KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S)).start()
+        bridge = KeyBridge(
+            KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S, handover_after_s=HANDOVER_AFTER_S)
+        ).start()
         self._closers.append(bridge.stop)
         page = KeyCapturePage(server, bridge)
         self._closers.append(page.close)

@@ -97,7 +97,7 @@ def wait_for(predicate: Any, timeout: float = WAIT) -> bool:
 
 @pytest.fixture
 def bridge() -> Iterator[KeyBridge]:
-    with KeyBridge(KeyBridgeConfig(stale_after_s=0.3, watchdog_period_s=0.02)) as b:
+    with KeyBridge(KeyBridgeConfig(stale_after_s=0.3, handover_after_s=0.8, watchdog_period_s=0.02)) as b:
         yield b
 
 
@@ -135,6 +135,8 @@ def test_port_in_use_raises_record_error() -> None:
 def test_config_validation() -> None:
     with pytest.raises(ValueError, match="stale_after_s"):
         KeyBridgeConfig(stale_after_s=0)
+    with pytest.raises(ValueError, match="handover_after_s"):
+        KeyBridgeConfig(stale_after_s=2.0, handover_after_s=1.0)
     with pytest.raises(ValueError, match="port"):
         KeyBridgeConfig(port=70000)
 
@@ -196,7 +198,11 @@ def test_stale_driver_released_and_role_passes(bridge: KeyBridge) -> None:
     assert 0.2 < time.monotonic() - t0 < 0.6
     assert bridge.driver == t1  # nobody else: the stale driver keeps the role
     p2 = FakePage(bridge, t2, heartbeat_s=0.05)
+    assert wait_for(lambda: p2.role is not None)
+    if time.monotonic() - t0 < 0.7:  # p2 is live but p1 is within its hand-over time: p1 still drives
+        assert bridge.driver == t1 and p2.roles[0] == "watcher"
     assert bridge.wait_until(lambda: bridge.driver == t2, WAIT)
+    assert time.monotonic() - t0 >= 0.8 - 0.05  # silent since t0 (its last message), allowing the watchdog tick
     assert wait_for(lambda: p1.role == "watcher" and p2.role == "driver")
     p1.send("keys", ["KeyW"])  # p1 is fresh again but stays a watcher
     assert bridge.wait_until(lambda: bridge.held_keys(t1) == {"KeyW"}, WAIT)

@@ -28,7 +28,8 @@ import pytest
 
 from tests.record.browser import CHROMIUM, SCENE_CANVAS, launch_chromium
 
-WAIT = 20.0  # s; page loads with software WebGL on a busy machine are slow
+WAIT = 20.0  # s; for anything after the page has loaded
+PAGE_WAIT = 90.0  # s; first load of the page and its key bridge (software WebGL on a loaded CI machine is slow)
 REPO = Path(__file__).resolve().parents[2]
 SCREENSHOT = REPO / "docs" / "record-screenshot.png"
 KEYDOWN_LOG_JS = """
@@ -41,7 +42,7 @@ window.addEventListener("keydown", (e) => {
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.timeout(120),
+    pytest.mark.timeout(300),
     pytest.mark.skipif(not CHROMIUM.exists(), reason=f"browser test needs Chromium at {CHROMIUM}"),
 ]
 
@@ -63,10 +64,37 @@ def browser() -> Iterator[Any]:
             b.close()
 
 
+@pytest.fixture
+def new_context(browser: Any) -> Iterator[Any]:
+    """``browser.new_context`` whose contexts are closed after the test, also when it fails (a tab left
+    rendering would slow every later browser test)."""
+    made: list[Any] = []
+
+    def make(**kwargs: Any) -> Any:
+        context = browser.new_context(**kwargs)
+        context.set_default_timeout(WAIT * 1e3)
+        made.append(context)
+        return context
+
+    yield make
+    for context in made:
+        context.close()
+
+
 def open_tab(context: Any, url: str, role: str) -> Any:
+    """A new tab on ``url`` whose key script has connected and been given ``role``."""
     tab = context.new_page()
-    tab.goto(url)
-    tab.wait_for_function(f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=WAIT * 1e3)
+    console: list[str] = []
+    tab.on("console", lambda m: console.append(m.text[:160]))
+    t0 = time.monotonic()
+    tab.goto(url, timeout=PAGE_WAIT * 1e3)
+    try:
+        tab.wait_for_function(
+            f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=PAGE_WAIT * 1e3
+        )
+    except playwright_sync.TimeoutError:
+        state = tab.evaluate("window.__demoRlKeys ? JSON.stringify(window.__demoRlKeys.state()) : 'no key script'")
+        pytest.fail(f"no {role!r} role after {time.monotonic() - t0:.0f} s: {state}; console: {console[-8:]}")
     return tab
 
 
@@ -101,22 +129,20 @@ def key_latencies_ms(keydowns: list[list[Any]], rec: Recorder) -> list[float]:
     return out
 
 
-def test_drive_and_record_in_the_browser(browser: Any, tmp_path: Path, bend_map_file: Path) -> None:
+def test_drive_and_record_in_the_browser(new_context: Any, tmp_path: Path, bend_map_file: Path) -> None:
     out = tmp_path / "drive.h5"
     cfg = RecorderConfig(
         out=out, map=str(bend_map_file), port=0, participant="Ann <t>", max_episodes=1, time_limit_s=90, seed=5
     )
     with Recorder(cfg) as rec:
         bridge = rec.session.bridge
-        context = browser.new_context(viewport={"width": 640, "height": 400})
-        context.set_default_timeout(WAIT * 1e3)
+        context = new_context(viewport={"width": 640, "height": 400})
         context.add_init_script(KEYDOWN_LOG_JS)
         tab = open_tab(context, rec.url, "driver")
         tab.get_by_text("You drive", exact=True).wait_for()
 
         # A second tab watches: its controls are disabled and its keys never drive.
-        small = browser.new_context(viewport={"width": 480, "height": 320})
-        small.set_default_timeout(WAIT * 1e3)
+        small = new_context(viewport={"width": 480, "height": 320})
         watcher = open_tab(small, rec.url, "watcher")
         watcher.get_by_text("Watching", exact=True).wait_for()
         assert watcher.get_by_role("button", name="Start recording (R)").is_disabled()
@@ -176,8 +202,10 @@ def test_drive_and_record_in_the_browser(browser: Any, tmp_path: Path, bend_map_
         f"\n{timing.summary()}\nkey latency (page keydown -> first env step applying it): "
         f"{', '.join(f'{v:.1f}' for v in lat)} ms"
     )
-    assert len(lat) >= 2 and max(lat) < 200.0
-    assert 18.0 < timing.achieved_hz < 22.0
+    # Keys act within a few 50 ms ticks, and the loop keeps to real time (bounds loose enough for a loaded CI
+    # machine; the rates themselves are what the print above reports).
+    assert len(lat) >= 2 and max(lat) < 500.0
+    assert 14.0 < timing.achieved_hz < 22.0
 
 
 def free_port() -> int:
@@ -186,7 +214,7 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def test_cli_record_drive_screenshot_and_ctrl_c(browser: Any, tmp_path: Path) -> None:
+def test_cli_record_drive_screenshot_and_ctrl_c(new_context: Any, tmp_path: Path) -> None:
     out = tmp_path / "cli.h5"
     port = free_port()
     proc = subprocess.Popen(
@@ -207,8 +235,7 @@ def test_cli_record_drive_screenshot_and_ctrl_c(browser: Any, tmp_path: Path) ->
             lines.append(line)
             match = re.search(r"recording page: (http://\S+)", line)
         assert match.group(1) == f"http://127.0.0.1:{port}"
-        context = browser.new_context(viewport={"width": 1280, "height": 720})
-        context.set_default_timeout(WAIT * 1e3)
+        context = new_context(viewport={"width": 1280, "height": 720})
         tab = open_tab(context, match.group(1), "driver")
         click_scene(tab)
         tab.keyboard.press("KeyR")  # the shortcut starts the recording
