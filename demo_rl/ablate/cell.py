@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -49,10 +49,11 @@ def evaluate_model(
     random_maps: int,
     difficulty: float,
     seed: int,
-    lidar: bool = True,
+    obs_options: Mapping[str, Any] | None = None,
     time_limit_s: float = 150.0,
 ) -> dict[str, Any]:
-    """Deterministic episodes on named maps and on held-out random maps."""
+    """Deterministic episodes on named maps and on held-out random maps (envs built with ``obs_options``, the
+    keyword arguments that shape the observation)."""
     from demo_rl.envs.rollout import ModelAgent, run_episode
     from demo_rl.finetune.vec import env_class
     from demo_rl.planning.lower_bound import lower_bound_s
@@ -75,8 +76,9 @@ def evaluate_model(
             "score": lb / t,
         }
 
-    named = [run(cls(map=m, lidar=lidar, time_limit_s=time_limit_s), seed) for m in maps]
-    env = cls(map=None, difficulty=difficulty, lidar=lidar, time_limit_s=time_limit_s)
+    kw = dict(obs_options or {})
+    named = [run(cls(map=m, time_limit_s=time_limit_s, **kw), seed) for m in maps]
+    env = cls(map=None, difficulty=difficulty, time_limit_s=time_limit_s, **kw)
     rand = [run(env, seed + k) for k in range(random_maps)]
     return {
         "maps": named,
@@ -149,7 +151,7 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
         ev.random_maps,
         ev.difficulty,
         ev.seed,
-        lidar=ft_cfg.lidar,
+        obs_options=ft_cfg.obs_options(),
         time_limit_s=ev.time_limit_s,
     )
     write_json(cell.dir / "eval.json", result)

@@ -61,6 +61,10 @@ class MazeEnvConfig:
     """Obstacles added after planning (seen by the lidar and the physics, not by the planner)."""
     lidar: bool = True
     """Include the lidar rays in the observation (turn off for ablations; the slots are then zero)."""
+    previous_action: bool = False
+    """Append the action applied in the previous step (clipped to [-1, 1]; zeros after ``reset``) to the
+    observation. Gives a feed-forward policy one step of memory: a car standing still in the middle of a
+    reverse-and-turn manoeuvre and one about to drive off look the same without it."""
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     """Random map settings."""
 

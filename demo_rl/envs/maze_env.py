@@ -109,7 +109,17 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"distance to the nearest obstacle along each ray / {LIDAR_RANGE:g} m, in [0, 1]",
             ),
         ]
+        fields += self._extra_fields(fields[-1].stop)
+        if self.config.previous_action:
+            start = fields[-1].stop
+            desc = "the action applied in the previous step, in [-1, 1] (zeros after a reset)"
+            fields.append(ObsField("previous_action", start, start + 2, 1.0, desc))
         return tuple(fields)
+
+    def _extra_fields(self, start: int) -> list[ObsField]:
+        """Observation fields the vehicle's env adds after the lidar, from index ``start`` (:meth:`_observe_extra`
+        fills them)."""
+        return []
 
     def _obs_bounds(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
         low = np.zeros(dim, dtype=np.float32)
@@ -119,6 +129,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
                 low[f.start : f.stop], high[f.start : f.stop] = -CHECKPOINT_CLIP, CHECKPOINT_CLIP
             elif f.name == "velocity":
                 low[f.start : f.stop], high[f.start : f.stop] = -VELOCITY_CLIP, VELOCITY_CLIP
+            elif f.name == "previous_action":
+                low[f.start : f.stop], high[f.start : f.stop] = -1.0, 1.0
             else:
                 low[f.start : f.stop], high[f.start : f.stop] = 0.0, 1.0
         return low, high
@@ -215,6 +227,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         seg = np.hypot(*np.diff(self.checkpoints, axis=0).T)
         self._tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]).tolist()
         self._remaining = self._remaining_path(self._pos)
+        self._last_action = (0.0, 0.0)
         obs = self._observe()
         return obs, self._info()
 
@@ -278,6 +291,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         if not (math.isfinite(a0) and math.isfinite(a1)):
             raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got [{a0}, {a1}]")
         a = (min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1)))
+        self._last_action = a
         crashes_before = self.world.contacts.crashes
         dt = self.control_dt / SUBSTEPS
         for _ in range(SUBSTEPS):
@@ -378,6 +392,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._cast(self._lidar)
             obs[2 * n + 2 : 2 * n + 2 + nl] = self._lidar * (1.0 / LIDAR_RANGE)
         self._observe_extra(obs, 2 * n + 2 + nl)
+        if self.config.previous_action:
+            obs[-2:] = self._last_action
         return obs.copy()
 
     def _cast(self, out: FloatArray) -> None:
@@ -477,7 +493,8 @@ class CarMazeEnv(MazeEnv):
     | 19–21 | 3 back lidar rays at 150°, 180°, 210° | distance / 30 m |
 
     Once fewer than 4 checkpoints remain the goal fills the remaining slots. ``env.observation_layout`` gives
-    the same table in code.
+    the same table in code. With ``previous_action=True`` two more slots (22–23) hold the action applied in the
+    previous step (zeros after a reset), for a policy that needs to know what it was doing.
 
     ## Rewards
     +1 for every checkpoint passed within the observed window (coming within ``checkpoint_radius``), plus one
@@ -502,7 +519,7 @@ class CarMazeEnv(MazeEnv):
     keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
     ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``stall_timeout_s``, ``stall_penalty``,
-    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``generator``.
+    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``previous_action``, ``generator``.
     ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
 
     ## Info
@@ -553,6 +570,8 @@ class DroneMazeEnv(MazeEnv):
     | 10–33 | 24 lidar rays every 15°, starting along +x, CCW | distance / 30 m |
     | 34 | current maximum acceleration / initial maximum | (0, 1] |
 
+    With ``previous_action=True``, 35–36 hold the action applied in the previous step (zeros after a reset).
+
     ## Rewards
     As for the car, with -0.1 per crash.
 
@@ -577,19 +596,16 @@ class DroneMazeEnv(MazeEnv):
     ray_angles = drone_ray_angles(24)
     vehicle_spec: DroneSpec = DroneSpec()
 
-    def _layout(self) -> tuple[ObsField, ...]:
-        base = super()._layout()
-        last = base[-1].stop
-        return (
-            *base,
+    def _extra_fields(self, start: int) -> list[ObsField]:
+        return [
             ObsField(
                 "max_accel",
-                last,
-                last + 1,
+                start,
+                start + 1,
                 self.vehicle_spec.max_accel,
                 f"current maximum acceleration / {self.vehicle_spec.max_accel:g} m/s² (halves on a crash)",
-            ),
-        )
+            )
+        ]
 
     def _default_penalty(self) -> float:
         return 0.1

@@ -30,18 +30,28 @@ class ModelAgent:
 
     Args:
         model: a loaded SB3 algorithm (anything with ``predict(obs, deterministic=True)``).
+        previous_action: append the agent's own previous action (clipped to [-1, 1], zeros after ``reset``) to
+            each observation, for a model trained with ``previous_action=True`` driving an env without it: what
+            the env would have appended, so the model sees the same observations.
     """
 
-    def __init__(self, model: Any) -> None:
+    def __init__(self, model: Any, previous_action: bool = False) -> None:
         self.model = model
+        self.previous_action = previous_action
+        self._prev = np.zeros(2, dtype=np.float32)
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Nothing to reset (the policies are feed-forward)."""
+        """Forget the previous action (the policies are otherwise feed-forward)."""
+        self._prev = np.zeros(2, dtype=np.float32)
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """The model's deterministic action for ``obs``."""
+        if self.previous_action:
+            obs = np.concatenate([np.asarray(obs, dtype=np.float32), self._prev])
         action, _ = self.model.predict(obs, deterministic=True)
-        return np.asarray(action, dtype=np.float32).reshape(-1)
+        out = np.asarray(action, dtype=np.float32).reshape(-1)
+        self._prev = np.clip(out, -1.0, 1.0)
+        return out
 
 
 VIDEO_EVERY = 2

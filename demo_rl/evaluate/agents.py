@@ -8,13 +8,15 @@ line into one:
   actions;
 * a path to an SB3 model zip (PPO): deterministic actions from ``model.predict``. The model's observation and
   action spaces must be the env's, else a :class:`~demo_rl.errors.ModelError` says why (a car model has 22
-  observations, a drone model 35; other shapes or bounds mean another observation layout).
+  observations, a drone model 35; other shapes or bounds mean another observation layout). A model trained
+  with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs.
 
 Stable-Baselines3 (and torch) are imported only when a model is loaded.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -54,8 +56,26 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
         known = ", ".join(HEURISTIC_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
     model = _load_model(path)
+    if _observes_previous_action(model, env):
+        return ModelAgent(model, previous_action=True)
     check_spaces(model, env, vehicle, str(path))
     return ModelAgent(model)
+
+
+def _observes_previous_action(model: Any, env: gym.Env[Any, Any]) -> bool:
+    """Whether the model was trained on ``env``'s observation plus the previous action
+    (``MazeEnvConfig.previous_action``) while ``env`` does not append it."""
+    u: Any = env.unwrapped
+    if getattr(u.config, "previous_action", True):
+        return False
+    with_prev = type(u)(config=dataclasses.replace(u.config, previous_action=True))
+    try:
+        check_spaces(model, with_prev, u.vehicle, "")
+    except ModelError:
+        return False
+    finally:
+        with_prev.close()
+    return True
 
 
 def _load_model(path: Path) -> Any:

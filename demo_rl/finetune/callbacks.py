@@ -6,6 +6,7 @@ import csv
 import json
 import time
 from collections import deque
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -227,7 +228,7 @@ class EvalCallback(BaseCallback):
         episodes: int,
         difficulty: float,
         seed: int,
-        lidar: bool = True,
+        obs_options: Mapping[str, Any] | None = None,
         time_limit_s: float = 150.0,
     ) -> None:
         super().__init__()
@@ -237,7 +238,7 @@ class EvalCallback(BaseCallback):
         self.episodes = episodes
         self.difficulty = difficulty
         self.seed = seed
-        self.lidar = lidar
+        self.obs_options = dict(obs_options or {})
         self.time_limit_s = time_limit_s
         self.next_at = 0
 
@@ -260,7 +261,7 @@ class EvalCallback(BaseCallback):
         from demo_rl.finetune.vec import env_class
 
         env = env_class(self.vehicle)(
-            map=None, difficulty=self.difficulty, lidar=self.lidar, time_limit_s=self.time_limit_s
+            map=None, difficulty=self.difficulty, time_limit_s=self.time_limit_s, **self.obs_options
         )
         agent = ModelAgent(self.model)
         wins, times = 0, []

@@ -73,6 +73,9 @@ class FinetuneConfig:
     """Env steps between checkpoints (and at the end)."""
     lidar: bool = True
     """Lidar in the observation (off for ablations)."""
+    previous_action: bool = False
+    """The previous step's action in the observation (``MazeEnvConfig.previous_action``); must match the
+    ``--init`` policy's."""
     progress_reward: float = 0.3
     """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
     on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of
@@ -102,10 +105,14 @@ class FinetuneConfig:
     eval_seed: int = 20_000_000
     """First seed of the held-out maps (far from the training seeds, so never a training map)."""
 
+    def obs_options(self) -> dict[str, bool]:
+        """The env keyword arguments that shape the observation (training and evaluation envs alike)."""
+        return {"lidar": self.lidar, "previous_action": self.previous_action}
+
     def train_env_options(self) -> dict[str, float | bool]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""
         options: dict[str, float | bool] = {
-            "lidar": self.lidar,
+            **self.obs_options(),
             "progress_reward": self.progress_reward,
             "stall_timeout_s": self.stall_timeout_s,
             "stall_penalty": self.stall_penalty,

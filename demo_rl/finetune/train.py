@@ -93,7 +93,8 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     if src.observation_space.shape != model.observation_space.shape:
         raise ModelError(
             f"{path}: the policy observes {src.observation_space.shape}, the env "
-            f"{model.observation_space.shape} (another vehicle or observation layout?)"
+            f"{model.observation_space.shape} (another vehicle or observation layout? lidar and previous_action "
+            f"must be the same as in pretraining)"
         )
     mine, theirs = model.policy.state_dict(), src.policy.state_dict()
     for k, v in mine.items():
@@ -297,7 +298,7 @@ def finetune(
                 cfg.eval_episodes,
                 cfg.eval_difficulty,
                 cfg.eval_seed,
-                lidar=cfg.lidar,
+                obs_options=cfg.obs_options(),
                 time_limit_s=cfg.eval_time_limit_s,
             )
         )

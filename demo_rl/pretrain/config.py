@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import PPOConfig
@@ -146,3 +146,11 @@ class PretrainConfig:
     """Validation maps for the success rate reported after training (never D or E)."""
     lidar: bool = True
     """Lidar in the observation. When off, the demos' lidar slots are zeroed too, as the env's are (ablations)."""
+    previous_action: bool = False
+    """Observe the previous step's action (``MazeEnvConfig.previous_action``): the demos' observations get their
+    episode's previous action appended (zeros at the first step), the envs observe it, and so does the policy,
+    which fine-tuning and evaluation then run the same way."""
+
+    def obs_options(self) -> dict[str, Any]:
+        """The env keyword arguments that shape the observation."""
+        return {"lidar": self.lidar, "previous_action": self.previous_action}

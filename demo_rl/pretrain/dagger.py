@@ -18,7 +18,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,7 +189,7 @@ def train_dagger(
     bc_cfg: BCConfig,
     rng: np.random.Generator,
     *,
-    lidar: bool = True,
+    obs_options: Mapping[str, Any] | None = None,
     seed_data: tuple[np.ndarray, np.ndarray] | None = None,
     logger: Any = None,
     echo: Callable[[str], None] = print,
@@ -198,6 +198,7 @@ def train_dagger(
 ) -> dict[str, Any]:
     """Run DAgger on ``policy`` (in place; the best round's weights are kept); returns the metrics.
 
+    ``obs_options`` are the env keyword arguments that shape the observation (``lidar``, ``previous_action``).
     ``seed_data`` (observations, actions), e.g. from demo files, joins the aggregated data from the start.
     ``on_round(r, obs, acts)`` is called after every round with the aggregated data (the policy then holds the
     round's weights), so a long run can keep its data and policies as it goes.
@@ -209,8 +210,9 @@ def train_dagger(
     from demo_rl.maps.generator import GeneratorConfig
 
     cls = env_class(vehicle)
-    env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.stall_timeout_s)
-    val_env = cls(map=None, lidar=lidar, stall_timeout_s=cfg.validation_stall_s)
+    obs_kw = dict(obs_options or {})
+    env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
+    val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
     expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle, cfg.expert_margin))
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]

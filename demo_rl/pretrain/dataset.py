@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,8 +40,18 @@ def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[l
     return sorted(order[k:]), sorted(order[:k])
 
 
-def load_labelled_pairs(path: str | Path, vehicle: str) -> tuple[np.ndarray, np.ndarray]:
-    """The (observation, expert action) pairs of a DAgger run's ``dagger_data.npz``, checked against the env."""
+def with_previous_action(traj: Any) -> Any:
+    """An imitation ``Trajectory`` whose observations are each followed by the action before them (zeros at the
+    first step), as the env observes with ``previous_action=True``."""
+    acts = np.clip(np.asarray(traj.acts, dtype=np.float32), -1.0, 1.0)
+    prev = np.concatenate([np.zeros((1, acts.shape[1]), dtype=np.float32), acts])
+    obs = np.concatenate([np.asarray(traj.obs, dtype=np.float32), prev], axis=1)
+    return dataclasses.replace(traj, obs=obs)
+
+
+def load_labelled_pairs(path: str | Path, vehicle: str, previous_action: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The (observation, expert action) pairs of a DAgger run's ``dagger_data.npz``, checked against the env
+    (with ``previous_action`` in its observation if asked)."""
     from demo_rl.finetune.vec import env_class
 
     p = Path(path)
@@ -48,7 +60,7 @@ def load_labelled_pairs(path: str | Path, vehicle: str) -> tuple[np.ndarray, np.
             obs, acts = np.asarray(f["obs"], dtype=np.float32), np.asarray(f["acts"], dtype=np.float32)
     except (OSError, ValueError, KeyError) as e:
         raise DemoFileError(f"{p}: not a DAgger data file with 'obs' and 'acts' arrays ({e})") from None
-    env = env_class(vehicle)(map="C")
+    env = env_class(vehicle)(map="C", previous_action=previous_action)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
     env.close()
     if obs.ndim != 2 or obs.shape[1] != n_obs or acts.shape != (len(obs), n_act):
@@ -61,19 +73,25 @@ def load_labelled_pairs(path: str | Path, vehicle: str) -> tuple[np.ndarray, np.
     return obs, acts
 
 
-def load_demo_arrays(paths: Sequence[str | Path], vehicle: str) -> tuple[np.ndarray, np.ndarray]:
+def load_demo_arrays(
+    paths: Sequence[str | Path], vehicle: str, previous_action: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning).
 
-    HDF5 demo files give their recorded pairs; a DAgger run's ``dagger_data.npz`` gives the states it visited
-    labelled with its expert's actions.
+    HDF5 demo files give their recorded pairs (with ``previous_action``, each observation gets the episode's
+    previous action appended); a DAgger run's ``dagger_data.npz`` gives the states it visited labelled with its
+    expert's actions (their observations must already be of that layout).
     """
     hdf5 = [p for p in paths if Path(p).suffix != ".npz"]
     parts: list[tuple[np.ndarray, np.ndarray]] = [
-        load_labelled_pairs(p, vehicle) for p in paths if Path(p).suffix == ".npz"
+        load_labelled_pairs(p, vehicle, previous_action) for p in paths if Path(p).suffix == ".npz"
     ]
     if hdf5 or not parts:
         from demo_rl.pretrain.bc import flatten_trajectories
 
-        obs, acts = flatten_trajectories(load_checked(hdf5, vehicle).to_trajectories())
+        trajs = load_checked(hdf5, vehicle).to_trajectories()
+        if previous_action:
+            trajs = [with_previous_action(t) for t in trajs]
+        obs, acts = flatten_trajectories(trajs)
         parts.append((obs.numpy(), acts.numpy()))
     return np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])

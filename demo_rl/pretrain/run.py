@@ -14,7 +14,7 @@ Run folder::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,7 @@ def _without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
 
 
 def evaluate_on_maps(
-    model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, lidar: bool = True
+    model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, obs_options: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
     """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
     from demo_rl.envs.rollout import ModelAgent, run_episode
@@ -54,7 +54,7 @@ def evaluate_on_maps(
     cls = env_class(vehicle)
     rows = []
     for name in maps:
-        info = run_episode(ModelAgent(model), cls(map=name, lidar=lidar), seed).info
+        info = run_episode(ModelAgent(model), cls(map=name, **(obs_options or {})), seed).info
         rows.append(
             {
                 "map": name,
@@ -90,7 +90,7 @@ def pretrain(
 
     from demo_rl.finetune.vec import env_class
     from demo_rl.pretrain.bc import train_bc
-    from demo_rl.pretrain.dataset import load_checked, split_episodes
+    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_previous_action
     from demo_rl.pretrain.gail import build_gail, train_gail
 
     run_dir = Path(out)
@@ -108,6 +108,8 @@ def pretrain(
             trajs = trajs[:max_episodes]
         if not cfg.lidar:
             trajs = [_without_lidar(t, demos.metadata.observation_layout) for t in trajs]
+        if cfg.previous_action:
+            trajs = [with_previous_action(t) for t in trajs]
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
@@ -139,7 +141,7 @@ def pretrain(
     n_envs = cfg.ppo.n_envs if "gail" in cfg.method else 1
 
     def make(i: int) -> Callable[[], Any]:
-        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty, lidar=cfg.lidar))
+        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty, **cfg.obs_options()))
 
     venv = DummyVecEnv([make(i) for i in range(n_envs)])
     venv.seed(cfg.seed)
@@ -185,7 +187,7 @@ def pretrain(
             cfg.dagger,
             cfg.bc,
             rng,
-            lidar=cfg.lidar,
+            obs_options=cfg.obs_options(),
             seed_data=seed_data,
             logger=logger,
             echo=echo,
@@ -198,7 +200,9 @@ def pretrain(
         th.save(trainer.reward_train, run_dir / "reward_net.pt")
     policy_path = run_dir / "policy.zip"
     model.save(policy_path)
-    metrics["validation_maps"] = evaluate_on_maps(model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, lidar=cfg.lidar)
+    metrics["validation_maps"] = evaluate_on_maps(
+        model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, obs_options=cfg.obs_options()
+    )
     write_json(run_dir / "metrics.json", metrics)
     v = metrics["validation_maps"]
     echo(

@@ -354,3 +354,26 @@ def test_stalling_ends_the_episode_only_when_asked(cls: type) -> None:
     assert info["success"] and not info["stalled"]
     with pytest.raises(ConfigError, match="stall_penalty"):
         cls(map="A", stall_penalty=-1.0)
+
+
+@pytest.mark.parametrize("cls", [CarMazeEnv, DroneMazeEnv])
+def test_previous_action_is_appended_to_the_observation(cls: type) -> None:
+    plain, with_prev = cls(map="C"), cls(map="C", previous_action=True)
+    n = plain.observation_space.shape[0]
+    assert with_prev.observation_space.shape == (n + 2,)
+    assert [f.name for f in with_prev.observation_layout][-1] == "previous_action"
+    assert with_prev.observation_layout[-1].start == n  # after everything else (the drone's max_accel too)
+    np.testing.assert_array_equal(with_prev.observation_space.low[n:], [-1.0, -1.0])
+    np.testing.assert_array_equal(with_prev.observation_space.high[n:], [1.0, 1.0])
+    o1, _ = plain.reset(seed=1)
+    o2, _ = with_prev.reset(seed=1)
+    np.testing.assert_array_equal(o2[:n], o1)
+    np.testing.assert_array_equal(o2[n:], [0.0, 0.0])  # nothing applied yet
+    for action in ([0.5, -2.0], [1.0, 0.25], [-0.3, 0.0]):
+        o1, *_ = plain.step(np.array(action))
+        o2, *_ = with_prev.step(np.array(action))
+        np.testing.assert_array_equal(o2[:n], o1)  # the same physics and the same observation otherwise
+        np.testing.assert_allclose(o2[n:], np.clip(action, -1.0, 1.0))  # as applied: clipped
+        assert with_prev.observation_space.contains(o2)
+    o2, _ = with_prev.reset(seed=2)
+    np.testing.assert_array_equal(o2[n:], [0.0, 0.0])

@@ -127,3 +127,28 @@ def test_cli_bad_input_is_one_line(args: list[str], message: str, capsys: pytest
     assert main(["evaluate", *args]) == 1
     err = capsys.readouterr().err.strip()
     assert err == message or (err.startswith(message) and "\n" not in err)
+
+
+def test_a_model_that_observes_its_previous_action_drives_the_plain_envs(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from demo_rl.envs.rollout import ModelAgent, run_episode
+
+    env = gym.make(ENV_IDS["car"], map="C", previous_action=True)
+    path = tmp_path / "prev.zip"
+    PPO("MlpPolicy", env, n_steps=64, batch_size=64, device="cpu", seed=3, policy_kwargs={"net_arch": [8]}).save(path)
+    agent = load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C"))
+    assert isinstance(agent, ModelAgent) and agent.previous_action
+    # The agent appends what the env would have: the same episode as the model on an env that observes it.
+    (r,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(path),), maps=("C",), seed=4)).records
+    own = run_episode(ModelAgent(PPO.load(path, device="cpu")), env, r.seed).info
+    assert (r.time_s if r.success else None, r.collisions, r.path_length_m, r.checkpoints_passed) == (
+        own["time_s"] if own["success"] else None,
+        own["collisions"],
+        round(own["path_length_m"], 6),
+        own["checkpoints_passed"],
+    )
+    assert r.path_length_m > 1.0  # it moved: the comparison is not between two cars standing still
+    # 24 observations of another layout (a fifth checkpoint) are not taken for a previous action.
+    with pytest.raises(ModelError, match="observation bounds differ"):
+        load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C", n_checkpoints=5))

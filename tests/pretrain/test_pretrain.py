@@ -1,3 +1,4 @@
+import dataclasses
 import json
 from pathlib import Path
 
@@ -117,3 +118,38 @@ def test_lidar_off_zeroes_the_demo_lidar(car_demos: Path, tmp_path: Path) -> Non
     assert np.all(masked.obs[:, 10:] == 0) and np.array_equal(masked.obs[:, :10], traj.obs[:, :10])
     cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=(), lidar=False)
     assert _quiet(cfg, [car_demos], tmp_path / "nolidar").exists()
+
+
+def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_path: Path) -> None:
+    from imitation.data.types import Trajectory
+
+    from demo_rl.data import load_demos
+    from demo_rl.errors import ModelError
+    from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.finetune.train import finetune
+    from demo_rl.pretrain.dataset import load_demo_arrays, with_previous_action
+
+    # Each observation gets the action before it, as the env would have appended it (zeros at the start).
+    traj = Trajectory(
+        obs=np.zeros((4, 3)), acts=np.array([[0.5, -1.0], [1.0, 0.0], [-1.0, 1.0]]), infos=None, terminal=True
+    )
+    np.testing.assert_array_equal(with_previous_action(traj).obs[:, 3:], [[0, 0], [0.5, -1], [1, 0], [-1, 1]])
+    ep = load_demos(car_demos).episodes[0]
+    obs, acts = load_demo_arrays([car_demos], "car", previous_action=True)
+    assert obs.shape[1] == 24
+    np.testing.assert_array_equal(obs[1 : ep.num_steps, 22:], np.clip(ep.actions[: ep.num_steps - 1], -1, 1))
+
+    cfg = PretrainConfig(
+        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), previous_action=True
+    )
+    from stable_baselines3 import PPO
+
+    assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (24,)
+    ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
+    run = dict(progress_bar=False, echo=lambda s: None)
+    with pytest.raises(ModelError, match="previous_action must be the same as in pretraining"):
+        finetune(ft, Curriculum.single(0.2), tmp_path / "ft0", init=tmp_path / "bc", **run)  # type: ignore[arg-type]
+    ft = dataclasses.replace(ft, previous_action=True, eval_every=128, eval_episodes=1)
+    final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=(obs, acts), **run)  # type: ignore[arg-type]
+    assert PPO.load(final).observation_space.shape == (24,)
