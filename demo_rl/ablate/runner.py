@@ -83,7 +83,7 @@ def run_cells(
             if address:
                 ray.init(address=address, log_to_driver=False)
             else:
-                ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+                start_local_ray(workers)
             started = True
         try:
             remote = ray.remote(num_cpus=1)(_run_one)
@@ -98,6 +98,20 @@ def run_cells(
                 ray.shutdown()
         return _check(results)
     raise ConfigError(f"--backend must be local or ray, got {backend!r}")
+
+
+def start_local_ray(workers: int) -> None:
+    """Start a one-machine Ray cluster with ``workers`` CPUs whose workers run at normal priority.
+
+    Ray starts its workers at nice 15; on a machine shared with other jobs they then starve (here a one-cell run
+    on 2 cores kept busy by two training jobs did not finish in 5 minutes, and took 37 s at nice 0). The cells
+    are the job, so they get the priority a local process pool's workers have.
+    """
+    import ray
+
+    ray.init(
+        num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False, _system_config={"worker_niceness": 0}
+    )
 
 
 def _check(results: list[dict[str, Any]]) -> list[dict[str, Any]]:

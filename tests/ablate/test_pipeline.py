@@ -121,6 +121,20 @@ def test_ray_backend_runs_a_cell(pipeline: Path, tmp_path: Path) -> None:
     assert report is not None and (tmp_path / "ray_runs" / "ppo" / "seed_0" / "cell.json").exists()
 
 
+def test_local_ray_workers_run_at_normal_priority() -> None:
+    ray = pytest.importorskip("ray")
+    import os
+
+    from demo_rl.ablate.runner import start_local_ray
+
+    start_local_ray(1)
+    try:
+        niceness = ray.get(ray.remote(num_cpus=1)(lambda: os.nice(0)).remote())
+    finally:
+        ray.shutdown()
+    assert niceness == os.nice(0)  # Ray's default would be 15 more than the driver's
+
+
 def test_a_failing_cell_does_not_stop_the_others(pipeline: Path, tmp_path: Path) -> None:
     from demo_rl.ablate.pipeline import ablate
     from demo_rl.errors import CellError
