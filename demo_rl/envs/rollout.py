@@ -38,11 +38,11 @@ class ModelAgent:
     def __init__(self, model: Any, previous_action: bool = False) -> None:
         self.model = model
         self.previous_action = previous_action
-        self._prev = np.zeros(2, dtype=np.float32)
+        self._prev = np.zeros(model.action_space.shape, dtype=np.float32)
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
         """Forget the previous action (the policies are otherwise feed-forward)."""
-        self._prev = np.zeros(2, dtype=np.float32)
+        self._prev[:] = 0.0
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """The model's deterministic action for ``obs``."""

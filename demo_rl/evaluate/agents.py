@@ -66,7 +66,7 @@ def _observes_previous_action(model: Any, env: gym.Env[Any, Any]) -> bool:
     """Whether the model was trained on ``env``'s observation plus the previous action
     (``MazeEnvConfig.previous_action``) while ``env`` does not append it."""
     u: Any = env.unwrapped
-    if getattr(u.config, "previous_action", True):
+    if u.config.previous_action:
         return False
     with_prev = type(u)(config=dataclasses.replace(u.config, previous_action=True))
     try:

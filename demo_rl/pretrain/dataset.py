@@ -40,6 +40,16 @@ def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[l
     return sorted(order[k:]), sorted(order[:k])
 
 
+def without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
+    """An imitation ``Trajectory`` with its lidar slots zeroed (as the env does with ``lidar=False``); ``layout``
+    is the demo file's observation layout."""
+    obs = np.array(traj.obs, copy=True)
+    for f in layout:
+        if f.name == "lidar":
+            obs[:, f.start : f.stop] = 0.0
+    return dataclasses.replace(traj, obs=obs)
+
+
 def with_previous_action(traj: Any) -> Any:
     """An imitation ``Trajectory`` whose observations are each followed by the action before them (zeros at the
     first step), as the env observes with ``previous_action=True``."""

@@ -33,17 +33,6 @@ def make_model(cfg: PretrainConfig, venv: Any) -> Any:
     return make_ppo(cfg.ppo, venv, cfg.seed)
 
 
-def _without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
-    """The trajectory with its lidar slots zeroed (as the env does with ``lidar=False``)."""
-    import dataclasses
-
-    obs = np.array(traj.obs, copy=True)
-    for f in layout:
-        if f.name == "lidar":
-            obs[:, f.start : f.stop] = 0.0
-    return dataclasses.replace(traj, obs=obs)
-
-
 def evaluate_on_maps(
     model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, obs_options: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -90,7 +79,7 @@ def pretrain(
 
     from demo_rl.finetune.vec import env_class
     from demo_rl.pretrain.bc import train_bc
-    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_previous_action
+    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_previous_action, without_lidar
     from demo_rl.pretrain.gail import build_gail, train_gail
 
     run_dir = Path(out)
@@ -107,7 +96,7 @@ def pretrain(
                 raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
             trajs = trajs[:max_episodes]
         if not cfg.lidar:
-            trajs = [_without_lidar(t, demos.metadata.observation_layout) for t in trajs]
+            trajs = [without_lidar(t, demos.metadata.observation_layout) for t in trajs]
         if cfg.previous_action:
             trajs = [with_previous_action(t) for t in trajs]
     run_dir.mkdir(parents=True, exist_ok=True)

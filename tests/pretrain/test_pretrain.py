@@ -109,12 +109,12 @@ def test_cli_one_line_errors(car_demos: Path, tmp_path: Path, capsys: pytest.Cap
 
 def test_lidar_off_zeroes_the_demo_lidar(car_demos: Path, tmp_path: Path) -> None:
     from demo_rl.data import load_demos
-    from demo_rl.pretrain.run import _without_lidar
+    from demo_rl.pretrain.dataset import without_lidar
 
     demos = load_demos(car_demos)
     traj = demos.to_trajectories()[0]
     assert np.any(traj.obs[:, 10:] != 0)
-    masked = _without_lidar(traj, demos.metadata.observation_layout)
+    masked = without_lidar(traj, demos.metadata.observation_layout)
     assert np.all(masked.obs[:, 10:] == 0) and np.array_equal(masked.obs[:, :10], traj.obs[:, :10])
     cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=(), lidar=False)
     assert _quiet(cfg, [car_demos], tmp_path / "nolidar").exists()
