@@ -84,13 +84,14 @@ def load_labelled_pairs(path: str | Path, vehicle: str, previous_action: bool = 
 
 
 def load_demo_arrays(
-    paths: Sequence[str | Path], vehicle: str, previous_action: bool = False
+    paths: Sequence[str | Path], vehicle: str, previous_action: bool = False, lidar: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning).
 
     HDF5 demo files give their recorded pairs (with ``previous_action``, each observation gets the episode's
     previous action appended); a DAgger run's ``dagger_data.npz`` gives the states it visited labelled with its
-    expert's actions (their observations must already be of that layout).
+    expert's actions (their observations must already be of that layout). With ``lidar=False`` the lidar slots of
+    every pair are zeroed, as the env does with that setting, so that the regulariser sees what the policy sees.
     """
     hdf5 = [p for p in paths if Path(p).suffix != ".npz"]
     parts: list[tuple[np.ndarray, np.ndarray]] = [
@@ -104,4 +105,14 @@ def load_demo_arrays(
             trajs = [with_previous_action(t) for t in trajs]
         obs, acts = flatten_trajectories(trajs)
         parts.append((obs.numpy(), acts.numpy()))
-    return np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])
+    obs, acts = np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])
+    if not lidar:
+        from demo_rl.finetune.vec import env_class
+
+        env = env_class(vehicle)(map="C", previous_action=previous_action)
+        layout = env.observation_layout
+        env.close()
+        for f in layout:
+            if f.name == "lidar":
+                obs[:, f.start : f.stop] = 0.0
+    return obs, acts

@@ -120,6 +120,21 @@ def test_lidar_off_zeroes_the_demo_lidar(car_demos: Path, tmp_path: Path) -> Non
     assert _quiet(cfg, [car_demos], tmp_path / "nolidar").exists()
 
 
+def test_finetune_demo_arrays_zero_the_lidar_when_it_is_off(car_demos: Path, tmp_path: Path) -> None:
+    """Fine-tuning's BC regulariser sees the demos as the policy sees the env: no lidar with ``lidar: false``."""
+    from demo_rl.pretrain.dataset import load_demo_arrays
+
+    with_lidar, acts = load_demo_arrays([car_demos], "car", previous_action=True)
+    assert np.any(with_lidar[:, 10:22] != 0)
+    np.savez(tmp_path / "d.npz", obs=with_lidar, acts=acts)
+    for paths in ([car_demos], [tmp_path / "d.npz"]):
+        obs, got_acts = load_demo_arrays(paths, "car", previous_action=True, lidar=False)
+        assert np.all(obs[:, 10:22] == 0)
+        np.testing.assert_array_equal(obs[:, :10], with_lidar[:, :10])
+        np.testing.assert_array_equal(obs[:, 22:], with_lidar[:, 22:])  # the previous action stays
+        np.testing.assert_array_equal(got_acts, acts)
+
+
 def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_path: Path) -> None:
     from imitation.data.types import Trajectory
 
