@@ -103,8 +103,8 @@ def load_demo_arrays(
         trajs = load_checked(hdf5, vehicle).to_trajectories()
         if previous_action:
             trajs = [with_previous_action(t) for t in trajs]
-        obs, acts = flatten_trajectories(trajs)
-        parts.append((obs.numpy(), acts.numpy()))
+        t_obs, t_acts = flatten_trajectories(trajs)
+        parts.append((t_obs.numpy(), t_acts.numpy()))
     obs, acts = np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])
     if not lidar:
         from demo_rl.finetune.vec import env_class
