@@ -79,6 +79,11 @@ class DAggerConfig:
     """Extra distance (m) the expert keeps from walls: added to its line's clearance and to its safety distance
     (drone) or the swept outline's margin (car). A clone drives less precisely than its expert; the drone's
     crashes, which halve its acceleration, are where it loses its time."""
+    expert_reactive: bool = False
+    """Car only: the expert gets out of tight spots (a start facing away from the route, a blocked nose) by arcs
+    chosen from the current state alone (``CarDriverConfig.reactive_recovery``) rather than by searched
+    multi-step manoeuvres. The searched manoeuvres give one observation forward labels in one phase and reverse
+    labels in another, which a memoryless policy cannot fit."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100

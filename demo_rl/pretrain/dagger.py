@@ -26,6 +26,7 @@ import numpy as np
 import torch as th
 
 from demo_rl.envs.config import RANDOM_MAP_SEEDS
+from demo_rl.errors import ConfigError
 from demo_rl.pretrain.bc import evaluate_clone
 from demo_rl.pretrain.config import BCConfig, DAggerConfig
 
@@ -158,19 +159,22 @@ def fit_epochs(
     return mean
 
 
-def expert_config(vehicle: str, margin: float = 0.0) -> Any:
+def expert_config(vehicle: str, margin: float = 0.0, reactive: bool = False) -> Any:
     """The heuristic driver's settings as DAgger's expert, keeping ``margin`` metres more from walls.
 
     Re-plans head back to the observed checkpoints, and the car leaves a manoeuvre the learner has strayed from
-    instead of searching a new one towards the old goal (which labelled full-speed states with braking).
+    instead of searching a new one towards the old goal (which labelled full-speed states with braking). With
+    ``reactive`` (car only) the car's tight-spot recovery is chosen from the current state alone.
     """
     from dataclasses import replace
 
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
     if vehicle == "car":
-        car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
+        car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False, reactive_recovery=reactive)
         return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
+    if reactive:
+        raise ConfigError("dagger.expert_reactive is for the car (the drone's expert has no manoeuvres)")
     drone = DroneDriverConfig(rejoin_route=True)
     return replace(drone, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin)
 
@@ -213,7 +217,7 @@ def train_dagger(
     obs_kw = dict(obs_options or {})
     env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
     val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
-    expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle, cfg.expert_margin))
+    expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive))
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)
