@@ -217,7 +217,8 @@ def train_dagger(
     obs_kw = dict(obs_options or {})
     env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
     val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
-    expert = make_driver(cfg.expert, vehicle, env, config=expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive))
+    expert_cfg = expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive)
+    expert = make_driver(cfg.expert, vehicle, env, config=expert_cfg)
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)
