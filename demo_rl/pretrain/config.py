@@ -156,6 +156,10 @@ class PretrainConfig:
     episode's previous action appended (zeros at the first step), the envs observe it, and so does the policy,
     which fine-tuning and evaluation then run the same way."""
 
+    def __post_init__(self) -> None:
+        if self.vehicle != "car" and self.dagger.expert_reactive:
+            raise ConfigError("dagger.expert_reactive is for the car (the drone's expert has no manoeuvres)")
+
     def obs_options(self) -> dict[str, Any]:
         """The env keyword arguments that shape the observation."""
         return {"lidar": self.lidar, "previous_action": self.previous_action}

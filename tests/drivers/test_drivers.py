@@ -153,3 +153,7 @@ def test_reactive_expert_is_for_the_car() -> None:
     assert expert_config("car", reactive=True).reactive_recovery
     with pytest.raises(ConfigError, match="expert_reactive is for the car"):
         expert_config("drone", reactive=True)
+    from demo_rl.pretrain.config import DAggerConfig, PretrainConfig
+
+    with pytest.raises(ConfigError, match="expert_reactive is for the car"):  # before any run folder is made
+        PretrainConfig(method="dagger", vehicle="drone", dagger=DAggerConfig(expert_reactive=True))
