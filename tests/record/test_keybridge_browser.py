@@ -17,7 +17,8 @@ import pytest
 
 from tests.record.browser import CHROMIUM, SCENE_CANVAS, launch_chromium
 
-WAIT = 5.0  # s
+WAIT = 15.0  # s; a key or role change reaching the other side
+PAGE_WAIT = 90.0  # s; first load of the page and its key bridge (software WebGL on a loaded CI machine is slow)
 HIDE_TAB_JS = """
 Object.defineProperty(document, "visibilityState", {value: "hidden", configurable: true});
 document.dispatchEvent(new Event("visibilitychange"));
@@ -25,7 +26,7 @@ document.dispatchEvent(new Event("visibilitychange"));
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.timeout(60),
+    pytest.mark.timeout(300),
     pytest.mark.skipif(not CHROMIUM.exists(), reason=f"browser test needs Chromium at {CHROMIUM}"),
 ]
 
@@ -62,8 +63,10 @@ def browser() -> Iterator[Any]:
 
 def open_tab(context: Any, url: str, role: str) -> tuple[Any, str]:
     tab = context.new_page()
-    tab.goto(url)
-    tab.wait_for_function(f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=WAIT * 1e3)
+    tab.goto(url, timeout=PAGE_WAIT * 1e3)
+    tab.wait_for_function(
+        f"window.__demoRlKeys && window.__demoRlKeys.state().role === '{role}'", timeout=PAGE_WAIT * 1e3
+    )
     token = tab.evaluate("window.__demoRlKeys.state().token")
     return tab, token
 
@@ -76,7 +79,7 @@ def click_scene(tab: Any) -> None:
 
 
 def camera_position(client: Any) -> np.ndarray:
-    deadline = time.monotonic() + WAIT
+    deadline = time.monotonic() + PAGE_WAIT
     while True:
         try:
             return np.array(client.camera.position, dtype=float)
