@@ -169,7 +169,7 @@ class HeuristicCarDriver(PathFollower):
         h, vf = st["heading"], st["v_forward"]
         if self.avoid_discovered(pos, h, max(15.0, vf * vf / (2 * c.brake_decel) + 8.0)):
             self.mode = "drive"
-        if self.mode == "manoeuvre" and not c.reactive_recovery:
+        if self.mode == "manoeuvre":
             action = self._manoeuvre_step(pos, h, vf)
             if action is not None:
                 return action
@@ -322,14 +322,14 @@ class HeuristicCarDriver(PathFollower):
         assert self.path is not None
         c = self.config
         target = self.path.point_at(s_here + max(6.0, c.lookahead_min))
-        side = math.copysign(1.0, self._bearing(pos, h, target))
+        alpha = self._bearing(pos, h, target)
+        side = math.copysign(1.0, alpha)
         fwd_steer, rev_steer = -side, side
         reach = 1.0 + 0.5 * abs(vf)
         fwd = self._sweep(pos, h, fwd_steer, reach)
         rev = self._sweep(pos, h, rev_steer, -reach)
         fwd_ok, rev_ok = fwd >= c.margin, rev >= c.margin
         if vf < -0.3:  # backing up: until the rear is blocked or driving on towards the target is clear
-            alpha = self._bearing(pos, h, target)
             clear_on = abs(alpha) < math.radians(100) and self._sweep(pos, h, self._pursuit(pos, h, target), 3.0)
             forward = not rev_ok or (clear_on >= c.margin)
         elif vf > 0.3:

@@ -40,14 +40,19 @@ def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[l
     return sorted(order[k:]), sorted(order[:k])
 
 
-def without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
-    """An imitation ``Trajectory`` with its lidar slots zeroed (as the env does with ``lidar=False``); ``layout``
-    is the demo file's observation layout."""
-    obs = np.array(traj.obs, copy=True)
+def zero_lidar(obs: np.ndarray, layout: Sequence[Any]) -> np.ndarray:
+    """``obs`` (rows of observations of ``layout``) with the lidar slots zeroed in place, as the env does with
+    ``lidar=False``."""
     for f in layout:
         if f.name == "lidar":
             obs[:, f.start : f.stop] = 0.0
-    return dataclasses.replace(traj, obs=obs)
+    return obs
+
+
+def without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
+    """An imitation ``Trajectory`` with its lidar slots zeroed (as the env does with ``lidar=False``); ``layout``
+    is the demo file's observation layout."""
+    return dataclasses.replace(traj, obs=zero_lidar(np.array(traj.obs, copy=True), layout))
 
 
 def with_previous_action(traj: Any) -> Any:
@@ -110,9 +115,6 @@ def load_demo_arrays(
         from demo_rl.finetune.vec import env_class
 
         env = env_class(vehicle)(map="C", previous_action=previous_action)
-        layout = env.observation_layout
+        zero_lidar(obs, env.observation_layout)
         env.close()
-        for f in layout:
-            if f.name == "lidar":
-                obs[:, f.start : f.stop] = 0.0
     return obs, acts
