@@ -14,6 +14,7 @@ Run folder::
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -27,10 +28,18 @@ from demo_rl.runinfo import file_sha256, run_metadata, write_json
 
 
 def make_model(cfg: PretrainConfig, venv: Any) -> Any:
-    """The SB3 PPO model (the architecture fine-tuning continues) whose policy pretraining trains."""
+    """The SB3 PPO model (the architecture fine-tuning continues) whose policy pretraining trains.
+
+    BC and DAgger never fill PPO's rollout buffer, so for them SB3's warning that the mini-batch size does not
+    divide ``n_steps * n_envs`` (true of their one-env venv) is silenced. GAIL's generator does roll out, and
+    keeps the warning.
+    """
     from demo_rl.policy import make_ppo
 
-    return make_ppo(cfg.ppo, venv, cfg.seed)
+    with warnings.catch_warnings():
+        if "gail" not in cfg.method:
+            warnings.filterwarnings("ignore", message="You have specified a mini-batch size", category=UserWarning)
+        return make_ppo(cfg.ppo, venv, cfg.seed)
 
 
 def evaluate_on_maps(

@@ -168,3 +168,22 @@ def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_pa
     ft = dataclasses.replace(ft, previous_action=True, eval_every=128, eval_episodes=1)
     final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=(obs, acts), **run)  # type: ignore[arg-type]
     assert PPO.load(final).observation_space.shape == (24,)
+
+
+@pytest.mark.parametrize(("method", "warns"), [("bc", False), ("gail", True)])
+def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -> None:
+    # BC's one-env venv never fills PPO's rollout buffer: SB3's "mini-batch size" warning would only alarm.
+    # GAIL's generator does roll out, so there it stays.
+    import warnings
+
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.pretrain.run import make_model
+
+    cfg = PretrainConfig(method=method, ppo=dataclasses.replace(SMALL, n_envs=1, batch_size=256))  # type: ignore[arg-type]
+    venv = DummyVecEnv([lambda: CarMazeEnv(map="C")])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make_model(cfg, venv)
+    assert any("mini-batch size" in str(w.message) for w in caught) is warns
