@@ -1,5 +1,6 @@
 import dataclasses
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -174,8 +175,6 @@ def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_pa
 def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -> None:
     # BC's one-env venv never fills PPO's rollout buffer: SB3's "mini-batch size" warning would only alarm.
     # GAIL's generator does roll out, so there it stays.
-    import warnings
-
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from demo_rl.envs.maze_env import CarMazeEnv

@@ -23,6 +23,10 @@ def main(policy: str, seed: int, steps: int, every: int, map_name: str | None) -
     model = PPO.load(policy)
     maze = map_name if map_name else generate_map(seed, 1.0, "car", None)
     env = env_class("car")(map=maze)
+    slots = {f.name: slice(f.start, f.stop) for f in env.observation_layout}
+    first_checkpoint = slice(slots["checkpoints"].start, slots["checkpoints"].start + 2)
+    lidar = slots["lidar"]
+    front, back = slice(lidar.start, lidar.start + 9), slice(lidar.start + 9, lidar.stop)  # 9 front, 3 back rays
     obs, _ = env.reset(seed=seed)
     expert = HeuristicCarDriver(expert_config("car"))
     expert.reset(env)
@@ -34,8 +38,8 @@ def main(policy: str, seed: int, steps: int, every: int, map_name: str | None) -
             print(
                 t,
                 f"x {st['x']:.1f} y {st['y']:.1f} h {math.degrees(st['heading']):.0f} vf {st['v_forward']:.2f}",
-                f"a {np.round(action, 2)} exp {np.round(label, 2)} cp0 {obs[0:2].round(2)}",
-                f"lf {obs[10:19].round(1)} b {obs[19:22].round(1)}",
+                f"a {np.round(action, 2)} exp {np.round(label, 2)} cp0 {obs[first_checkpoint].round(2)}",
+                f"lf {obs[front].round(1)} b {obs[back].round(1)}",
             )
         obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:

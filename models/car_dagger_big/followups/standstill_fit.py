@@ -2,7 +2,8 @@
 
     python standstill_fit.py POLICY.zip DAGGER_DATA.npz
 
-A standstill is |forward speed| < 0.05 of its scale (observation index 8); a decided label has
+A standstill is |forward speed| < 0.05 of its scale (the first ``velocity`` slot of the car's observation
+layout); a decided label has
 |throttle| >= 0.5. Moving states are the first 50,000 others.
 """
 
@@ -11,12 +12,23 @@ import sys
 import numpy as np
 from stable_baselines3 import PPO
 
+from demo_rl.finetune.vec import env_class
+
+
+def forward_speed_slot() -> int:
+    """The observation index of the car's forward speed, from the env's observation layout."""
+    env = env_class("car")(map="C")
+    slot = next(f.start for f in env.observation_layout if f.name == "velocity")
+    env.close()
+    return slot
+
 
 def main(policy: str, data: str) -> None:
     arrays = np.load(data)
     obs, acts = arrays["obs"], arrays["acts"]
     model = PPO.load(policy)
-    still = np.abs(obs[:, 8]) < 0.05
+    vf = forward_speed_slot()
+    still = np.abs(obs[:, vf]) < 0.05
     pred, _ = model.predict(obs[still], deterministic=True)
     label = acts[still]
     decided = np.abs(label[:, 0]) >= 0.5
@@ -29,7 +41,7 @@ def main(policy: str, data: str) -> None:
         f"clone |throttle| < 0.2 on those: {undecided:.1%}; same sign as the label: {same:.1%}; "
         f"opposite sign with |throttle| >= 0.2: {opposite:.1%}"
     )
-    moving = np.abs(obs[:, 8]) >= 0.05
+    moving = ~still
     pm, _ = model.predict(obs[moving][:50000], deterministic=True)
     lm = acts[moving][:50000]
     dm = np.abs(lm[:, 0]) >= 0.5
