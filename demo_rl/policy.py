@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from demo_rl.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class PPOConfig:
@@ -50,6 +52,16 @@ class PPOConfig:
     little: the car rarely found full throttle)."""
     torch_threads: int = 1
     """torch intra-op threads (1 is fastest for these small networks)."""
+    action_head: Literal["gaussian", "mixture"] = "gaussian"
+    """The actor's action distribution: SB3's diagonal Gaussian, or a mixture of ``mixture_components`` diagonal
+    Gaussians (:mod:`demo_rl.mixture`) for demonstrations whose labels have several modes in one state (a clone
+    of those with a Gaussian head averages the modes)."""
+    mixture_components: int = 2
+    """Components of the mixture head (at least 2; used only with ``action_head: mixture``)."""
+
+    def __post_init__(self) -> None:
+        if self.action_head == "mixture" and self.mixture_components < 2:
+            raise ConfigError(f"ppo.mixture_components must be at least 2, got {self.mixture_components}")
 
 
 def policy_kwargs(ppo: PPOConfig) -> dict[str, Any]:
@@ -62,12 +74,24 @@ def policy_kwargs(ppo: PPOConfig) -> dict[str, Any]:
 
     act = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[ppo.activation]
     arch = list(ppo.net_arch)
-    return {
+    kwargs: dict[str, Any] = {
         "net_arch": {"pi": arch, "vf": arch},
         "activation_fn": act,
         "log_std_init": ppo.log_std_init,
         "optimizer_kwargs": {"eps": 1e-5, "fused": True},
     }
+    if ppo.action_head == "mixture":
+        kwargs["n_components"] = ppo.mixture_components
+    return kwargs
+
+
+def policy_class(ppo: PPOConfig) -> Any:
+    """The SB3 policy of ``ppo.action_head``: ``"MlpPolicy"`` or :class:`~demo_rl.mixture.MixtureActorCriticPolicy`."""
+    if ppo.action_head == "mixture":
+        from demo_rl.mixture import MixtureActorCriticPolicy
+
+        return MixtureActorCriticPolicy
+    return "MlpPolicy"
 
 
 def make_ppo(
@@ -79,7 +103,7 @@ def make_ppo(
 
         algo = PPO
     return algo(
-        "MlpPolicy",
+        policy_class(ppo),
         venv,
         n_steps=ppo.n_steps,
         batch_size=ppo.batch_size,

@@ -7,7 +7,8 @@
   with a cloned actor before the actor's gradients depend on it (the collapse of ML-Agents #1032 / SB3 #543);
 * an optional **BC regulariser** — the demonstrations' negative log-likelihood, weighted by a strength that
   fades linearly to zero over a number of env steps (ML-Agents' ``behavioral_cloning``);
-* or a **KL pull** toward the pretrained policy: KL(π_pretrained ‖ π) on the rollout's observations, same fade.
+* or a **KL pull** toward the pretrained policy: KL(π_pretrained ‖ π) on the rollout's observations, same fade
+  (sampled for a mixture head, :func:`demo_rl.mixture.kl_estimate`).
 
 Everything else is SB3's PPO unchanged, so checkpoints load with ``PPO.load``.
 """
@@ -181,12 +182,9 @@ class DemoPPO(PPO):
             _, log_prob, _ = self.policy.evaluate_actions(self._demo_obs[idx], self._demo_acts[idx])
             return -log_prob.mean()
         if self.regulariser == "kl":
-            ref = self._reference_policy
-            with th.no_grad():
-                ref_dist = ref.get_distribution(obs).distribution
-            cur = self.policy.get_distribution(obs).distribution
-            assert ref_dist is not None and cur is not None
-            return th.distributions.kl_divergence(ref_dist, cur).sum(-1).mean()
+            from demo_rl.mixture import kl_estimate
+
+            return kl_estimate(self._reference_policy, self.policy, obs)
         return th.zeros(())
 
     def _excluded_save_params(self) -> list[str]:

@@ -96,6 +96,14 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
             f"{model.observation_space.shape} (another vehicle or observation layout? lidar and previous_action "
             f"must be the same as in pretraining)"
         )
+    from demo_rl.mixture import is_mixture
+
+    heads = {True: "mixture", False: "gaussian"}
+    if is_mixture(src.policy) != is_mixture(model.policy):
+        raise ModelError(
+            f"{path}: the policy has a {heads[is_mixture(src.policy)]} action head, the fine-tuning config a "
+            f"{heads[is_mixture(model.policy)]} one (set ppo.action_head to match pretraining)"
+        )
     mine, theirs = model.policy.state_dict(), src.policy.state_dict()
     for k, v in mine.items():
         if k not in theirs or tuple(theirs[k].shape) != tuple(v.shape):

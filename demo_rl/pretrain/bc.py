@@ -30,10 +30,11 @@ def flatten_trajectories(trajs: Sequence[Any]) -> tuple[th.Tensor, th.Tensor]:
 
 @th.no_grad()
 def evaluate_clone(policy: Any, obs: th.Tensor, acts: th.Tensor) -> dict[str, float]:
-    """Negative log-likelihood and mean-action MSE of ``policy`` on (obs, acts)."""
+    """Negative log-likelihood and the MSE of the deterministic action (the Gaussian's mean, the mixture's most
+    probable component's mean) of ``policy`` on (obs, acts)."""
     policy.set_training_mode(False)
     _, log_prob, _ = policy.evaluate_actions(obs, acts)
-    mean = policy.get_distribution(obs).distribution.mean.clamp(-1, 1)
+    mean = policy.get_distribution(obs).mode().clamp(-1, 1)
     return {"neglogp": float(-log_prob.mean()), "action_mse": float(((mean - acts) ** 2).mean())}
 
 
@@ -106,7 +107,7 @@ def train_bc(
     if bar is not None:
         bar.close()
     policy.load_state_dict(best_state)
-    learned_std = th.exp(policy.log_std.detach()).tolist()
+    learned_std = th.exp(policy.log_std.detach()).flatten().tolist()
     trained = {
         "train": evaluate_clone(policy, tr_obs, tr_acts),
         "validation": evaluate_clone(policy, val_obs, val_acts),

@@ -295,7 +295,7 @@ def train_dagger(
         env.close()
         val_env.close()
     policy.load_state_dict(best_state)
-    learned_std = th.exp(policy.log_std.detach()).tolist()
+    learned_std = th.exp(policy.log_std.detach()).flatten().tolist()
     with th.no_grad():
         policy.log_std.fill_(math.log(bc_cfg.post_bc_std))
     echo(
