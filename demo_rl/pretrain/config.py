@@ -84,6 +84,11 @@ class DAggerConfig:
     chosen from the current state alone (``CarDriverConfig.reactive_recovery``) rather than by searched
     multi-step manoeuvres. The searched manoeuvres give one observation forward labels in one phase and reverse
     labels in another, which a memoryless policy cannot fit."""
+    expert_settings: dict[str, Any] = field(default_factory=dict)
+    """Settings of the expert's driver config (``CarDriverConfig`` / ``DroneDriverConfig`` fields, e.g.
+    ``{accel_budget: 1.0, preview_time: 0.0}`` for a faster drone), applied before ``expert_margin``. A clone is
+    a little slower than its expert, so a faster expert is one way to a faster clone. The fields DAgger sets
+    itself (``rejoin_route``, and the car's ``research_manoeuvres`` and ``reactive_recovery``) are refused."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100
@@ -159,6 +164,11 @@ class PretrainConfig:
     def __post_init__(self) -> None:
         if self.vehicle != "car" and self.dagger.expert_reactive:
             raise ConfigError("dagger.expert_reactive is for the car (the drone's expert has no manoeuvres)")
+        if self.method == "dagger" and self.dagger.expert_settings:
+            from demo_rl.pretrain.dagger import expert_config
+
+            d = self.dagger
+            expert_config(self.vehicle, d.expert_margin, d.expert_reactive, d.expert_settings)  # raises ConfigError
 
     def obs_options(self) -> dict[str, Any]:
         """The env keyword arguments that shape the observation."""

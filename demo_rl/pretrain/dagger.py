@@ -159,24 +159,35 @@ def fit_epochs(
     return mean
 
 
-def expert_config(vehicle: str, margin: float = 0.0, reactive: bool = False) -> Any:
+def expert_config(
+    vehicle: str, margin: float = 0.0, reactive: bool = False, settings: Mapping[str, Any] | None = None
+) -> Any:
     """The heuristic driver's settings as DAgger's expert, keeping ``margin`` metres more from walls.
 
     Re-plans head back to the observed checkpoints, and the car leaves a manoeuvre the learner has strayed from
     instead of searching a new one towards the old goal (which labelled full-speed states with braking). With
-    ``reactive`` (car only) the car's tight-spot recovery is chosen from the current state alone.
+    ``reactive`` (car only) the car's tight-spot recovery is chosen from the current state alone. ``settings``
+    (``DAggerConfig.expert_settings``) are driver-config fields applied first; unknown ones, and the ones set
+    here, raise :class:`ConfigError`.
     """
     from dataclasses import replace
 
+    from demo_rl.config import from_dict
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
-    if vehicle == "car":
-        car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False, reactive_recovery=reactive)
-        return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
-    if reactive:
+    if reactive and vehicle != "car":
         raise ConfigError("dagger.expert_reactive is for the car (the drone's expert has no manoeuvres)")
-    drone = DroneDriverConfig(rejoin_route=True)
-    return replace(drone, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin)
+    fixed: dict[str, Any] = {"rejoin_route": True}
+    if vehicle == "car":
+        fixed.update(research_manoeuvres=False, reactive_recovery=reactive)
+    taken = sorted(set(settings or {}) & set(fixed))
+    if taken:
+        raise ConfigError(f"dagger.expert_settings: {taken[0]!r} is set by DAgger itself")
+    cls = CarDriverConfig if vehicle == "car" else DroneDriverConfig
+    base = from_dict(cls, {**(settings or {}), **fixed}, where="dagger.expert_settings")
+    if isinstance(base, CarDriverConfig):
+        return replace(base, clearance=base.clearance + margin, margin=base.margin + margin)
+    return replace(base, clearance=base.clearance + margin, safety_distance=base.safety_distance + margin)
 
 
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
@@ -217,7 +228,7 @@ def train_dagger(
     obs_kw = dict(obs_options or {})
     env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
     val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
-    expert_cfg = expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive)
+    expert_cfg = expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive, cfg.expert_settings)
     expert = make_driver(cfg.expert, vehicle, env, config=expert_cfg)
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]

@@ -139,6 +139,51 @@ def test_expert_margin_widens_the_experts_berth() -> None:
     assert not wide_car.research_manoeuvres and wide_car.rejoin_route
 
 
+def test_expert_settings_change_the_expert_and_bad_ones_are_one_line_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``expert_settings`` are driver-config fields applied before the margin; the expert then drives by them."""
+    from demo_rl.cli.app import main
+    from demo_rl.drivers import make_driver
+    from demo_rl.envs.maze_env import DroneMazeEnv
+    from demo_rl.evaluate.rollout import run_episode
+    from demo_rl.pretrain.dagger import expert_config
+
+    slow = expert_config("drone", 0.4, settings={"max_speed": 4.0, "accel_budget": 0.9})
+    assert (slow.max_speed, slow.accel_budget, slow.rejoin_route) == (4.0, 0.9, True)
+    assert slow.clearance == pytest.approx(expert_config("drone", 0.4).clearance)
+    times = []
+    for cfg in (expert_config("drone", 0.4), slow):
+        env = DroneMazeEnv(map="C")
+        info = run_episode(make_driver("heuristic", "drone", env, config=cfg), env, 0).info
+        assert info["success"]
+        times.append(info["time_s"])
+    assert times[1] > 1.2 * times[0]
+    for bad, message in (
+        ("{max_sped: 6.0}", "dagger.expert_settings: unknown key 'max_sped'"),
+        ("{rejoin_route: false}", "dagger.expert_settings: 'rejoin_route' is set by DAgger itself"),
+        ("{max_speed: fast}", "dagger.expert_settings.max_speed: expected a number"),
+    ):
+        path = tmp_path / "bad.yaml"
+        path.write_text(f"dagger: {{expert_settings: {bad}}}\n")
+        rc = main(
+            [
+                "pretrain",
+                "--out",
+                str(tmp_path / "o"),
+                "--method",
+                "dagger",
+                "--vehicle",
+                "drone",
+                "--config",
+                str(path),
+            ]
+        )
+        err = capsys.readouterr().err.strip()
+        assert rc == 1 and message in err and "\n" not in err
+        assert not (tmp_path / "o").exists()
+
+
 def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
     from demo_rl.errors import DemoFileError
     from demo_rl.pretrain.dataset import load_demo_arrays
