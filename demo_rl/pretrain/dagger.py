@@ -183,11 +183,12 @@ def expert_config(
     taken = sorted(set(settings or {}) & set(fixed))
     if taken:
         raise ConfigError(f"dagger.expert_settings: {taken[0]!r} is set by DAgger itself")
-    cls = CarDriverConfig if vehicle == "car" else DroneDriverConfig
-    base = from_dict(cls, {**(settings or {}), **fixed}, where="dagger.expert_settings")
-    if isinstance(base, CarDriverConfig):
-        return replace(base, clearance=base.clearance + margin, margin=base.margin + margin)
-    return replace(base, clearance=base.clearance + margin, safety_distance=base.safety_distance + margin)
+    raw = {**(settings or {}), **fixed}
+    if vehicle == "car":
+        car = from_dict(CarDriverConfig, raw, where="dagger.expert_settings")
+        return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
+    drone = from_dict(DroneDriverConfig, raw, where="dagger.expert_settings")
+    return replace(drone, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin)
 
 
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
