@@ -86,12 +86,16 @@ class GaussianMixtureDistribution(DiagGaussianDistribution):
         """An action from the mixture: a component by its weight, then that Gaussian."""
         return self._mixture().sample()
 
+    def component_means(self) -> th.Tensor:
+        """The components' means, shape (..., K, action_dim)."""
+        if self._means is None:
+            raise RuntimeError("proba_distribution() has not been called")
+        return self._means
+
     def mode(self) -> th.Tensor:
         """The mean of the most probable component (the deterministic action)."""
-        mix = self._mixture()
-        best = mix.mixture_distribution.logits.argmax(-1)
-        means = self._means
-        assert means is not None
+        best = self._mixture().mixture_distribution.logits.argmax(-1)
+        means = self.component_means()
         index = best[..., None, None].expand(*best.shape, 1, self.action_dim)
         return means.gather(-2, index).squeeze(-2)
 
