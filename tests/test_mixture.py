@@ -1,5 +1,6 @@
 """The Gaussian-mixture action head: its distribution, BC on two-mode labels, save/load and fine-tuning."""
 
+import json
 import math
 from pathlib import Path
 
@@ -108,3 +109,19 @@ def test_mixture_model_saves_loads_and_finetunes_with_a_kl_pull(tmp_path: Path) 
     gauss = FinetuneConfig(steps=256, seed=0, ppo=GAUSS, checkpoint_every=256)
     with pytest.raises(ModelError, match="mixture action head"):
         finetune(gauss, cur, tmp_path / "bad", init=path, progress_bar=False, echo=lambda s: None)
+
+
+def test_dagger_trains_a_mixture_clone_end_to_end(tmp_path: Path) -> None:
+    from demo_rl.pretrain.config import BCConfig, DAggerConfig, PretrainConfig
+    from demo_rl.pretrain.run import pretrain
+
+    dagger = DAggerConfig(
+        rounds=1, expert_episodes=2, episodes_per_round=1, epochs_per_round=2, validation_maps=1, difficulty_max=0.3
+    )
+    cfg = PretrainConfig(method="dagger", ppo=MIX, bc=BCConfig(batch_size=64), dagger=dagger, eval_maps=("C",))
+    path = pretrain(cfg, [], tmp_path / "run", progress_bar=False, echo=lambda s: None)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())["dagger"]
+    assert len(metrics["learned_std"]) == 4  # (components × action dims), flattened
+    model = PPO.load(path, device="cpu")
+    assert isinstance(model.policy, MixtureActorCriticPolicy)
+    assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
