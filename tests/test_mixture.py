@@ -109,6 +109,7 @@ def test_mixture_model_saves_loads_and_finetunes_with_a_kl_pull(tmp_path: Path) 
     gauss = FinetuneConfig(steps=256, seed=0, ppo=GAUSS, checkpoint_every=256)
     with pytest.raises(ModelError, match="mixture action head"):
         finetune(gauss, cur, tmp_path / "bad", init=path, progress_bar=False, echo=lambda s: None)
+    assert not (tmp_path / "bad").exists()
 
 
 def test_dagger_trains_a_mixture_clone_end_to_end(tmp_path: Path) -> None:

@@ -225,6 +225,8 @@ def finetune(
         gail_wrapper = wrap_with_gail_reward(venv, net, cfg.gail_reward.strength)
         train_env = gail_wrapper
         echo(f"GAIL reward from {net_path}, strength {cfg.gail_reward.strength}")
+    # A fresh run's model is built before its folder exists, so that an --init that does not fit leaves none.
+    fresh_model: Any = build_model(cfg, train_env, run_dir, init_path, demos) if latest is None else None
     run_dir.mkdir(parents=True, exist_ok=True)
 
     if latest is None:
@@ -242,7 +244,7 @@ def finetune(
                 init_sha256=None if init_path is None else file_sha256(init_path),
             ),
         )
-        model = build_model(cfg, train_env, run_dir, init_path, demos)
+        model = fresh_model
         wall_offset = 0.0
         reset = True
     else:

@@ -127,6 +127,7 @@ def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
         finetune(_cfg(ppo=big), _cur(), tmp_path / "bad", init=init, progress_bar=False, echo=lambda s: None)
     with pytest.raises(ModelError, match="another vehicle"):
         finetune(_cfg(vehicle="drone"), _cur(), tmp_path / "bad2", init=init, progress_bar=False, echo=lambda s: None)
+    assert not (tmp_path / "bad").exists() and not (tmp_path / "bad2").exists()  # no folder from a failed start
 
 
 def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
