@@ -5,7 +5,9 @@ with two modes, the mean is neither. The car's expert at a standstill in a tight
 some labels and reverse on the other lock in others (the two halves of a three-point turn); the Gaussian clone
 outputs about zero throttle and stays where it is (``models/README.md``, ``car_dagger_big``'s follow-ups). A
 mixture of K diagonal Gaussians, with weights and means that depend on the observation, represents both modes.
-Its deterministic action is the mean of the most probable component, so the clone commits to one half.
+Its deterministic action is the mean of the most probable component, so the clone commits to one half. (On
+the car that fixed the averaging but not the failures: where it has no labels nearby, it can commit to the
+half that does not move it; ``models/README.md``.)
 
 The standard deviations are state-independent parameters of shape (K, action_dim), like SB3's ``log_std``, so
 pretraining's post-BC std and fine-tuning's critic warm-up handle both heads the same way. The mixture has no

@@ -86,9 +86,10 @@ class DAggerConfig:
     labels in another, which a memoryless policy cannot fit."""
     expert_settings: dict[str, Any] = field(default_factory=dict)
     """Settings of the expert's driver config (``CarDriverConfig`` / ``DroneDriverConfig`` fields, e.g.
-    ``{accel_budget: 1.0, preview_time: 0.0}`` for a faster drone), applied before ``expert_margin``. A clone is
-    a little slower than its expert, so a faster expert is one way to a faster clone. The fields DAgger sets
-    itself (``rejoin_route``, and the car's ``research_manoeuvres`` and ``reactive_recovery``) are refused."""
+    ``{accel_budget: 1.0, preview_time: 0.0}`` for a faster drone), applied before ``expert_margin``. The fields
+    DAgger sets itself (``rejoin_route``, and the car's ``research_manoeuvres`` and ``reactive_recovery``) are
+    refused. A clone is a little slower than its expert, but three faster drone experts gave clones that crashed
+    twice as often (``models/README.md``): the clone needs the expert's slack."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100
