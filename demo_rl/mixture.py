@@ -49,7 +49,6 @@ class GaussianMixtureDistribution(DiagGaussianDistribution):
             raise ValueError(f"a mixture needs at least 2 components, got {n_components}")
         self.n_components = n_components
         self.distribution: MixtureSameFamily | None = None
-        self._means: th.Tensor | None = None
 
     def proba_distribution_net(self, latent_dim: int, log_std_init: float = 0.0) -> tuple[nn.Module, nn.Parameter]:
         """The action net (K logits, then K × action_dim means) and the (K, action_dim) log std parameter."""
@@ -64,7 +63,6 @@ class GaussianMixtureDistribution(DiagGaussianDistribution):
         logits = mean_actions[..., :k]
         means = mean_actions[..., k:].reshape(*mean_actions.shape[:-1], k, d)
         std = th.ones_like(means) * log_std.exp()
-        self._means = means
         components = Independent(Normal(means, std, validate_args=False), 1, validate_args=False)
         self.distribution = MixtureSameFamily(
             Categorical(logits=logits, validate_args=False), components, validate_args=False
@@ -90,9 +88,9 @@ class GaussianMixtureDistribution(DiagGaussianDistribution):
 
     def component_means(self) -> th.Tensor:
         """The components' means, shape (..., K, action_dim)."""
-        if self._means is None:
-            raise RuntimeError("proba_distribution() has not been called")
-        return self._means
+        components = self._mixture().component_distribution
+        assert isinstance(components, Independent) and isinstance(components.base_dist, Normal)
+        return components.base_dist.loc
 
     def mode(self) -> th.Tensor:
         """The mean of the most probable component (the deterministic action)."""

@@ -34,8 +34,8 @@ def evaluate_clone(policy: Any, obs: th.Tensor, acts: th.Tensor) -> dict[str, fl
     probable component's mean) of ``policy`` on (obs, acts)."""
     policy.set_training_mode(False)
     _, log_prob, _ = policy.evaluate_actions(obs, acts)
-    mean = policy.get_distribution(obs).mode().clamp(-1, 1)
-    return {"neglogp": float(-log_prob.mean()), "action_mse": float(((mean - acts) ** 2).mean())}
+    action = policy.get_distribution(obs).mode().clamp(-1, 1)
+    return {"neglogp": float(-log_prob.mean()), "action_mse": float(((action - acts) ** 2).mean())}
 
 
 def train_bc(

@@ -163,12 +163,10 @@ class PretrainConfig:
     which fine-tuning and evaluation then run the same way."""
 
     def __post_init__(self) -> None:
-        if self.vehicle != "car" and self.dagger.expert_reactive:
-            raise ConfigError("dagger.expert_reactive is for the car (the drone's expert has no manoeuvres)")
-        if self.method == "dagger" and self.dagger.expert_settings:
+        d = self.dagger
+        if d.expert_reactive or d.expert_settings:  # fail here, before the CLI makes a run folder
             from demo_rl.pretrain.dagger import expert_config
 
-            d = self.dagger
             expert_config(self.vehicle, d.expert_margin, d.expert_reactive, d.expert_settings)  # raises ConfigError
 
     def obs_options(self) -> dict[str, Any]:
