@@ -70,7 +70,7 @@ class _ReferenceMixin:
             env.world.space, b.position[0], b.position[1], env._ray_heading(), env.ray_angles, LIDAR_RANGE, f
         )
 
-    def _observe(self) -> np.ndarray:
+    def _observe(self, advance_clock: bool = False) -> np.ndarray:  # the plain layout: no standstill slot
         env: Any = self
         n = env.config.n_checkpoints
         k = len(env.checkpoints)

@@ -79,7 +79,7 @@ def register(app: typer.Typer) -> None:
         if demos:
             from demo_rl.pretrain.dataset import load_demo_arrays
 
-            demo_arrays = load_demo_arrays(demos, vehicle, cfg.previous_action, cfg.lidar)
+            demo_arrays = load_demo_arrays(demos, vehicle, cfg.previous_action, cfg.lidar, cfg.standstill_time)
         final = finetune(
             cfg,
             cur,

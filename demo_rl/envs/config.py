@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from demo_rl.errors import ConfigError
 from demo_rl.maps.generator import GeneratorConfig
 
@@ -26,6 +28,25 @@ RANDOM_MAP_SEEDS = 10_000_000
 so an evaluation map is never a training map."""
 LIDAR_RANGE = 30.0
 """Lidar range (m); rays report distance / range in [0, 1]."""
+STANDSTILL_SPEED = 0.5
+"""A vehicle whose observed speed is below this (m/s) is standing still (``MazeEnvConfig.standstill_time``)."""
+STANDSTILL_SCALE = 4.0
+"""The standstill time is divided by this (s) and clipped to 1."""
+
+
+def standstill_steps(steps: int, velocity: np.ndarray) -> int:
+    """The standstill count after a step whose observation has ``velocity`` (its two scaled velocity slots):
+    ``steps + 1`` while the speed is below :data:`STANDSTILL_SPEED`, else 0. The env and an agent that keeps the
+    count itself (:class:`~demo_rl.envs.rollout.ModelAgent`) both call this on the observation's own float32
+    values, so they agree exactly."""
+    vx, vy = float(velocity[0]), float(velocity[1])
+    still = vx * vx + vy * vy < (STANDSTILL_SPEED / VELOCITY_SCALE) ** 2
+    return steps + 1 if still else 0
+
+
+def standstill_value(steps: int, dt: float) -> float:
+    """The observation's standstill slot for a count of ``steps`` control steps of ``dt`` seconds."""
+    return min(1.0, steps * dt / STANDSTILL_SCALE)
 
 
 @dataclass(frozen=True)
@@ -65,6 +86,12 @@ class MazeEnvConfig:
     """Append the action applied in the previous step (clipped to [-1, 1]; zeros after ``reset``) to the
     observation. Gives a feed-forward policy one step of memory: a car standing still in the middle of a
     reverse-and-turn manoeuvre and one about to drive off look the same without it."""
+    standstill_time: bool = False
+    """Append how long the vehicle has been standing still (observed speed below :data:`STANDSTILL_SPEED`, for
+    consecutive steps; 0 after ``reset`` and whenever it moves), / :data:`STANDSTILL_SCALE` s, clipped to 1. A
+    feed-forward policy that stops against a wall otherwise sees the same observation every step and repeats
+    the same action for ever; with the clock its input keeps changing, and "stuck for two seconds" is a state
+    that imitation can label."""
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     """Random map settings."""
 

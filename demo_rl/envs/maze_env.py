@@ -17,10 +17,14 @@ from demo_rl.envs.config import (
     CONTROL_DT,
     LIDAR_RANGE,
     RANDOM_MAP_SEEDS,
+    STANDSTILL_SCALE,
+    STANDSTILL_SPEED,
     SUBSTEPS,
     VELOCITY_CLIP,
     VELOCITY_SCALE,
     MazeEnvConfig,
+    standstill_steps,
+    standstill_value,
 )
 from demo_rl.envs.kernels import advance_checkpoints, write_obs
 from demo_rl.envs.lidar import car_ray_angles, cast_rays, drone_ray_angles
@@ -77,6 +81,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(low=low, high=high, shape=(dim,), dtype=np.float32)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
         self._obs = np.zeros(dim, dtype=np.float32)
+        self._still_steps = 0
         self._lidar = np.zeros(len(self.ray_angles), dtype=np.float64)
         self.maze_map: MazeMap | None = None
         self.world: World | None = None
@@ -114,6 +119,13 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             start = fields[-1].stop
             desc = "the action applied in the previous step, in [-1, 1] (zeros after a reset)"
             fields.append(ObsField("previous_action", start, start + 2, 1.0, desc))
+        if self.config.standstill_time:
+            start = fields[-1].stop
+            desc = (
+                f"seconds standing still (speed < {STANDSTILL_SPEED:g} m/s) / {STANDSTILL_SCALE:g}, clipped to 1 "
+                "(0 after a reset)"
+            )
+            fields.append(ObsField("standstill_time", start, start + 1, STANDSTILL_SCALE, desc))
         return tuple(fields)
 
     def _extra_fields(self, start: int) -> list[ObsField]:
@@ -228,6 +240,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]).tolist()
         self._remaining = self._remaining_path(self._pos)
         self._last_action = (0.0, 0.0)
+        self._still_steps = 0
         obs = self._observe()
         return obs, self._info()
 
@@ -328,7 +341,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._stalled = True
             terminated = True
         truncated = (not terminated) and self.sim_time >= self.config.time_limit_s - 1e-9
-        obs = self._observe()
+        obs = self._observe(advance_clock=True)
         return obs, float(reward), terminated, truncated, self._info()
 
     @property
@@ -366,7 +379,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         """(cos, sin) of the observation frame's rotation."""
         raise NotImplementedError
 
-    def _observe(self) -> np.ndarray:
+    def _observe(self, advance_clock: bool = False) -> np.ndarray:
+        """The observation of the current state; ``advance_clock`` after a step (the standstill count moves on)."""
         obs = self._obs
         n = self.config.n_checkpoints
         c, s = self._frame()
@@ -392,8 +406,14 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._cast(self._lidar)
             obs[2 * n + 2 : 2 * n + 2 + nl] = self._lidar * (1.0 / LIDAR_RANGE)
         self._observe_extra(obs, 2 * n + 2 + nl)
+        end = len(obs)
+        if self.config.standstill_time:
+            if advance_clock:
+                self._still_steps = standstill_steps(self._still_steps, obs[2 * n : 2 * n + 2])
+            obs[-1] = standstill_value(self._still_steps, self.control_dt)
+            end -= 1
         if self.config.previous_action:
-            obs[-2:] = self._last_action
+            obs[end - 2 : end] = self._last_action
         return obs.copy()
 
     def _cast(self, out: FloatArray) -> None:
@@ -494,7 +514,9 @@ class CarMazeEnv(MazeEnv):
 
     Once fewer than 4 checkpoints remain the goal fills the remaining slots. ``env.observation_layout`` gives
     the same table in code. With ``previous_action=True`` two more slots (22–23) hold the action applied in the
-    previous step (zeros after a reset), for a policy that needs to know what it was doing.
+    previous step (zeros after a reset), for a policy that needs to know what it was doing. With
+    ``standstill_time=True`` one more slot, last, holds how long the car has been standing still (speed below
+    0.5 m/s), / 4 s, clipped to 1.
 
     ## Rewards
     +1 for every checkpoint passed within the observed window (coming within ``checkpoint_radius``), plus one
@@ -519,7 +541,7 @@ class CarMazeEnv(MazeEnv):
     keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
     ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``stall_timeout_s``, ``stall_penalty``,
-    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``previous_action``, ``generator``.
+    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``previous_action``, ``standstill_time``, ``generator``.
     ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
 
     ## Info
@@ -571,6 +593,7 @@ class DroneMazeEnv(MazeEnv):
     | 34 | current maximum acceleration / initial maximum | (0, 1] |
 
     With ``previous_action=True``, 35–36 hold the action applied in the previous step (zeros after a reset).
+    With ``standstill_time=True`` the last slot holds the standstill time, as for the car.
 
     ## Rewards
     As for the car, with -0.1 per crash.

@@ -9,7 +9,8 @@ line into one:
 * a path to an SB3 model zip (PPO): deterministic actions from ``model.predict``. The model's observation and
   action spaces must be the env's, else a :class:`~demo_rl.errors.ModelError` says why (a car model has 22
   observations, a drone model 35; other shapes or bounds mean another observation layout). A model trained
-  with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs.
+  with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs, and one
+  trained with ``standstill_time=True`` (one more) its standstill time.
 
 Stable-Baselines3 (and torch) are imported only when a model is loaded.
 """
@@ -56,26 +57,34 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
         known = ", ".join(HEURISTIC_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
     model = _load_model(path)
-    if _observes_previous_action(model, env):
-        return ModelAgent(model, previous_action=True)
+    memory = _memory_the_env_lacks(model, env)
+    if memory:
+        return ModelAgent(model, **memory)
     check_spaces(model, env, vehicle, str(path))
     return ModelAgent(model)
 
 
-def _observes_previous_action(model: Any, env: gym.Env[Any, Any]) -> bool:
-    """Whether the model was trained on ``env``'s observation plus the previous action
-    (``MazeEnvConfig.previous_action``) while ``env`` does not append it."""
+MEMORY_OPTIONS = ("previous_action", "standstill_time")
+"""Observation slots that :class:`~demo_rl.envs.rollout.ModelAgent` can append itself (the env's order)."""
+
+
+def _memory_the_env_lacks(model: Any, env: gym.Env[Any, Any]) -> dict[str, bool]:
+    """The memory options (``MazeEnvConfig.previous_action``, ``standstill_time``) that the model was trained
+    with and ``env`` does not append: ``{}`` when none, when the model fits no such layout, or when ``env``
+    already appends one (the agent's slots would then come in another order than the env's)."""
     u: Any = env.unwrapped
-    if u.config.previous_action:
-        return False
-    with_prev = type(u)(config=dataclasses.replace(u.config, previous_action=True))
-    try:
-        check_spaces(model, with_prev, u.vehicle, "")
-    except ModelError:
-        return False
-    finally:
-        with_prev.close()
-    return True
+    if any(getattr(u.config, name) for name in MEMORY_OPTIONS):
+        return {}
+    for subset in [[name] for name in MEMORY_OPTIONS] + [list(MEMORY_OPTIONS)]:
+        wider = type(u)(config=dataclasses.replace(u.config, **dict.fromkeys(subset, True)))
+        try:
+            check_spaces(model, wider, u.vehicle, "")
+        except ModelError:
+            continue
+        finally:
+            wider.close()
+        return dict.fromkeys(subset, True)
+    return {}
 
 
 def _load_model(path: Path) -> Any:

@@ -76,6 +76,9 @@ class FinetuneConfig:
     previous_action: bool = False
     """The previous step's action in the observation (``MazeEnvConfig.previous_action``); must match the
     ``--init`` policy's."""
+    standstill_time: bool = False
+    """How long the vehicle has been standing still, in the observation (``MazeEnvConfig.standstill_time``); must
+    match the ``--init`` policy's."""
     progress_reward: float = 0.3
     """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
     on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of
@@ -107,7 +110,7 @@ class FinetuneConfig:
 
     def obs_options(self) -> dict[str, bool]:
         """The env keyword arguments that shape the observation (training and evaluation envs alike)."""
-        return {"lidar": self.lidar, "previous_action": self.previous_action}
+        return {"lidar": self.lidar, "previous_action": self.previous_action, "standstill_time": self.standstill_time}
 
     def train_env_options(self) -> dict[str, float | bool]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""

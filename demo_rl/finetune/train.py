@@ -93,8 +93,8 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     if src.observation_space.shape != model.observation_space.shape:
         raise ModelError(
             f"{path}: the policy observes {src.observation_space.shape}, the env "
-            f"{model.observation_space.shape} (another vehicle or observation layout? lidar and previous_action "
-            f"must be the same as in pretraining)"
+            f"{model.observation_space.shape} (another vehicle or observation layout? lidar, previous_action "
+            f"and standstill_time must be the same as in pretraining)"
         )
     from demo_rl.mixture import is_mixture
 

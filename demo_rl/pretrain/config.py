@@ -161,6 +161,9 @@ class PretrainConfig:
     """Observe the previous step's action (``MazeEnvConfig.previous_action``): the demos' observations get their
     episode's previous action appended (zeros at the first step), the envs observe it, and so does the policy,
     which fine-tuning and evaluation then run the same way."""
+    standstill_time: bool = False
+    """Observe how long the vehicle has been standing still (``MazeEnvConfig.standstill_time``): the envs observe
+    it, and the demos' observations get it computed from their own velocities, as the env would."""
 
     def __post_init__(self) -> None:
         d = self.dagger
@@ -171,4 +174,4 @@ class PretrainConfig:
 
     def obs_options(self) -> dict[str, Any]:
         """The env keyword arguments that shape the observation."""
-        return {"lidar": self.lidar, "previous_action": self.previous_action}
+        return {"lidar": self.lidar, "previous_action": self.previous_action, "standstill_time": self.standstill_time}

@@ -64,9 +64,38 @@ def with_previous_action(traj: Any) -> Any:
     return dataclasses.replace(traj, obs=obs)
 
 
-def load_labelled_pairs(path: str | Path, vehicle: str, previous_action: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def standstill_column(obs: np.ndarray, layout: Sequence[Any]) -> np.ndarray:
+    """The ``(T, 1)`` standstill times of an episode's consecutive observations ``obs`` (``layout`` names their
+    velocity slots), as the env counts them with ``standstill_time=True``: 0 at the first, then counted on."""
+    from demo_rl.envs.config import CONTROL_DT, standstill_steps, standstill_value
+
+    velocity = next(f for f in layout if f.name == "velocity")
+    out = np.empty((len(obs), 1), dtype=np.float32)
+    count = 0
+    for t, row in enumerate(np.asarray(obs, dtype=np.float32)):
+        if t:
+            count = standstill_steps(count, row[velocity.start : velocity.stop])
+        out[t, 0] = standstill_value(count, CONTROL_DT)
+    return out
+
+
+def with_memory(traj: Any, layout: Sequence[Any], previous_action: bool, standstill_time: bool) -> Any:
+    """An imitation ``Trajectory`` with the memory slots the env appends with ``previous_action`` and
+    ``standstill_time`` (in the env's order); ``layout`` is the recorded observations' layout."""
+    out = traj
+    if previous_action:
+        out = with_previous_action(out)
+    if standstill_time:
+        column = standstill_column(np.asarray(traj.obs), layout)
+        out = dataclasses.replace(out, obs=np.concatenate([np.asarray(out.obs, dtype=np.float32), column], axis=1))
+    return out
+
+
+def load_labelled_pairs(
+    path: str | Path, vehicle: str, previous_action: bool = False, standstill_time: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """The (observation, expert action) pairs of a DAgger run's ``dagger_data.npz``, checked against the env
-    (with ``previous_action`` in its observation if asked)."""
+    (with ``previous_action`` and ``standstill_time`` in its observation if asked)."""
     from demo_rl.finetune.vec import env_class
 
     p = Path(path)
@@ -75,7 +104,7 @@ def load_labelled_pairs(path: str | Path, vehicle: str, previous_action: bool = 
             obs, acts = np.asarray(f["obs"], dtype=np.float32), np.asarray(f["acts"], dtype=np.float32)
     except (OSError, ValueError, KeyError) as e:
         raise DemoFileError(f"{p}: not a DAgger data file with 'obs' and 'acts' arrays ({e})") from None
-    env = env_class(vehicle)(map="C", previous_action=previous_action)
+    env = env_class(vehicle)(map="C", previous_action=previous_action, standstill_time=standstill_time)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
     env.close()
     if obs.ndim != 2 or obs.shape[1] != n_obs or acts.shape != (len(obs), n_act):
@@ -89,32 +118,37 @@ def load_labelled_pairs(path: str | Path, vehicle: str, previous_action: bool = 
 
 
 def load_demo_arrays(
-    paths: Sequence[str | Path], vehicle: str, previous_action: bool = False, lidar: bool = True
+    paths: Sequence[str | Path],
+    vehicle: str,
+    previous_action: bool = False,
+    lidar: bool = True,
+    standstill_time: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning).
 
     HDF5 demo files give their recorded pairs (with ``previous_action``, each observation gets the episode's
-    previous action appended); a DAgger run's ``dagger_data.npz`` gives the states it visited labelled with its
-    expert's actions (their observations must already be of that layout). With ``lidar=False`` the lidar slots of
-    every pair are zeroed, as the env does with that setting, so that the regulariser sees what the policy sees.
+    previous action appended, with ``standstill_time`` its standstill time, as the env counts it); a DAgger
+    run's ``dagger_data.npz`` gives the states it visited labelled with its expert's actions (their observations
+    must already be of that layout). With ``lidar=False`` the lidar slots of every pair are zeroed, as the env
+    does with that setting, so that the regulariser sees what the policy sees.
     """
     hdf5 = [p for p in paths if Path(p).suffix != ".npz"]
     parts: list[tuple[np.ndarray, np.ndarray]] = [
-        load_labelled_pairs(p, vehicle, previous_action) for p in paths if Path(p).suffix == ".npz"
+        load_labelled_pairs(p, vehicle, previous_action, standstill_time) for p in paths if Path(p).suffix == ".npz"
     ]
     if hdf5 or not parts:
         from demo_rl.pretrain.bc import flatten_trajectories
 
-        trajs = load_checked(hdf5, vehicle).to_trajectories()
-        if previous_action:
-            trajs = [with_previous_action(t) for t in trajs]
+        demos = load_checked(hdf5, vehicle)
+        layout = demos.metadata.observation_layout
+        trajs = [with_memory(t, layout, previous_action, standstill_time) for t in demos.to_trajectories()]
         t_obs, t_acts = flatten_trajectories(trajs)
         parts.append((t_obs.numpy(), t_acts.numpy()))
     obs, acts = np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])
     if not lidar:
         from demo_rl.finetune.vec import env_class
 
-        env = env_class(vehicle)(map="C", previous_action=previous_action)
+        env = env_class(vehicle)(map="C", previous_action=previous_action, standstill_time=standstill_time)
         zero_lidar(obs, env.observation_layout)
         env.close()
     return obs, acts

@@ -88,7 +88,7 @@ def pretrain(
 
     from demo_rl.finetune.vec import env_class
     from demo_rl.pretrain.bc import train_bc
-    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_previous_action, without_lidar
+    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_memory, without_lidar
     from demo_rl.pretrain.gail import build_gail, train_gail
 
     run_dir = Path(out)
@@ -106,8 +106,8 @@ def pretrain(
             trajs = trajs[:max_episodes]
         if not cfg.lidar:
             trajs = [without_lidar(t, demos.metadata.observation_layout) for t in trajs]
-        if cfg.previous_action:
-            trajs = [with_previous_action(t) for t in trajs]
+        layout = demos.metadata.observation_layout
+        trajs = [with_memory(t, layout, cfg.previous_action, cfg.standstill_time) for t in trajs]
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)

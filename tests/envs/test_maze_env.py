@@ -377,3 +377,78 @@ def test_previous_action_is_appended_to_the_observation(cls: type) -> None:
         assert with_prev.observation_space.contains(o2)
     o2, _ = with_prev.reset(seed=2)
     np.testing.assert_array_equal(o2[n:], [0.0, 0.0])
+
+
+# On map C: stand 20 steps, drive forward 15, full reverse 30 (through a standstill while braking, then into the
+# wall behind), stand 100 (against that wall: the clock reaches 4 s after 80 steps).
+_STAND_DRIVE_REVERSE = [[0.0, 0.0]] * 20 + [[1.0, 0.0]] * 15 + [[-1.0, 0.0]] * 30 + [[0.0, 0.0]] * 100
+
+
+@pytest.mark.parametrize("cls", [CarMazeEnv, DroneMazeEnv])
+def test_standstill_time_counts_while_the_vehicle_stands_and_restarts_when_it_moves(cls: type) -> None:
+    from demo_rl.envs.config import STANDSTILL_SCALE, STANDSTILL_SPEED
+
+    plain, timed = cls(map="C"), cls(map="C", standstill_time=True)
+    n = plain.observation_space.shape[0]
+    assert timed.observation_space.shape == (n + 1,)
+    assert timed.observation_layout[-1].name == "standstill_time" and timed.observation_layout[-1].start == n
+    assert (timed.observation_space.low[n], timed.observation_space.high[n]) == (0.0, 1.0)
+    o1, _ = plain.reset(seed=1)
+    o2, _ = timed.reset(seed=1)
+    np.testing.assert_array_equal(o2[:n], o1)
+    assert o2[n] == 0.0
+    clock, speeds = [], []
+    for action in _STAND_DRIVE_REVERSE:
+        o1, *_ = plain.step(np.array(action))
+        o2, *_ = timed.step(np.array(action))
+        np.testing.assert_array_equal(o2[:n], o1)  # the same physics and observation otherwise
+        assert timed.observation_space.contains(o2)
+        clock.append(float(o2[n]))
+        speeds.append(float(np.hypot(*timed.world_body.velocity)))
+    dt = timed.control_dt
+    np.testing.assert_allclose(clock[:20], np.arange(1, 21) * dt / STANDSTILL_SCALE, rtol=1e-6)  # standing
+    moving = np.array(speeds) >= STANDSTILL_SPEED
+    assert moving[22:35].all() and all(c == 0.0 for c, m in zip(clock, moving, strict=True) if m)  # reset by moving
+    braking = [c for c in clock[35:55] if c > 0]  # forward to reverse passes through a short standstill
+    assert 0 < len(braking) <= 5 and clock[55] == 0.0
+    assert clock[-1] == 1.0 and 0.0 < clock[-30] < 1.0  # stopped by the wall: counts up and saturates at 1
+    o2, _ = timed.reset(seed=2)
+    assert o2[n] == 0.0
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{"previous_action": True}, {"standstill_time": True}, {"previous_action": True, "standstill_time": True}],
+)
+def test_a_model_agent_appends_the_memory_slots_the_env_would(options: dict[str, bool]) -> None:
+    """ModelAgent on a plain env builds each observation exactly as the env with the options observes it."""
+    from gymnasium import spaces
+
+    from demo_rl.envs.rollout import ModelAgent
+
+    class Scripted:  # stands in for an SB3 model: records what it is shown, acts from a script
+        action_space = spaces.Box(-1.0, 1.0, (2,))
+
+        def __init__(self) -> None:
+            self.seen: list[np.ndarray] = []
+
+        def predict(self, obs: np.ndarray, deterministic: bool) -> tuple[np.ndarray, None]:
+            self.seen.append(np.array(obs, copy=True))
+            return np.array(_STAND_DRIVE_REVERSE[len(self.seen) - 1]), None
+
+    for cls in (CarMazeEnv, DroneMazeEnv):
+        plain, wide = cls(map="C"), cls(map="C", **options)
+        model = Scripted()
+        agent = ModelAgent(model, **options)
+        for episode in range(2):  # the second checks that reset clears the memory
+            obs, _ = plain.reset(seed=episode)
+            expected, _ = wide.reset(seed=episode)
+            agent.reset(plain)
+            model.seen.clear()
+            for _ in range(len(_STAND_DRIVE_REVERSE)):
+                action = agent.act(obs, plain)
+                np.testing.assert_array_equal(model.seen[-1], expected)
+                obs, *_ = plain.step(action)
+                expected, *_ = wide.step(action)
+            extra = np.array(model.seen)[:, plain.observation_space.shape[0] :]
+            assert len(np.unique(extra.round(4), axis=0)) >= 3  # the appended slots did change

@@ -14,6 +14,7 @@ from demo_rl.cli.evaluate import register
 from demo_rl.envs.registration import ENV_IDS
 from demo_rl.errors import ConfigError, MapError, ModelError
 from demo_rl.evaluate import EvaluationConfig, evaluate, load_agent
+from demo_rl.evaluate.agents import MEMORY_OPTIONS as MEMORY
 from demo_rl.maps.io import save_map
 from demo_rl.maps.model import MazeMap
 
@@ -129,16 +130,20 @@ def test_cli_bad_input_is_one_line(args: list[str], message: str, capsys: pytest
     assert err == message or (err.startswith(message) and "\n" not in err)
 
 
-def test_a_model_that_observes_its_previous_action_drives_the_plain_envs(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "memory", [{"previous_action": True}, {"standstill_time": True}, {"previous_action": True, "standstill_time": True}]
+)
+def test_a_model_that_observes_its_own_memory_drives_the_plain_envs(tmp_path: Path, memory: dict[str, bool]) -> None:
     from stable_baselines3 import PPO
 
     from demo_rl.envs.rollout import ModelAgent, run_episode
 
-    env = gym.make(ENV_IDS["car"], map="C", previous_action=True)
+    env = gym.make(ENV_IDS["car"], map="C", **memory)
     path = tmp_path / "prev.zip"
     PPO("MlpPolicy", env, n_steps=64, batch_size=64, device="cpu", seed=3, policy_kwargs={"net_arch": [8]}).save(path)
     agent = load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C"))
-    assert isinstance(agent, ModelAgent) and agent.previous_action
+    assert isinstance(agent, ModelAgent)
+    assert (agent.previous_action, agent.standstill_time) == tuple(memory.get(k, False) for k in MEMORY)
     # The agent appends what the env would have: the same episode as the model on an env that observes it.
     (r,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(path),), maps=("C",), seed=4)).records
     own = run_episode(ModelAgent(PPO.load(path, device="cpu")), env, r.seed).info
@@ -149,6 +154,6 @@ def test_a_model_that_observes_its_previous_action_drives_the_plain_envs(tmp_pat
         own["checkpoints_passed"],
     )
     assert r.path_length_m > 1.0  # it moved: the comparison is not between two cars standing still
-    # 24 observations of another layout (a fifth checkpoint) are not taken for a previous action.
-    with pytest.raises(ModelError, match="observation bounds differ"):
-        load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C", n_checkpoints=5))
+    if memory == {"previous_action": True}:  # 24 observations of another layout (a fifth checkpoint) are not
+        with pytest.raises(ModelError, match="observation bounds differ"):  # taken for a previous action
+            load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C", n_checkpoints=5))

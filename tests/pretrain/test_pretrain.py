@@ -164,7 +164,7 @@ def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_pa
     assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (24,)
     ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
     run = dict(progress_bar=False, echo=lambda s: None)
-    with pytest.raises(ModelError, match="previous_action must be the same as in pretraining"):
+    with pytest.raises(ModelError, match="standstill_time must be the same as in pretraining"):
         finetune(ft, Curriculum.single(0.2), tmp_path / "ft0", init=tmp_path / "bc", **run)  # type: ignore[arg-type]
     ft = dataclasses.replace(ft, previous_action=True, eval_every=128, eval_episodes=1)
     final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=(obs, acts), **run)  # type: ignore[arg-type]
@@ -186,3 +186,28 @@ def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -
         warnings.simplefilter("always")
         make_model(cfg, venv)
     assert any("mini-batch size" in str(w.message) for w in caught) is warns
+
+
+def test_the_demos_standstill_time_is_counted_as_the_env_counts_it(car_demos: Path) -> None:
+    from demo_rl.data import load_demos
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.pretrain.dataset import load_demo_arrays, standstill_column
+
+    env = CarMazeEnv(map="C", standstill_time=True)
+    obs, _ = env.reset(seed=0)
+    rows = [obs]
+    for action in [[0.0, 0.0]] * 10 + [[1.0, 0.3]] * 20 + [[-1.0, 0.0]] * 30:
+        obs, *_ = env.step(np.array(action))
+        rows.append(obs)
+    seen = np.array(rows)
+    column = standstill_column(seen[:, :-1], env.observation_layout)
+    np.testing.assert_array_equal(column[:, 0], seen[:, -1])
+    assert column.max() > 0 and (column == 0).sum() > 10  # it stood still and it moved
+
+    ep = load_demos(car_demos).episodes[0]
+    both, _ = load_demo_arrays([car_demos], "car", previous_action=True, standstill_time=True)
+    assert both.shape[1] == 25  # observation, previous action, standstill time: the env's order
+    np.testing.assert_array_equal(both[: ep.num_steps, 22:24][1:], np.clip(ep.actions[: ep.num_steps - 1], -1, 1))
+    np.testing.assert_array_equal(
+        both[: ep.num_steps, 24:], standstill_column(ep.observations, env.observation_layout)[: ep.num_steps]
+    )
