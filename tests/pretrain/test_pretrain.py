@@ -211,3 +211,29 @@ def test_the_demos_standstill_time_is_counted_as_the_env_counts_it(car_demos: Pa
     np.testing.assert_array_equal(
         both[: ep.num_steps, 24:], standstill_column(ep.observations, env.observation_layout)[: ep.num_steps]
     )
+
+
+def test_standstill_time_through_bc_finetune_and_evaluate(car_demos: Path, tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from demo_rl.errors import ModelError
+    from demo_rl.evaluate import EvaluationConfig, evaluate
+    from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.finetune.train import finetune
+    from demo_rl.pretrain.dataset import load_demo_arrays
+
+    cfg = PretrainConfig(
+        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), standstill_time=True
+    )
+    assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (23,)
+    ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
+    run = dict(progress_bar=False, echo=lambda s: None)
+    with pytest.raises(ModelError, match="standstill_time must be the same as in pretraining"):
+        finetune(ft, Curriculum.single(0.2), tmp_path / "ft0", init=tmp_path / "bc", **run)  # type: ignore[arg-type]
+    ft = dataclasses.replace(ft, standstill_time=True, eval_every=128, eval_episodes=1)
+    demos = load_demo_arrays([car_demos], "car", standstill_time=True)
+    final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=demos, **run)  # type: ignore[arg-type]
+    assert PPO.load(final).observation_space.shape == (23,)
+    (record,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(final),), maps=("C",))).records
+    assert record.steps > 0  # the plain evaluation env drives it, the agent counting the clock
