@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -90,6 +91,13 @@ class DAggerConfig:
     DAgger sets itself (``rejoin_route``, and the car's ``research_manoeuvres`` and ``reactive_recovery``) are
     refused. A clone is a little slower than its expert, but three faster drone experts gave clones that crashed
     twice as often (``models/README.md``): the clone needs the expert's slack."""
+    label_gain: float = 1.0
+    """Drone only: store the expert's labels stretched by this factor (kept inside the action box along their
+    own direction; the expert still drives with its own actions). The drone's env caps the action's length at 1,
+    and where the expert accelerates fully its directions spread from state to state, so a clone, which learns
+    their mean, accelerates less than its expert (``drone_kl``'s clone: mean length 0.73 against the expert's
+    0.90 on B). A gain above 1 puts the mean back at full acceleration there; DAgger then labels the states that
+    the harder-driving clone reaches."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100
@@ -130,6 +138,8 @@ class DAggerConfig:
                 f"dagger difficulties need 0 ≤ difficulty_min ≤ difficulty_max ≤ 1, got "
                 f"{self.difficulty_min} and {self.difficulty_max}"
             )
+        if not (math.isfinite(self.label_gain) and self.label_gain > 0):
+            raise ConfigError(f"dagger.label_gain must be a positive number, got {self.label_gain}")
         for name in ("validation_difficulty", "serpentine_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"dagger.{name} must be in [0, 1], got {getattr(self, name)}")
@@ -167,6 +177,8 @@ class PretrainConfig:
 
     def __post_init__(self) -> None:
         d = self.dagger
+        if d.label_gain != 1.0 and self.vehicle != "drone":
+            raise ConfigError("dagger.label_gain is for the drone (whose env caps the action's length at 1)")
         if d.expert_reactive or d.expert_settings:  # fail here, before the CLI makes a run folder
             from demo_rl.pretrain.dagger import expert_config
 

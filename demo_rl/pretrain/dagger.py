@@ -65,11 +65,13 @@ def collect_round(
     beta_r: float,
     rng: np.random.Generator,
     generator: Any = None,
+    label_gain: float = 1.0,
 ) -> RoundData:
     """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
 
     Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one
-    (:class:`~demo_rl.envs.rollout.ModelAgent`: an SB3 policy predicts like a model).
+    (:class:`~demo_rl.envs.rollout.ModelAgent`: an SB3 policy predicts like a model). The stored label is the
+    expert's action stretched by ``label_gain`` (:func:`stretch_label`); the expert still drives with its own.
     ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes); the maps are
     ``generate_map(seed, difficulty, vehicle, generator)``.
     """
@@ -90,7 +92,7 @@ def collect_round(
         while not done:
             label = np.clip(np.asarray(expert.act(obs, env), dtype=np.float32).reshape(-1), -1.0, 1.0)
             obs_rows.append(np.asarray(obs, dtype=np.float32))
-            act_rows.append(label)
+            act_rows.append(stretch_label(label, label_gain) if label_gain != 1.0 else label)
             if beta_r >= 1.0 or rng.random() < beta_r:
                 action = label
             else:
@@ -106,6 +108,17 @@ def collect_round(
         successes=successes,
         steps_by_learner=by_learner,
     )
+
+
+def stretch_label(label: np.ndarray, gain: float) -> np.ndarray:
+    """``label × gain``, scaled back into the action box along its own direction if a component leaves [-1, 1].
+
+    For the drone, whose env caps the action's length at 1: a stretched full-acceleration label stays full
+    acceleration in the same direction, and a clone, which regresses the mean of labels whose directions spread,
+    no longer ends up short of it (``DAggerConfig.label_gain``)."""
+    out = np.asarray(label, dtype=np.float32) * np.float32(gain)
+    peak = float(np.max(np.abs(out))) if out.size else 0.0
+    return out / np.float32(peak) if peak > 1.0 else out
 
 
 def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
@@ -254,7 +267,9 @@ def train_dagger(
             started = time.perf_counter()
             b = beta(r, cfg.beta_rampdown_rounds)
             n = cfg.expert_episodes if r == 0 else cfg.episodes_per_round
-            data = collect_round(policy, env, expert, training_maps(cfg, n, rng), b, rng, generator)
+            data = collect_round(
+                policy, env, expert, training_maps(cfg, n, rng), b, rng, generator, label_gain=cfg.label_gain
+            )
             collect_s = time.perf_counter() - started
             obs_parts.append(data.obs)
             act_parts.append(data.acts)
