@@ -201,3 +201,43 @@ def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(DemoFileError, match="not a DAgger data file"):
         load_demo_arrays([tmp_path / "junk.npz"], "car")
+
+
+def test_label_gain_stretches_the_stored_labels_along_their_direction(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from stable_baselines3 import PPO
+
+    from demo_rl.cli.app import main
+    from demo_rl.drivers import make_driver
+    from demo_rl.envs.maze_env import DroneMazeEnv
+    from demo_rl.pretrain.dagger import stretch_label
+
+    np.testing.assert_allclose(stretch_label(np.array([0.4, -0.2]), 1.25), [0.5, -0.25])
+    np.testing.assert_allclose(stretch_label(np.array([0.9, 0.3]), 1.25), [1.0, 1 / 3])  # back in the box
+    np.testing.assert_allclose(stretch_label(np.array([0.0, 0.0]), 1.25), [0.0, 0.0])
+
+    env = DroneMazeEnv(map=None, stall_timeout_s=4.0)
+    expert = make_driver("heuristic", "drone", env)
+    policy = PPO("MlpPolicy", DroneMazeEnv(map=None), n_steps=64, batch_size=64, seed=0).policy
+    maps = [(7, 0.3)]
+    plain = collect_round(policy, env, expert, maps, 1.0, np.random.default_rng(0))
+    stretched = collect_round(policy, env, expert, maps, 1.0, np.random.default_rng(0), label_gain=1.25)
+    np.testing.assert_array_equal(stretched.obs, plain.obs)  # the expert drove the same episode with its own actions
+    for a, b in zip(plain.acts, stretched.acts, strict=True):
+        np.testing.assert_allclose(b, stretch_label(a, 1.25), rtol=1e-6)
+    lengths = np.linalg.norm(stretched.acts, axis=1)
+    assert np.all(np.abs(stretched.acts) <= 1.0) and np.mean(lengths) > 1.1 * np.mean(
+        np.linalg.norm(plain.acts, axis=1)
+    )
+
+    for bad, message in (
+        ("dagger: {label_gain: 0}\n", "error: dagger.label_gain must be a positive number, got 0"),
+        ("dagger: {label_gain: 1.2}\n", "error: dagger.label_gain is for the drone"),
+    ):
+        (tmp_path / "bad.yaml").write_text(bad)
+        args = ["pretrain", "--out", str(tmp_path / "o"), "--method", "dagger", "--config", str(tmp_path / "bad.yaml")]
+        assert main(args) == 1
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(message) and "\n" not in err
+    assert not (tmp_path / "o").exists()
