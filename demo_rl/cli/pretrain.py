@@ -40,12 +40,10 @@ def register(app: typer.Typer) -> None:
         if method not in METHODS:
             raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
         raw = load_yaml(config) if config is not None else {}
+        # The options join the file's settings before the config is built, so that its checks see the vehicle.
+        raw = {**raw, "method": method, "vehicle": vehicle, **({"seed": seed} if seed is not None else {})}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
-        changes: dict[str, object] = {"method": method, "vehicle": vehicle}
-        if seed is not None:
-            changes["seed"] = seed
         if gail_steps is not None:
-            changes["gail"] = dataclasses.replace(cfg.gail, total_timesteps=gail_steps)
-        cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
+            cfg = dataclasses.replace(cfg, gail=dataclasses.replace(cfg.gail, total_timesteps=gail_steps))
         path = pretrain(cfg, demos or [], out, progress_bar=progress, echo=typer.echo)
         typer.echo(f"wrote {path}")
