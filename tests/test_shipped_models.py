@@ -12,18 +12,17 @@ MODELS = sorted((Path(__file__).resolve().parents[1] / "models").glob("*.zip"))
 
 @pytest.mark.parametrize("path", MODELS, ids=[p.stem for p in MODELS])
 def test_shipped_model_drives_its_vehicle(path: Path) -> None:
-    from stable_baselines3 import PPO
-
+    from demo_rl.evaluate import load_agent
     from demo_rl.finetune.vec import env_class
 
     vehicle = path.stem.split("_")[0]
     assert vehicle in ("car", "drone"), f"{path.name}: a shipped model's name starts with its vehicle"
-    model = PPO.load(path, device="cpu")
     env = env_class(vehicle)(map="C")
-    assert model.observation_space.shape == env.observation_space.shape
+    agent = load_agent(str(path), vehicle, env)  # as `demo-rl evaluate` loads it (memory slots included)
     obs, _ = env.reset(seed=0)
+    agent.reset(env)
     for _ in range(20):
-        action, _ = model.predict(obs, deterministic=True)
+        action = agent.act(obs, env)
         assert np.all(np.isfinite(action)) and action.shape == env.action_space.shape
         obs, *_ = env.step(action)
     env.close()
