@@ -140,10 +140,6 @@ def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_pa
     from imitation.data.types import Trajectory
 
     from demo_rl.data import load_demos
-    from demo_rl.errors import ModelError
-    from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
-    from demo_rl.finetune.curriculum import Curriculum
-    from demo_rl.finetune.train import finetune
     from demo_rl.pretrain.dataset import load_demo_arrays, with_previous_action
 
     # Each observation gets the action before it, as the env would have appended it (zeros at the start).
@@ -156,19 +152,7 @@ def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_pa
     assert obs.shape[1] == 24
     np.testing.assert_array_equal(obs[1 : ep.num_steps, 22:], np.clip(ep.actions[: ep.num_steps - 1], -1, 1))
 
-    cfg = PretrainConfig(
-        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), previous_action=True
-    )
-    from stable_baselines3 import PPO
-
-    assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (24,)
-    ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
-    run = dict(progress_bar=False, echo=lambda s: None)
-    with pytest.raises(ModelError, match="standstill_time must be the same as in pretraining"):
-        finetune(ft, Curriculum.single(0.2), tmp_path / "ft0", init=tmp_path / "bc", **run)  # type: ignore[arg-type]
-    ft = dataclasses.replace(ft, previous_action=True, eval_every=128, eval_episodes=1)
-    final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=(obs, acts), **run)  # type: ignore[arg-type]
-    assert PPO.load(final).observation_space.shape == (24,)
+    _bc_then_finetune(car_demos, tmp_path, "previous_action", 24, (obs, acts))
 
 
 @pytest.mark.parametrize(("method", "warns"), [("bc", False), ("gail", True)])
@@ -214,26 +198,36 @@ def test_the_demos_standstill_time_is_counted_as_the_env_counts_it(car_demos: Pa
 
 
 def test_standstill_time_through_bc_finetune_and_evaluate(car_demos: Path, tmp_path: Path) -> None:
+    from demo_rl.evaluate import EvaluationConfig, evaluate
+    from demo_rl.pretrain.dataset import load_demo_arrays
+
+    demos = load_demo_arrays([car_demos], "car", standstill_time=True)
+    final = _bc_then_finetune(car_demos, tmp_path, "standstill_time", 23, demos)
+    (record,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(final),), maps=("C",))).records
+    assert record.steps > 0  # the plain evaluation env drives it, the agent counting the clock
+
+
+def _bc_then_finetune(
+    car_demos: Path, tmp_path: Path, option: str, dim: int, demos: tuple[np.ndarray, np.ndarray]
+) -> Path:
+    """BC with the observation ``option`` on (``dim`` observations), then fine-tuning from it: refused with a
+    one-line error without the option, run with it (and the demos for the regulariser); the final model."""
     from stable_baselines3 import PPO
 
     from demo_rl.errors import ModelError
-    from demo_rl.evaluate import EvaluationConfig, evaluate
     from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
     from demo_rl.finetune.curriculum import Curriculum
     from demo_rl.finetune.train import finetune
-    from demo_rl.pretrain.dataset import load_demo_arrays
 
     cfg = PretrainConfig(
-        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), standstill_time=True
-    )
-    assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (23,)
+        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), **{option: True}
+    )  # type: ignore[arg-type]
+    assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (dim,)
     ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
     run = dict(progress_bar=False, echo=lambda s: None)
-    with pytest.raises(ModelError, match="standstill_time must be the same as in pretraining"):
+    with pytest.raises(ModelError, match=f"{option}.*must be the same as in pretraining"):
         finetune(ft, Curriculum.single(0.2), tmp_path / "ft0", init=tmp_path / "bc", **run)  # type: ignore[arg-type]
-    ft = dataclasses.replace(ft, standstill_time=True, eval_every=128, eval_episodes=1)
-    demos = load_demo_arrays([car_demos], "car", standstill_time=True)
+    ft = dataclasses.replace(ft, eval_every=128, eval_episodes=1, **{option: True})  # type: ignore[arg-type]
     final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=demos, **run)  # type: ignore[arg-type]
-    assert PPO.load(final).observation_space.shape == (23,)
-    (record,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(final),), maps=("C",))).records
-    assert record.steps > 0  # the plain evaluation env drives it, the agent counting the clock
+    assert PPO.load(final).observation_space.shape == (dim,)
+    return final
