@@ -92,7 +92,7 @@ def collect_round(
         while not done:
             label = np.clip(np.asarray(expert.act(obs, env), dtype=np.float32).reshape(-1), -1.0, 1.0)
             obs_rows.append(np.asarray(obs, dtype=np.float32))
-            act_rows.append(stretch_label(label, label_gain) if label_gain != 1.0 else label)
+            act_rows.append(stretch_label(label, label_gain))  # the clipped label itself at gain 1
             if beta_r >= 1.0 or rng.random() < beta_r:
                 action = label
             else:
