@@ -123,3 +123,30 @@ def make_ppo(
         tensorboard_log=tensorboard_log,
         **extra,
     )
+
+
+OBSERVATION_ATTR = "observation_options"
+"""The attribute of a demo-rl model that holds the env options shaping its observation (saved in its zip)."""
+
+
+def tag_observation(model: Any, options: dict[str, Any]) -> None:
+    """Record ``options`` (a config's ``obs_options()``) on ``model``: SB3 saves the attribute in the zip, so
+    :func:`standstill_clock` can tell the clock settings a model was trained with, which its spaces cannot."""
+    setattr(model, OBSERVATION_ATTR, dict(options))
+
+
+def standstill_clock(model: Any) -> dict[str, float]:
+    """The standstill clock settings (``standstill_hold``, ``standstill_scale``) recorded on ``model`` by
+    :func:`tag_observation`; models saved without them (before the settings existed) have the defaults."""
+    from demo_rl.envs.config import STANDSTILL_SCALE
+
+    recorded = getattr(model, OBSERVATION_ATTR, None) or {}
+    return {
+        "standstill_hold": float(recorded.get("standstill_hold", 0.0)),
+        "standstill_scale": float(recorded.get("standstill_scale", STANDSTILL_SCALE)),
+    }
+
+
+def describe_clock(clock: dict[str, float]) -> str:
+    """``hold 0.5 s, scale 4 s``: a clock's settings for error messages."""
+    return f"hold {clock['standstill_hold']:g} s, scale {clock['standstill_scale']:g} s"

@@ -79,7 +79,8 @@ def register(app: typer.Typer) -> None:
         if demos:
             from demo_rl.pretrain.dataset import load_demo_arrays
 
-            demo_arrays = load_demo_arrays(demos, vehicle, cfg.previous_action, cfg.lidar, cfg.standstill_time)
+            clock = (cfg.standstill_time, cfg.standstill_hold, cfg.standstill_scale)
+            demo_arrays = load_demo_arrays(demos, vehicle, cfg.previous_action, cfg.lidar, *clock)
         final = finetune(
             cfg,
             cur,

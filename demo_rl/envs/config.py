@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,19 +35,55 @@ STANDSTILL_SCALE = 4.0
 """The standstill time is divided by this (s) and clipped to 1."""
 
 
-def standstill_steps(steps: int, velocity: np.ndarray) -> int:
-    """The standstill count after a step whose observation has ``velocity`` (its two scaled velocity slots):
-    ``steps + 1`` while the speed is below :data:`STANDSTILL_SPEED`, else 0. The env and an agent that keeps the
-    count itself (:class:`~demo_rl.envs.rollout.ModelAgent`) both call this on the observation's own float32
-    values, so they agree exactly."""
-    vx, vy = float(velocity[0]), float(velocity[1])
-    still = vx * vx + vy * vy < (STANDSTILL_SPEED / VELOCITY_SCALE) ** 2
-    return steps + 1 if still else 0
+def check_standstill(on: bool, hold: float, scale: float) -> None:
+    """Raise :class:`ConfigError` for a standstill clock's settings that are not usable (the env's and the
+    pretrain and finetune configs' fields ``standstill_time``, ``standstill_hold``, ``standstill_scale``)."""
+    if not (math.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"standstill_hold must be a number of seconds ≥ 0, got {hold}")
+    if not (math.isfinite(scale) and scale > 0):
+        raise ConfigError(f"standstill_scale must be a positive number of seconds, got {scale}")
+    if not on and (hold != 0.0 or scale != STANDSTILL_SCALE):
+        raise ConfigError("standstill_hold and standstill_scale need standstill_time: true")
 
 
-def standstill_value(steps: int, dt: float) -> float:
-    """The observation's standstill slot for a count of ``steps`` control steps of ``dt`` seconds."""
-    return min(1.0, steps * dt / STANDSTILL_SCALE)
+class StandstillClock:
+    """The standstill count of ``MazeEnvConfig.standstill_time``, advanced on the observation's own float32
+    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.envs.rollout.ModelAgent`,
+    the demo loaders of :mod:`demo_rl.pretrain.dataset`) all advance one of these, so they agree exactly.
+
+    Args:
+        dt: seconds per control step.
+        hold: moving for less than this long (s) does not restart the count (``MazeEnvConfig.standstill_hold``);
+            0: any step at :data:`STANDSTILL_SPEED` or faster restarts it.
+        scale: the value is the count's seconds / this, clipped to 1 (``MazeEnvConfig.standstill_scale``).
+    """
+
+    def __init__(self, dt: float, hold: float = 0.0, scale: float = STANDSTILL_SCALE) -> None:
+        self.dt, self.scale = dt, scale
+        self.hold_steps = max(1, round(hold / dt))
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to 0 (an episode's first observation)."""
+        self.steps = 0
+        self.moving = 0
+
+    def advance(self, velocity: np.ndarray) -> None:
+        """Count one more step after an observation with ``velocity`` (its two scaled velocity slots): standing
+        still, or moving for fewer than ``hold`` consecutive steps (a bump against a wall), counts on; the
+        ``hold``-th consecutive moving step restarts the count at 0."""
+        vx, vy = float(velocity[0]), float(velocity[1])
+        if vx * vx + vy * vy < (STANDSTILL_SPEED / VELOCITY_SCALE) ** 2:
+            self.moving = 0
+            self.steps += 1
+            return
+        self.moving += 1
+        self.steps = 0 if self.moving >= self.hold_steps else self.steps + 1
+
+    @property
+    def value(self) -> float:
+        """The observation's standstill slot: the count's seconds / ``scale``, clipped to 1."""
+        return min(1.0, self.steps * self.dt / self.scale)
 
 
 @dataclass(frozen=True)
@@ -92,6 +129,12 @@ class MazeEnvConfig:
     feed-forward policy that stops against a wall otherwise sees the same observation every step and repeats
     the same action for ever; with the clock its input keeps changing, and "stuck for two seconds" is a state
     that imitation can label."""
+    standstill_hold: float = 0.0
+    """With ``standstill_time``: moving for less than this long (s) does not restart the clock, so that a car
+    bouncing off the wall it is stuck against (above :data:`STANDSTILL_SPEED` for a step or two) keeps counting.
+    0: every moving step restarts it."""
+    standstill_scale: float = STANDSTILL_SCALE
+    """With ``standstill_time``: the clock's seconds are divided by this (and clipped to 1)."""
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     """Random map settings."""
 
@@ -110,3 +153,4 @@ class MazeEnvConfig:
             raise ConfigError(f"collision_penalty must be ≥ 0, got {self.collision_penalty}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
+        check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)

@@ -17,14 +17,12 @@ from demo_rl.envs.config import (
     CONTROL_DT,
     LIDAR_RANGE,
     RANDOM_MAP_SEEDS,
-    STANDSTILL_SCALE,
     STANDSTILL_SPEED,
     SUBSTEPS,
     VELOCITY_CLIP,
     VELOCITY_SCALE,
     MazeEnvConfig,
-    standstill_steps,
-    standstill_value,
+    StandstillClock,
 )
 from demo_rl.envs.kernels import advance_checkpoints, write_obs
 from demo_rl.envs.lidar import car_ray_angles, cast_rays, drone_ray_angles
@@ -81,7 +79,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(low=low, high=high, shape=(dim,), dtype=np.float32)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
         self._obs = np.zeros(dim, dtype=np.float32)
-        self._still_steps = 0
+        c = self.config
+        self._clock = StandstillClock(self.control_dt, c.standstill_hold, c.standstill_scale)
         self._lidar = np.zeros(len(self.ray_angles), dtype=np.float64)
         self.maze_map: MazeMap | None = None
         self.world: World | None = None
@@ -121,11 +120,13 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             fields.append(ObsField("previous_action", start, start + 2, 1.0, desc))
         if self.config.standstill_time:
             start = fields[-1].stop
+            scale, hold = self.config.standstill_scale, self.config.standstill_hold
+            bumps = f", moving for less than {hold:g} s does not count" if hold else ""
             desc = (
-                f"seconds standing still (speed < {STANDSTILL_SPEED:g} m/s) / {STANDSTILL_SCALE:g}, clipped to 1 "
+                f"seconds standing still (speed < {STANDSTILL_SPEED:g} m/s{bumps}) / {scale:g}, clipped to 1 "
                 "(0 after a reset)"
             )
-            fields.append(ObsField("standstill_time", start, start + 1, STANDSTILL_SCALE, desc))
+            fields.append(ObsField("standstill_time", start, start + 1, scale, desc))
         return tuple(fields)
 
     def _extra_fields(self, start: int) -> list[ObsField]:
@@ -240,7 +241,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]).tolist()
         self._remaining = self._remaining_path(self._pos)
         self._last_action = (0.0, 0.0)
-        self._still_steps = 0
+        self._clock.reset()
         obs = self._observe()
         return obs, self._info()
 
@@ -409,8 +410,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         end = len(obs)
         if self.config.standstill_time:
             if advance_clock:
-                self._still_steps = standstill_steps(self._still_steps, obs[2 * n : 2 * n + 2])
-            obs[-1] = standstill_value(self._still_steps, self.control_dt)
+                self._clock.advance(obs[2 * n : 2 * n + 2])
+            obs[-1] = self._clock.value
             end -= 1
         if self.config.previous_action:
             obs[end - 2 : end] = self._last_action

@@ -10,7 +10,8 @@ line into one:
   action spaces must be the env's, else a :class:`~demo_rl.errors.ModelError` says why (a car model has 22
   observations, a drone model 35; other shapes or bounds mean another observation layout). A model trained
   with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs, and one
-  trained with ``standstill_time=True`` (one more) its standstill time.
+  trained with ``standstill_time=True`` (one more) its standstill time, with the clock settings recorded in its
+  zip (``demo_rl.policy.tag_observation``).
 
 Stable-Baselines3 (and torch) are imported only when a model is loaded.
 """
@@ -28,6 +29,7 @@ import numpy as np
 from demo_rl.drivers import make_driver
 from demo_rl.envs.rollout import Agent, ModelAgent
 from demo_rl.errors import ConfigError, ModelError
+from demo_rl.policy import describe_clock, standstill_clock
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
@@ -57,10 +59,19 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
         known = ", ".join(HEURISTIC_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
     model = _load_model(path)
-    memory = _memory_the_env_lacks(model, env)
+    clock = standstill_clock(model)
+    memory: dict[str, Any] = dict(_memory_the_env_lacks(model, env))
     if memory:
+        if memory.get("standstill_time"):
+            memory.update(clock)
         return ModelAgent(model, **memory)
     check_spaces(model, env, vehicle, str(path))
+    u: Any = env.unwrapped
+    env_clock = {name: float(getattr(u.config, name)) for name in clock}
+    if u.config.standstill_time and env_clock != clock:
+        raise ModelError(
+            f"{path}: the model's standstill clock has {describe_clock(clock)}, the env's {describe_clock(env_clock)}"
+        )
     return ModelAgent(model)
 
 

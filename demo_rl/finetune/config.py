@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from demo_rl.envs.config import STANDSTILL_SCALE, check_standstill
 from demo_rl.policy import PPOConfig
 
 __all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
@@ -79,6 +80,10 @@ class FinetuneConfig:
     standstill_time: bool = False
     """How long the vehicle has been standing still, in the observation (``MazeEnvConfig.standstill_time``); must
     match the ``--init`` policy's."""
+    standstill_hold: float = 0.0
+    """The clock's ``MazeEnvConfig.standstill_hold`` (s); must match the ``--init`` policy's."""
+    standstill_scale: float = STANDSTILL_SCALE
+    """The clock's ``MazeEnvConfig.standstill_scale`` (s); must match the ``--init`` policy's."""
     progress_reward: float = 0.3
     """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
     on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of
@@ -108,9 +113,18 @@ class FinetuneConfig:
     eval_seed: int = 20_000_000
     """First seed of the held-out maps (far from the training seeds, so never a training map)."""
 
-    def obs_options(self) -> dict[str, bool]:
+    def __post_init__(self) -> None:
+        check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
+
+    def obs_options(self) -> dict[str, bool | float]:
         """The env keyword arguments that shape the observation (training and evaluation envs alike)."""
-        return {"lidar": self.lidar, "previous_action": self.previous_action, "standstill_time": self.standstill_time}
+        return {
+            "lidar": self.lidar,
+            "previous_action": self.previous_action,
+            "standstill_time": self.standstill_time,
+            "standstill_hold": self.standstill_hold,
+            "standstill_scale": self.standstill_scale,
+        }
 
     def train_env_options(self) -> dict[str, float | bool]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""

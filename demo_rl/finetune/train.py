@@ -26,7 +26,7 @@ from demo_rl.config import to_dict
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
-from demo_rl.policy import make_ppo
+from demo_rl.policy import OBSERVATION_ATTR, describe_clock, make_ppo, standstill_clock, tag_observation
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
 
 
@@ -74,6 +74,7 @@ def build_model(
         demo_obs=None if demos is None else demos[0],
         demo_acts=None if demos is None else demos[1],
     )
+    tag_observation(model, cfg.obs_options())
     if init_path is not None:
         load_pretrained_policy(model, init_path)
     model.regulariser = reg.kind
@@ -98,6 +99,12 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
         )
     from demo_rl.mixture import is_mixture
 
+    theirs_clock, mine_clock = standstill_clock(src), standstill_clock(model)
+    if getattr(model, OBSERVATION_ATTR, {}).get("standstill_time") and theirs_clock != mine_clock:
+        raise ModelError(
+            f"{path}: the policy's standstill clock has {describe_clock(theirs_clock)}, the fine-tuning config's "
+            f"{describe_clock(mine_clock)} (set standstill_hold and standstill_scale as in pretraining)"
+        )
     heads = {True: "mixture", False: "gaussian"}
     if is_mixture(src.policy) != is_mixture(model.policy):
         raise ModelError(

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from demo_rl.envs.config import STANDSTILL_SCALE, check_standstill
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import PPOConfig
 
@@ -174,8 +175,13 @@ class PretrainConfig:
     standstill_time: bool = False
     """Observe how long the vehicle has been standing still (``MazeEnvConfig.standstill_time``): the envs observe
     it, and the demos' observations get it computed from their own velocities, as the env would."""
+    standstill_hold: float = 0.0
+    """The clock's ``MazeEnvConfig.standstill_hold`` (s): moving for less than this long does not restart it."""
+    standstill_scale: float = STANDSTILL_SCALE
+    """The clock's ``MazeEnvConfig.standstill_scale`` (s)."""
 
     def __post_init__(self) -> None:
+        check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
         d = self.dagger
         if d.label_gain != 1.0 and self.vehicle != "drone":
             raise ConfigError("dagger.label_gain is for the drone (whose env caps the action's length at 1)")
@@ -186,4 +192,10 @@ class PretrainConfig:
 
     def obs_options(self) -> dict[str, Any]:
         """The env keyword arguments that shape the observation."""
-        return {"lidar": self.lidar, "previous_action": self.previous_action, "standstill_time": self.standstill_time}
+        return {
+            "lidar": self.lidar,
+            "previous_action": self.previous_action,
+            "standstill_time": self.standstill_time,
+            "standstill_hold": self.standstill_hold,
+            "standstill_scale": self.standstill_scale,
+        }

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from demo_rl.data.reader import DemoFile
+from demo_rl.envs.config import STANDSTILL_SCALE
 from demo_rl.errors import DemoFileError
 
 
@@ -64,29 +65,40 @@ def with_previous_action(traj: Any) -> Any:
     return dataclasses.replace(traj, obs=obs)
 
 
-def standstill_column(obs: np.ndarray, layout: Sequence[Any]) -> np.ndarray:
+def standstill_column(
+    obs: np.ndarray, layout: Sequence[Any], hold: float = 0.0, scale: float = STANDSTILL_SCALE
+) -> np.ndarray:
     """The ``(T, 1)`` standstill times of an episode's consecutive observations ``obs`` (``layout`` names their
-    velocity slots), as the env counts them with ``standstill_time=True``: 0 at the first, then counted on."""
-    from demo_rl.envs.config import CONTROL_DT, standstill_steps, standstill_value
+    velocity slots), as the env counts them with ``standstill_time=True`` and the clock's ``hold`` and ``scale``
+    (``MazeEnvConfig.standstill_hold``, ``standstill_scale``): 0 at the first, then counted on."""
+    from demo_rl.envs.config import CONTROL_DT, StandstillClock
 
     velocity = next(f for f in layout if f.name == "velocity")
     out = np.empty((len(obs), 1), dtype=np.float32)
-    count = 0
+    clock = StandstillClock(CONTROL_DT, hold, scale)
     for t, row in enumerate(np.asarray(obs, dtype=np.float32)):
         if t:
-            count = standstill_steps(count, row[velocity.start : velocity.stop])
-        out[t, 0] = standstill_value(count, CONTROL_DT)
+            clock.advance(row[velocity.start : velocity.stop])
+        out[t, 0] = clock.value
     return out
 
 
-def with_memory(traj: Any, layout: Sequence[Any], previous_action: bool, standstill_time: bool) -> Any:
+def with_memory(
+    traj: Any,
+    layout: Sequence[Any],
+    previous_action: bool,
+    standstill_time: bool,
+    standstill_hold: float = 0.0,
+    standstill_scale: float = STANDSTILL_SCALE,
+) -> Any:
     """An imitation ``Trajectory`` with the memory slots the env appends with ``previous_action`` and
-    ``standstill_time`` (in the env's order); ``layout`` is the recorded observations' layout."""
+    ``standstill_time`` (in the env's order, the clock with ``standstill_hold`` and ``standstill_scale``);
+    ``layout`` is the recorded observations' layout."""
     out = traj
     if previous_action:
         out = with_previous_action(out)
     if standstill_time:
-        column = standstill_column(np.asarray(traj.obs), layout)
+        column = standstill_column(np.asarray(traj.obs), layout, standstill_hold, standstill_scale)
         out = dataclasses.replace(out, obs=np.concatenate([np.asarray(out.obs, dtype=np.float32), column], axis=1))
     return out
 
@@ -123,11 +135,14 @@ def load_demo_arrays(
     previous_action: bool = False,
     lidar: bool = True,
     standstill_time: bool = False,
+    standstill_hold: float = 0.0,
+    standstill_scale: float = STANDSTILL_SCALE,
 ) -> tuple[np.ndarray, np.ndarray]:
     """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning).
 
     HDF5 demo files give their recorded pairs (with ``previous_action``, each observation gets the episode's
-    previous action appended, with ``standstill_time`` its standstill time, as the env counts it); a DAgger
+    previous action appended, with ``standstill_time`` its standstill time, as the env counts it with
+    ``standstill_hold`` and ``standstill_scale``); a DAgger
     run's ``dagger_data.npz`` gives the states it visited labelled with its expert's actions (their observations
     must already be of that layout). With ``lidar=False`` the lidar slots of every pair are zeroed, as the env
     does with that setting, so that the regulariser sees what the policy sees.
@@ -141,7 +156,8 @@ def load_demo_arrays(
 
         demos = load_checked(hdf5, vehicle)
         layout = demos.metadata.observation_layout
-        trajs = [with_memory(t, layout, previous_action, standstill_time) for t in demos.to_trajectories()]
+        clock = (standstill_hold, standstill_scale)
+        trajs = [with_memory(t, layout, previous_action, standstill_time, *clock) for t in demos.to_trajectories()]
         t_obs, t_acts = flatten_trajectories(trajs)
         parts.append((t_obs.numpy(), t_acts.numpy()))
     obs, acts = np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])

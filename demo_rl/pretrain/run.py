@@ -34,12 +34,14 @@ def make_model(cfg: PretrainConfig, venv: Any) -> Any:
     divide ``n_steps * n_envs`` (true of their one-env venv) is silenced. GAIL's generator does roll out, and
     keeps the warning.
     """
-    from demo_rl.policy import make_ppo
+    from demo_rl.policy import make_ppo, tag_observation
 
     with warnings.catch_warnings():
         if "gail" not in cfg.method:
             warnings.filterwarnings("ignore", message="You have specified a mini-batch size", category=UserWarning)
-        return make_ppo(cfg.ppo, venv, cfg.seed)
+        model = make_ppo(cfg.ppo, venv, cfg.seed)
+    tag_observation(model, cfg.obs_options())
+    return model
 
 
 def evaluate_on_maps(
@@ -107,7 +109,8 @@ def pretrain(
         if not cfg.lidar:
             trajs = [without_lidar(t, demos.metadata.observation_layout) for t in trajs]
         layout = demos.metadata.observation_layout
-        trajs = [with_memory(t, layout, cfg.previous_action, cfg.standstill_time) for t in trajs]
+        memory = (cfg.previous_action, cfg.standstill_time, cfg.standstill_hold, cfg.standstill_scale)
+        trajs = [with_memory(t, layout, *memory) for t in trajs]
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
