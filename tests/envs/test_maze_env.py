@@ -1,3 +1,4 @@
+import itertools
 import math
 import warnings
 
@@ -416,9 +417,73 @@ def test_standstill_time_counts_while_the_vehicle_stands_and_restarts_when_it_mo
     assert o2[n] == 0.0
 
 
+def test_the_standstill_clock_hold_keeps_counting_through_short_moves() -> None:
+    from demo_rl.envs.config import STANDSTILL_SPEED, VELOCITY_SCALE, StandstillClock
+
+    still, moving = np.zeros(2, np.float32), np.array([STANDSTILL_SPEED / VELOCITY_SCALE * 1.01, 0.0], np.float32)
+    script = [still] * 5 + [moving] * 2 + [still] * 3 + [moving] * 3 + [still] * 2
+    held, plain = StandstillClock(0.05, hold=0.15, scale=1.0), StandstillClock(0.05)
+    counts, plain_counts = [], []
+    for v in script:
+        held.advance(v)
+        plain.advance(v)
+        counts.append(held.steps)
+        plain_counts.append(plain.steps)
+    # two moving steps (fewer than hold's three) count on; the third in a row restarts the count
+    assert counts == [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 0, 1, 2]
+    assert plain_counts == [1, 2, 3, 4, 5, 0, 0, 1, 2, 3, 0, 0, 0, 1, 2]  # hold 0: every moving step restarts it
+    assert held.value == pytest.approx(2 * 0.05 / 1.0) and plain.value == pytest.approx(2 * 0.05 / 4.0)
+    held.steps = 1000
+    assert held.value == 1.0  # clipped
+    held.reset()
+    assert (held.steps, held.value) == (0, 0.0)
+
+
+def test_the_env_counts_its_standstill_clock_with_hold_and_scale() -> None:
+    from demo_rl.envs.config import StandstillClock
+
+    plain, held = (
+        CarMazeEnv(map="C", standstill_time=True),
+        CarMazeEnv(map="C", standstill_time=True, standstill_hold=1.0, standstill_scale=8.0),
+    )
+    n = held.observation_space.shape[0] - 1
+    assert held.observation_layout[-1].scale == 8.0 and "less than 1 s" in held.observation_layout[-1].description
+    o_plain, _ = plain.reset(seed=1)
+    obs, _ = held.reset(seed=1)
+    clock, seen, seen_plain = StandstillClock(held.control_dt, 1.0, 8.0), [], []
+    for action in _STAND_DRIVE_REVERSE:
+        obs, *_ = held.step(np.array(action))
+        o_plain, *_ = plain.step(np.array(action))
+        np.testing.assert_array_equal(obs[:n], o_plain[:n])  # the clock's settings change only its slot
+        clock.advance(obs[2 * held.config.n_checkpoints : 2 * held.config.n_checkpoints + 2])
+        assert obs[n] == np.float32(clock.value)
+        seen.append(float(obs[n]))
+        seen_plain.append(float(o_plain[n]))
+    # the 15-step drive forward is shorter than the 1 s hold: the held clock counts straight through it
+    assert all(b > a for a, b in itertools.pairwise(seen[:36])) and 0.0 in seen_plain[20:35]
+    assert seen[-1] < 1.0 == seen_plain[-1]  # on the scale of 8 s it has not saturated yet
+
+
+@pytest.mark.parametrize(
+    "settings", [{"standstill_hold": 0.5}, {"standstill_scale": 8.0}, {"standstill_time": True, "standstill_hold": -1}]
+)
+def test_standstill_clock_settings_are_checked(settings: dict[str, float]) -> None:
+    with pytest.raises(ConfigError, match="standstill_"):
+        CarMazeEnv(map="C", **settings)
+    with pytest.raises(ConfigError, match="standstill_scale"):
+        CarMazeEnv(map="C", standstill_time=True, standstill_scale=float("nan"))
+    with pytest.raises(ConfigError, match="standstill_scale must be a positive"):
+        CarMazeEnv(map="C", standstill_time=True, standstill_scale=0.0)
+
+
 @pytest.mark.parametrize(
     "options",
-    [{"previous_action": True}, {"standstill_time": True}, {"previous_action": True, "standstill_time": True}],
+    [
+        {"previous_action": True},
+        {"standstill_time": True},
+        {"previous_action": True, "standstill_time": True},
+        {"standstill_time": True, "standstill_hold": 1.0, "standstill_scale": 8.0},
+    ],
 )
 def test_a_model_agent_appends_the_memory_slots_the_env_would(options: dict[str, bool]) -> None:
     """ModelAgent on a plain env builds each observation exactly as the env with the options observes it."""

@@ -231,3 +231,41 @@ def _bc_then_finetune(
     final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=demos, **run)  # type: ignore[arg-type]
     assert PPO.load(final).observation_space.shape == (dim,)
     return final
+
+
+def test_the_standstill_clock_settings_travel_with_the_model(car_demos: Path, tmp_path: Path) -> None:
+    """A model records its clock's hold and scale in its zip: the demos, evaluation and fine-tuning use them,
+    and a mismatch is a one-line error."""
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.errors import ModelError
+    from demo_rl.evaluate.agents import load_agent
+    from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.finetune.train import finetune
+    from demo_rl.pretrain.dataset import load_demo_arrays, standstill_column
+
+    clock = {"standstill_hold": 0.5, "standstill_scale": 8.0}
+    from demo_rl.data import load_demos
+
+    ep = load_demos(car_demos).episodes[0]
+    obs, _ = load_demo_arrays([car_demos], "car", standstill_time=True, **clock)  # type: ignore[arg-type]
+    layout, k = CarMazeEnv(map="C").observation_layout, ep.num_steps
+    np.testing.assert_array_equal(obs[:k, -1:], standstill_column(ep.observations, layout, 0.5, 8.0)[:k])
+    assert not np.array_equal(obs[:k, -1:], standstill_column(ep.observations, layout)[:k])
+
+    cfg = PretrainConfig(
+        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), standstill_time=True, **clock
+    )
+    policy = _quiet(cfg, [car_demos], tmp_path / "bc")
+    agent = load_agent(str(policy), "car", CarMazeEnv(map="C"))  # the agent counts the clock with the model's settings
+    assert (agent.standstill_time, agent.standstill_hold, agent.standstill_scale) == (True, 0.5, 8.0)  # type: ignore[attr-defined]
+    assert load_agent(str(policy), "car", CarMazeEnv(map="C", standstill_time=True, **clock))  # type: ignore[arg-type]
+    with pytest.raises(ModelError, match=r"standstill clock has hold 0\.5 s, scale 8 s, the env's hold 0 s, scale 4"):
+        load_agent(str(policy), "car", CarMazeEnv(map="C", standstill_time=True))
+    ft = FinetuneConfig(steps=128, ppo=SMALL, warmup=WarmupConfig(rollouts=1), standstill_time=True)
+    with pytest.raises(ModelError, match=r"clock has hold 0\.5 s, scale 8 s, the fine-tuning config's hold 0"):
+        finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=policy, progress_bar=False, echo=lambda s: None)
+    with pytest.raises(ConfigError, match="need standstill_time"):
+        PretrainConfig(standstill_hold=0.5)
+    with pytest.raises(ConfigError, match="need standstill_time"):
+        FinetuneConfig(standstill_scale=2.0)
