@@ -517,7 +517,8 @@ class CarMazeEnv(MazeEnv):
     the same table in code. With ``previous_action=True`` two more slots (22–23) hold the action applied in the
     previous step (zeros after a reset), for a policy that needs to know what it was doing. With
     ``standstill_time=True`` one more slot, last, holds how long the car has been standing still (speed below
-    0.5 m/s), / 4 s, clipped to 1.
+    0.5 m/s), / ``standstill_scale`` (4 s), clipped to 1; with ``standstill_hold`` > 0, moving for less than that
+    long (a bounce off a wall) does not restart it.
 
     ## Rewards
     +1 for every checkpoint passed within the observed window (coming within ``checkpoint_radius``), plus one
@@ -542,7 +543,8 @@ class CarMazeEnv(MazeEnv):
     keyword arguments are fields of :class:`MazeEnvConfig` (unknown ones raise
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
     ``time_penalty``, ``collision_penalty``, ``progress_reward``, ``stall_timeout_s``, ``stall_penalty``,
-    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``previous_action``, ``standstill_time``, ``generator``.
+    ``time_limit_s``, ``unexpected_obstacles``, ``lidar``, ``previous_action``, ``standstill_time``,
+    ``standstill_hold``, ``standstill_scale``, ``generator``.
     ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
 
     ## Info
