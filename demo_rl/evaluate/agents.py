@@ -34,7 +34,8 @@ from demo_rl.policy import describe_clock, standstill_clock
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
 
-_OBS_DIMS = {22: "car", 35: "drone"}
+_OBS_DIMS = {22 + k: "car" for k in range(4)} | {35 + k: "drone" for k in range(4)}
+"""Observation sizes → vehicle, with the memory slots (previous action 2, standstill time 1) or without."""
 
 
 def agent_label(spec: str) -> str:

@@ -63,6 +63,9 @@ def test_model_must_fit_the_env(car_model: Path, tmp_path: Path, wall_map: MazeM
     drone_env = gym.make(ENV_IDS["drone"], map="C")
     with pytest.raises(ModelError, match=r"shape \(22,\) \(a car model\), the drone env gives \(35,\)"):
         load_agent(str(car_model), "drone", drone_env)
+    shipped = Path(__file__).resolve().parents[2] / "models" / "car_hold3.zip"  # 23 observations (the clock)
+    with pytest.raises(ModelError, match=r"shape \(23,\) \(a car model\), the drone env gives \(35,\)"):
+        load_agent(str(shipped), "drone", drone_env)
     other_layout = gym.make(ENV_IDS["car"], map="C", n_checkpoints=3)
     with pytest.raises(ModelError, match="expects observations of shape"):
         load_agent(str(car_model), "car", other_layout)
