@@ -35,6 +35,11 @@ STANDSTILL_SCALE = 4.0
 """The standstill time is divided by this (s) and clipped to 1."""
 
 
+OBSERVATION_OPTIONS = ("lidar", "previous_action", "standstill_time", "standstill_hold", "standstill_scale")
+"""The :class:`MazeEnvConfig` fields that shape the observation; the pretrain and finetune configs have them too
+(their ``obs_options()``), and a model's zip records them (``demo_rl.policy.tag_observation``)."""
+
+
 def check_standstill(on: bool, hold: float, scale: float) -> None:
     """Raise :class:`ConfigError` for a standstill clock's settings that are not usable (the env's and the
     pretrain and finetune configs' fields ``standstill_time``, ``standstill_hold``, ``standstill_scale``)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from demo_rl.envs.config import STANDSTILL_SCALE, check_standstill
+from demo_rl.envs.config import OBSERVATION_OPTIONS, STANDSTILL_SCALE, check_standstill
 from demo_rl.policy import PPOConfig
 
 __all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
@@ -118,13 +118,7 @@ class FinetuneConfig:
 
     def obs_options(self) -> dict[str, bool | float]:
         """The env keyword arguments that shape the observation (training and evaluation envs alike)."""
-        return {
-            "lidar": self.lidar,
-            "previous_action": self.previous_action,
-            "standstill_time": self.standstill_time,
-            "standstill_hold": self.standstill_hold,
-            "standstill_scale": self.standstill_scale,
-        }
+        return {name: getattr(self, name) for name in OBSERVATION_OPTIONS}
 
     def train_env_options(self) -> dict[str, float | bool]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""

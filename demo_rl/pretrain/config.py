@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from demo_rl.envs.config import STANDSTILL_SCALE, check_standstill
+from demo_rl.envs.config import OBSERVATION_OPTIONS, STANDSTILL_SCALE, check_standstill
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import PPOConfig
 
@@ -192,10 +192,4 @@ class PretrainConfig:
 
     def obs_options(self) -> dict[str, Any]:
         """The env keyword arguments that shape the observation."""
-        return {
-            "lidar": self.lidar,
-            "previous_action": self.previous_action,
-            "standstill_time": self.standstill_time,
-            "standstill_hold": self.standstill_hold,
-            "standstill_scale": self.standstill_scale,
-        }
+        return {name: getattr(self, name) for name in OBSERVATION_OPTIONS}
