@@ -30,4 +30,11 @@ def test_shipped_model_drives_its_vehicle(path: Path) -> None:
 
 def test_the_readme_models_are_shipped() -> None:
     names = {p.name for p in MODELS}
-    assert {"car_hold3.zip", "car_hold.zip", "car_clock.zip", "car_dagger_big.zip", "drone_kl.zip"} <= names
+    assert {
+        "car_hold3.zip",
+        "car_hold3_seed0.zip",
+        "car_hold.zip",
+        "car_clock.zip",
+        "car_dagger_big.zip",
+        "drone_kl.zip",
+    } <= names
