@@ -138,13 +138,11 @@ def tag_observation(model: Any, options: dict[str, Any]) -> None:
 def standstill_clock(model: Any) -> dict[str, float]:
     """The standstill clock settings (``standstill_hold``, ``standstill_scale``) recorded on ``model`` by
     :func:`tag_observation`; models saved without them (before the settings existed) have the defaults."""
-    from demo_rl.envs.config import STANDSTILL_SCALE
+    from demo_rl.envs.config import MazeEnvConfig
 
     recorded = getattr(model, OBSERVATION_ATTR, None) or {}
-    return {
-        "standstill_hold": float(recorded.get("standstill_hold", 0.0)),
-        "standstill_scale": float(recorded.get("standstill_scale", STANDSTILL_SCALE)),
-    }
+    names = ("standstill_hold", "standstill_scale")
+    return {name: float(recorded.get(name, getattr(MazeEnvConfig, name))) for name in names}
 
 
 def describe_clock(clock: dict[str, float]) -> str:
