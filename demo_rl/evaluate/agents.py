@@ -11,7 +11,9 @@ line into one:
   observations, a drone model 35; other shapes or bounds mean another observation layout). A model trained
   with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs, and one
   trained with ``standstill_time=True`` (one more) its standstill time, with the clock settings recorded in its
-  zip (``demo_rl.policy.tag_observation``).
+  zip (``demo_rl.policy.tag_observation``);
+* a path to an ensemble zip (``demo-rl ensemble``, :mod:`demo_rl.ensemble`): its members vote on every action,
+  and it is checked and given its memory slots as one model.
 
 Stable-Baselines3 (and torch) are imported only when a model is loaded.
 """
@@ -104,6 +106,10 @@ def _load_model(path: Path) -> Any:
         raise ModelError(f"{path}: no such model file")
     if not zipfile.is_zipfile(path):
         raise ModelError(f"{path}: not a Stable-Baselines3 model (not a zip file)")
+    from demo_rl.ensemble import PolicyEnsemble, is_ensemble_file
+
+    if is_ensemble_file(path):
+        return PolicyEnsemble.load(path)
     from stable_baselines3 import PPO
 
     try:

@@ -87,6 +87,10 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     """Copy the actor-critic weights of the SB3 zip at ``path`` into ``model.policy`` (shapes must match)."""
     from stable_baselines3 import PPO
 
+    from demo_rl.ensemble import is_ensemble_file
+
+    if is_ensemble_file(path):
+        raise ModelError(f"{path}: an ensemble of policies cannot be fine-tuned; pass one of its members as --init")
     try:
         src = PPO.load(path, device="cpu")
     except Exception as exc:  # any unreadable zip is a user error here

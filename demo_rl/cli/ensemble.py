@@ -1,0 +1,35 @@
+"""``demo-rl ensemble``: combine trained policies of one recipe into one agent that votes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def ensemble_command(
+    members: Annotated[
+        list[Path], typer.Argument(metavar="MEMBER.zip...", help="SB3 model zips (PPO) of one observation layout.")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="The ensemble zip to write.")],
+    rule: Annotated[
+        str, typer.Option(help="vote: the proposal the members find most likely; mean: the proposals' mean.")
+    ] = "vote",
+    force: Annotated[bool, typer.Option("--force", help="Overwrite --out if it exists.")] = False,
+) -> None:
+    """Write an ensemble zip of MEMBER.zip files; evaluate it with ``demo-rl evaluate --agent OUT``."""
+    from demo_rl.ensemble import build_ensemble
+    from demo_rl.errors import ConfigError
+
+    if out.exists() and not force:
+        raise ConfigError(f"{out} exists (pass --force to overwrite it)")
+    if out.suffix.lower() != ".zip":
+        raise ConfigError(f"{out}: the ensemble file must end in .zip")
+    ensemble = build_ensemble(members, out, rule)
+    typer.echo(f"wrote {out}: {len(ensemble.members)} members, rule {ensemble.rule}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``ensemble`` command to the top-level app."""
+    app.command("ensemble")(ensemble_command)

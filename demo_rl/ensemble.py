@@ -1,0 +1,219 @@
+"""Ensembles of policies: several clones of one recipe drive as one agent.
+
+Behaviour-cloned policies fail where their training data has gaps, and clones trained with different seeds have
+different gaps (``models/README.md``: one seed of the car recipe finishes the built-in maps A–C, another most
+random maps). A :class:`PolicyEnsemble` asks every member at every step:
+
+* ``vote`` (the default): each member proposes its deterministic action (for the mixture head the mean of its
+  most probable component), and the ensemble takes the proposal with the largest summed log-likelihood under
+  all members. It always takes an action that some member would take, and the one the others find most
+  likely; averaging could land between two manoeuvres, e.g. between passing an obstacle on the left and on
+  the right.
+* ``mean``: the mean of the proposals.
+
+An ensemble is saved as one zip file that holds an ``ensemble.json`` manifest and its members' SB3 zips as they
+were (byte for byte), so ``demo-rl evaluate --agent ENSEMBLE.zip`` works as for one model. Build one with
+``demo-rl ensemble MEMBER.zip ... --out ENSEMBLE.zip``. The members must observe the same layout (spaces and
+the standstill clock settings of :func:`demo_rl.policy.standstill_clock`) and act in the same action space.
+An ensemble is for evaluation and deployment; it cannot be fine-tuned (fine-tune a member instead).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from demo_rl.errors import ConfigError, ModelError
+from demo_rl.policy import OBSERVATION_ATTR
+
+Rule = Literal["vote", "mean"]
+RULES: tuple[Rule, ...] = ("vote", "mean")
+"""How the members' proposals become the ensemble's action (see the module docstring)."""
+
+MANIFEST = "ensemble.json"
+"""The name of the manifest inside an ensemble zip."""
+FORMAT = "demo-rl-ensemble"
+"""The manifest's ``format`` field."""
+VERSION = 1
+"""The manifest's ``version`` field."""
+
+
+class PolicyEnsemble:
+    """Loaded SB3 models that act as one: the part of an SB3 model that the evaluation uses.
+
+    Args:
+        members: at least two loaded SB3 models (``PPO.load``) with the same spaces and observation options.
+        rule: ``vote`` or ``mean`` (module docstring).
+        sources: where each member came from (file names, for the manifest and messages).
+
+    Raises:
+        ConfigError: fewer than two members, or an unknown rule.
+        ModelError: members that observe or act differently.
+    """
+
+    def __init__(self, members: Sequence[Any], rule: str = "vote", sources: Sequence[str] | None = None) -> None:
+        if rule not in RULES:
+            raise ConfigError(f"unknown ensemble rule {rule!r}: use one of {', '.join(RULES)}")
+        if len(members) < 2:
+            raise ConfigError(f"an ensemble needs at least 2 members, got {len(members)}")
+        self.members = list(members)
+        self.rule = rule
+        self.sources = list(sources) if sources is not None else [f"member {i}" for i in range(len(members))]
+        first = self.members[0]
+        for name, m in zip(self.sources[1:], self.members[1:], strict=True):
+            _check_same(first, m, self.sources[0], name)
+        self.observation_space = first.observation_space
+        self.action_space = first.action_space
+        setattr(self, OBSERVATION_ATTR, dict(getattr(first, OBSERVATION_ATTR, None) or {}))
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """The ensemble's action for one observation or a batch, clipped to the action space (as SB3's
+        ``predict``). With ``deterministic=False`` every member samples its proposal; the rule is the same."""
+        import torch as th
+
+        policy = self.members[0].policy
+        obs, vectorized = policy.obs_to_tensor(observation)
+        with th.no_grad():
+            dists = [m.policy.get_distribution(obs) for m in self.members]
+            proposals = [d.get_actions(deterministic=deterministic) for d in dists]  # M × (n, action_dim)
+            if self.rule == "mean":
+                action = th.stack(proposals).mean(0)
+            else:
+                # score[j, b]: the summed log-likelihood of proposal j at batch row b under all members
+                score = th.stack([sum(d.log_prob(p) for d in dists) for p in proposals])
+                best = score.argmax(0)
+                action = th.stack(proposals)[best, th.arange(best.shape[0])]
+        out = np.clip(action.cpu().numpy(), self.action_space.low, self.action_space.high)
+        if not vectorized:
+            out = out.squeeze(0)
+        return out, None
+
+    def save(self, path: str | Path, member_files: Sequence[str | Path]) -> Path:
+        """Write the ensemble zip: the manifest and ``member_files`` (this ensemble's members) byte for byte."""
+        path = Path(path)
+        if len(member_files) != len(self.members):
+            raise ConfigError(f"{len(member_files)} member files for {len(self.members)} members")
+        names = [f"member_{i}.zip" for i in range(len(member_files))]
+        manifest = {
+            "format": FORMAT,
+            "version": VERSION,
+            "rule": self.rule,
+            "members": names,
+            "sources": [str(p) for p in member_files],
+        }
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
+            zf.writestr(MANIFEST, json.dumps(manifest, indent=2) + "\n")
+            for name, src in zip(names, member_files, strict=True):
+                zf.write(src, name)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> PolicyEnsemble:
+        """Load an ensemble zip written by :meth:`save`.
+
+        Raises:
+            ModelError: not an ensemble zip, a broken manifest, or a member that cannot be loaded.
+        """
+        path = Path(path)
+        try:
+            with zipfile.ZipFile(path) as zf:
+                manifest = _read_manifest(zf, path)
+                blobs = [zf.read(name) for name in manifest["members"]]
+        except (zipfile.BadZipFile, KeyError, OSError) as exc:
+            raise ModelError(f"{path}: cannot read the ensemble ({type(exc).__name__}: {exc})") from None
+        sources = [str(s) for s in manifest.get("sources", manifest["members"])]
+        members = [_load_member(blob, f"{path}:{name}") for blob, name in zip(blobs, manifest["members"], strict=True)]
+        try:
+            return cls(members, manifest["rule"], sources)
+        except ConfigError as exc:
+            raise ModelError(f"{path}: {exc}") from None
+
+
+def is_ensemble_file(path: str | Path) -> bool:
+    """Whether ``path`` is a zip file with an ensemble manifest."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return MANIFEST in zf.namelist()
+    except (zipfile.BadZipFile, OSError):
+        return False
+
+
+def build_ensemble(member_files: Sequence[str | Path], out: str | Path, rule: str = "vote") -> PolicyEnsemble:
+    """Load ``member_files`` (SB3 zips), check that they fit together and write the ensemble zip ``out``.
+
+    Raises:
+        ConfigError: fewer than two members, an unknown rule, or ``out`` among the members.
+        ModelError: a member that cannot be loaded (or is itself an ensemble), or members that do not fit.
+    """
+    files = [Path(p) for p in member_files]
+    out = Path(out)
+    if any(p.resolve() == out.resolve() for p in files):
+        raise ConfigError(f"{out}: the output file is one of the members")
+    members = []
+    for p in files:
+        if not p.is_file():
+            raise ModelError(f"{p}: no such model file")
+        if is_ensemble_file(p):
+            raise ModelError(f"{p}: is an ensemble itself; list its members instead")
+        members.append(_load_member(p.read_bytes(), str(p)))
+    ensemble = PolicyEnsemble(members, rule, [str(p) for p in files])
+    ensemble.save(out, files)
+    return ensemble
+
+
+def _read_manifest(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
+    try:
+        manifest = json.loads(zf.read(MANIFEST))
+    except (KeyError, ValueError) as exc:
+        raise ModelError(f"{path}: no readable {MANIFEST} ({type(exc).__name__})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise ModelError(f"{path}: {MANIFEST} is not a demo-rl ensemble manifest")
+    if manifest.get("version") != VERSION:
+        raise ModelError(f"{path}: ensemble format version {manifest.get('version')!r}; this demo-rl reads {VERSION}")
+    members = manifest.get("members")
+    if not isinstance(members, list) or not all(isinstance(m, str) for m in members):
+        raise ModelError(f"{path}: {MANIFEST} has no list of member files")
+    if manifest.get("rule") not in RULES:
+        raise ModelError(f"{path}: unknown ensemble rule {manifest.get('rule')!r} (known: {', '.join(RULES)})")
+    return manifest
+
+
+def _load_member(blob: bytes, where: str) -> Any:
+    from stable_baselines3 import PPO
+
+    try:
+        return PPO.load(io.BytesIO(blob), device="cpu")
+    except Exception as exc:  # SB3 raises many kinds (KeyError, ValueError, pickle and torch errors)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ModelError(f"{where}: cannot load the member as PPO ({type(exc).__name__}: {reason[:200]})") from None
+
+
+def _check_same(a: Any, b: Any, name_a: str, name_b: str) -> None:
+    oa, ob = a.observation_space, b.observation_space
+    if oa.shape != ob.shape or not (np.allclose(oa.low, ob.low) and np.allclose(oa.high, ob.high)):
+        raise ModelError(f"{name_b}: observes {ob.shape}, unlike {name_a} ({oa.shape}); members must share a layout")
+    aa, ab = a.action_space, b.action_space
+    if aa.shape != ab.shape or not (np.allclose(aa.low, ab.low) and np.allclose(aa.high, ab.high)):
+        raise ModelError(f"{name_b}: acts in {ab}, unlike {name_a} ({aa})")
+    from demo_rl.policy import describe_clock, standstill_clock
+
+    ca, cb = standstill_clock(a), standstill_clock(b)
+    if ca != cb:  # the spaces tell whether a member has the clock; its zip tells the clock's settings
+        raise ModelError(
+            f"{name_b}: its standstill clock ({describe_clock(cb)}) differs from {name_a}'s ({describe_clock(ca)})"
+        )
