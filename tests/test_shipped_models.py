@@ -31,6 +31,7 @@ def test_shipped_model_drives_its_vehicle(path: Path) -> None:
 def test_the_readme_models_are_shipped() -> None:
     names = {p.name for p in MODELS}
     assert {
+        "car_ensemble.zip",
         "car_hold3.zip",
         "car_hold3_seed0.zip",
         "car_hold.zip",
@@ -38,3 +39,17 @@ def test_the_readme_models_are_shipped() -> None:
         "car_dagger_big.zip",
         "drone_kl.zip",
     } <= names
+
+
+def test_the_shipped_car_ensemble_drives_map_d_as_its_evaluation_recorded() -> None:
+    """The ensemble zip (four members voting) reproduces its committed episode on D, step for step."""
+    import json
+
+    from demo_rl.evaluate import EvaluationConfig, evaluate
+
+    root = Path(__file__).resolve().parents[1] / "models"
+    recorded = json.loads((root / "car_ensemble" / "eval" / "maps.json").read_text())["episodes"]
+    (want,) = [r for r in recorded if r["map"] == "D" and r["agent"] == "car_ensemble"]
+    config = EvaluationConfig(vehicle="car", agents=(str(root / "car_ensemble.zip"),), maps=("D",))
+    (got,) = evaluate(config).records
+    assert got.success and (got.time_s, got.collisions) == (want["time_s"], want["collisions"])
