@@ -88,13 +88,15 @@ class PolicyEnsemble:
         with th.no_grad():
             dists = [m.policy.get_distribution(obs) for m in self.members]
             proposals = [d.get_actions(deterministic=deterministic) for d in dists]  # M × (n, action_dim)
+            stacked = th.stack(proposals)  # (M, n, action_dim)
             if self.rule == "mean":
-                action = th.stack(proposals).mean(0)
+                action = stacked.mean(0)
             else:
                 # score[j, b]: the summed log-likelihood of proposal j at batch row b under all members
-                score = th.stack([sum(d.log_prob(p) for d in dists) for p in proposals])
+                score = sum(_log_likelihoods(d, stacked) for d in dists)
+                assert isinstance(score, th.Tensor)
                 best = score.argmax(0)
-                action = th.stack(proposals)[best, th.arange(best.shape[0])]
+                action = stacked[best, th.arange(best.shape[0])]
         out = np.clip(action.cpu().numpy(), self.action_space.low, self.action_space.high)
         if not vectorized:
             out = out.squeeze(0)
@@ -142,6 +144,23 @@ class PolicyEnsemble:
             return cls(members, manifest["rule"], sources)
         except ConfigError as exc:
             raise ModelError(f"{path}: {exc}") from None
+
+
+def _log_likelihoods(dist: Any, proposals: Any) -> Any:
+    """log π(a | s) under ``dist`` (a batch of n states) of every row of ``proposals`` (M, n, action_dim): (M, n).
+
+    One call for the mixture head and SB3's diagonal Gaussian (their torch distributions broadcast over the
+    leading M); SB3's own ``log_prob`` sums over dimension 1, which is right only for (n, action_dim)."""
+    import torch as th
+
+    from demo_rl.mixture import GaussianMixtureDistribution
+
+    if isinstance(dist, GaussianMixtureDistribution):
+        return dist.log_prob(proposals)
+    inner = getattr(dist, "distribution", None)
+    if isinstance(inner, th.distributions.Normal):
+        return inner.log_prob(proposals).sum(-1)
+    return th.stack([dist.log_prob(p) for p in proposals])
 
 
 def is_ensemble_file(path: str | Path) -> bool:
