@@ -30,7 +30,7 @@ from typing import Any, Literal
 import numpy as np
 
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.policy import OBSERVATION_ATTR
+from demo_rl.policy import OBSERVATION_ATTR, policy_file
 
 Rule = Literal["vote", "mean"]
 RULES: tuple[Rule, ...] = ("vote", "mean")
@@ -173,20 +173,19 @@ def is_ensemble_file(path: str | Path) -> bool:
 
 
 def build_ensemble(member_files: Sequence[str | Path], out: str | Path, rule: str = "vote") -> PolicyEnsemble:
-    """Load ``member_files`` (SB3 zips), check that they fit together and write the ensemble zip ``out``.
+    """Load ``member_files`` (SB3 zips, or run folders with a ``policy.zip`` or ``model.zip``), check that they fit
+    together and write the ensemble zip ``out``.
 
     Raises:
         ConfigError: fewer than two members, an unknown rule, or ``out`` among the members.
         ModelError: a member that cannot be loaded (or is itself an ensemble), or members that do not fit.
     """
-    files = [Path(p) for p in member_files]
+    files = [policy_file(p) for p in member_files]
     out = Path(out)
     if any(p.resolve() == out.resolve() for p in files):
         raise ConfigError(f"{out}: the output file is one of the members")
     members = []
     for p in files:
-        if not p.is_file():
-            raise ModelError(f"{p}: no such model file")
         if is_ensemble_file(p):
             raise ModelError(f"{p}: is an ensemble itself; list its members instead")
         members.append(_load_member(p.read_bytes(), str(p)))

@@ -7,6 +7,7 @@ models here, so a pretrained policy always has the architecture fine-tuning cont
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 from demo_rl.errors import ConfigError
@@ -123,6 +124,26 @@ def make_ppo(
         tensorboard_log=tensorboard_log,
         **extra,
     )
+
+
+def policy_file(spec: str | Path) -> Path:
+    """The policy zip of a run folder (pretraining's ``RUN_DIR/policy.zip`` or fine-tuning's ``model.zip``), or
+    ``spec`` itself when it is a file.
+
+    Raises:
+        ModelError: a folder with neither zip, or a path that does not exist.
+    """
+    from demo_rl.errors import ModelError
+
+    p = Path(spec)
+    if p.is_dir():
+        for name in ("policy.zip", "model.zip"):
+            if (p / name).exists():
+                return p / name
+        raise ModelError(f"{p}: no policy.zip or model.zip in this run folder")
+    if not p.exists():
+        raise ModelError(f"{p}: no such policy file or run folder")
+    return p
 
 
 OBSERVATION_ATTR = "observation_options"

@@ -108,7 +108,11 @@ def test_load_agent_evaluates_an_ensemble_and_gives_it_its_clock(tmp_path: Path)
 
 def test_evaluate_cli_runs_an_ensemble(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "ens.zip"
-    assert main(["ensemble", *map(str, _saved(tmp_path, GAUSS, range(2))), "--out", str(out)]) == 0
+    first, second = _saved(tmp_path, GAUSS, range(2))
+    run = tmp_path / "run"  # a run folder stands for its policy.zip
+    run.mkdir()
+    second.rename(run / "policy.zip")
+    assert main(["ensemble", str(first), str(run), "--out", str(out)]) == 0
     assert "2 members, rule vote" in capsys.readouterr().out
     assert main(["evaluate", "--agent", str(out), "--vehicle", "car", "--maps", "D", "--quiet"]) == 0
     assert "ens" in capsys.readouterr().out
@@ -128,7 +132,8 @@ def test_bad_ensembles_are_one_line_errors(tmp_path: Path, capsys: pytest.Captur
         ([str(plain[0]), str(drone)], "members must share a layout"),
         ([str(plain[0]), str(clocked)], "members must share a layout"),
         ([str(clocked), str(other_clock)], "standstill clock (hold 0.5 s, scale 4 s) differs"),
-        ([str(plain[0]), str(tmp_path / "missing.zip")], "no such model file"),
+        ([str(plain[0]), str(tmp_path / "missing.zip")], "no such policy file or run folder"),
+        ([str(plain[0]), str(tmp_path)], "no policy.zip or model.zip in this run folder"),
         ([*map(str, plain), "--rule", "median"], "unknown ensemble rule 'median'"),
     ]
     for args, message in cases:

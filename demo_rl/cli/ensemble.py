@@ -10,7 +10,10 @@ import typer
 
 def ensemble_command(
     members: Annotated[
-        list[Path], typer.Argument(metavar="MEMBER.zip...", help="SB3 model zips (PPO) of one observation layout.")
+        list[Path],
+        typer.Argument(
+            metavar="MEMBER...", help="SB3 model zips (PPO) of one observation layout, or their run folders."
+        ),
     ],
     out: Annotated[Path, typer.Option("--out", help="The ensemble zip to write.")],
     rule: Annotated[

@@ -27,20 +27,8 @@ from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
 from demo_rl.policy import OBSERVATION_ATTR, describe_clock, make_ppo, standstill_clock, tag_observation
+from demo_rl.policy import policy_file as resolve_init
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
-
-
-def resolve_init(init: str | Path) -> Path:
-    """The policy zip of a pretrain run folder (``RUN_DIR/policy.zip`` or ``model.zip``) or a zip path."""
-    p = Path(init)
-    if p.is_dir():
-        for name in ("policy.zip", "model.zip"):
-            if (p / name).exists():
-                return p / name
-        raise ModelError(f"{p}: no policy.zip or model.zip in this run folder")
-    if not p.exists():
-        raise ModelError(f"{p}: no such policy file or run folder")
-    return p
 
 
 def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
