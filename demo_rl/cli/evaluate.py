@@ -10,7 +10,11 @@ import typer
 
 def evaluate_command(
     agent: Annotated[
-        str, typer.Option("--agent", help="heuristic, heuristic-quantised, or an SB3 model .zip (PPO).")
+        str,
+        typer.Option(
+            "--agent",
+            help="heuristic, heuristic-quantised, an SB3 model .zip (PPO), an ensemble .zip or a run folder.",
+        ),
     ] = "heuristic",
     vehicle: Annotated[str, typer.Option("--vehicle", help="car or drone.")] = "car",
     maps: Annotated[

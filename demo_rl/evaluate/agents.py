@@ -12,6 +12,7 @@ line into one:
   with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs, and one
   trained with ``standstill_time=True`` (one more) its standstill time, with the clock settings recorded in its
   zip (``demo_rl.policy.tag_observation``);
+* a run folder of ``demo-rl pretrain`` or ``finetune``: its ``policy.zip`` or ``model.zip``;
 * a path to an ensemble zip (``demo-rl ensemble``, :mod:`demo_rl.ensemble`): its members vote on every action,
   and it is checked and given its memory slots as one model.
 
@@ -31,7 +32,7 @@ import numpy as np
 from demo_rl.drivers import make_driver
 from demo_rl.envs.rollout import Agent, ModelAgent
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.policy import describe_clock, standstill_clock
+from demo_rl.policy import describe_clock, policy_file, standstill_clock
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
@@ -49,7 +50,8 @@ def agent_label(spec: str) -> str:
 
 
 def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
-    """The agent for ``spec`` ("heuristic", "heuristic-quantised" or a model ``.zip``), checked against ``env``.
+    """The agent for ``spec`` ("heuristic", "heuristic-quantised", a model or ensemble ``.zip``, or a run folder),
+    checked against ``env``.
 
     Raises:
         ConfigError: an unknown name that is not a file either.
@@ -61,6 +63,8 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     if path.suffix.lower() != ".zip" and not path.exists():
         known = ", ".join(HEURISTIC_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
+    if path.is_dir():  # a pretrain or finetune run folder stands for its policy.zip or model.zip
+        path = policy_file(path)
     model = _load_model(path)
     clock = standstill_clock(model)
     memory: dict[str, Any] = dict(_memory_the_env_lacks(model, env))

@@ -42,6 +42,20 @@ def test_unknown_map_and_agent() -> None:
         EvaluationConfig(random_maps=1, difficulty=2.0)
 
 
+def test_a_run_folder_stands_for_its_policy(tmp_path: Path, car_model: Path) -> None:
+    import shutil
+
+    from demo_rl.envs.rollout import ModelAgent
+
+    env = gym.make(ENV_IDS["car"], map="C")
+    run = tmp_path / "run"
+    run.mkdir()
+    with pytest.raises(ModelError, match=r"no policy\.zip or model\.zip in this run folder"):
+        load_agent(str(run), "car", env)
+    shutil.copy(car_model, run / "policy.zip")
+    assert isinstance(load_agent(str(run), "car", env), ModelAgent)
+
+
 def test_unreadable_models(tmp_path: Path) -> None:
     env = gym.make(ENV_IDS["car"], map="C")
     with pytest.raises(ModelError, match="no such model file"):
