@@ -30,7 +30,7 @@ from typing import Any, Literal
 import numpy as np
 
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.policy import OBSERVATION_ATTR, policy_file
+from demo_rl.policy import OBSERVATION_ATTR, load_ppo, policy_file
 
 Rule = Literal["vote", "mean"]
 RULES: tuple[Rule, ...] = ("vote", "mean")
@@ -102,31 +102,9 @@ class PolicyEnsemble:
             out = out.squeeze(0)
         return out, None
 
-    def save(self, path: str | Path, member_files: Sequence[str | Path]) -> Path:
-        """Write the ensemble zip: the manifest and ``member_files`` (this ensemble's members) byte for byte."""
-        path = Path(path)
-        if len(member_files) != len(self.members):
-            raise ConfigError(f"{len(member_files)} member files for {len(self.members)} members")
-        names = [f"member_{i}.zip" for i in range(len(member_files))]
-        manifest = {
-            "format": FORMAT,
-            "version": VERSION,
-            "rule": self.rule,
-            "members": names,
-            "sources": [str(p) for p in member_files],
-        }
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
-            zf.writestr(MANIFEST, json.dumps(manifest, indent=2) + "\n")
-            for name, src in zip(names, member_files, strict=True):
-                zf.write(src, name)
-        tmp.replace(path)
-        return path
-
     @classmethod
     def load(cls, path: str | Path) -> PolicyEnsemble:
-        """Load an ensemble zip written by :meth:`save`.
+        """Load an ensemble zip written by :func:`build_ensemble`.
 
         Raises:
             ModelError: not an ensemble zip, a broken manifest, or a member that cannot be loaded.
@@ -149,18 +127,13 @@ class PolicyEnsemble:
 def _log_likelihoods(dist: Any, proposals: Any) -> Any:
     """log π(a | s) under ``dist`` (a batch of n states) of every row of ``proposals`` (M, n, action_dim): (M, n).
 
-    One call for the mixture head and SB3's diagonal Gaussian (their torch distributions broadcast over the
-    leading M); SB3's own ``log_prob`` sums over dimension 1, which is right only for (n, action_dim)."""
-    import torch as th
-
+    One call per member: the mixture head's and SB3's Gaussian's torch distributions broadcast over the leading M
+    (SB3's own ``DiagGaussianDistribution.log_prob`` sums over dimension 1, right only for (n, action_dim))."""
     from demo_rl.mixture import GaussianMixtureDistribution
 
     if isinstance(dist, GaussianMixtureDistribution):
         return dist.log_prob(proposals)
-    inner = getattr(dist, "distribution", None)
-    if isinstance(inner, th.distributions.Normal):
-        return inner.log_prob(proposals).sum(-1)
-    return th.stack([dist.log_prob(p) for p in proposals])
+    return dist.distribution.log_prob(proposals).sum(-1)
 
 
 def is_ensemble_file(path: str | Path) -> bool:
@@ -190,8 +163,27 @@ def build_ensemble(member_files: Sequence[str | Path], out: str | Path, rule: st
             raise ModelError(f"{p}: is an ensemble itself; list its members instead")
         members.append(_load_member(p.read_bytes(), str(p)))
     ensemble = PolicyEnsemble(members, rule, [str(p) for p in files])
-    ensemble.save(out, files)
+    _write_zip(out, ensemble.rule, files)
     return ensemble
+
+
+def _write_zip(path: Path, rule: str, member_files: Sequence[Path]) -> None:
+    """The ensemble zip: the manifest, then ``member_files`` byte for byte (written beside, then moved in place)."""
+    names = [f"member_{i}.zip" for i in range(len(member_files))]
+    manifest = {
+        "format": FORMAT,
+        "version": VERSION,
+        "rule": rule,
+        "members": names,
+        "sources": [str(p) for p in member_files],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
+        zf.writestr(MANIFEST, json.dumps(manifest, indent=2) + "\n")
+        for name, src in zip(names, member_files, strict=True):
+            zf.write(src, name)
+    tmp.replace(path)
 
 
 def _read_manifest(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
@@ -212,13 +204,7 @@ def _read_manifest(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
 
 
 def _load_member(blob: bytes, where: str) -> Any:
-    from stable_baselines3 import PPO
-
-    try:
-        return PPO.load(io.BytesIO(blob), device="cpu")
-    except Exception as exc:  # SB3 raises many kinds (KeyError, ValueError, pickle and torch errors)
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ModelError(f"{where}: cannot load the member as PPO ({type(exc).__name__}: {reason[:200]})") from None
+    return load_ppo(io.BytesIO(blob), where, what="member")
 
 
 def _check_same(a: Any, b: Any, name_a: str, name_b: str) -> None:

@@ -6,6 +6,7 @@ models here, so a pretrained policy always has the architecture fine-tuning cont
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -144,6 +145,20 @@ def policy_file(spec: str | Path) -> Path:
     if not p.exists():
         raise ModelError(f"{p}: no such policy file or run folder")
     return p
+
+
+def load_ppo(source: str | Path | io.BufferedIOBase, where: str, what: str = "model") -> Any:
+    """``PPO.load`` on the CPU, with any failure as a one-line :class:`ModelError` (``where: cannot load the
+    WHAT as PPO (...)``). ``source`` is a path or a binary buffer (``io.BytesIO``)."""
+    from stable_baselines3 import PPO
+
+    from demo_rl.errors import ModelError
+
+    try:
+        return PPO.load(source, device="cpu")
+    except Exception as exc:  # SB3 raises many kinds (KeyError, ValueError, pickle and torch errors)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ModelError(f"{where}: cannot load the {what} as PPO ({type(exc).__name__}: {reason[:200]})") from None
 
 
 OBSERVATION_ATTR = "observation_options"

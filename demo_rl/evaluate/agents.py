@@ -32,7 +32,7 @@ import numpy as np
 from demo_rl.drivers import make_driver
 from demo_rl.envs.rollout import Agent, ModelAgent
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.policy import describe_clock, policy_file, standstill_clock
+from demo_rl.policy import describe_clock, load_ppo, policy_file, standstill_clock
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
@@ -114,13 +114,7 @@ def _load_model(path: Path) -> Any:
 
     if is_ensemble_file(path):
         return PolicyEnsemble.load(path)
-    from stable_baselines3 import PPO
-
-    try:
-        return PPO.load(str(path), device="cpu")
-    except Exception as exc:  # SB3 raises many kinds (KeyError, ValueError, pickle and torch errors)
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ModelError(f"{path}: cannot load the model as PPO ({type(exc).__name__}: {reason[:200]})") from None
+    return load_ppo(path, str(path))
 
 
 def check_spaces(model: Any, env: gym.Env[Any, Any], vehicle: str, where: str) -> None:

@@ -26,8 +26,15 @@ from demo_rl.config import to_dict
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
-from demo_rl.policy import OBSERVATION_ATTR, describe_clock, make_ppo, standstill_clock, tag_observation
-from demo_rl.policy import policy_file as resolve_init
+from demo_rl.policy import (
+    OBSERVATION_ATTR,
+    describe_clock,
+    load_ppo,
+    make_ppo,
+    policy_file,
+    standstill_clock,
+    tag_observation,
+)
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
 
 
@@ -73,16 +80,11 @@ def build_model(
 
 def load_pretrained_policy(model: Any, path: Path) -> None:
     """Copy the actor-critic weights of the SB3 zip at ``path`` into ``model.policy`` (shapes must match)."""
-    from stable_baselines3 import PPO
-
     from demo_rl.ensemble import is_ensemble_file
 
     if is_ensemble_file(path):
         raise ModelError(f"{path}: an ensemble of policies cannot be fine-tuned; pass one of its members as --init")
-    try:
-        src = PPO.load(path, device="cpu")
-    except Exception as exc:  # any unreadable zip is a user error here
-        raise ModelError(f"{path}: cannot load the pretrained policy ({type(exc).__name__}: {exc})") from None
+    src = load_ppo(path, str(path), what="pretrained policy")
     if src.observation_space.shape != model.observation_space.shape:
         raise ModelError(
             f"{path}: the policy observes {src.observation_space.shape}, the env "
@@ -207,7 +209,7 @@ def finetune(
         raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
     if cfg.regulariser.kind == "kl" and init is None:
         raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
-    init_path = resolve_init(init) if init is not None else None
+    init_path = policy_file(init) if init is not None else None
     th.set_num_threads(cfg.ppo.torch_threads)
 
     tracker = CurriculumTracker(curriculum)
@@ -345,4 +347,4 @@ def finetune(
     return final
 
 
-__all__ = ["finetune", "resolve_init"]
+__all__ = ["finetune"]
