@@ -7,6 +7,7 @@ models here, so a pretrained policy always has the architecture fine-tuning cont
 from __future__ import annotations
 
 import io
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -163,6 +164,15 @@ def load_ppo(source: str | Path | io.BufferedIOBase, where: str, what: str = "mo
 
 OBSERVATION_ATTR = "observation_options"
 """The attribute of a demo-rl model that holds the env options shaping its observation (saved in its zip)."""
+
+
+def set_action_std(policy: Any, std: float) -> None:
+    """Set the state-independent action std of an SB3 actor-critic ``policy`` (every component's, for a mixture
+    head) to ``std``."""
+    import torch as th
+
+    with th.no_grad():
+        policy.log_std.fill_(math.log(std))
 
 
 def tag_observation(model: Any, options: dict[str, Any]) -> None:

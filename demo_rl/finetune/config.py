@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 from demo_rl.envs.config import OBSERVATION_OPTIONS, STANDSTILL_SCALE, check_standstill
+from demo_rl.errors import ConfigError
 from demo_rl.policy import PPOConfig
 
 __all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
@@ -70,6 +72,12 @@ class FinetuneConfig:
     """BC or KL regulariser."""
     gail_reward: GAILRewardConfig = field(default_factory=GAILRewardConfig)
     """A GAIL reward mixed into the environment's."""
+    init_std: float | None = None
+    """Set the ``--init`` policy's action standard deviation to this before fine-tuning starts (``None``: keep the
+    one in its zip; pretraining leaves ``bc.post_bc_std``, 0.15). Every component's for a mixture head. On the car
+    the sampled actions of a DAgger clone at std 0.15 reached the goal in 23 of 40 training episodes that its
+    deterministic actions finished 33 times, and at std 0.05 34 times (``car_hold3_seed0.zip``, difficulty 0.85,
+    stall limit 30 s): PPO learns from the sampled ones. Needs ``--init``."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (and at the end)."""
     lidar: bool = True
@@ -115,6 +123,8 @@ class FinetuneConfig:
 
     def __post_init__(self) -> None:
         check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
+        if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
+            raise ConfigError(f"init_std must be a positive number, got {self.init_std}")
 
     def obs_options(self) -> dict[str, bool | float]:
         """The env keyword arguments that shape the observation (training and evaluation envs alike)."""

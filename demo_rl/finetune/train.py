@@ -32,6 +32,7 @@ from demo_rl.policy import (
     load_ppo,
     make_ppo,
     policy_file,
+    set_action_std,
     standstill_clock,
     tag_observation,
 )
@@ -72,6 +73,8 @@ def build_model(
     tag_observation(model, cfg.obs_options())
     if init_path is not None:
         load_pretrained_policy(model, init_path)
+        if cfg.init_std is not None:
+            set_action_std(model.policy, cfg.init_std)
     model.regulariser = reg.kind
     if reg.kind == "kl":
         model.snapshot_reference_policy()
@@ -209,6 +212,8 @@ def finetune(
         raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
     if cfg.regulariser.kind == "kl" and init is None:
         raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
+    if cfg.init_std is not None and init is None:
+        raise ConfigError("init_std sets a pretrained policy's std and needs --init (from scratch: ppo.log_std_init)")
     init_path = policy_file(init) if init is not None else None
     th.set_num_threads(cfg.ppo.torch_threads)
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from demo_rl.policy import set_action_std
 from demo_rl.pretrain.config import BCConfig
 
 
@@ -112,8 +113,7 @@ def train_bc(
         "train": evaluate_clone(policy, tr_obs, tr_acts),
         "validation": evaluate_clone(policy, val_obs, val_acts),
     }
-    with th.no_grad():
-        policy.log_std.fill_(math.log(cfg.post_bc_std))
+    set_action_std(policy, cfg.post_bc_std)
     final = {"train": evaluate_clone(policy, tr_obs, tr_acts), "validation": evaluate_clone(policy, val_obs, val_acts)}
     return {
         "initial": initial,

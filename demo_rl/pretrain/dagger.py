@@ -27,6 +27,7 @@ import torch as th
 
 from demo_rl.envs.config import RANDOM_MAP_SEEDS
 from demo_rl.errors import ConfigError
+from demo_rl.policy import set_action_std
 from demo_rl.pretrain.bc import evaluate_clone
 from demo_rl.pretrain.config import BCConfig, DAggerConfig
 
@@ -323,8 +324,7 @@ def train_dagger(
         val_env.close()
     policy.load_state_dict(best_state)
     learned_std = th.exp(policy.log_std.detach()).flatten().tolist()
-    with th.no_grad():
-        policy.log_std.fill_(math.log(bc_cfg.post_bc_std))
+    set_action_std(policy, bc_cfg.post_bc_std)
     echo(
         f"DAgger: kept round {best_round} (validation success {best[0]:.0%}); the learned std "
         f"{', '.join(f'{x:.2f}' for x in learned_std)} is then set to {bc_cfg.post_bc_std}"
