@@ -25,9 +25,14 @@ def register(app: typer.Typer) -> None:
         ] = None,
         seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
         gail_steps: Annotated[int | None, typer.Option("--gail-steps", help="GAIL generator env steps.")] = None,
+        expert: Annotated[
+            str | None,
+            typer.Option(help="DAgger's expert: heuristic, or a model / ensemble zip or run folder to distil."),
+        ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
     ) -> None:
-        """Pretrain a policy from demos by BC, GAIL or BC then GAIL, or by DAgger with the heuristic expert."""
+        """Pretrain a policy from demos by BC, GAIL or BC then GAIL, or by DAgger with the heuristic expert or a
+        trained agent as the expert (distillation)."""
         import dataclasses
 
         from demo_rl.config import from_dict, load_yaml
@@ -42,6 +47,13 @@ def register(app: typer.Typer) -> None:
         raw = load_yaml(config) if config is not None else {}
         # The options join the file's settings before the config is built, so that its checks see the vehicle.
         raw = {**raw, "method": method, "vehicle": vehicle, **({"seed": seed} if seed is not None else {})}
+        if expert is not None:
+            if method != "dagger":
+                raise ConfigError("--expert is DAgger's labelling expert; use it with --method dagger")
+            dagger = raw.get("dagger") or {}
+            if not isinstance(dagger, dict):
+                raise ConfigError(f"{config}: dagger must be a mapping of DAgger settings")
+            raw = {**raw, "dagger": {**dagger, "expert": expert}}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
         if gail_steps is not None:
             cfg = dataclasses.replace(cfg, gail=dataclasses.replace(cfg.gail, total_timesteps=gail_steps))

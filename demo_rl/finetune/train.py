@@ -86,7 +86,10 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     from demo_rl.ensemble import is_ensemble_file
 
     if is_ensemble_file(path):
-        raise ModelError(f"{path}: an ensemble of policies cannot be fine-tuned; pass one of its members as --init")
+        raise ModelError(
+            f"{path}: an ensemble of policies cannot be fine-tuned; distil it first (pretrain --method dagger "
+            "--expert ENSEMBLE.zip) or pass one of its members as --init"
+        )
     src = load_ppo(path, str(path), what="pretrained policy")
     if src.observation_space.shape != model.observation_space.shape:
         raise ModelError(

@@ -73,10 +73,14 @@ class DAggerConfig:
     scored on validation maps; the best round's weights are kept.
     """
 
-    expert: Literal["heuristic"] = "heuristic"
-    """The labelling expert: the scripted driver of ``demo_rl.drivers`` with ``rejoin_route`` on (it reads the map
-    and the vehicle's state, which the policy does not see; when it re-plans it heads back to the observed
-    checkpoints, so that its labels agree with the policy's observation)."""
+    expert: str = "heuristic"
+    """The labelling expert. ``heuristic``: the scripted driver of ``demo_rl.drivers`` with ``rejoin_route`` on (it
+    reads the map and the vehicle's state, which the policy does not see; when it re-plans it heads back to the
+    observed checkpoints, so that its labels agree with the policy's observation). Or a trained agent: a model
+    zip, an ensemble zip (``demo-rl ensemble``) or a run folder, whose deterministic actions on the learner's own
+    observations are the labels (policy distillation, e.g. of an ensemble into one network). A model expert must
+    observe what the learner observes (or that less the memory slots it is then given, as in ``evaluate``); the
+    ``expert_margin``, ``expert_reactive`` and ``expert_settings`` of the heuristic are refused with it."""
     expert_margin: float = 0.0
     """Extra distance (m) the expert keeps from walls: added to its line's clearance and to its safety distance
     (drone) or the swept outline's margin (car). A clone drives less precisely than its expert; the drone's
@@ -128,6 +132,14 @@ class DAggerConfig:
     """A validation episode counts as failed after this long without a checkpoint (0: only the 150 s limit)."""
 
     def __post_init__(self) -> None:
+        if not self.expert.strip():
+            raise ConfigError("dagger.expert must be 'heuristic' or a model file, got an empty string")
+        if self.expert == "heuristic-quantised":
+            raise ConfigError("dagger.expert: use 'heuristic' (DAgger's labels are never quantised)")
+        if self.expert != "heuristic":
+            for name, default in (("expert_margin", 0.0), ("expert_reactive", False), ("expert_settings", {})):
+                if getattr(self, name) != default:
+                    raise ConfigError(f"dagger.{name} is a setting of the heuristic expert, not of {self.expert!r}")
         for name in ("expert_episodes", "episodes_per_round", "beta_rampdown_rounds", "epochs_per_round"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"dagger.{name} must be ≥ 1, got {getattr(self, name)}")

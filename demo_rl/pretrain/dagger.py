@@ -1,10 +1,12 @@
-"""DAgger with a scripted expert: the learner drives, the heuristic driver labels every state it reaches.
+"""DAgger: the learner drives, an expert labels every state it reaches (the heuristic driver, or a trained agent).
 
 Behaviour cloning only sees the states a good driver visits; a clone that drifts off them has never been shown
 how to recover, and its errors compound (Ross et al. 2011). DAgger fixes that with an expert that can be asked
 at any state: here the heuristic drivers of :mod:`demo_rl.drivers`, which re-plan from wherever the vehicle is.
 The expert reads the map and the vehicle's state (privileged information); the policy only sees its
-observation, so the clone must learn to infer what the expert knows from the checkpoints and the lidar.
+observation, so the clone must learn to infer what the expert knows from the checkpoints and the lidar. The
+expert can also be a trained agent (``DAggerConfig.expert``: a model, an ensemble or a run folder) that labels
+from the learner's own observation: DAgger then distils it into one policy (e.g. an ensemble into one network).
 
 imitation's ``SimpleDAggerTrainer`` asks its expert for actions through the observation alone, which our
 expert cannot work from, so the loop is here. The BC steps minimise imitation's BC loss
@@ -205,6 +207,20 @@ def expert_config(
     return replace(drone, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin)
 
 
+def make_expert(cfg: DAggerConfig, vehicle: str, env: Any) -> Any:
+    """DAgger's labelling expert on ``env``: the heuristic driver (:func:`expert_config`) or the trained agent
+    in ``cfg.expert`` (:func:`~demo_rl.evaluate.agents.load_agent`; a ModelError if it cannot be read or does not
+    observe what ``env`` gives)."""
+    if cfg.expert == "heuristic":
+        from demo_rl.drivers import make_driver
+
+        expert_cfg = expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive, cfg.expert_settings)
+        return make_driver("heuristic", vehicle, env, config=expert_cfg)
+    from demo_rl.evaluate.agents import load_agent
+
+    return load_agent(cfg.expert, vehicle, env)
+
+
 def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[tuple[int, float]]:
     """``n`` (map seed, difficulty) pairs: seeds below :data:`RANDOM_MAP_SEEDS`, difficulties uniform."""
     seeds = rng.integers(0, RANDOM_MAP_SEEDS, size=n)
@@ -235,7 +251,6 @@ def train_dagger(
     """
     from imitation.algorithms.bc import BehaviorCloningLossCalculator
 
-    from demo_rl.drivers import make_driver
     from demo_rl.finetune.vec import env_class
     from demo_rl.maps.generator import GeneratorConfig
 
@@ -243,8 +258,7 @@ def train_dagger(
     obs_kw = dict(obs_options or {})
     env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
     val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
-    expert_cfg = expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive, cfg.expert_settings)
-    expert = make_driver(cfg.expert, vehicle, env, config=expert_cfg)
+    expert = make_expert(cfg, vehicle, env)
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)

@@ -1,4 +1,4 @@
-"""``pretrain()``: BC, GAIL or BC+GAIL from demo files, or DAgger with a scripted expert, into a run folder.
+"""``pretrain()``: BC, GAIL or BC+GAIL from demo files, or DAgger with an expert, into a run folder.
 
 Run folder::
 
@@ -7,7 +7,7 @@ Run folder::
     RUN_DIR/dagger_data.npz  DAgger's aggregated data: ``obs`` and the expert's ``acts`` (dagger; after every round)
     RUN_DIR/rounds/round_R.zip  the policy after DAgger round R, learned std kept (policy.zip: the best round)
     RUN_DIR/config.json    the resolved PretrainConfig
-    RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment
+    RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment, DAgger's model expert
     RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, success on the validation maps
     RUN_DIR/tb/            TensorBoard logs (imitation's logger)
 """
@@ -42,6 +42,24 @@ def make_model(cfg: PretrainConfig, venv: Any) -> Any:
         model = make_ppo(cfg.ppo, venv, cfg.seed)
     tag_observation(model, cfg.obs_options())
     return model
+
+
+def _check_model_expert(cfg: PretrainConfig) -> Path | None:
+    """The file of DAgger's model expert (None for the heuristic), loaded once against the learner's env so that
+    a bad one fails before the run folder exists."""
+    if cfg.dagger.expert == "heuristic":
+        return None
+    from demo_rl.finetune.vec import env_class
+    from demo_rl.policy import policy_file
+    from demo_rl.pretrain.dagger import make_expert
+
+    env = env_class(cfg.vehicle)(map=None, **cfg.obs_options())
+    try:
+        make_expert(cfg.dagger, cfg.vehicle, env)
+    finally:
+        env.close()
+    path = Path(cfg.dagger.expert)
+    return policy_file(path) if path.is_dir() else path
 
 
 def evaluate_on_maps(
@@ -111,6 +129,7 @@ def pretrain(
         layout = demos.metadata.observation_layout
         memory = (cfg.previous_action, cfg.standstill_time, cfg.standstill_hold, cfg.standstill_scale)
         trajs = [with_memory(t, layout, *memory) for t in trajs]
+    expert_file = _check_model_expert(cfg) if cfg.method == "dagger" else None
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
@@ -134,6 +153,9 @@ def pretrain(
         if "gail" in cfg.method
         else None,
         gail_reward=cfg.gail.reward if "gail" in cfg.method else None,
+        dagger_expert=None
+        if expert_file is None
+        else {"spec": cfg.dagger.expert, "path": str(expert_file), "sha256": file_sha256(expert_file)},
     )
     write_json(run_dir / "meta.json", meta)
     logger = imit_logger.configure(str(run_dir / "tb"), ["tensorboard", "csv"])

@@ -112,6 +112,34 @@ def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
     assert any(not th.equal(before[k], after[k]) for k in critic)
 
 
+def test_init_std_sets_the_pretrained_policys_std_and_the_kl_reference_has_it(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    init = _scratch_policy(tmp_path)
+    before = PPO.load(init).policy.state_dict()
+    assert not np.allclose(before["log_std"].numpy(), np.log(0.05))
+    reg = RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)
+    cfg = _cfg(steps=256, warmup=WarmupConfig(rollouts=3), regulariser=reg, init_std=0.05)
+    finetune(cfg, _cur(), tmp_path / "ft", init=init, progress_bar=False, echo=lambda s: None)
+    after = PPO.load(tmp_path / "ft" / "model.zip").policy.state_dict()
+    # The warm-up froze the actor: its std is the one init_std set, and every other actor weight the zip's.
+    assert np.allclose(np.exp(after["log_std"].numpy()), 0.05)
+    assert all(th.equal(before[k], after[k]) for k in before if k.startswith("mlp_extractor.policy_net"))
+    from demo_rl.finetune.curriculum import CurriculumTracker
+    from demo_rl.finetune.train import build_model
+    from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
+
+    venv = LeanDummyVecEnv(make_env_fns("car", 2, CurriculumTracker(_cur()), 0))
+    model = build_model(cfg, venv, tmp_path / "probe", init, None)
+    assert np.allclose(np.exp(model._reference_policy.log_std.detach().numpy()), 0.05)
+    with pytest.raises(ConfigError, match="needs --init"):
+        finetune(_cfg(init_std=0.05), _cur(), tmp_path / "x", progress_bar=False, echo=lambda s: None)
+    for bad in (0.0, -0.1, float("nan")):
+        with pytest.raises(ConfigError, match="init_std must be a positive number"):
+            _cfg(init_std=bad)
+    assert not (tmp_path / "x").exists()
+
+
 def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
     init = _scratch_policy(tmp_path)
     finetune(

@@ -241,3 +241,90 @@ def test_label_gain_stretches_the_stored_labels_along_their_direction(
         err = capsys.readouterr().err.strip()
         assert err.startswith(message) and "\n" not in err
     assert not (tmp_path / "o").exists()
+
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+
+
+def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from stable_baselines3 import PPO
+
+    from demo_rl.cli.app import main
+    from demo_rl.runinfo import file_sha256
+
+    teacher_path = MODELS / "car_dagger.zip"
+    cfg = tmp_path / "distil.yaml"
+    cfg.write_text(
+        "ppo: {n_envs: 1, n_steps: 64, batch_size: 64, n_epochs: 2, net_arch: [64, 64]}\nbc: {batch_size: 64}\n"
+        "dagger: {rounds: 1, expert_episodes: 2, episodes_per_round: 2, epochs_per_round: 3, validation_maps: 1,"
+        " difficulty_min: 0.2, difficulty_max: 0.4, beta_rampdown_rounds: 1}\neval_maps: []\n"
+    )
+    out = tmp_path / "student"
+    args = ["--method", "dagger", "--expert", str(teacher_path), "--config", str(cfg), "--out", str(out)]
+    rc = main(["pretrain", *args])
+    assert rc == 0, capsys.readouterr().err
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["dagger_expert"] == {
+        "spec": str(teacher_path),
+        "path": str(teacher_path),
+        "sha256": file_sha256(teacher_path),
+    }
+    # Every stored label is the teacher's deterministic action on the stored observation, whoever drove.
+    data = np.load(out / "dagger_data.npz")
+    teacher = PPO.load(teacher_path, device="cpu")
+    labels = np.clip(teacher.predict(data["obs"], deterministic=True)[0], -1, 1)
+    assert np.allclose(labels, data["acts"], atol=1e-5)
+    history = json.loads((out / "metrics.json").read_text())["dagger"]["history"]
+    assert history[0]["learner_steps"] == 0 and history[1]["learner_steps"] == history[1]["round_steps"] > 0
+    student = PPO.load(out / "policy.zip", device="cpu")
+    assert student.policy.net_arch == {"pi": [64, 64], "vf": [64, 64]}
+    pred = student.predict(data["obs"], deterministic=True)[0]
+    untrained = _policy().predict(data["obs"], deterministic=True)[0]
+    assert ((pred - labels) ** 2).mean() < 0.5 * ((untrained - labels) ** 2).mean()
+
+
+def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote() -> None:
+    from demo_rl.ensemble import PolicyEnsemble
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.pretrain.dagger import make_expert
+
+    env = CarMazeEnv(map="C", standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
+    expert = make_expert(DAggerConfig(expert=str(MODELS / "car_ensemble.zip")), "car", env)
+    vote = PolicyEnsemble.load(MODELS / "car_ensemble.zip")
+    obs, _ = env.reset(seed=0)
+    expert.reset(env)
+    for _ in range(30):
+        a = expert.act(obs, env)
+        assert np.array_equal(a, vote.predict(obs, deterministic=True)[0])
+        obs, *_ = env.step(a)
+
+
+def test_a_model_expert_that_does_not_fit_is_a_one_line_error_before_any_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from demo_rl.cli.app import main
+
+    cases = [
+        (["--expert", str(MODELS / "drone.zip")], "observ"),  # a drone teacher for a car learner
+        (["--expert", str(tmp_path / "missing.zip")], "no such model file"),
+        (["--expert", str(MODELS / "car_dagger.zip"), "--method", "bc"], "--expert is DAgger's"),
+        (["--expert", "heuristc"], "unknown agent 'heuristc'"),
+    ]
+    for extra, message in cases:
+        out = tmp_path / "never"
+        args = ["pretrain", "--out", str(out), *extra]
+        if "--method" not in extra:
+            args += ["--method", "dagger"]
+        rc = main(args)
+        err = capsys.readouterr().err.strip()
+        assert rc == 1 and message in err and "\n" not in err, (extra, err)
+        assert not out.exists()
+    for kw in ({"expert_margin": 0.4}, {"expert_reactive": True}, {"expert_settings": {"max_speed": 20.0}}):
+        with pytest.raises(ConfigError, match="setting of the heuristic expert"):
+            DAggerConfig(expert="models/car_dagger.zip", **kw)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="empty"):
+        DAggerConfig(expert=" ")
+    with pytest.raises(ConfigError, match="never quantised"):
+        DAggerConfig(expert="heuristic-quantised")
