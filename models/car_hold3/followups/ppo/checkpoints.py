@@ -1,6 +1,8 @@
 """Stages 1–3 of ``rule.md``: candidates from ``eval.csv``, then A–C, then val50, for each run folder given.
 
-    python models/car_hold3/followups/ppo/checkpoints.py OUT_DIR RUN_DIR...
+    python models/car_hold3/followups/ppo/checkpoints.py OUT_DIR RUN_DIR... [--after STEP]
+
+``--after STEP`` keeps only checkpoints past STEP (a continued run's new ones).
 
 Writes ``OUT_DIR/<run>_<step>_{ABC,val50}.{txt,json}`` and ``OUT_DIR/scores.txt`` (the rule's score of every
 candidate: val50's mean time with DNF = 150 s).
@@ -12,7 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-out = Path(sys.argv[1])
+args = sys.argv[1:]
+after = 0
+if "--after" in args:
+    i = args.index("--after")
+    after = int(args[i + 1])
+    del args[i : i + 2]
+out = Path(args[0])
 out.mkdir(parents=True, exist_ok=True)
 
 
@@ -25,10 +33,10 @@ def evaluate(model: Path, name: str, extra: list[str]) -> dict:
 
 
 scores = []
-for run in map(Path, sys.argv[2:]):
+for run in map(Path, args[1:]):
     with open(run / "eval.csv") as f:
         rows = list(csv.DictReader(f))
-    ok = [r for r in rows if float(r["success_rate"]) >= 0.85 and int(r["steps"]) > 0]
+    ok = [r for r in rows if float(r["success_rate"]) >= 0.85 and int(r["steps"]) > after]
     ok = sorted(ok, key=lambda r: float(r["mean_time_s"]))[:3]
     for r in ok:
         step = int(r["steps"])
