@@ -31,6 +31,7 @@ def test_shipped_model_drives_its_vehicle(path: Path) -> None:
 def test_the_readme_models_are_shipped() -> None:
     names = {p.name for p in MODELS}
     assert {
+        "car_distil_ppo.zip",
         "car_ensemble.zip",
         "car_hold3.zip",
         "car_hold3_seed0.zip",
