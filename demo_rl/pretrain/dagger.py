@@ -241,13 +241,15 @@ def train_dagger(
     echo: Callable[[str], None] = print,
     progress_bar: bool = True,
     on_round: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+    expert: Any = None,
 ) -> dict[str, Any]:
     """Run DAgger on ``policy`` (in place; the best round's weights are kept); returns the metrics.
 
     ``obs_options`` are the env keyword arguments that shape the observation (``lidar``, ``previous_action``).
     ``seed_data`` (observations, actions), e.g. from demo files, joins the aggregated data from the start.
     ``on_round(r, obs, acts)`` is called after every round with the aggregated data (the policy then holds the
-    round's weights), so a long run can keep its data and policies as it goes.
+    round's weights), so a long run can keep its data and policies as it goes. ``expert`` is a model expert
+    already loaded (pretraining checks it before writing any file); by default :func:`make_expert` builds it.
     """
     from imitation.algorithms.bc import BehaviorCloningLossCalculator
 
@@ -258,7 +260,8 @@ def train_dagger(
     obs_kw = dict(obs_options or {})
     env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
     val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
-    expert = make_expert(cfg, vehicle, env)
+    if expert is None:
+        expert = make_expert(cfg, vehicle, env)
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
     val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)

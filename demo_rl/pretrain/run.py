@@ -44,9 +44,9 @@ def make_model(cfg: PretrainConfig, venv: Any) -> Any:
     return model
 
 
-def _check_model_expert(cfg: PretrainConfig) -> Path | None:
-    """The file of DAgger's model expert (None for the heuristic), loaded once against the learner's env so that
-    a bad one fails before the run folder exists."""
+def _load_model_expert(cfg: PretrainConfig) -> tuple[Path, Any] | None:
+    """DAgger's model expert (None for the heuristic): its file and the agent, loaded against the learner's
+    observation so that a bad one fails before the run folder exists."""
     if cfg.dagger.expert == "heuristic":
         return None
     from demo_rl.finetune.vec import env_class
@@ -55,11 +55,10 @@ def _check_model_expert(cfg: PretrainConfig) -> Path | None:
 
     env = env_class(cfg.vehicle)(map=None, **cfg.obs_options())
     try:
-        make_expert(cfg.dagger, cfg.vehicle, env)
+        agent = make_expert(cfg.dagger, cfg.vehicle, env)
     finally:
         env.close()
-    path = Path(cfg.dagger.expert)
-    return policy_file(path) if path.is_dir() else path
+    return policy_file(cfg.dagger.expert), agent
 
 
 def evaluate_on_maps(
@@ -129,7 +128,7 @@ def pretrain(
         layout = demos.metadata.observation_layout
         memory = (cfg.previous_action, cfg.standstill_time, cfg.standstill_hold, cfg.standstill_scale)
         trajs = [with_memory(t, layout, *memory) for t in trajs]
-    expert_file = _check_model_expert(cfg) if cfg.method == "dagger" else None
+    model_expert = _load_model_expert(cfg) if cfg.method == "dagger" else None
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
@@ -154,8 +153,8 @@ def pretrain(
         else None,
         gail_reward=cfg.gail.reward if "gail" in cfg.method else None,
         dagger_expert=None
-        if expert_file is None
-        else {"spec": cfg.dagger.expert, "path": str(expert_file), "sha256": file_sha256(expert_file)},
+        if model_expert is None
+        else {"spec": cfg.dagger.expert, "path": str(model_expert[0]), "sha256": file_sha256(model_expert[0])},
     )
     write_json(run_dir / "meta.json", meta)
     logger = imit_logger.configure(str(run_dir / "tb"), ["tensorboard", "csv"])
@@ -216,6 +215,7 @@ def pretrain(
             echo=echo,
             progress_bar=progress_bar,
             on_round=keep_round,
+            expert=None if model_expert is None else model_expert[1],
         )
     if cfg.method in ("gail", "bc+gail"):
         trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
