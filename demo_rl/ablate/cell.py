@@ -54,13 +54,14 @@ def evaluate_model(
 ) -> dict[str, Any]:
     """Deterministic episodes on named maps and on held-out random maps (envs built with ``obs_options``, the
     keyword arguments that shape the observation)."""
-    from demo_rl.envs.rollout import ModelAgent, run_episode
+    from demo_rl.envs.rollout import run_episode
     from demo_rl.finetune.vec import env_class
     from demo_rl.planning.lower_bound import lower_bound_s
+    from demo_rl.residual import model_agent
 
     cls = env_class(vehicle)
 
-    agent = ModelAgent(model)
+    agent = model_agent(model)
 
     def run(env: Any, s: int) -> dict[str, Any]:
         info = run_episode(agent, env, s).info

@@ -14,7 +14,9 @@ line into one:
   zip (``demo_rl.policy.tag_observation``);
 * a run folder of ``demo-rl pretrain`` or ``finetune``: its ``policy.zip`` or ``model.zip``;
 * a path to an ensemble zip (``demo-rl ensemble``, :mod:`demo_rl.ensemble`): its members vote on every action,
-  and it is checked and given its memory slots as one model.
+  and it is checked and given its memory slots as one model;
+* a residual model (``FinetuneConfig.residual``, :mod:`demo_rl.residual`): the heuristic driver and the model's
+  correction drive together; the env must give the observations it was trained on.
 
 Stable-Baselines3 (and torch) are imported only when a model is loaded.
 """
@@ -33,6 +35,7 @@ from demo_rl.drivers import make_driver
 from demo_rl.envs.rollout import Agent, ModelAgent
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.policy import describe_clock, load_ppo, policy_file, standstill_clock
+from demo_rl.residual import ResidualAgent, ResidualWrapper, residual_of
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
@@ -66,6 +69,10 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     if path.is_dir():  # a pretrain or finetune run folder stands for its policy.zip or model.zip
         path = policy_file(path)
     model = _load_model(path)
+    residual = residual_of(model)
+    if residual is not None:  # the heuristic drives and the model corrects it; no memory slots are added
+        check_spaces(model, ResidualWrapper(env, residual), vehicle, str(path))
+        return ResidualAgent(model, residual)
     clock = standstill_clock(model)
     memory: dict[str, Any] = dict(_memory_the_env_lacks(model, env))
     if memory:

@@ -257,13 +257,14 @@ class EvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         """Run the evaluation now and append a row."""
-        from demo_rl.envs.rollout import ModelAgent, run_episode
+        from demo_rl.envs.rollout import run_episode
         from demo_rl.finetune.vec import env_class
+        from demo_rl.residual import model_agent
 
         env = env_class(self.vehicle)(
             map=None, difficulty=self.difficulty, time_limit_s=self.time_limit_s, **self.obs_options
         )
-        agent = ModelAgent(self.model)
+        agent = model_agent(self.model)
         wins, times = 0, []
         for k in range(self.episodes):
             info = run_episode(agent, env, self.seed + k).info

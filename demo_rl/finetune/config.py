@@ -9,8 +9,9 @@ from typing import Literal
 from demo_rl.envs.config import OBSERVATION_OPTIONS, STANDSTILL_SCALE, check_standstill
 from demo_rl.errors import ConfigError
 from demo_rl.policy import PPOConfig
+from demo_rl.residual import ResidualConfig
 
-__all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "WarmupConfig"]
+__all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "ResidualConfig", "WarmupConfig"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,10 @@ class FinetuneConfig:
     """BC or KL regulariser."""
     gail_reward: GAILRewardConfig = field(default_factory=GAILRewardConfig)
     """A GAIL reward mixed into the environment's."""
+    residual: ResidualConfig = field(default_factory=ResidualConfig)
+    """Train a correction of the heuristic driver instead of a whole policy (:mod:`demo_rl.residual`). Not with
+    ``gail_reward`` or the ``bc`` regulariser (their networks and demos observe without the base action); an
+    ``--init`` policy must be a residual model of the same setting."""
     init_std: float | None = None
     """Set the ``--init`` policy's action standard deviation to this before fine-tuning starts (``None``: keep the
     one in its zip; pretraining leaves ``bc.post_bc_std``, 0.15). Every component's for a mixture head. On the car
@@ -125,6 +130,14 @@ class FinetuneConfig:
         check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
         if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
             raise ConfigError(f"init_std must be a positive number, got {self.init_std}")
+        if self.residual.enabled and self.gail_reward.strength > 0:
+            raise ConfigError(
+                "residual.base and gail_reward cannot be combined (the discriminator never saw the base action)"
+            )
+        if self.residual.enabled and self.regulariser.kind == "bc":
+            raise ConfigError(
+                "residual.base and regulariser.kind = bc cannot be combined (the demos hold whole actions)"
+            )
 
     def obs_options(self) -> dict[str, bool | float]:
         """The env keyword arguments that shape the observation (training and evaluation envs alike)."""

@@ -36,6 +36,7 @@ from demo_rl.policy import (
     standstill_clock,
     tag_observation,
 )
+from demo_rl.residual import residual_of, tag_residual
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
 
 
@@ -71,6 +72,7 @@ def build_model(
         demo_acts=None if demos is None else demos[1],
     )
     tag_observation(model, cfg.obs_options())
+    tag_residual(model, cfg.residual)
     if init_path is not None:
         load_pretrained_policy(model, init_path)
         if cfg.init_std is not None:
@@ -91,6 +93,15 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
             "--expert ENSEMBLE.zip) or pass one of its members as --init"
         )
     src = load_ppo(path, str(path), what="pretrained policy")
+    theirs, mine = residual_of(src), residual_of(model)
+    if theirs != mine:
+
+        def said(r: Any) -> str:
+            return "an ordinary policy" if r is None else f"a residual of the {r.base} driver at scale {r.scale:g}"
+
+        raise ModelError(
+            f"{path}: the policy is {said(theirs)}, the fine-tuning config trains {said(mine)} (set residual to match)"
+        )
     if src.observation_space.shape != model.observation_space.shape:
         raise ModelError(
             f"{path}: the policy observes {src.observation_space.shape}, the env "
@@ -221,7 +232,7 @@ def finetune(
     th.set_num_threads(cfg.ppo.torch_threads)
 
     tracker = CurriculumTracker(curriculum)
-    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, cfg.train_env_options())
+    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, cfg.train_env_options(), cfg.residual)
     venv = LeanDummyVecEnv(fns)
     wrappers = list(venv.envs)
     train_env: Any = venv

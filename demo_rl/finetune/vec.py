@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv, MazeEnv
 from demo_rl.finetune.curriculum import CurriculumTracker
+from demo_rl.residual import ResidualConfig, ResidualWrapper
 
 
 class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
@@ -22,7 +23,9 @@ class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
     undiscounted return at the episode's end.
     """
 
-    def __init__(self, env: MazeEnv, tracker: CurriculumTracker, rng: np.random.Generator) -> None:
+    def __init__(
+        self, env: gym.Env[np.ndarray, np.ndarray], tracker: CurriculumTracker, rng: np.random.Generator
+    ) -> None:
         super().__init__(env)
         self.tracker = tracker
         self.rng = rng
@@ -76,15 +79,23 @@ def env_class(vehicle: str) -> type[MazeEnv]:
 
 
 def make_env_fns(
-    vehicle: str, n: int, tracker: CurriculumTracker, seed: int, env_kwargs: dict[str, Any] | None = None
+    vehicle: str,
+    n: int,
+    tracker: CurriculumTracker,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    residual: ResidualConfig | None = None,
 ) -> list[Callable[[], gym.Env]]:
-    """Constructors of ``n`` lesson-wrapped envs; env ``i`` draws maps from ``seed * 1000 + i``."""
+    """Constructors of ``n`` lesson-wrapped envs; env ``i`` draws maps from ``seed * 1000 + i``. With an enabled
+    ``residual`` each env is a :class:`~demo_rl.residual.ResidualWrapper` inside the lesson wrapper."""
     cls = env_class(vehicle)
     kwargs = dict(env_kwargs or {})
 
     def make(i: int) -> Callable[[], gym.Env]:
         def _init() -> gym.Env:
-            env = cls(map=None, **kwargs)
+            env: gym.Env[np.ndarray, np.ndarray] = cls(map=None, **kwargs)
+            if residual is not None and residual.enabled:
+                env = ResidualWrapper(env, residual)
             return LessonWrapper(env, tracker, np.random.default_rng([seed, i, 7]))
 
         return _init

@@ -1,0 +1,192 @@
+"""Residual policies: a network that corrects the heuristic driver instead of replacing it.
+
+Residual policy learning (Silver et al. 2018, "Residual Policy Learning"; Johannink et al. 2019, "Residual
+Reinforcement Learning for Robot Control") trains a policy whose action is *added* to a base controller's. Here
+the base is demo-rl's heuristic driver (:mod:`demo_rl.drivers`), which finishes every built-in map and all the
+validation maps without a crash, and the network learns where to drive differently. With
+``FinetuneConfig.residual.base = "heuristic"``:
+
+* the action the env receives is ``clip(a_base + scale · clip(a_policy, -1, 1), -1, 1)``;
+* the policy observes the env's observation followed by ``a_base`` (2 numbers in [-1, 1]), so it knows what it
+  corrects;
+* a fresh SB3 policy's mean action is near 0 (its action layer starts with gain 0.01), so training starts from
+  the heuristic's driving plus exploration noise of ``scale × std``.
+
+The driver runs at every step, with what it reads from the env (``demo_rl.drivers.base``): the planned route,
+the map, the vehicle's state and the lidar. A residual agent is therefore not a network alone: it needs the
+driver, and evaluation runs both (:class:`ResidualAgent`, which ``demo-rl evaluate`` builds from the setting
+recorded in the model's zip by :func:`tag_residual`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.envs.rollout import Agent, ModelAgent
+from demo_rl.errors import ConfigError, ModelError
+
+RESIDUAL_ATTR = "residual_base"
+"""The attribute of a residual model that records its :class:`ResidualConfig` (saved in its zip)."""
+
+MAX_SCALE = 2.0
+"""The largest ``scale``: at 2 the residual can turn any base action into any other."""
+
+
+@dataclass(frozen=True)
+class ResidualConfig:
+    """Learn a correction of a base controller's actions (module docstring)."""
+
+    base: Literal["none", "heuristic"] = "none"
+    """``none``: the policy's action is the action (the default); ``heuristic``: it is added to the heuristic
+    driver's (the vehicle's default driver settings, as ``demo-rl evaluate --agent heuristic`` drives)."""
+    scale: float = 0.5
+    """The policy's clipped action times this is the correction (0 < scale ≤ 2). The heuristic car finished
+    every built-in map without a crash under Gaussian noise of std 0.1 on its actions, 0.5–5 % slower; at 0.2
+    it crashed 3 times on B and took 40 % longer there (``models/car_residual/``)."""
+
+    def __post_init__(self) -> None:
+        if self.base not in ("none", "heuristic"):
+            raise ConfigError(f"residual.base must be 'none' or 'heuristic', got {self.base!r}")
+        if not (math.isfinite(self.scale) and 0 < self.scale <= MAX_SCALE):
+            raise ConfigError(f"residual.scale must be in (0, {MAX_SCALE:g}], got {self.scale}")
+
+    @property
+    def enabled(self) -> bool:
+        """Whether there is a base controller."""
+        return self.base != "none"
+
+    def to_tag(self) -> dict[str, Any]:
+        """What :func:`tag_residual` records."""
+        return {"base": self.base, "scale": float(self.scale)}
+
+
+def tag_residual(model: Any, cfg: ResidualConfig) -> None:
+    """Record ``cfg`` on ``model`` (SB3 saves the attribute in the zip); a model without a base is not tagged."""
+    if cfg.enabled:
+        setattr(model, RESIDUAL_ATTR, cfg.to_tag())
+
+
+def residual_of(model: Any) -> ResidualConfig | None:
+    """The :class:`ResidualConfig` recorded on ``model``, or ``None`` for an ordinary policy."""
+    tag = getattr(model, RESIDUAL_ATTR, None)
+    if not tag:
+        return None
+    try:
+        return ResidualConfig(base=tag["base"], scale=float(tag["scale"]))
+    except (KeyError, TypeError, ValueError, ConfigError) as exc:
+        raise ModelError(f"the model's residual setting {tag!r} cannot be read ({exc})") from None
+
+
+def residual_observation_space(obs_space: gym.spaces.Box, action_space: gym.spaces.Box) -> gym.spaces.Box:
+    """The env's observation space followed by the base action's bounds."""
+    low = np.concatenate([obs_space.low, action_space.low]).astype(np.float32)
+    high = np.concatenate([obs_space.high, action_space.high]).astype(np.float32)
+    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def combine(base: np.ndarray, residual: np.ndarray, scale: float) -> np.ndarray:
+    """``clip(base + scale · clip(residual, -1, 1), -1, 1)``, as float32. A non-finite residual stays non-finite,
+    so the env rejects it as it rejects any non-finite action."""
+    r = np.asarray(residual, dtype=np.float32).reshape(base.shape)
+    if not np.all(np.isfinite(r)):
+        return r
+    return np.clip(base + scale * np.clip(r, -1.0, 1.0), -1.0, 1.0).astype(np.float32)
+
+
+def _driver_for(env: gym.Env[Any, Any], base: str) -> Agent:
+    from demo_rl.drivers import make_driver
+
+    return make_driver(base, str(env.unwrapped.vehicle), env)  # type: ignore[attr-defined]
+
+
+class ResidualWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
+    """Training env of a residual policy: the heuristic drives, the wrapped policy's action corrects it.
+
+    Observations gain the base action (:func:`residual_observation_space`); :meth:`step` takes the correction.
+    ``info["base_action"]`` is the base action the step added the correction to.
+
+    Args:
+        env: a maze env (possibly wrapped).
+        cfg: the residual setting (``cfg.enabled`` must be true).
+    """
+
+    def __init__(self, env: gym.Env[np.ndarray, np.ndarray], cfg: ResidualConfig) -> None:
+        if not cfg.enabled:
+            raise ConfigError("ResidualWrapper needs a residual base (residual.base: heuristic)")
+        super().__init__(env)
+        self.cfg = cfg
+        assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
+        self.observation_space = residual_observation_space(env.observation_space, env.action_space)
+        self.driver = _driver_for(env, cfg.base)
+        self._base = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def _observe(self, obs: np.ndarray) -> np.ndarray:
+        self._base = np.asarray(self.driver.act(obs, self.env), dtype=np.float32).reshape(self._base.shape)
+        return np.concatenate([np.asarray(obs, dtype=np.float32), self._base])
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self.driver.reset(self.env)
+        return self._observe(obs), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        base = self._base.copy()
+        obs, r, te, tr, info = self.env.step(combine(base, action, self.cfg.scale))
+        info["base_action"] = base
+        return self._observe(obs), float(r), te, tr, info
+
+
+class ResidualAgent:
+    """A residual model driving an env without :class:`ResidualWrapper`: the driver and the model together.
+
+    Args:
+        model: a loaded SB3 model trained on :class:`ResidualWrapper` envs (``predict(obs, deterministic=True)``).
+        cfg: its residual setting (:func:`residual_of`).
+    """
+
+    def __init__(self, model: Any, cfg: ResidualConfig) -> None:
+        self.model = model
+        self.cfg = cfg
+        self._policy = ModelAgent(model)
+        self._driver: Agent | None = None
+        self._vehicle: str | None = None
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Start the driver on the new episode (a new driver when the vehicle changed)."""
+        vehicle = str(env.unwrapped.vehicle)  # type: ignore[attr-defined]
+        if self._driver is None or self._vehicle != vehicle:
+            self._driver = _driver_for(env, self.cfg.base)
+            self._vehicle = vehicle
+        self._driver.reset(env)
+        self._policy.reset(env)
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The base action plus the model's deterministic correction."""
+        assert self._driver is not None, "reset(env) first"
+        base = np.asarray(self._driver.act(obs, env), dtype=np.float32).reshape(-1)
+        residual = self._policy.act(np.concatenate([np.asarray(obs, dtype=np.float32), base]), env)
+        return combine(base, residual, self.cfg.scale)
+
+
+def model_agent(model: Any) -> Agent:
+    """The agent that drives with ``model`` on an env of its observation layout: a :class:`ResidualAgent` for a
+    residual model, else a :class:`~demo_rl.envs.rollout.ModelAgent`."""
+    cfg = residual_of(model)
+    return ModelAgent(model) if cfg is None else ResidualAgent(model, cfg)
+
+
+__all__ = [
+    "ResidualAgent",
+    "ResidualConfig",
+    "ResidualWrapper",
+    "combine",
+    "model_agent",
+    "residual_observation_space",
+    "residual_of",
+    "tag_residual",
+]
