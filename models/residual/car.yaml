@@ -5,6 +5,7 @@ vehicle: car
 residual: {base: heuristic, scale: 0.5}
 ppo: {log_std_init: -1.6}   # std 0.2: exploration noise 0.1 on the driver's actions
 warmup: {rollouts: 5}       # value-only updates while the correction is still ~0
+stall_timeout_s: 30.0       # the driver itself stalls 5 of 60 times at 8 s (stall_probe.py)
 checkpoint_every: 250000
 eval_every: 250000
 eval_episodes: 20
