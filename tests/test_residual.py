@@ -157,6 +157,46 @@ def test_resumed_residual_run_continues(tmp_path: Path) -> None:
     assert model.num_timesteps == 256 and residual_of(model) == ON
 
 
+def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from demo_rl.finetune.config import RegulariserConfig as Reg
+    from demo_rl.finetune.curriculum import CurriculumTracker
+    from demo_rl.finetune.train import build_model
+    from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
+
+    kl = Reg(kind="kl", strength=1.0, fade_steps=10**9)
+    cfg = FinetuneConfig(steps=128, seed=1, ppo=TINY, checkpoint_every=128, residual=ON, regulariser=kl)
+    venv = LeanDummyVecEnv(make_env_fns("car", 2, CurriculumTracker(_cur()), 1, cfg.train_env_options(), ON))
+    fresh = build_model(cfg, venv, tmp_path / "x", None, None)
+    ref = fresh._reference_policy.state_dict()
+    for k, v in fresh.policy.state_dict().items():
+        assert th.equal(v, ref[k]), k  # the reference is the fresh policy (a correction of about 0)
+    out = tmp_path / "run"
+    finetune(cfg, _cur(), out, progress_bar=False, echo=lambda s: None)
+    trained = PPO.load(out / "model.zip", device="cpu").policy.state_dict()
+    assert any(not th.equal(v, ref[k]) for k, v in trained.items())  # it trained away from the reference
+    import dataclasses
+
+    from demo_rl.finetune.ppo import DemoPPO
+
+    seen: list[dict[str, th.Tensor]] = []
+    orig = DemoPPO.learn
+
+    def spy(self: DemoPPO, *a: object, **kw: object) -> object:
+        seen.append({k: v.clone() for k, v in self._reference_policy.state_dict().items()})
+        return orig(self, *a, **kw)
+
+    DemoPPO.learn = spy  # type: ignore[method-assign]
+    try:
+        finetune(dataclasses.replace(cfg, steps=256), _cur(), out, resume=True, progress_bar=False, echo=print)
+    finally:
+        DemoPPO.learn = orig  # type: ignore[method-assign]
+    assert seen and all(th.equal(v, ref[k]) for k, v in seen[0].items())  # resumed with the same reference
+    with pytest.raises(ConfigError, match="needs a pretrained policy"):
+        finetune(FinetuneConfig(steps=128, ppo=TINY, regulariser=kl), _cur(), tmp_path / "y", progress_bar=False)
+
+
 def test_ensembles_of_residual_members(residual_zip: Path, tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 

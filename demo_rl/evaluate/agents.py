@@ -71,7 +71,9 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     model = _load_model(path)
     residual = residual_of(model)
     if residual is not None:  # the heuristic drives and the model corrects it; no memory slots are added
-        check_spaces(model, ResidualWrapper(env, residual), vehicle, str(path))
+        check_spaces(
+            model, ResidualWrapper(env, residual), vehicle, f"{path} (a residual of the {residual.base} driver)"
+        )
         return ResidualAgent(model, residual)
     clock = standstill_clock(model)
     memory: dict[str, Any] = dict(_memory_the_env_lacks(model, env))

@@ -28,7 +28,8 @@ class RegulariserConfig:
 
     kind: Literal["none", "bc", "kl"] = "none"
     """``bc``: add the demos' negative log-likelihood (ML-Agents' ``behavioral_cloning``); ``kl``: add
-    KL(pretrained ‖ current) on the rollout's observations."""
+    KL(pretrained ‖ current) on the rollout's observations. A residual run (``residual.base``) without ``--init``
+    pulls toward its fresh policy instead, i.e. toward a correction of about 0: the driver's own actions."""
     strength: float = 0.5
     """Loss weight at step 0."""
     fade_steps: int = 200_000

@@ -224,8 +224,8 @@ def finetune(
     # The BC term needs the demos only while its weight is still above zero (it fades to 0 at fade_steps).
     if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > start and start < cfg.regulariser.fade_steps:
         raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
-    if cfg.regulariser.kind == "kl" and init is None:
-        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init)")
+    if cfg.regulariser.kind == "kl" and init is None and not cfg.residual.enabled:
+        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init) or a residual base")
     if cfg.init_std is not None and init is None:
         raise ConfigError("init_std sets a pretrained policy's std and needs --init (from scratch: ppo.log_std_init)")
     init_path = policy_file(init) if init is not None else None
@@ -276,7 +276,7 @@ def finetune(
         if demos is not None:
             model._demo_obs = th.as_tensor(demos[0], dtype=th.float32)
             model._demo_acts = th.as_tensor(demos[1], dtype=th.float32)
-        if model.regulariser == "kl" and init_path is not None:
+        if model.regulariser == "kl":  # the reference again: the --init policy, or the seed's fresh policy
             ref = build_model(cfg, venv, run_dir, init_path, None)
             model._reference_policy = ref.policy
             for p_ in model._reference_policy.parameters():

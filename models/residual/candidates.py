@@ -1,6 +1,6 @@
 """Stage 1 of ``rule.md``: every checkpoint of a run (and its final model) on A–C and val50, and the heuristic.
 
-    python models/residual/select.py VEHICLE RUN_DIR OUT_DIR
+    python models/residual/candidates.py VEHICLE RUN_DIR OUT_DIR
 
 Writes ``OUT_DIR/<name>_{ABC,val50}.{txt,json}`` and appends to ``OUT_DIR/scores.txt`` one line per candidate
 (A–C times, val50 success, the rule's score: val50's mean time with DNF = 150 s, crashes), then the winner.
