@@ -32,6 +32,8 @@ def test_the_readme_models_are_shipped() -> None:
     names = {p.name for p in MODELS}
     assert {
         "car_distil_ppo.zip",
+        "car_residual.zip",
+        "drone_residual.zip",
         "car_ensemble.zip",
         "car_hold3.zip",
         "car_hold3_seed0.zip",
@@ -54,3 +56,21 @@ def test_the_shipped_car_ensemble_drives_map_d_as_its_evaluation_recorded() -> N
     config = EvaluationConfig(vehicle="car", agents=(str(root / "car_ensemble.zip"),), maps=("D",))
     (got,) = evaluate(config).records
     assert got.success and (got.time_s, got.collisions) == (want["time_s"], want["collisions"])
+
+
+def test_the_shipped_car_residual_drives_map_b_as_its_evaluation_recorded() -> None:
+    """The residual car (the heuristic driver plus the model's correction) reproduces its committed episode on B,
+    the built-in map where it beats the heuristic, and the same episode without the correction is the
+    heuristic's slower one."""
+    import json
+
+    from demo_rl.evaluate import EvaluationConfig, evaluate
+
+    root = Path(__file__).resolve().parents[1] / "models"
+    recorded = json.loads((root / "car_residual" / "eval" / "maps.json").read_text())["episodes"]
+    want = {r["agent"]: r for r in recorded if r["map"] == "B"}
+    config = EvaluationConfig(vehicle="car", agents=(str(root / "car_residual.zip"), "heuristic"), maps=("B",))
+    got = {r.agent: r for r in evaluate(config).records}
+    for agent in ("car_residual", "heuristic"):
+        assert got[agent].success and got[agent].time_s == want[agent]["time_s"], agent
+    assert got["car_residual"].time_s < got["heuristic"].time_s
