@@ -48,7 +48,7 @@ class ResidualConfig:
     """The policy's clipped action times this is the correction (0 < scale ≤ 2). Exploration adds noise of
     ``scale × std`` to the driver's actions: under Gaussian noise of std 0.1 the heuristic car still finished every
     built-in map, 2.7–6.6 % slower, with one crash on B; at 0.2 it crashed 3 times on B and took 40 % longer there.
-    The drone lost 0.5–1.6 % at 0.1 and up to 11 % at 0.4, without a crash (``benchmarks/heuristic_noise_*.txt``)."""
+    The drone lost 0.5–1.2 % at 0.1 and up to 11 % at 0.4, without a crash (``benchmarks/heuristic_noise_*.txt``)."""
 
     def __post_init__(self) -> None:
         if self.base not in ("none", "heuristic"):
