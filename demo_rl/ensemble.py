@@ -31,6 +31,7 @@ import numpy as np
 
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.policy import OBSERVATION_ATTR, load_ppo, policy_file
+from demo_rl.residual import RESIDUAL_ATTR, describe_residual, residual_of
 
 Rule = Literal["vote", "mean"]
 RULES: tuple[Rule, ...] = ("vote", "mean")
@@ -71,8 +72,6 @@ class PolicyEnsemble:
         self.observation_space = first.observation_space
         self.action_space = first.action_space
         setattr(self, OBSERVATION_ATTR, dict(getattr(first, OBSERVATION_ATTR, None) or {}))
-        from demo_rl.residual import RESIDUAL_ATTR
-
         if getattr(first, RESIDUAL_ATTR, None):  # residual members (all alike): the ensemble corrects the same base
             setattr(self, RESIDUAL_ATTR, dict(getattr(first, RESIDUAL_ATTR)))
 
@@ -225,8 +224,9 @@ def _check_same(a: Any, b: Any, name_a: str, name_b: str) -> None:
         raise ModelError(
             f"{name_b}: its standstill clock ({describe_clock(cb)}) differs from {name_a}'s ({describe_clock(ca)})"
         )
-    from demo_rl.residual import residual_of
-
     ra, rb = residual_of(a), residual_of(b)
     if ra != rb:
-        raise ModelError(f"{name_b}: its residual setting ({rb}) differs from {name_a}'s ({ra})")
+        raise ModelError(
+            f"{name_b}: its residual setting ({describe_residual(rb)}) differs from {name_a}'s "
+            f"({describe_residual(ra)})"
+        )

@@ -83,6 +83,11 @@ def residual_of(model: Any) -> ResidualConfig | None:
         raise ModelError(f"the model's residual setting {tag!r} cannot be read ({exc})") from None
 
 
+def describe_residual(cfg: ResidualConfig | None) -> str:
+    """``a residual of the heuristic driver at scale 0.5`` or ``an ordinary policy``: for error messages."""
+    return "an ordinary policy" if cfg is None else f"a residual of the {cfg.base} driver at scale {cfg.scale:g}"
+
+
 def residual_observation_space(obs_space: gym.spaces.Box, action_space: gym.spaces.Box) -> gym.spaces.Box:
     """The env's observation space followed by the base action's bounds."""
     low = np.concatenate([obs_space.low, action_space.low]).astype(np.float32)
@@ -136,7 +141,7 @@ class ResidualWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         return self._observe(obs), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        base = self._base.copy()
+        base = self._base  # _observe rebinds it to the next step's action, never writes into it
         obs, r, te, tr, info = self.env.step(combine(base, action, self.cfg.scale))
         info["base_action"] = base
         return self._observe(obs), float(r), te, tr, info
@@ -155,14 +160,11 @@ class ResidualAgent:
         self.cfg = cfg
         self._policy = ModelAgent(model)
         self._driver: Agent | None = None
-        self._vehicle: str | None = None
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Start the driver on the new episode (a new driver when the vehicle changed)."""
-        vehicle = str(env.unwrapped.vehicle)  # type: ignore[attr-defined]
-        if self._driver is None or self._vehicle != vehicle:
+        """Start the driver on the new episode (built at the first one, for that env's vehicle)."""
+        if self._driver is None:
             self._driver = _driver_for(env, self.cfg.base)
-            self._vehicle = vehicle
         self._driver.reset(env)
         self._policy.reset(env)
 
@@ -186,6 +188,7 @@ __all__ = [
     "ResidualConfig",
     "ResidualWrapper",
     "combine",
+    "describe_residual",
     "model_agent",
     "residual_observation_space",
     "residual_of",

@@ -157,7 +157,9 @@ def test_resumed_residual_run_continues(tmp_path: Path) -> None:
     assert model.num_timesteps == 256 and residual_of(model) == ON
 
 
-def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(tmp_path: Path) -> None:
+def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from stable_baselines3 import PPO
 
     from demo_rl.finetune.config import RegulariserConfig as Reg
@@ -187,11 +189,8 @@ def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(tmp
         seen.append({k: v.clone() for k, v in self._reference_policy.state_dict().items()})
         return orig(self, *a, **kw)
 
-    DemoPPO.learn = spy  # type: ignore[method-assign]
-    try:
-        finetune(dataclasses.replace(cfg, steps=256), _cur(), out, resume=True, progress_bar=False, echo=print)
-    finally:
-        DemoPPO.learn = orig  # type: ignore[method-assign]
+    monkeypatch.setattr(DemoPPO, "learn", spy)
+    finetune(dataclasses.replace(cfg, steps=256), _cur(), out, resume=True, progress_bar=False, echo=print)
     assert seen and all(th.equal(v, ref[k]) for k, v in seen[0].items())  # resumed with the same reference
     with pytest.raises(ConfigError, match="needs a pretrained policy"):
         finetune(FinetuneConfig(steps=128, ppo=TINY, regulariser=kl), _cur(), tmp_path / "y", progress_bar=False)

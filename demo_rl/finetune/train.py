@@ -36,7 +36,7 @@ from demo_rl.policy import (
     standstill_clock,
     tag_observation,
 )
-from demo_rl.residual import residual_of, tag_residual
+from demo_rl.residual import describe_residual, residual_of, tag_residual
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
 
 
@@ -95,12 +95,9 @@ def load_pretrained_policy(model: Any, path: Path) -> None:
     src = load_ppo(path, str(path), what="pretrained policy")
     theirs, mine = residual_of(src), residual_of(model)
     if theirs != mine:
-
-        def said(r: Any) -> str:
-            return "an ordinary policy" if r is None else f"a residual of the {r.base} driver at scale {r.scale:g}"
-
         raise ModelError(
-            f"{path}: the policy is {said(theirs)}, the fine-tuning config trains {said(mine)} (set residual to match)"
+            f"{path}: the policy is {describe_residual(theirs)}, the fine-tuning config trains "
+            f"{describe_residual(mine)} (set residual to match)"
         )
     if src.observation_space.shape != model.observation_space.shape:
         raise ModelError(
