@@ -13,7 +13,7 @@ MODELS = sorted((Path(__file__).resolve().parents[1] / "models").glob("*.zip"))
 @pytest.mark.parametrize("path", MODELS, ids=[p.stem for p in MODELS])
 def test_shipped_model_drives_its_vehicle(path: Path) -> None:
     from demo_rl.evaluate import load_agent
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.envs.registration import env_class
 
     vehicle = path.stem.split("_")[0]
     assert vehicle in ("car", "drone"), f"{path.name}: a shipped model's name starts with its vehicle"

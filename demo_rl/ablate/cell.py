@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from demo_rl.ablate.spec import Arm, Pipeline, resolve_configs
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.runinfo import write_json
 
 
@@ -49,15 +50,15 @@ def evaluate_model(
     random_maps: int,
     difficulty: float,
     seed: int,
-    obs_options: Mapping[str, Any] | None = None,
+    observation: ObservationConfig | None = None,
     time_limit_s: float = 150.0,
 ) -> dict[str, Any]:
-    """Deterministic episodes on named maps and on held-out random maps (envs built with ``obs_options``, the
-    keyword arguments that shape the observation)."""
+    """Deterministic episodes of a loaded ``model`` on named maps and on held-out random maps (envs built with
+    ``observation``)."""
+    from demo_rl.envs.registration import env_class
     from demo_rl.envs.rollout import run_episode
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.evaluate.agents import model_agent
     from demo_rl.planning.lower_bound import lower_bound_s
-    from demo_rl.residual import model_agent
 
     cls = env_class(vehicle)
 
@@ -77,9 +78,9 @@ def evaluate_model(
             "score": lb / t,
         }
 
-    kw = dict(obs_options or {})
-    named = [run(cls(map=m, time_limit_s=time_limit_s, **kw), seed) for m in maps]
-    env = cls(map=None, difficulty=difficulty, time_limit_s=time_limit_s, **kw)
+    obs = observation or ObservationConfig()
+    named = [run(cls(map=m, time_limit_s=time_limit_s, observation=obs), seed) for m in maps]
+    env = cls(map=None, difficulty=difficulty, time_limit_s=time_limit_s, observation=obs)
     rand = [run(env, seed + k) for k in range(random_maps)]
     return {
         "maps": named,
@@ -91,7 +92,6 @@ def evaluate_model(
 def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run (or finish) one cell and return its summary (also written to ``cell.json``)."""
     import torch as th
-    from stable_baselines3 import PPO
 
     from demo_rl.config import project_file
     from demo_rl.finetune.curriculum import Curriculum
@@ -144,7 +144,9 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
 
             shutil.rmtree(ft_dir)
         finetune(ft_cfg, cur, ft_dir, init=init, resume=resume, progress_bar=False, echo=echo)
-    model = PPO.load(ft_dir / "model.zip", device="cpu")
+    from demo_rl.policies.loader import load_policy
+
+    model = load_policy(ft_dir / "model.zip")
     result = evaluate_model(
         model,
         pipe.vehicle,
@@ -152,7 +154,7 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
         ev.random_maps,
         ev.difficulty,
         ev.seed,
-        obs_options=ft_cfg.obs_options(),
+        observation=ft_cfg.observation,
         time_limit_s=ev.time_limit_s,
     )
     write_json(cell.dir / "eval.json", result)

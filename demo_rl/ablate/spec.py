@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from demo_rl.config import from_dict, load_yaml
+from demo_rl.config import from_dict, load_yaml, to_dict
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.pretrain.config import PretrainConfig
@@ -186,7 +186,7 @@ def resolve_configs(pipe: Pipeline, arm: Arm, seed: int) -> tuple[PretrainConfig
         pr_raw = _merge(_merge({"vehicle": pipe.vehicle}, pipe.pretrain), arm.pretrain)
         pr_raw["seed"] = seed
         pr_raw.setdefault("ppo", ft_raw.get("ppo", {}))
-        pr_raw.setdefault("lidar", ft.lidar)
+        pr_raw.setdefault("observation", to_dict(ft.observation))
         pre = from_dict(PretrainConfig, pr_raw, where=f"arm {arm.name}: pretrain")
         if not pipe.demos and pre.method != "dagger":
             raise ConfigError(f"arm {arm.name} pretrains by {pre.method} but the pipeline lists no demos")

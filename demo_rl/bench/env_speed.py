@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 
 from demo_rl.bench.reference_env import ReferenceCarEnv, ReferenceDroneEnv
-from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv, MazeEnv
+from demo_rl.envs.base import MazeEnv
+from demo_rl.envs.car import CarMazeEnv
+from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
 

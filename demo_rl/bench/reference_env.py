@@ -1,6 +1,6 @@
 """The straightforward implementation of the maze envs, kept as the benchmark's reference and as a test oracle.
 
-Same task and physics as :mod:`demo_rl.envs.maze_env`, written the obvious way: the car's tyre and drive
+Same task and physics as :mod:`demo_rl.envs.base`, written the obvious way: the car's tyre and drive
 impulses through pymunk's ``apply_impulse_at_world_point``, the lidar as one ``segment_query_first`` per ray,
 observation and checkpoint logic in numpy. The fast env must produce the same trajectories (to rounding).
 """
@@ -13,16 +13,10 @@ from typing import Any
 import numpy as np
 import pymunk
 
+from demo_rl.envs.car import CarMazeEnv
+from demo_rl.envs.config import CHECKPOINT_CLIP, CHECKPOINT_SCALE, LIDAR_RANGE, VELOCITY_CLIP, VELOCITY_SCALE
+from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.envs.lidar import reference_lidar
-from demo_rl.envs.maze_env import (
-    CHECKPOINT_CLIP,
-    CHECKPOINT_SCALE,
-    LIDAR_RANGE,
-    VELOCITY_CLIP,
-    VELOCITY_SCALE,
-    CarMazeEnv,
-    DroneMazeEnv,
-)
 from demo_rl.envs.physics import GRAVITY, VEHICLE_CATEGORY, CarDynamics
 
 

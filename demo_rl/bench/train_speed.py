@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from demo_rl.finetune.config import FinetuneConfig
-from demo_rl.policy import PPOConfig
+from demo_rl.policies.ppo import PPOConfig
 
 EVAL_SEED_OFFSET = 10_000_000
 """Evaluation maps come from seeds this far above the training seeds (disjoint)."""
@@ -28,9 +28,10 @@ def _make(config: str, vehicle: str, difficulty: float, seed: int) -> Any:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    from demo_rl.envs.registration import env_class
     from demo_rl.finetune.ppo import DemoPPO
-    from demo_rl.finetune.vec import LeanDummyVecEnv, env_class
-    from demo_rl.policy import make_ppo
+    from demo_rl.finetune.vec import LeanDummyVecEnv
+    from demo_rl.policies.ppo import make_ppo
 
     cls = env_class(vehicle)
     # the paper's task for SB3's defaults; the fine-tuning envs' shaping and stall limit for the others
@@ -61,8 +62,9 @@ def _learn(model: Any, steps: int, threads: int) -> float:
 
 def evaluate_success(model: Any, vehicle: str, difficulty: float, episodes: int, seed: int) -> float:
     """Deterministic success rate on ``episodes`` held-out random maps."""
-    from demo_rl.envs.rollout import ModelAgent, run_episode
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.envs.registration import env_class
+    from demo_rl.envs.rollout import run_episode
+    from demo_rl.evaluate.agents import ModelAgent
 
     env = env_class(vehicle)(map=None, difficulty=difficulty)
     agent = ModelAgent(model)

@@ -1,7 +1,7 @@
 """``demo-rl demos``: inspect, check and export demonstration files.
 
 Commands: ``info FILE``, ``validate FILE``, ``export FILE --format minari --out DIR`` and
-``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.data.generate.generate_demos`). Each body parses its
+``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.drivers.demos.generate_demos`). Each body parses its
 options and calls one function of :mod:`demo_rl.data` (imported inside the body, so ``demo-rl --help`` does
 not import h5py). A :class:`~demo_rl.errors.DemoFileError` propagates to :func:`demo_rl.cli.app.main`, which
 prints ``error: <message>`` and exits with code 1.
@@ -171,7 +171,7 @@ def generate_command(
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
 ) -> None:
     """Drive scripted episodes (heuristic driver) and write them as a demo file in the recorder's format."""
-    from demo_rl.data.generate import generate_demos
+    from demo_rl.drivers.demos import generate_demos
     from demo_rl.errors import DemoRLError
 
     summary = generate_demos(

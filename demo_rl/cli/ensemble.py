@@ -11,26 +11,24 @@ import typer
 def ensemble_command(
     members: Annotated[
         list[Path],
-        typer.Argument(
-            metavar="MEMBER...", help="SB3 model zips (PPO) of one observation layout, or their run folders."
-        ),
+        typer.Argument(metavar="MEMBER...", help="Model zips of one vehicle and observation, or their run folders."),
     ],
     out: Annotated[Path, typer.Option("--out", help="The ensemble zip to write.")],
-    rule: Annotated[
-        str, typer.Option(help="vote: the proposal the members find most likely; mean: the proposals' mean.")
-    ] = "vote",
     force: Annotated[bool, typer.Option("--force", help="Overwrite --out if it exists.")] = False,
 ) -> None:
-    """Write an ensemble zip of MEMBER.zip files; evaluate it with ``demo-rl evaluate --agent OUT``."""
-    from demo_rl.ensemble import build_ensemble
+    """Write an ensemble zip of MEMBER.zip files that vote on every action.
+
+    Evaluate it with `demo-rl evaluate --agent OUT`.
+    """
     from demo_rl.errors import ConfigError
+    from demo_rl.policies.ensemble import build_ensemble
 
     if out.exists() and not force:
         raise ConfigError(f"{out} exists (pass --force to overwrite it)")
     if out.suffix.lower() != ".zip":
         raise ConfigError(f"{out}: the ensemble file must end in .zip")
-    ensemble = build_ensemble(members, out, rule)
-    typer.echo(f"wrote {out}: {len(ensemble.members)} members, rule {ensemble.rule}")
+    ensemble = build_ensemble(members, out)
+    typer.echo(f"wrote {out}: {len(ensemble.members)} members that vote")
 
 
 def register(app: typer.Typer) -> None:

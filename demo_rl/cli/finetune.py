@@ -79,8 +79,7 @@ def register(app: typer.Typer) -> None:
         if demos:
             from demo_rl.pretrain.dataset import load_demo_arrays
 
-            clock = (cfg.standstill_time, cfg.standstill_hold, cfg.standstill_scale)
-            demo_arrays = load_demo_arrays(demos, vehicle, cfg.previous_action, cfg.lidar, *clock)
+            demo_arrays = load_demo_arrays(demos, vehicle, cfg.observation)
         final = finetune(
             cfg,
             cur,

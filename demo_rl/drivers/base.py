@@ -26,7 +26,7 @@ import numpy as np
 
 from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath, optimise_path
-from demo_rl.envs.maze_env import LIDAR_RANGE
+from demo_rl.envs.config import LIDAR_RANGE
 from demo_rl.envs.rollout import Agent
 from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray

@@ -94,13 +94,6 @@ class CarDriverConfig:
     agree with the checkpoints the policy sees)."""
     progress_time: float = 8.0
     """Manoeuvre when the car has not advanced a metre along the line for this long (s)."""
-    reactive_recovery: bool = False
-    """Get out of tight spots by arcs chosen from the current state alone (True), instead of a searched manoeuvre
-    followed step by step (False). Each step, when the target is behind the car or its nose is blocked, it drives
-    forward on full lock towards the target while that arc is clear, else reverses on the opposite lock while
-    that one is clear, keeping the direction it is already moving in (so it does not dither). No timers, no
-    modes: the action is a function of the state and the route, which a memoryless policy can learn (DAgger's
-    car expert with ``dagger.expert_reactive``). Slower than the searched manoeuvres in the tightest spots."""
 
 
 class HeuristicCarDriver(PathFollower):
@@ -173,9 +166,6 @@ class HeuristicCarDriver(PathFollower):
             action = self._manoeuvre_step(pos, h, vf)
             if action is not None:
                 return action
-        if c.reactive_recovery and vf < -0.3:
-            self.track(pos)
-            return self._reactive_step(pos, h, vf, self.path.s[self.index])
         if self.mode == "reverse":
             action = self._reverse_step(pos, h, vf)
             if action is not None:
@@ -209,7 +199,7 @@ class HeuristicCarDriver(PathFollower):
         # No progress along the line for a while (circling, dithering at an obstacle): manoeuvre.
         if s_here > self._best_s + 1.0:
             self._best_s, self._best_t = s_here, self._t
-        elif self._t - self._best_t > c.progress_time and not c.reactive_recovery:
+        elif self._t - self._best_t > c.progress_time:
             self._best_t = self._t
             return self._recover(pos, h, vf, s_here)
 
@@ -233,7 +223,7 @@ class HeuristicCarDriver(PathFollower):
                     return self._recover(pos, h, vf, s_here)
 
         throttle = self._throttle(vf, v_ref)
-        if throttle > 0.2 and abs(vf) < 0.4 and not c.reactive_recovery:
+        if throttle > 0.2 and abs(vf) < 0.4:
             self.stuck += self.dt
             if self.stuck > c.stuck_time:
                 return self._recover(pos, h, vf, s_here)
@@ -292,11 +282,8 @@ class HeuristicCarDriver(PathFollower):
 
     # -------------------------------------------------------------------------------------- recovery
     def _recover(self, pos: FloatArray, h: float, vf: float, s_here: float) -> np.ndarray:
-        """Start a searched manoeuvre back onto the line, or the fallback back-up if none is found (with
-        :attr:`CarDriverConfig.reactive_recovery`, one step of the reactive turn instead)."""
+        """Start a searched manoeuvre back onto the line, or the fallback back-up if none is found."""
         assert self.path is not None
-        if self.config.reactive_recovery:
-            return self._reactive_step(pos, h, vf, s_here)
         self.stuck = 0.0
         self.mode_time = 0.0
         for ahead in self.config.manoeuvre_goals:
@@ -311,36 +298,6 @@ class HeuristicCarDriver(PathFollower):
         self._rev_target = self.path.point_at(s_here + max(6.0, self.config.lookahead_min))
         action = self._reverse_step(pos, h, vf)
         return action if action is not None else np.array([-1.0, 0.0], dtype=np.float32)
-
-    def _reactive_step(self, pos: FloatArray, h: float, vf: float, s_here: float) -> np.ndarray:
-        """One step of turning towards the line, decided from the current state alone.
-
-        Forward on full lock towards the target while that arc is clear, else backwards on the opposite lock
-        (which swings the nose towards the target) while that one is clear; a car already moving keeps its
-        direction until its way is blocked, and brakes before it changes direction.
-        """
-        assert self.path is not None
-        c = self.config
-        target = self.path.point_at(s_here + max(6.0, c.lookahead_min))
-        alpha = self._bearing(pos, h, target)
-        side = math.copysign(1.0, alpha)
-        fwd_steer, rev_steer = -side, side
-        reach = 1.0 + 0.5 * abs(vf)
-        fwd = self._sweep(pos, h, fwd_steer, reach)
-        rev = self._sweep(pos, h, rev_steer, -reach)
-        fwd_ok, rev_ok = fwd >= c.margin, rev >= c.margin
-        if vf < -0.3:  # backing up: until the rear is blocked or driving on towards the target is clear
-            clear_on = abs(alpha) < math.radians(100) and self._sweep(pos, h, self._pursuit(pos, h, target), 3.0)
-            forward = not rev_ok or (clear_on >= c.margin)
-        elif vf > 0.3:
-            forward = fwd_ok
-        else:
-            forward = fwd_ok or (not rev_ok and fwd >= rev)
-        if forward:
-            throttle = self._throttle(vf, c.manoeuvre_speed) if vf > -0.3 else 1.0
-            return np.array([throttle, fwd_steer], dtype=np.float32)
-        throttle = -1.0 if vf > 0.3 else (-0.6 if vf > -c.manoeuvre_speed else 0.0)
-        return np.array([throttle, rev_steer], dtype=np.float32)
 
     def _plan_manoeuvre(self, pos: FloatArray, h: float, s_goal: float) -> bool:
         assert self.path is not None and self.field is not None

@@ -1,6 +1,9 @@
 """Gymnasium environments: physics (pymunk), vehicles, lidar and the maze task.
 
-The heavy modules are imported lazily; ``import demo_rl`` only registers the env ids.
+:mod:`~demo_rl.envs.base` holds the task shared by both vehicles, :mod:`~demo_rl.envs.car` and
+:mod:`~demo_rl.envs.drone` the vehicles' envs, :mod:`~demo_rl.envs.registration` the env ids and
+:func:`~demo_rl.envs.registration.env_class`. The heavy modules are imported lazily; ``import demo_rl`` only
+registers the env ids.
 """
 
 from __future__ import annotations
@@ -9,10 +12,12 @@ from typing import Any
 
 __all__ = ["CarMazeEnv", "DroneMazeEnv", "MazeEnv"]
 
+_MODULES = {"CarMazeEnv": "car", "DroneMazeEnv": "drone", "MazeEnv": "base"}
+
 
 def __getattr__(name: str) -> Any:
-    if name in __all__:
-        from demo_rl.envs import maze_env
+    if name in _MODULES:
+        import importlib
 
-        return getattr(maze_env, name)
+        return getattr(importlib.import_module(f"demo_rl.envs.{_MODULES[name]}"), name)
     raise AttributeError(name)

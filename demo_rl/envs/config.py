@@ -30,37 +30,66 @@ so an evaluation map is never a training map."""
 LIDAR_RANGE = 30.0
 """Lidar range (m); rays report distance / range in [0, 1]."""
 STANDSTILL_SPEED = 0.5
-"""A vehicle whose observed speed is below this (m/s) is standing still (``MazeEnvConfig.standstill_time``)."""
+"""A vehicle whose observed speed is below this (m/s) is standing still (``ObservationConfig.standstill_time``)."""
 STANDSTILL_SCALE = 4.0
 """The standstill time is divided by this (s) and clipped to 1."""
 
 
-OBSERVATION_OPTIONS = ("lidar", "previous_action", "standstill_time", "standstill_hold", "standstill_scale")
-"""The :class:`MazeEnvConfig` fields that shape the observation; the pretrain and finetune configs have them too
-(their ``obs_options()``), and a model's zip records them (``demo_rl.policy.tag_observation``)."""
+CRASH_PENALTY = {"car": 3.0, "drone": 0.1}
+"""Reward lost per crash, by vehicle (the paper's: -3 for the car, -0.1 for the drone)."""
 
 
-def check_standstill(on: bool, hold: float, scale: float) -> None:
-    """Raise :class:`ConfigError` for a standstill clock's settings that are not usable (the env's and the
-    pretrain and finetune configs' fields ``standstill_time``, ``standstill_hold``, ``standstill_scale``)."""
-    if not (math.isfinite(hold) and hold >= 0):
-        raise ConfigError(f"standstill_hold must be a number of seconds ≥ 0, got {hold}")
-    if not (math.isfinite(scale) and scale > 0):
-        raise ConfigError(f"standstill_scale must be a positive number of seconds, got {scale}")
-    if not on and (hold != 0.0 or scale != STANDSTILL_SCALE):
-        raise ConfigError("standstill_hold and standstill_scale need standstill_time: true")
+@dataclass(frozen=True)
+class ObservationConfig:
+    """What the observation holds beyond the paper's checkpoints, velocity, lidar (and the drone's acceleration).
+
+    One definition for the env (``MazeEnvConfig.observation``), pretraining and fine-tuning (their
+    ``observation`` blocks) and the model card stored in every model zip (:mod:`demo_rl.policies.card`), so a
+    policy always drives with the observation it learnt from.
+    """
+
+    lidar: bool = True
+    """Include the lidar rays in the observation (turn off for ablations; the slots are then zero)."""
+    standstill_time: bool = False
+    """Append how long the vehicle has been standing still (observed speed below :data:`STANDSTILL_SPEED`, for
+    consecutive steps; 0 after ``reset`` and whenever it moves), / ``standstill_scale`` s, clipped to 1. A
+    feed-forward policy that stops against a wall otherwise sees the same observation every step and repeats
+    the same action for ever; with the clock its input keeps changing, and "stuck for two seconds" is a state
+    that imitation can label."""
+    standstill_hold: float = 0.0
+    """With ``standstill_time``: moving for less than this long (s) does not restart the clock, so that a car
+    bouncing off the wall it is stuck against (above :data:`STANDSTILL_SPEED` for a step or two) keeps counting.
+    0: every moving step restarts it."""
+    standstill_scale: float = STANDSTILL_SCALE
+    """With ``standstill_time``: the clock's seconds are divided by this (and clipped to 1)."""
+
+    def __post_init__(self) -> None:
+        hold, scale = self.standstill_hold, self.standstill_scale
+        if not (math.isfinite(hold) and hold >= 0):
+            raise ConfigError(f"observation.standstill_hold must be a number of seconds ≥ 0, got {hold}")
+        if not (math.isfinite(scale) and scale > 0):
+            raise ConfigError(f"observation.standstill_scale must be a positive number of seconds, got {scale}")
+        if not self.standstill_time and (hold != 0.0 or scale != STANDSTILL_SCALE):
+            raise ConfigError("observation.standstill_hold and standstill_scale need standstill_time: true")
+
+    def describe(self) -> str:
+        """``lidar, standstill clock (hold 0.5 s, scale 8 s)``: for error messages."""
+        parts = ["lidar" if self.lidar else "no lidar"]
+        if self.standstill_time:
+            parts.append(f"standstill clock (hold {self.standstill_hold:g} s, scale {self.standstill_scale:g} s)")
+        return ", ".join(parts)
 
 
 class StandstillClock:
-    """The standstill count of ``MazeEnvConfig.standstill_time``, advanced on the observation's own float32
-    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.envs.rollout.ModelAgent`,
+    """The standstill count of ``ObservationConfig.standstill_time``, advanced on the observation's own float32
+    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.evaluate.agents.ModelAgent`,
     the demo loaders of :mod:`demo_rl.pretrain.dataset`) all advance one of these, so they agree exactly.
 
     Args:
         dt: seconds per control step.
-        hold: moving for less than this long (s) does not restart the count (``MazeEnvConfig.standstill_hold``);
+        hold: moving for less than this long (s) does not restart the count (``ObservationConfig.standstill_hold``);
             0: any step at :data:`STANDSTILL_SPEED` or faster restarts it.
-        scale: the value is the count's seconds / this, clipped to 1 (``MazeEnvConfig.standstill_scale``).
+        scale: the value is the count's seconds / this, clipped to 1 (``ObservationConfig.standstill_scale``).
     """
 
     def __init__(self, dt: float, hold: float = 0.0, scale: float = STANDSTILL_SCALE) -> None:
@@ -105,8 +134,6 @@ class MazeEnvConfig:
     """A checkpoint is passed when the vehicle's centre comes this close (m)."""
     time_penalty: float = 0.1
     """Reward lost per simulated second."""
-    collision_penalty: float | None = None
-    """Reward lost per crash; default 3 for the car, 0.1 for the drone (as in the paper)."""
     progress_reward: float = 0.0
     """Reward per metre by which the remaining planned path (vehicle → next checkpoint → … → goal) got shorter
     in a step; negative when it grew. Potential-based shaping (Ng et al., 1999): over an episode it sums to
@@ -122,24 +149,8 @@ class MazeEnvConfig:
     """Truncation time (simulated seconds)."""
     unexpected_obstacles: int = 0
     """Obstacles added after planning (seen by the lidar and the physics, not by the planner)."""
-    lidar: bool = True
-    """Include the lidar rays in the observation (turn off for ablations; the slots are then zero)."""
-    previous_action: bool = False
-    """Append the action applied in the previous step (clipped to [-1, 1]; zeros after ``reset``) to the
-    observation. Gives a feed-forward policy one step of memory: a car standing still in the middle of a
-    reverse-and-turn manoeuvre and one about to drive off look the same without it."""
-    standstill_time: bool = False
-    """Append how long the vehicle has been standing still (observed speed below :data:`STANDSTILL_SPEED`, for
-    consecutive steps; 0 after ``reset`` and whenever it moves), / :data:`STANDSTILL_SCALE` s, clipped to 1. A
-    feed-forward policy that stops against a wall otherwise sees the same observation every step and repeats
-    the same action for ever; with the clock its input keeps changing, and "stuck for two seconds" is a state
-    that imitation can label."""
-    standstill_hold: float = 0.0
-    """With ``standstill_time``: moving for less than this long (s) does not restart the clock, so that a car
-    bouncing off the wall it is stuck against (above :data:`STANDSTILL_SPEED` for a step or two) keeps counting.
-    0: every moving step restarts it."""
-    standstill_scale: float = STANDSTILL_SCALE
-    """With ``standstill_time``: the clock's seconds are divided by this (and clipped to 1)."""
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    """What the observation holds (:class:`ObservationConfig`)."""
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     """Random map settings."""
 
@@ -154,8 +165,5 @@ class MazeEnvConfig:
         for name in ("checkpoint_spacing", "checkpoint_radius", "time_limit_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.collision_penalty is not None and not self.collision_penalty >= 0:
-            raise ConfigError(f"collision_penalty must be ≥ 0, got {self.collision_penalty}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
-        check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)

@@ -9,7 +9,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 if TYPE_CHECKING:
-    from demo_rl.envs.maze_env import MazeEnv
+    from demo_rl.envs.base import MazeEnv
 
 FRAME_LONG_SIDE = 640
 """Pixels along the longer side of the arena."""

@@ -2,7 +2,7 @@
 
 Every stage that drives an env to the end of an episode — evaluation, the learning-curve callback of
 fine-tuning, pretraining's validation maps, ablation cells, benchmarks — goes through :func:`run_episode`
-with an :class:`Agent`: a scripted driver or :class:`ModelAgent` (an SB3 model acting deterministically).
+with an :class:`Agent`: a scripted driver or a trained model (:class:`demo_rl.evaluate.agents.ModelAgent`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.envs.config import STANDSTILL_SCALE, StandstillClock
 from demo_rl.geometry import FloatArray
 
 
@@ -24,67 +23,6 @@ class Agent(Protocol):
     def reset(self, env: gym.Env[Any, Any]) -> None: ...
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray: ...
-
-
-class ModelAgent:
-    """An SB3 model acting deterministically.
-
-    Args:
-        model: a loaded SB3 algorithm (anything with ``predict(obs, deterministic=True)``).
-        previous_action: append the agent's own previous action (clipped to [-1, 1], zeros after ``reset``) to
-            each observation, for a model trained with ``previous_action=True`` driving an env without it: what
-            the env would have appended, so the model sees the same observations.
-        standstill_time: append the standstill time (``MazeEnvConfig.standstill_time``), counted from the
-            observations' velocities as the env counts it, for a model trained with ``standstill_time=True``
-            driving an env without it (after the previous action when both are on, as in the env).
-        standstill_hold: the clock's ``MazeEnvConfig.standstill_hold`` (s).
-        standstill_scale: the clock's ``MazeEnvConfig.standstill_scale`` (s).
-    """
-
-    def __init__(
-        self,
-        model: Any,
-        previous_action: bool = False,
-        standstill_time: bool = False,
-        standstill_hold: float = 0.0,
-        standstill_scale: float = STANDSTILL_SCALE,
-    ) -> None:
-        self.model = model
-        self.previous_action = previous_action
-        self.standstill_time = standstill_time
-        self.standstill_hold, self.standstill_scale = standstill_hold, standstill_scale
-        self._prev = np.zeros(model.action_space.shape, dtype=np.float32)
-        self._clock: StandstillClock | None = None
-        self._started = False
-        self._velocity = slice(0, 0)
-
-    def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Forget the previous action and the standstill count (the policies are otherwise feed-forward)."""
-        self._prev[:] = 0.0
-        self._started = False
-        if self.standstill_time:
-            u: Any = env.unwrapped
-            field = next(f for f in u.observation_layout if f.name == "velocity")
-            self._velocity = slice(field.start, field.stop)
-            self._clock = StandstillClock(float(u.control_dt), self.standstill_hold, self.standstill_scale)
-
-    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
-        """The model's deterministic action for ``obs``."""
-        if self.previous_action or self.standstill_time:
-            obs = np.asarray(obs, dtype=np.float32)
-            parts = [obs]
-            if self.previous_action:
-                parts.append(self._prev)
-            if self._clock is not None:
-                if self._started:  # the first observation after a reset starts the count at 0, as the env's
-                    self._clock.advance(obs[self._velocity])
-                parts.append(np.array([self._clock.value], dtype=np.float32))
-            obs = np.concatenate(parts)
-        self._started = True
-        action, _ = self.model.predict(obs, deterministic=True)
-        out = np.asarray(action, dtype=np.float32).reshape(-1)
-        self._prev = np.clip(out, -1.0, 1.0)
-        return out
 
 
 VIDEO_EVERY = 2

@@ -1,4 +1,4 @@
-"""Agents to evaluate: the heuristic drivers by name, or Stable-Baselines3 models from ``.zip`` files.
+"""Agents to evaluate: the heuristic drivers by name, or trained models from their zips.
 
 An agent is anything with ``reset(env)`` (called after every ``env.reset``) and ``act(obs, env) -> action``: the
 drivers of :mod:`demo_rl.drivers` are agents as they are. :func:`load_agent` turns an agent spec from the command
@@ -6,17 +6,11 @@ line into one:
 
 * ``heuristic``: the scripted driver of the vehicle; ``heuristic-quantised``: the same with keyboard-like -1/0/+1
   actions;
-* a path to an SB3 model zip (PPO): deterministic actions from ``model.predict``. The model's observation and
-  action spaces must be the env's, else a :class:`~demo_rl.errors.ModelError` says why (a car model has 22
-  observations, a drone model 35; other shapes or bounds mean another observation layout). A model trained
-  with ``previous_action=True`` (24 and 37) is given its previous action by the agent, on the same envs, and one
-  trained with ``standstill_time=True`` (one more) its standstill time, with the clock settings recorded in its
-  zip (``demo_rl.policy.tag_observation``);
-* a run folder of ``demo-rl pretrain`` or ``finetune``: its ``policy.zip`` or ``model.zip``;
-* a path to an ensemble zip (``demo-rl ensemble``, :mod:`demo_rl.ensemble`): its members vote on every action,
-  and it is checked and given its memory slots as one model;
-* a residual model (``FinetuneConfig.residual``, :mod:`demo_rl.residual`): the heuristic driver and the model's
-  correction drive together; the env must give the observations it was trained on.
+* a model zip (``demo-rl pretrain`` / ``finetune``), an ensemble zip (``demo-rl ensemble``) or a run folder (its
+  ``policy.zip`` or ``model.zip``), read by :func:`demo_rl.policies.loader.load_model` without unpickling. Its
+  model card says what it needs: the vehicle (a car model refuses the drone), the observation (a model trained
+  with the standstill clock gets it counted by :class:`ModelAgent` when the env does not append it) and, for a
+  residual model, the heuristic driver it corrects (:class:`ResidualAgent`).
 
 Stable-Baselines3 (and torch) are imported only when a model is loaded.
 """
@@ -24,7 +18,6 @@ Stable-Baselines3 (and torch) are imported only when a model is loaded.
 from __future__ import annotations
 
 import dataclasses
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -32,16 +25,83 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.drivers import make_driver
-from demo_rl.envs.rollout import Agent, ModelAgent
+from demo_rl.envs.config import ObservationConfig, StandstillClock
+from demo_rl.envs.rollout import Agent
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.policy import describe_clock, load_ppo, policy_file, standstill_clock
-from demo_rl.residual import ResidualAgent, ResidualWrapper, residual_of
+from demo_rl.policies.card import ModelCard, check_card_fits
+from demo_rl.policies.residual import ResidualConfig, ResidualWrapper, combine, driver_for
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
 
-_OBS_DIMS = {22 + k: "car" for k in range(4)} | {35 + k: "drone" for k in range(4)}
-"""Observation sizes → vehicle, with the memory slots (previous action 2, standstill time 1) or without."""
+
+class ModelAgent:
+    """A trained policy acting deterministically.
+
+    Args:
+        model: anything with ``predict(obs, deterministic=True)`` and an ``action_space``: a loaded model
+            (:class:`~demo_rl.policies.loader.LoadedPolicy`), an ensemble, or an SB3 policy being trained.
+        clock: ``(standstill_hold, standstill_scale)`` to append the standstill time to each observation,
+            counted from the observations' velocities as the env counts it: for a model trained with the clock
+            driving an env without it. None: observations go to the model as they are.
+    """
+
+    def __init__(self, model: Any, clock: tuple[float, float] | None = None) -> None:
+        self.model = model
+        self.clock_settings = clock
+        self._clock: StandstillClock | None = None
+        self._started = False
+        self._velocity = slice(0, 0)
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Restart the standstill count (the policies are otherwise feed-forward)."""
+        self._started = False
+        if self.clock_settings is not None:
+            u: Any = env.unwrapped
+            field = next(f for f in u.observation_layout if f.name == "velocity")
+            self._velocity = slice(field.start, field.stop)
+            self._clock = StandstillClock(float(u.control_dt), *self.clock_settings)
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The model's deterministic action for ``obs``."""
+        if self._clock is not None:
+            obs = np.asarray(obs, dtype=np.float32)
+            if self._started:  # the first observation after a reset starts the count at 0, as the env's
+                self._clock.advance(obs[self._velocity])
+            obs = np.concatenate([obs, np.array([self._clock.value], dtype=np.float32)])
+        self._started = True
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=np.float32).reshape(-1)
+
+
+class ResidualAgent:
+    """A residual model driving an env without :class:`~demo_rl.policies.residual.ResidualWrapper`: the driver
+    and the model together.
+
+    Args:
+        model: a model trained on ``ResidualWrapper`` envs (``predict(obs, deterministic=True)``).
+        cfg: its residual setting (its card's ``residual``).
+    """
+
+    def __init__(self, model: Any, cfg: ResidualConfig) -> None:
+        self.model = model
+        self.cfg = cfg
+        self._policy = ModelAgent(model)
+        self._driver: Agent | None = None
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Start the driver on the new episode (built at the first one, for that env's vehicle)."""
+        if self._driver is None:
+            self._driver = driver_for(env, self.cfg.base)
+        self._driver.reset(env)
+        self._policy.reset(env)
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The base action plus the model's deterministic correction."""
+        assert self._driver is not None, "reset(env) first"
+        base = np.asarray(self._driver.act(obs, env), dtype=np.float32).reshape(-1)
+        residual = self._policy.act(np.concatenate([np.asarray(obs, dtype=np.float32), base]), env)
+        return combine(base, residual, self.cfg.scale)
 
 
 def agent_label(spec: str) -> str:
@@ -58,7 +118,7 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
 
     Raises:
         ConfigError: an unknown name that is not a file either.
-        ModelError: a model that cannot be read or does not fit the env (other vehicle or observation layout).
+        ModelError: a model that cannot be read or does not fit the env (other vehicle or observation).
     """
     if spec in HEURISTIC_AGENTS:
         return make_driver("heuristic", vehicle, env, quantise=HEURISTIC_AGENTS[spec])
@@ -66,64 +126,48 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     if path.suffix.lower() != ".zip" and not path.exists():
         known = ", ".join(HEURISTIC_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
-    if path.is_dir():  # a pretrain or finetune run folder stands for its policy.zip or model.zip
-        path = policy_file(path)
-    model = _load_model(path)
-    residual = residual_of(model)
-    if residual is not None:  # the heuristic drives and the model corrects it; no memory slots are added
-        check_spaces(
-            model, ResidualWrapper(env, residual), vehicle, f"{path} (a residual of the {residual.base} driver)"
-        )
-        return ResidualAgent(model, residual)
-    clock = standstill_clock(model)
-    memory: dict[str, Any] = dict(_memory_the_env_lacks(model, env))
-    if memory:
-        if memory.get("standstill_time"):
-            memory.update(clock)
-        return ModelAgent(model, **memory)
-    check_spaces(model, env, vehicle, str(path))
+    from demo_rl.policies.loader import load_model
+
+    model = load_model(path)
+    return agent_for(model, vehicle, env, str(path))
+
+
+def agent_for(model: Any, vehicle: str, env: gym.Env[Any, Any], where: str) -> Agent:
+    """The agent that drives the loaded ``model`` (anything with a ``card``) on ``env``, checked against it.
+
+    Raises:
+        ModelError: the model's card does not fit ``env``.
+    """
+    card: ModelCard = model.card
     u: Any = env.unwrapped
-    env_clock = {name: float(getattr(u.config, name)) for name in clock}
-    if u.config.standstill_time and env_clock != clock:
-        raise ModelError(
-            f"{path}: the model's standstill clock has {describe_clock(clock)}, the env's {describe_clock(env_clock)}"
-        )
+    env_obs: ObservationConfig = u.config.observation
+    check_card_fits(card, where, vehicle=vehicle)
+    clock: tuple[float, float] | None = None
+    if card.observation != env_obs:
+        plain = dataclasses.replace(card.observation, standstill_time=False, standstill_hold=0.0)
+        plain = dataclasses.replace(plain, standstill_scale=ObservationConfig().standstill_scale)
+        if card.observation.standstill_time and not env_obs.standstill_time and plain == env_obs:
+            clock = (card.observation.standstill_hold, card.observation.standstill_scale)
+        else:
+            check_card_fits(card, where, vehicle=vehicle, observation=env_obs)  # raises, naming the difference
+    if card.residual.enabled:
+        if clock is not None:
+            raise ModelError(f"{where}: a residual model needs an env that gives its standstill clock itself")
+        check_spaces(model, ResidualWrapper(env, card.residual), vehicle, f"{where} ({card.describe()})")
+        return ResidualAgent(model, card.residual)
+    if clock is None:
+        check_spaces(model, env, vehicle, where)
+    return ModelAgent(model, clock)
+
+
+def model_agent(model: Any, residual: ResidualConfig | None = None) -> Agent:
+    """The agent that drives ``model`` on an env of its own observation: a :class:`ResidualAgent` for a residual
+    model (its card says so, or ``residual`` for a model in training), else a :class:`ModelAgent`."""
+    card: ModelCard | None = getattr(model, "card", None)
+    cfg = residual if residual is not None else (card.residual if card is not None else None)
+    if cfg is not None and cfg.enabled:
+        return ResidualAgent(model, cfg)
     return ModelAgent(model)
-
-
-MEMORY_OPTIONS = ("previous_action", "standstill_time")
-"""Observation slots that :class:`~demo_rl.envs.rollout.ModelAgent` can append itself (the env's order)."""
-
-
-def _memory_the_env_lacks(model: Any, env: gym.Env[Any, Any]) -> dict[str, bool]:
-    """The memory options (``MazeEnvConfig.previous_action``, ``standstill_time``) that the model was trained
-    with and ``env`` does not append: ``{}`` when none, when the model fits no such layout, or when ``env``
-    already appends one (the agent's slots would then come in another order than the env's)."""
-    u: Any = env.unwrapped
-    if any(getattr(u.config, name) for name in MEMORY_OPTIONS):
-        return {}
-    for subset in [[name] for name in MEMORY_OPTIONS] + [list(MEMORY_OPTIONS)]:
-        wider = type(u)(config=dataclasses.replace(u.config, **dict.fromkeys(subset, True)))
-        try:
-            check_spaces(model, wider, u.vehicle, "")
-        except ModelError:
-            continue
-        finally:
-            wider.close()
-        return dict.fromkeys(subset, True)
-    return {}
-
-
-def _load_model(path: Path) -> Any:
-    if not path.is_file():
-        raise ModelError(f"{path}: no such model file")
-    if not zipfile.is_zipfile(path):
-        raise ModelError(f"{path}: not a Stable-Baselines3 model (not a zip file)")
-    from demo_rl.ensemble import PolicyEnsemble, is_ensemble_file
-
-    if is_ensemble_file(path):
-        return PolicyEnsemble.load(path)
-    return load_ppo(path, str(path))
 
 
 def check_spaces(model: Any, env: gym.Env[Any, Any], vehicle: str, where: str) -> None:
@@ -131,11 +175,9 @@ def check_spaces(model: Any, env: gym.Env[Any, Any], vehicle: str, where: str) -
     ms, es = model.observation_space, env.observation_space
     assert isinstance(es, gym.spaces.Box)
     if getattr(ms, "shape", None) != es.shape:
-        shape = getattr(ms, "shape", None)
-        guess = _OBS_DIMS.get(int(np.prod(shape))) if shape else None
-        hint = f" (a {guess} model)" if guess and guess != vehicle else ""
         raise ModelError(
-            f"{where}: the model expects observations of shape {shape}{hint}, the {vehicle} env gives {es.shape}"
+            f"{where}: the model expects observations of shape {getattr(ms, 'shape', None)}, the {vehicle} env "
+            f"gives {es.shape}"
         )
     if not (isinstance(ms, gym.spaces.Box) and np.allclose(ms.low, es.low) and np.allclose(ms.high, es.high)):
         raise ModelError(

@@ -126,7 +126,7 @@ def map_tasks(config: EvaluationConfig) -> list[MapTask]:
 
 
 def _bound(m: MazeMap, vehicle: str) -> float:
-    from demo_rl.envs.maze_env import CONTROL_DT
+    from demo_rl.envs.config import CONTROL_DT
 
     return max(lower_bound_s(m, vehicle), CONTROL_DT)  # reaching the goal takes at least one step
 

@@ -6,13 +6,13 @@ import csv
 import json
 import time
 from collections import deque
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import CurriculumTracker
 
 PROGRESS_FIELDS = (
@@ -220,26 +220,11 @@ class WallClockCallback(BaseCallback):
 class EvalCallback(BaseCallback):
     """Every ``every`` steps, deterministic episodes on fixed held-out random maps → ``eval.csv``."""
 
-    def __init__(
-        self,
-        run_dir: Path,
-        vehicle: str,
-        every: int,
-        episodes: int,
-        difficulty: float,
-        seed: int,
-        obs_options: Mapping[str, Any] | None = None,
-        time_limit_s: float = 150.0,
-    ) -> None:
+    def __init__(self, run_dir: Path, cfg: FinetuneConfig) -> None:
         super().__init__()
         self.path = run_dir / "eval.csv"
-        self.vehicle = vehicle
-        self.every = every
-        self.episodes = episodes
-        self.difficulty = difficulty
-        self.seed = seed
-        self.obs_options = dict(obs_options or {})
-        self.time_limit_s = time_limit_s
+        self.cfg = cfg
+        self.every = cfg.eval_every
         self.next_at = 0
 
     def _on_training_start(self) -> None:
@@ -257,20 +242,25 @@ class EvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         """Run the evaluation now and append a row."""
+        from demo_rl.envs.registration import env_class
         from demo_rl.envs.rollout import run_episode
-        from demo_rl.finetune.vec import env_class
-        from demo_rl.residual import model_agent
+        from demo_rl.evaluate.agents import model_agent
 
-        env = env_class(self.vehicle)(
-            map=None, difficulty=self.difficulty, time_limit_s=self.time_limit_s, **self.obs_options
+        c = self.cfg
+        env = env_class(c.vehicle)(
+            map=None, difficulty=c.eval_difficulty, time_limit_s=c.eval_time_limit_s, observation=c.observation
         )
-        agent = model_agent(self.model)
+        agent = model_agent(self.model, c.residual)
         wins, times = 0, []
-        for k in range(self.episodes):
-            info = run_episode(agent, env, self.seed + k).info
+        for k in range(c.eval_episodes):
+            info = run_episode(agent, env, c.eval_seed + k).info
             wins += int(info["success"])
-            times.append(float(info["time_s"]) if info["success"] else self.time_limit_s)
-        row = {"steps": self.num_timesteps, "success_rate": wins / self.episodes, "mean_time_s": float(np.mean(times))}
+            times.append(float(info["time_s"]) if info["success"] else c.eval_time_limit_s)
+        row = {
+            "steps": self.num_timesteps,
+            "success_rate": wins / c.eval_episodes,
+            "mean_time_s": float(np.mean(times)),
+        }
         new = not self.path.exists()
         with open(self.path, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(row))

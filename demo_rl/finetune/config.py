@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
-from demo_rl.envs.config import OBSERVATION_OPTIONS, STANDSTILL_SCALE, check_standstill
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError
-from demo_rl.policy import PPOConfig
-from demo_rl.residual import ResidualConfig
+from demo_rl.policies.ppo import PPOConfig
+from demo_rl.policies.residual import ResidualConfig
 
 __all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "ResidualConfig", "WarmupConfig"]
 
@@ -75,7 +75,7 @@ class FinetuneConfig:
     gail_reward: GAILRewardConfig = field(default_factory=GAILRewardConfig)
     """A GAIL reward mixed into the environment's."""
     residual: ResidualConfig = field(default_factory=ResidualConfig)
-    """Train a correction of the heuristic driver instead of a whole policy (:mod:`demo_rl.residual`). Not with
+    """Train a correction of the heuristic driver instead of a whole policy (:mod:`demo_rl.policies.residual`). Not with
     ``gail_reward`` or the ``bc`` regulariser (their networks and demos observe without the base action); an
     ``--init`` policy must be a residual model of the same setting."""
     init_std: float | None = None
@@ -86,18 +86,9 @@ class FinetuneConfig:
     stall limit 30 s): PPO learns from the sampled ones. Needs ``--init``."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (and at the end)."""
-    lidar: bool = True
-    """Lidar in the observation (off for ablations)."""
-    previous_action: bool = False
-    """The previous step's action in the observation (``MazeEnvConfig.previous_action``); must match the
-    ``--init`` policy's."""
-    standstill_time: bool = False
-    """How long the vehicle has been standing still, in the observation (``MazeEnvConfig.standstill_time``); must
-    match the ``--init`` policy's."""
-    standstill_hold: float = 0.0
-    """The clock's ``MazeEnvConfig.standstill_hold`` (s); must match the ``--init`` policy's."""
-    standstill_scale: float = STANDSTILL_SCALE
-    """The clock's ``MazeEnvConfig.standstill_scale`` (s); must match the ``--init`` policy's."""
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    """What the policy observes (:class:`~demo_rl.envs.config.ObservationConfig`): the training and evaluation
+    envs are built with it, and it must be the ``--init`` policy's (its model card says)."""
     progress_reward: float = 0.3
     """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
     on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of
@@ -111,11 +102,6 @@ class FinetuneConfig:
     while backing out is not. Evaluation never stops for stalling."""
     stall_penalty: float = 5.0
     """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
-    collision_penalty: float | None = None
-    """The training envs' ``collision_penalty`` (reward lost per crash); ``None``: the env's default (car 3, drone
-    0.1, as in the paper). A crash halves the drone's acceleration for the rest of the episode, which the paper's
-    0.1 barely prices in: ``drone_dagger.zip`` took 1.27× the lower bound on the held-out maps it crossed without
-    a crash, 2.0× with one crash and 3.3× with two (58, 24 and 15 of 100 maps)."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
     eval_episodes: int = 10
@@ -128,7 +114,6 @@ class FinetuneConfig:
     """First seed of the held-out maps (far from the training seeds, so never a training map)."""
 
     def __post_init__(self) -> None:
-        check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
         if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
             raise ConfigError(f"init_std must be a positive number, got {self.init_std}")
         if self.residual.enabled and self.gail_reward.strength > 0:
@@ -140,18 +125,11 @@ class FinetuneConfig:
                 "residual.base and regulariser.kind = bc cannot be combined (the demos hold whole actions)"
             )
 
-    def obs_options(self) -> dict[str, bool | float]:
-        """The env keyword arguments that shape the observation (training and evaluation envs alike)."""
-        return {name: getattr(self, name) for name in OBSERVATION_OPTIONS}
-
-    def train_env_options(self) -> dict[str, float | bool]:
+    def train_env_options(self) -> dict[str, Any]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""
-        options: dict[str, float | bool] = {
-            **self.obs_options(),
+        return {
+            "observation": self.observation,
             "progress_reward": self.progress_reward,
             "stall_timeout_s": self.stall_timeout_s,
             "stall_penalty": self.stall_penalty,
         }
-        if self.collision_penalty is not None:
-            options["collision_penalty"] = self.collision_penalty
-        return options

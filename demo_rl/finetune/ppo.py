@@ -8,7 +8,7 @@
 * an optional **BC regulariser** — the demonstrations' negative log-likelihood, weighted by a strength that
   fades linearly to zero over a number of env steps (ML-Agents' ``behavioral_cloning``);
 * or a **KL pull** toward the pretrained policy: KL(π_pretrained ‖ π) on the rollout's observations, same fade
-  (sampled for a mixture head, :func:`demo_rl.mixture.kl_estimate`).
+  (sampled for a mixture head, :func:`demo_rl.policies.mixture.kl_estimate`).
 
 Everything else is SB3's PPO unchanged, so checkpoints load with ``PPO.load``.
 """
@@ -182,7 +182,7 @@ class DemoPPO(PPO):
             _, log_prob, _ = self.policy.evaluate_actions(self._demo_obs[idx], self._demo_acts[idx])
             return -log_prob.mean()
         if self.regulariser == "kl":
-            from demo_rl.mixture import kl_estimate
+            from demo_rl.policies.mixture import kl_estimate
 
             return kl_estimate(self._reference_policy, self.policy, obs)
         return th.zeros(())

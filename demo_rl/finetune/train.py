@@ -1,13 +1,19 @@
 """``finetune()``: PPO under a curriculum, from scratch or from a pretrained policy, resumable.
 
+A run is built in three places, each once: :func:`build_envs` (the vectorised training envs: lessons, the
+residual base, GAIL's reward), :func:`build_model` (a fresh PPO, from the ``--init`` policy's card and weights)
+or :func:`resume_model` (the last checkpoint), and :func:`build_callbacks` (curriculum, progress, checkpoints,
+evaluation, GAIL, the wall clock).
+
 Run folder::
 
     RUN_DIR/config.json        resolved FinetuneConfig + curriculum + init, written at start
     RUN_DIR/meta.json          versions, git SHA, command, seeds, init policy hash
     RUN_DIR/progress.csv|jsonl one row per rollout: steps, lesson, success rate, return, time per episode, fps
+    RUN_DIR/eval.csv           the held-out evaluations (``eval_every``)
     RUN_DIR/tb/                TensorBoard logs
-    RUN_DIR/checkpoints/       step_<N>.zip (model + optimiser) and step_<N>.json (curriculum, RNG, counters)
-    RUN_DIR/model.zip          the final model (loads with stable_baselines3.PPO.load)
+    RUN_DIR/checkpoints/       step_<N>.zip (model + optimiser + card) and step_<N>.json (curriculum, RNG, counters)
+    RUN_DIR/model.zip          the final model: a model zip with its card (no optimiser state)
     RUN_DIR/curve.png          the training curve
 """
 
@@ -17,6 +23,7 @@ import json
 import random
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,18 +33,10 @@ from demo_rl.config import to_dict
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
-from demo_rl.policy import (
-    OBSERVATION_ATTR,
-    describe_clock,
-    load_ppo,
-    make_ppo,
-    policy_file,
-    set_action_std,
-    standstill_clock,
-    tag_observation,
-)
-from demo_rl.residual import describe_residual, residual_of, tag_residual
-from demo_rl.runinfo import file_sha256, run_metadata, write_json
+from demo_rl.policies.card import ModelCard, check_card_fits
+from demo_rl.policies.loader import load_policy, policy_file, save_model
+from demo_rl.policies.ppo import make_ppo, set_action_std
+from demo_rl.runinfo import file_sha256, git_sha, run_metadata, write_json
 
 
 def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
@@ -48,6 +47,56 @@ def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
     if not steps:
         return None
     return ck / f"step_{steps[-1]}.zip", ck / f"step_{steps[-1]}.json"
+
+
+@dataclass
+class TrainingEnvs:
+    """The vectorised training envs of a run.
+
+    Attributes:
+        venv: the lesson-wrapped envs in one process.
+        wrappers: ``venv``'s envs (the lesson wrappers), whose RNG states checkpoints keep.
+        train_env: what PPO steps: ``venv``, or its GAIL-reward wrapper.
+        gail: the GAIL-reward wrapper, if the run keeps GAIL's reward.
+    """
+
+    venv: Any
+    wrappers: list[Any]
+    train_env: Any
+    gail: Any = None
+
+
+def build_envs(
+    cfg: FinetuneConfig, tracker: CurriculumTracker, init_path: Path | None, echo: Callable[[str], None]
+) -> TrainingEnvs:
+    """The training envs: ``cfg.ppo.n_envs`` envs of the lesson the tracker gives, with the residual base if any,
+    and GAIL's frozen discriminator reward if ``cfg.gail_reward`` asks for it."""
+    from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
+
+    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, cfg.train_env_options(), cfg.residual)
+    venv = LeanDummyVecEnv(fns)
+    envs = TrainingEnvs(venv=venv, wrappers=list(venv.envs), train_env=venv)
+    if cfg.gail_reward.strength > 0:
+        from demo_rl.finetune.gail_reward import find_reward_net, load_reward_net, wrap_with_gail_reward
+
+        net_path = find_reward_net(cfg.gail_reward, init_path)
+        net = load_reward_net(net_path, venv.observation_space, venv.action_space)
+        envs.gail = wrap_with_gail_reward(venv, net, cfg.gail_reward.strength)
+        envs.train_env = envs.gail
+        echo(f"GAIL reward from {net_path}, strength {cfg.gail_reward.strength}")
+    return envs
+
+
+def model_card(cfg: FinetuneConfig, model: Any, init_path: Path | None) -> ModelCard:
+    """The card of a model this run trains."""
+    recipe = {
+        "stage": "finetune",
+        "config": to_dict(cfg),
+        "init": None if init_path is None else str(init_path),
+        "steps": int(model.num_timesteps),
+        "git_sha": git_sha(),
+    }
+    return ModelCard.for_model(model, cfg.vehicle, cfg.observation, cfg.ppo, cfg.residual, recipe=recipe)
 
 
 def build_model(
@@ -71,10 +120,8 @@ def build_model(
         demo_obs=None if demos is None else demos[0],
         demo_acts=None if demos is None else demos[1],
     )
-    tag_observation(model, cfg.obs_options())
-    tag_residual(model, cfg.residual)
     if init_path is not None:
-        load_pretrained_policy(model, init_path)
+        load_pretrained_policy(model, init_path, cfg)
         if cfg.init_std is not None:
             set_action_std(model.policy, cfg.init_std)
     model.regulariser = reg.kind
@@ -83,42 +130,25 @@ def build_model(
     return model
 
 
-def load_pretrained_policy(model: Any, path: Path) -> None:
-    """Copy the actor-critic weights of the SB3 zip at ``path`` into ``model.policy`` (shapes must match)."""
-    from demo_rl.ensemble import is_ensemble_file
+def load_pretrained_policy(model: Any, path: Path, cfg: FinetuneConfig) -> None:
+    """Copy the weights of the model zip at ``path`` into ``model.policy``, after checking its card against
+    ``cfg`` (vehicle, observation, residual setting, action head) and its weights' shapes against the network."""
+    from demo_rl.policies.ensemble import is_ensemble_file
 
     if is_ensemble_file(path):
         raise ModelError(
             f"{path}: an ensemble of policies cannot be fine-tuned; distil it first (pretrain --method dagger "
             "--expert ENSEMBLE.zip) or pass one of its members as --init"
         )
-    src = load_ppo(path, str(path), what="pretrained policy")
-    theirs, mine = residual_of(src), residual_of(model)
-    if theirs != mine:
-        raise ModelError(
-            f"{path}: the policy is {describe_residual(theirs)}, the fine-tuning config trains "
-            f"{describe_residual(mine)} (set residual to match)"
-        )
-    if src.observation_space.shape != model.observation_space.shape:
-        raise ModelError(
-            f"{path}: the policy observes {src.observation_space.shape}, the env "
-            f"{model.observation_space.shape} (another vehicle or observation layout? lidar, previous_action "
-            f"and standstill_time must be the same as in pretraining)"
-        )
-    from demo_rl.mixture import is_mixture
-
-    theirs_clock, mine_clock = standstill_clock(src), standstill_clock(model)
-    if getattr(model, OBSERVATION_ATTR, {}).get("standstill_time") and theirs_clock != mine_clock:
-        raise ModelError(
-            f"{path}: the policy's standstill clock has {describe_clock(theirs_clock)}, the fine-tuning config's "
-            f"{describe_clock(mine_clock)} (set standstill_hold and standstill_scale as in pretraining)"
-        )
-    heads = {True: "mixture", False: "gaussian"}
-    if is_mixture(src.policy) != is_mixture(model.policy):
-        raise ModelError(
-            f"{path}: the policy has a {heads[is_mixture(src.policy)]} action head, the fine-tuning config a "
-            f"{heads[is_mixture(model.policy)]} one (set ppo.action_head to match pretraining)"
-        )
+    src = load_policy(path, str(path))
+    check_card_fits(
+        src.card,
+        str(path),
+        vehicle=cfg.vehicle,
+        observation=cfg.observation,
+        residual=cfg.residual,
+        action_head=cfg.ppo.action_head,
+    )
     mine, theirs = model.policy.state_dict(), src.policy.state_dict()
     for k, v in mine.items():
         if k not in theirs or tuple(theirs[k].shape) != tuple(v.shape):
@@ -180,6 +210,100 @@ def _restore_rng(state: dict[str, Any], wrappers: list[Any]) -> None:
         w.rng = lr
 
 
+def resume_model(
+    cfg: FinetuneConfig,
+    envs: TrainingEnvs,
+    run_dir: Path,
+    checkpoint: tuple[Path, Path],
+    init_path: Path | None,
+    demos: tuple[np.ndarray, np.ndarray] | None,
+    tracker: CurriculumTracker,
+) -> tuple[Any, float]:
+    """The model of the run's last ``checkpoint`` (a zip of this run's own, with its optimiser), with the
+    curriculum, RNG states, GAIL normalisation and KL reference restored; returns it and the wall time so far."""
+    import torch as th
+
+    from demo_rl.finetune.ppo import DemoPPO
+
+    zip_path, state_path = checkpoint
+    state = json.loads(state_path.read_text())
+    model = DemoPPO.load(zip_path, env=envs.train_env, device="cpu", tensorboard_log=str(run_dir / "tb"))
+    if demos is not None:
+        model._demo_obs = th.as_tensor(demos[0], dtype=th.float32)
+        model._demo_acts = th.as_tensor(demos[1], dtype=th.float32)
+    if model.regulariser == "kl":  # the reference again: the --init policy, or the seed's fresh policy
+        ref = build_model(cfg, envs.venv, run_dir, init_path, None)
+        model._reference_policy = ref.policy
+        for p_ in model._reference_policy.parameters():
+            p_.requires_grad_(False)
+    tracker.state = CurriculumState.from_dict(state["curriculum"])
+    _restore_rng(state["rng"], envs.wrappers)
+    envs.venv._reset_seeds()
+    if envs.gail is not None and "gail_rms" in state:
+        from demo_rl.finetune.gail_reward import restore_rms
+
+        restore_rms(envs.gail, state["gail_rms"])
+    model._last_obs = envs.train_env.reset()
+    model._last_episode_starts = np.ones((envs.venv.num_envs,), dtype=bool)
+    return model, float(state.get("wall_s", 0.0))
+
+
+def build_callbacks(
+    cfg: FinetuneConfig,
+    run_dir: Path,
+    tracker: CurriculumTracker,
+    envs: TrainingEnvs,
+    save_checkpoint: Callable[[], None],
+    *,
+    wall_offset: float,
+    progress_bar: bool,
+    max_minutes: float | None,
+    echo: Callable[[str], None],
+) -> tuple[Any, Any]:
+    """The run's SB3 callbacks, and the wall-clock one (None without ``max_minutes``) to ask if it stopped."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from demo_rl.finetune.callbacks import (
+        CheckpointCallback,
+        CurriculumCallback,
+        EvalCallback,
+        ProgressCallback,
+        WallClockCallback,
+    )
+
+    cur_cb = CurriculumCallback(tracker, echo=echo)
+    cbs: list[Any] = [
+        cur_cb,
+        ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
+        CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
+    ]
+    if cfg.eval_every > 0:
+        cbs.append(EvalCallback(run_dir, cfg))
+    if envs.gail is not None:
+        from demo_rl.finetune.gail_reward import GAILRewardCallback
+
+        cbs.append(GAILRewardCallback(envs.gail, cfg.gail_reward))
+    clock = None
+    if max_minutes is not None:
+        clock = WallClockCallback(60.0 * max_minutes, wall_offset)
+        cbs.append(clock)
+    return CallbackList(cbs), clock
+
+
+def _check_start(
+    cfg: FinetuneConfig, run_dir: Path, resume: bool, init: str | Path | None, start: int, demos: Any
+) -> None:
+    if not resume and (run_dir / "progress.csv").exists():
+        raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
+    # The BC term needs the demos only while its weight is still above zero (it fades to 0 at fade_steps).
+    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > start and start < cfg.regulariser.fade_steps:
+        raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
+    if cfg.regulariser.kind == "kl" and init is None and not cfg.residual.enabled:
+        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init) or a residual base")
+    if cfg.init_std is not None and init is None:
+        raise ConfigError("init_std sets a pretrained policy's std and needs --init (from scratch: ppo.log_std_init)")
+
+
 def finetune(
     cfg: FinetuneConfig,
     curriculum: Curriculum,
@@ -194,101 +318,51 @@ def finetune(
 ) -> Path:
     """Train (or continue training) and return the path of the final model.
 
-    ``max_minutes`` caps the run's total training time (including earlier sessions of a resumed run): training
-    stops at the first env step past it and the run is finalised as if ``steps`` had been reached.
+    Args:
+        cfg: the run's settings (a resumed run keeps those it started with; only ``steps`` applies).
+        curriculum: the lessons.
+        out: the run folder.
+        init: a pretrained policy (model zip or run folder) to start from; None: from scratch.
+        resume: continue the run in ``out`` from its last checkpoint.
+        demos: (observations, actions) for the BC regulariser.
+        progress_bar: show a progress bar.
+        echo: where messages go.
+        max_minutes: cap on the run's total training time (including earlier sessions of a resumed run):
+            training stops at the first env step past it and the run is finalised as if ``steps`` were reached.
     """
     import torch as th
-    from stable_baselines3.common.callbacks import CallbackList
-
-    from demo_rl.finetune.callbacks import (
-        CheckpointCallback,
-        CurriculumCallback,
-        EvalCallback,
-        ProgressCallback,
-        WallClockCallback,
-    )
-    from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
 
     run_dir = Path(out)
     latest = _latest_checkpoint(run_dir) if resume else None
     if resume and latest is None:
         raise ConfigError(f"{run_dir}: nothing to resume (no checkpoints/step_*.zip with its .json)")
-    if not resume and (run_dir / "progress.csv").exists():
-        raise ConfigError(f"{run_dir} already holds a run; use --resume to continue it or choose another --out")
     if latest is not None:
         cfg, curriculum, init = _resumed_config(run_dir, cfg, curriculum, init)
-    start = _checkpoint_step(latest[0]) if latest else 0
-    # The BC term needs the demos only while its weight is still above zero (it fades to 0 at fade_steps).
-    if cfg.regulariser.kind == "bc" and demos is None and cfg.steps > start and start < cfg.regulariser.fade_steps:
-        raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
-    if cfg.regulariser.kind == "kl" and init is None and not cfg.residual.enabled:
-        raise ConfigError("regulariser.kind = kl needs a pretrained policy (--init) or a residual base")
-    if cfg.init_std is not None and init is None:
-        raise ConfigError("init_std sets a pretrained policy's std and needs --init (from scratch: ppo.log_std_init)")
+    _check_start(cfg, run_dir, resume, init, _checkpoint_step(latest[0]) if latest else 0, demos)
     init_path = policy_file(init) if init is not None else None
     th.set_num_threads(cfg.ppo.torch_threads)
 
     tracker = CurriculumTracker(curriculum)
-    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, cfg.train_env_options(), cfg.residual)
-    venv = LeanDummyVecEnv(fns)
-    wrappers = list(venv.envs)
-    train_env: Any = venv
-    gail_wrapper = None
-    if cfg.gail_reward.strength > 0:
-        from demo_rl.finetune.gail_reward import find_reward_net, load_reward_net, wrap_with_gail_reward
-
-        net_path = find_reward_net(cfg.gail_reward, init_path)
-        net = load_reward_net(net_path, venv.observation_space, venv.action_space)
-        gail_wrapper = wrap_with_gail_reward(venv, net, cfg.gail_reward.strength)
-        train_env = gail_wrapper
-        echo(f"GAIL reward from {net_path}, strength {cfg.gail_reward.strength}")
-    # A fresh run's model is built before its folder exists, so that an --init that does not fit leaves none.
-    fresh_model: Any = build_model(cfg, train_env, run_dir, init_path, demos) if latest is None else None
-    run_dir.mkdir(parents=True, exist_ok=True)
-
+    envs = build_envs(cfg, tracker, init_path, echo)
     if latest is None:
+        # A fresh run's model is built before its folder exists, so that an --init that does not fit leaves none.
+        model = build_model(cfg, envs.train_env, run_dir, init_path, demos)
+        run_dir.mkdir(parents=True, exist_ok=True)
         resolved = {
             "finetune": to_dict(cfg),
             "curriculum": curriculum.to_dict(),
             "init": None if init_path is None else str(init_path),
         }
         write_json(run_dir / "config.json", resolved)
-        write_json(
-            run_dir / "meta.json",
-            run_metadata(
-                seed=cfg.seed,
-                env_seeds=[cfg.seed + i for i in range(cfg.ppo.n_envs)],
-                init_sha256=None if init_path is None else file_sha256(init_path),
-            ),
+        meta = run_metadata(
+            seed=cfg.seed,
+            env_seeds=[cfg.seed + i for i in range(cfg.ppo.n_envs)],
+            init_sha256=None if init_path is None else file_sha256(init_path),
         )
-        model = fresh_model
+        write_json(run_dir / "meta.json", meta)
         wall_offset = 0.0
-        reset = True
     else:
-        from demo_rl.finetune.ppo import DemoPPO
-
-        zip_path, state_path = latest
-        state = json.loads(state_path.read_text())
-        model = DemoPPO.load(zip_path, env=train_env, device="cpu", tensorboard_log=str(run_dir / "tb"))
-        if demos is not None:
-            model._demo_obs = th.as_tensor(demos[0], dtype=th.float32)
-            model._demo_acts = th.as_tensor(demos[1], dtype=th.float32)
-        if model.regulariser == "kl":  # the reference again: the --init policy, or the seed's fresh policy
-            ref = build_model(cfg, venv, run_dir, init_path, None)
-            model._reference_policy = ref.policy
-            for p_ in model._reference_policy.parameters():
-                p_.requires_grad_(False)
-        tracker.state = CurriculumState.from_dict(state["curriculum"])
-        _restore_rng(state["rng"], wrappers)
-        venv._reset_seeds()
-        if gail_wrapper is not None and "gail_rms" in state:
-            from demo_rl.finetune.gail_reward import restore_rms
-
-            restore_rms(gail_wrapper, state["gail_rms"])
-        model._last_obs = train_env.reset()
-        model._last_episode_starts = np.ones((venv.num_envs,), dtype=bool)
-        wall_offset = float(state.get("wall_s", 0.0))
-        reset = False
+        model, wall_offset = resume_model(cfg, envs, run_dir, latest, init_path, demos, tracker)
         echo(f"resuming {run_dir} from step {model.num_timesteps} (lesson {tracker.lesson.name})")
 
     t_start = time.perf_counter()
@@ -296,62 +370,43 @@ def finetune(
 
     def save_checkpoint() -> None:
         ck = run_dir / "checkpoints"
-        ck.mkdir(exist_ok=True)
         n = model.num_timesteps
-        model.save(ck / f"step_{n}.zip")
+        save_model(model, ck / f"step_{n}.zip", model_card(cfg, model, init_path), keep_optimizer=True)
         write_json(
             ck / f"step_{n}.json",
             {
                 "steps": n,
                 "curriculum": tracker.state.to_dict(),
-                "rng": _rng_state(wrappers),
+                "rng": _rng_state(envs.wrappers),
                 "wall_s": wall_offset + time.perf_counter() - t_start,
-                **({} if gail_wrapper is None else {"gail_rms": rms_state(gail_wrapper)}),
+                **({} if envs.gail is None else {"gail_rms": rms_state(envs.gail)}),
             },
         )
 
-    cur_cb = CurriculumCallback(tracker, echo=echo)
-    cbs: list[Any] = [
-        cur_cb,
-        ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
-        CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
-    ]
-    if cfg.eval_every > 0:
-        cbs.append(
-            EvalCallback(
-                run_dir,
-                cfg.vehicle,
-                cfg.eval_every,
-                cfg.eval_episodes,
-                cfg.eval_difficulty,
-                cfg.eval_seed,
-                obs_options=cfg.obs_options(),
-                time_limit_s=cfg.eval_time_limit_s,
-            )
-        )
-    if gail_wrapper is not None:
-        from demo_rl.finetune.gail_reward import GAILRewardCallback
-
-        cbs.append(GAILRewardCallback(gail_wrapper, cfg.gail_reward))
-    clock = None
-    if max_minutes is not None:
-        clock = WallClockCallback(60.0 * max_minutes, wall_offset)
-        cbs.append(clock)
-    callbacks = CallbackList(cbs)
+    callbacks, clock = build_callbacks(
+        cfg,
+        run_dir,
+        tracker,
+        envs,
+        save_checkpoint,
+        wall_offset=wall_offset,
+        progress_bar=progress_bar,
+        max_minutes=max_minutes,
+        echo=echo,
+    )
     remaining = cfg.steps - model.num_timesteps
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
             callback=callbacks,
-            reset_num_timesteps=reset,
+            reset_num_timesteps=latest is None,
             tb_log_name="ppo",
             progress_bar=False,
         )
     if clock is not None and clock.stopped:
         echo(f"stopped at the {max_minutes:g}-minute limit after {model.num_timesteps} steps")
     save_checkpoint()
-    final = run_dir / "model.zip"
-    model.save(final)
+    final = save_model(model, run_dir / "model.zip", model_card(cfg, model, init_path))
     write_json(run_dir / "curriculum_history.json", tracker.state.history)
     try:
         from demo_rl.finetune.curve import plot_progress
@@ -359,8 +414,8 @@ def finetune(
         plot_progress(run_dir / "progress.csv", run_dir / "curve.png")
     except Exception as exc:  # a missing plot must not lose a trained model
         echo(f"warning: could not draw the training curve ({exc})")
-    train_env.close()
+    envs.train_env.close()
     return final
 
 
-__all__ = ["finetune"]
+__all__ = ["build_callbacks", "build_envs", "build_model", "finetune", "load_pretrained_policy", "resume_model"]

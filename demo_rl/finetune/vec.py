@@ -10,9 +10,10 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv, MazeEnv
+from demo_rl.envs.base import MazeEnv
+from demo_rl.envs.registration import env_class
 from demo_rl.finetune.curriculum import CurriculumTracker
-from demo_rl.residual import ResidualConfig, ResidualWrapper
+from demo_rl.policies.residual import ResidualConfig, ResidualWrapper
 
 
 class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
@@ -73,11 +74,6 @@ class LeanDummyVecEnv(DummyVecEnv):
         return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
 
 
-def env_class(vehicle: str) -> type[MazeEnv]:
-    """The env class of ``vehicle``."""
-    return CarMazeEnv if vehicle == "car" else DroneMazeEnv
-
-
 def make_env_fns(
     vehicle: str,
     n: int,
@@ -87,7 +83,7 @@ def make_env_fns(
     residual: ResidualConfig | None = None,
 ) -> list[Callable[[], gym.Env]]:
     """Constructors of ``n`` lesson-wrapped envs; env ``i`` draws maps from ``seed * 1000 + i``. With an enabled
-    ``residual`` each env is a :class:`~demo_rl.residual.ResidualWrapper` inside the lesson wrapper."""
+    ``residual`` each env is a :class:`~demo_rl.policies.residual.ResidualWrapper` inside the lesson wrapper."""
     cls = env_class(vehicle)
     kwargs = dict(env_kwargs or {})
 

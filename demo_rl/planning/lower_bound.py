@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import TYPE_CHECKING
 
-from demo_rl.maps.model import MazeMap
 from demo_rl.planning.planner import plan_path
 from demo_rl.vehicles import CarSpec, DroneSpec, spec_for
+
+if TYPE_CHECKING:  # planning reads maps duck-typed; maps (the generator, the checks) call the planner
+    from demo_rl.maps.model import MazeMap
 
 _DT = 1e-3
 

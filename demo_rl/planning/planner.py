@@ -14,13 +14,16 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demo_rl.errors import PlanningError
 from demo_rl.geometry import FloatArray
-from demo_rl.maps.model import MazeMap
 from demo_rl.planning import kernels
+
+if TYPE_CHECKING:  # planning reads maps duck-typed; maps (the generator, the checks) call the planner
+    from demo_rl.maps.model import MazeMap
 
 DEFAULT_MARGIN = 0.02
 """Relative extra distance of the graph nodes beyond the clearance."""

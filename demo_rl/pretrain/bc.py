@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from demo_rl.policy import set_action_std
+from demo_rl.policies.ppo import set_action_std
 from demo_rl.pretrain.config import BCConfig
 
 

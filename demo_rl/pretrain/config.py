@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
-from demo_rl.envs.config import OBSERVATION_OPTIONS, STANDSTILL_SCALE, check_standstill
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError
-from demo_rl.finetune.config import PPOConfig
+from demo_rl.policies.ppo import PPOConfig
 
 Method = Literal["bc", "gail", "bc+gail", "dagger"]
 METHODS: tuple[str, ...] = ("bc", "gail", "bc+gail", "dagger")
@@ -79,30 +78,12 @@ class DAggerConfig:
     observed checkpoints, so that its labels agree with the policy's observation). Or a trained agent: a model
     zip, an ensemble zip (``demo-rl ensemble``) or a run folder, whose deterministic actions on the learner's own
     observations are the labels (policy distillation, e.g. of an ensemble into one network). A model expert must
-    observe what the learner observes (or that less the memory slots it is then given, as in ``evaluate``); the
-    ``expert_margin``, ``expert_reactive`` and ``expert_settings`` of the heuristic are refused with it."""
+    observe what the learner observes (or that less the standstill clock it is then given, as in ``evaluate``);
+    the heuristic's ``expert_margin`` is refused with it."""
     expert_margin: float = 0.0
     """Extra distance (m) the expert keeps from walls: added to its line's clearance and to its safety distance
     (drone) or the swept outline's margin (car). A clone drives less precisely than its expert; the drone's
     crashes, which halve its acceleration, are where it loses its time."""
-    expert_reactive: bool = False
-    """Car only: the expert gets out of tight spots (a start facing away from the route, a blocked nose) by arcs
-    chosen from the current state alone (``CarDriverConfig.reactive_recovery``) rather than by searched
-    multi-step manoeuvres. The searched manoeuvres give one observation forward labels in one phase and reverse
-    labels in another, which a memoryless policy cannot fit."""
-    expert_settings: dict[str, Any] = field(default_factory=dict)
-    """Settings of the expert's driver config (``CarDriverConfig`` / ``DroneDriverConfig`` fields, e.g.
-    ``{accel_budget: 1.0, preview_time: 0.0}`` for a faster drone), applied before ``expert_margin``. The fields
-    DAgger sets itself (``rejoin_route``, and the car's ``research_manoeuvres`` and ``reactive_recovery``) are
-    refused. A clone is a little slower than its expert, but three faster drone experts gave clones that crashed
-    twice as often (``models/README.md``): the clone needs the expert's slack."""
-    label_gain: float = 1.0
-    """Drone only: store the expert's labels stretched by this factor (kept inside the action box along their
-    own direction; the expert still drives with its own actions). The drone's env caps the action's length at 1,
-    and where the expert accelerates fully its directions spread from state to state, so a clone, which learns
-    their mean, accelerates less than its expert (``drone_kl``'s clone: mean length 0.73 against the expert's
-    0.90 on B). A gain above 1 puts the mean back at full acceleration there; DAgger then labels the states that
-    the harder-driving clone reaches."""
     rounds: int = 10
     """Rounds after round 0."""
     expert_episodes: int = 100
@@ -136,10 +117,8 @@ class DAggerConfig:
             raise ConfigError("dagger.expert must be 'heuristic' or a model file, got an empty string")
         if self.expert == "heuristic-quantised":
             raise ConfigError("dagger.expert: use 'heuristic' (DAgger's labels are never quantised)")
-        if self.expert != "heuristic":
-            for name, default in (("expert_margin", 0.0), ("expert_reactive", False), ("expert_settings", {})):
-                if getattr(self, name) != default:
-                    raise ConfigError(f"dagger.{name} is a setting of the heuristic expert, not of {self.expert!r}")
+        if self.expert != "heuristic" and self.expert_margin != 0.0:
+            raise ConfigError(f"dagger.expert_margin is a setting of the heuristic expert, not of {self.expert!r}")
         for name in ("expert_episodes", "episodes_per_round", "beta_rampdown_rounds", "epochs_per_round"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"dagger.{name} must be ≥ 1, got {getattr(self, name)}")
@@ -151,8 +130,6 @@ class DAggerConfig:
                 f"dagger difficulties need 0 ≤ difficulty_min ≤ difficulty_max ≤ 1, got "
                 f"{self.difficulty_min} and {self.difficulty_max}"
             )
-        if not (math.isfinite(self.label_gain) and self.label_gain > 0):
-            raise ConfigError(f"dagger.label_gain must be a positive number, got {self.label_gain}")
         for name in ("validation_difficulty", "serpentine_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"dagger.{name} must be in [0, 1], got {getattr(self, name)}")
@@ -178,30 +155,7 @@ class PretrainConfig:
     """DAgger with a scripted expert."""
     eval_maps: tuple[str, ...] = ("A", "B", "C")
     """Validation maps for the success rate reported after training (never D or E)."""
-    lidar: bool = True
-    """Lidar in the observation. When off, the demos' lidar slots are zeroed too, as the env's are (ablations)."""
-    previous_action: bool = False
-    """Observe the previous step's action (``MazeEnvConfig.previous_action``): the demos' observations get their
-    episode's previous action appended (zeros at the first step), the envs observe it, and so does the policy,
-    which fine-tuning and evaluation then run the same way."""
-    standstill_time: bool = False
-    """Observe how long the vehicle has been standing still (``MazeEnvConfig.standstill_time``): the envs observe
-    it, and the demos' observations get it computed from their own velocities, as the env would."""
-    standstill_hold: float = 0.0
-    """The clock's ``MazeEnvConfig.standstill_hold`` (s): moving for less than this long does not restart it."""
-    standstill_scale: float = STANDSTILL_SCALE
-    """The clock's ``MazeEnvConfig.standstill_scale`` (s)."""
-
-    def __post_init__(self) -> None:
-        check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
-        d = self.dagger
-        if d.label_gain != 1.0 and self.vehicle != "drone":
-            raise ConfigError("dagger.label_gain is for the drone (whose env caps the action's length at 1)")
-        if d.expert_reactive or d.expert_settings:  # fail here, before the CLI makes a run folder
-            from demo_rl.pretrain.dagger import expert_config
-
-            expert_config(self.vehicle, d.expert_margin, d.expert_reactive, d.expert_settings)  # raises ConfigError
-
-    def obs_options(self) -> dict[str, Any]:
-        """The env keyword arguments that shape the observation."""
-        return {name: getattr(self, name) for name in OBSERVATION_OPTIONS}
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    """What the policy observes (:class:`~demo_rl.envs.config.ObservationConfig`). The envs observe it; the demos'
+    observations get the standstill clock computed from their own velocities, as the env would, and with
+    ``lidar: false`` their lidar slots are zeroed, as the env's are (ablations)."""

@@ -20,16 +20,15 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch as th
 
-from demo_rl.envs.config import RANDOM_MAP_SEEDS
-from demo_rl.errors import ConfigError
-from demo_rl.policy import set_action_std
+from demo_rl.envs.config import RANDOM_MAP_SEEDS, ObservationConfig
+from demo_rl.policies.ppo import set_action_std
 from demo_rl.pretrain.bc import evaluate_clone
 from demo_rl.pretrain.config import BCConfig, DAggerConfig
 
@@ -68,17 +67,16 @@ def collect_round(
     beta_r: float,
     rng: np.random.Generator,
     generator: Any = None,
-    label_gain: float = 1.0,
 ) -> RoundData:
     """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
 
     Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one
-    (:class:`~demo_rl.envs.rollout.ModelAgent`: an SB3 policy predicts like a model). The stored label is the
-    expert's action stretched by ``label_gain`` (:func:`stretch_label`); the expert still drives with its own.
+    (:class:`~demo_rl.evaluate.agents.ModelAgent`: an SB3 policy predicts like a model). The stored label is
+    the expert's action, clipped to [-1, 1].
     ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes); the maps are
     ``generate_map(seed, difficulty, vehicle, generator)``.
     """
-    from demo_rl.envs.rollout import ModelAgent
+    from demo_rl.evaluate.agents import ModelAgent
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
@@ -95,7 +93,7 @@ def collect_round(
         while not done:
             label = np.clip(np.asarray(expert.act(obs, env), dtype=np.float32).reshape(-1), -1.0, 1.0)
             obs_rows.append(np.asarray(obs, dtype=np.float32))
-            act_rows.append(stretch_label(label, label_gain))  # the clipped label itself at gain 1
+            act_rows.append(label)
             if beta_r >= 1.0 or rng.random() < beta_r:
                 action = label
             else:
@@ -113,20 +111,10 @@ def collect_round(
     )
 
 
-def stretch_label(label: np.ndarray, gain: float) -> np.ndarray:
-    """``label × gain``, scaled back into the action box along its own direction if a component leaves [-1, 1].
-
-    For the drone, whose env caps the action's length at 1: a stretched full-acceleration label stays full
-    acceleration in the same direction, and a clone, which regresses the mean of labels whose directions spread,
-    no longer ends up short of it (``DAggerConfig.label_gain``)."""
-    out = np.asarray(label, dtype=np.float32) * np.float32(gain)
-    peak = float(np.max(np.abs(out))) if out.size else 0.0
-    return out / np.float32(peak) if peak > 1.0 else out
-
-
 def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
     """Success rate and mean time (successes only) of the deterministic policy on ``maps``."""
-    from demo_rl.envs.rollout import ModelAgent, run_episode
+    from demo_rl.envs.rollout import run_episode
+    from demo_rl.evaluate.agents import ModelAgent
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
@@ -175,35 +163,20 @@ def fit_epochs(
     return mean
 
 
-def expert_config(
-    vehicle: str, margin: float = 0.0, reactive: bool = False, settings: Mapping[str, Any] | None = None
-) -> Any:
+def expert_config(vehicle: str, margin: float = 0.0) -> Any:
     """The heuristic driver's settings as DAgger's expert, keeping ``margin`` metres more from walls.
 
     Re-plans head back to the observed checkpoints, and the car leaves a manoeuvre the learner has strayed from
-    instead of searching a new one towards the old goal (which labelled full-speed states with braking). With
-    ``reactive`` (car only) the car's tight-spot recovery is chosen from the current state alone. ``settings``
-    (``DAggerConfig.expert_settings``) are driver-config fields applied first; unknown ones, and the ones set
-    here, raise :class:`ConfigError`.
+    instead of searching a new one towards the old goal (which labelled full-speed states with braking).
     """
     from dataclasses import replace
 
-    from demo_rl.config import from_dict
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
-    if reactive and vehicle != "car":
-        raise ConfigError("dagger.expert_reactive is for the car (the drone's expert has no manoeuvres)")
-    fixed: dict[str, Any] = {"rejoin_route": True}
     if vehicle == "car":
-        fixed.update(research_manoeuvres=False, reactive_recovery=reactive)
-    taken = sorted(set(settings or {}) & set(fixed))
-    if taken:
-        raise ConfigError(f"dagger.expert_settings: {taken[0]!r} is set by DAgger itself")
-    raw = {**(settings or {}), **fixed}
-    if vehicle == "car":
-        car = from_dict(CarDriverConfig, raw, where="dagger.expert_settings")
+        car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
         return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
-    drone = from_dict(DroneDriverConfig, raw, where="dagger.expert_settings")
+    drone = DroneDriverConfig(rejoin_route=True)
     return replace(drone, clearance=drone.clearance + margin, safety_distance=drone.safety_distance + margin)
 
 
@@ -214,7 +187,7 @@ def make_expert(cfg: DAggerConfig, vehicle: str, env: Any) -> Any:
     if cfg.expert == "heuristic":
         from demo_rl.drivers import make_driver
 
-        expert_cfg = expert_config(vehicle, cfg.expert_margin, cfg.expert_reactive, cfg.expert_settings)
+        expert_cfg = expert_config(vehicle, cfg.expert_margin)
         return make_driver("heuristic", vehicle, env, config=expert_cfg)
     from demo_rl.evaluate.agents import load_agent
 
@@ -235,7 +208,7 @@ def train_dagger(
     bc_cfg: BCConfig,
     rng: np.random.Generator,
     *,
-    obs_options: Mapping[str, Any] | None = None,
+    observation: ObservationConfig | None = None,
     seed_data: tuple[np.ndarray, np.ndarray] | None = None,
     logger: Any = None,
     echo: Callable[[str], None] = print,
@@ -245,7 +218,7 @@ def train_dagger(
 ) -> dict[str, Any]:
     """Run DAgger on ``policy`` (in place; the best round's weights are kept); returns the metrics.
 
-    ``obs_options`` are the env keyword arguments that shape the observation (``lidar``, ``previous_action``).
+    ``observation`` is what the learner observes (:class:`~demo_rl.envs.config.ObservationConfig`).
     ``seed_data`` (observations, actions), e.g. from demo files, joins the aggregated data from the start.
     ``on_round(r, obs, acts)`` is called after every round with the aggregated data (the policy then holds the
     round's weights), so a long run can keep its data and policies as it goes. ``expert`` is a model expert
@@ -253,13 +226,13 @@ def train_dagger(
     """
     from imitation.algorithms.bc import BehaviorCloningLossCalculator
 
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.envs.registration import env_class
     from demo_rl.maps.generator import GeneratorConfig
 
     cls = env_class(vehicle)
-    obs_kw = dict(obs_options or {})
-    env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, **obs_kw)
-    val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, **obs_kw)
+    obs = observation or ObservationConfig()
+    env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, observation=obs)
+    val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, observation=obs)
     if expert is None:
         expert = make_expert(cfg, vehicle, env)
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
@@ -285,9 +258,7 @@ def train_dagger(
             started = time.perf_counter()
             b = beta(r, cfg.beta_rampdown_rounds)
             n = cfg.expert_episodes if r == 0 else cfg.episodes_per_round
-            data = collect_round(
-                policy, env, expert, training_maps(cfg, n, rng), b, rng, generator, label_gain=cfg.label_gain
-            )
+            data = collect_round(policy, env, expert, training_maps(cfg, n, rng), b, rng, generator)
             collect_s = time.perf_counter() - started
             obs_parts.append(data.obs)
             act_parts.append(data.acts)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from demo_rl.data.reader import DemoFile
-from demo_rl.envs.config import STANDSTILL_SCALE
+from demo_rl.envs.config import STANDSTILL_SCALE, ObservationConfig
 from demo_rl.errors import DemoFileError
 
 
@@ -42,8 +42,8 @@ def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[l
 
 
 def zero_lidar(obs: np.ndarray, layout: Sequence[Any]) -> np.ndarray:
-    """``obs`` (rows of observations of ``layout``) with the lidar slots zeroed in place, as the env does with
-    ``lidar=False``."""
+    """``obs`` (rows of observations of ``layout``) with the lidar slots zeroed in place, as the env does
+    without lidar (``observation.lidar`` false)."""
     for f in layout:
         if f.name == "lidar":
             obs[:, f.start : f.stop] = 0.0
@@ -51,26 +51,17 @@ def zero_lidar(obs: np.ndarray, layout: Sequence[Any]) -> np.ndarray:
 
 
 def without_lidar(traj: Any, layout: Sequence[Any]) -> Any:
-    """An imitation ``Trajectory`` with its lidar slots zeroed (as the env does with ``lidar=False``); ``layout``
+    """An imitation ``Trajectory`` with its lidar slots zeroed (as the env does without lidar); ``layout``
     is the demo file's observation layout."""
     return dataclasses.replace(traj, obs=zero_lidar(np.array(traj.obs, copy=True), layout))
-
-
-def with_previous_action(traj: Any) -> Any:
-    """An imitation ``Trajectory`` whose observations are each followed by the action before them (zeros at the
-    first step), as the env observes with ``previous_action=True``."""
-    acts = np.clip(np.asarray(traj.acts, dtype=np.float32), -1.0, 1.0)
-    prev = np.concatenate([np.zeros((1, acts.shape[1]), dtype=np.float32), acts])
-    obs = np.concatenate([np.asarray(traj.obs, dtype=np.float32), prev], axis=1)
-    return dataclasses.replace(traj, obs=obs)
 
 
 def standstill_column(
     obs: np.ndarray, layout: Sequence[Any], hold: float = 0.0, scale: float = STANDSTILL_SCALE
 ) -> np.ndarray:
     """The ``(T, 1)`` standstill times of an episode's consecutive observations ``obs`` (``layout`` names their
-    velocity slots), as the env counts them with ``standstill_time=True`` and the clock's ``hold`` and ``scale``
-    (``MazeEnvConfig.standstill_hold``, ``standstill_scale``): 0 at the first, then counted on."""
+    velocity slots), as the env counts them with the standstill clock of ``hold`` and ``scale`` (``ObservationConfig``):
+    0 at the first, then counted on."""
     from demo_rl.envs.config import CONTROL_DT, StandstillClock
 
     velocity = next(f for f in layout if f.name == "velocity")
@@ -83,32 +74,21 @@ def standstill_column(
     return out
 
 
-def with_memory(
-    traj: Any,
-    layout: Sequence[Any],
-    previous_action: bool,
-    standstill_time: bool,
-    standstill_hold: float = 0.0,
-    standstill_scale: float = STANDSTILL_SCALE,
-) -> Any:
-    """An imitation ``Trajectory`` with the memory slots the env appends with ``previous_action`` and
-    ``standstill_time`` (in the env's order, the clock with ``standstill_hold`` and ``standstill_scale``);
-    ``layout`` is the recorded observations' layout."""
-    out = traj
-    if previous_action:
-        out = with_previous_action(out)
-    if standstill_time:
-        column = standstill_column(np.asarray(traj.obs), layout, standstill_hold, standstill_scale)
-        out = dataclasses.replace(out, obs=np.concatenate([np.asarray(out.obs, dtype=np.float32), column], axis=1))
-    return out
+def with_clock(traj: Any, layout: Sequence[Any], observation: ObservationConfig) -> Any:
+    """An imitation ``Trajectory`` with the standstill clock appended to its observations if ``observation`` has
+    it (as the env appends it); ``layout`` is the recorded observations' layout."""
+    if not observation.standstill_time:
+        return traj
+    column = standstill_column(np.asarray(traj.obs), layout, observation.standstill_hold, observation.standstill_scale)
+    return dataclasses.replace(traj, obs=np.concatenate([np.asarray(traj.obs, dtype=np.float32), column], axis=1))
 
 
 def load_labelled_pairs(
-    path: str | Path, vehicle: str, previous_action: bool = False, standstill_time: bool = False
+    path: str | Path, vehicle: str, observation: ObservationConfig | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The (observation, expert action) pairs of a DAgger run's ``dagger_data.npz``, checked against the env
-    (with ``previous_action`` and ``standstill_time`` in its observation if asked)."""
-    from demo_rl.finetune.vec import env_class
+    """The (observation, expert action) pairs of a DAgger run's ``dagger_data.npz``, checked against the env of
+    ``observation``."""
+    from demo_rl.envs.registration import env_class
 
     p = Path(path)
     try:
@@ -116,7 +96,7 @@ def load_labelled_pairs(
             obs, acts = np.asarray(f["obs"], dtype=np.float32), np.asarray(f["acts"], dtype=np.float32)
     except (OSError, ValueError, KeyError) as e:
         raise DemoFileError(f"{p}: not a DAgger data file with 'obs' and 'acts' arrays ({e})") from None
-    env = env_class(vehicle)(map="C", previous_action=previous_action, standstill_time=standstill_time)
+    env = env_class(vehicle)(map="C", observation=observation or ObservationConfig())
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
     env.close()
     if obs.ndim != 2 or obs.shape[1] != n_obs or acts.shape != (len(obs), n_act):
@@ -132,39 +112,34 @@ def load_labelled_pairs(
 def load_demo_arrays(
     paths: Sequence[str | Path],
     vehicle: str,
-    previous_action: bool = False,
-    lidar: bool = True,
-    standstill_time: bool = False,
-    standstill_hold: float = 0.0,
-    standstill_scale: float = STANDSTILL_SCALE,
+    observation: ObservationConfig | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning).
+    """All (observation, action) pairs of the demo files (for the BC regulariser of fine-tuning), observed as
+    ``observation`` says.
 
-    HDF5 demo files give their recorded pairs (with ``previous_action``, each observation gets the episode's
-    previous action appended, with ``standstill_time`` its standstill time, as the env counts it with
-    ``standstill_hold`` and ``standstill_scale``); a DAgger
-    run's ``dagger_data.npz`` gives the states it visited labelled with its expert's actions (their observations
-    must already be of that layout). With ``lidar=False`` the lidar slots of every pair are zeroed, as the env
-    does with that setting, so that the regulariser sees what the policy sees.
+    HDF5 demo files give their recorded pairs (with the standstill clock, each observation gets its standstill
+    time, as the env counts it); a DAgger run's ``dagger_data.npz`` gives the states it visited labelled with its
+    expert's actions (their observations must already be of that layout). Without lidar the lidar slots of
+    every pair are zeroed, as the env does, so that the regulariser sees what the policy sees.
     """
+    obs_cfg = observation or ObservationConfig()
     hdf5 = [p for p in paths if Path(p).suffix != ".npz"]
     parts: list[tuple[np.ndarray, np.ndarray]] = [
-        load_labelled_pairs(p, vehicle, previous_action, standstill_time) for p in paths if Path(p).suffix == ".npz"
+        load_labelled_pairs(p, vehicle, obs_cfg) for p in paths if Path(p).suffix == ".npz"
     ]
     if hdf5 or not parts:
         from demo_rl.pretrain.bc import flatten_trajectories
 
         demos = load_checked(hdf5, vehicle)
         layout = demos.metadata.observation_layout
-        clock = (standstill_hold, standstill_scale)
-        trajs = [with_memory(t, layout, previous_action, standstill_time, *clock) for t in demos.to_trajectories()]
+        trajs = [with_clock(t, layout, obs_cfg) for t in demos.to_trajectories()]
         t_obs, t_acts = flatten_trajectories(trajs)
         parts.append((t_obs.numpy(), t_acts.numpy()))
     obs, acts = np.concatenate([o for o, _ in parts]), np.concatenate([a for _, a in parts])
-    if not lidar:
-        from demo_rl.finetune.vec import env_class
+    if not obs_cfg.lidar:
+        from demo_rl.envs.registration import env_class
 
-        env = env_class(vehicle)(map="C", previous_action=previous_action, standstill_time=standstill_time)
+        env = env_class(vehicle)(map="C", observation=obs_cfg)
         zero_lidar(obs, env.observation_layout)
         env.close()
     return obs, acts

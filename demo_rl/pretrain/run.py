@@ -2,7 +2,7 @@
 
 Run folder::
 
-    RUN_DIR/policy.zip     SB3 PPO zip with the pretrained policy (PPO.load, finetune --init, evaluate --agent)
+    RUN_DIR/policy.zip     the pretrained policy: a model zip with its card (finetune --init, evaluate --agent)
     RUN_DIR/reward_net.pt  GAIL's discriminator reward net (gail methods; for fine-tuning with a GAIL reward)
     RUN_DIR/dagger_data.npz  DAgger's aggregated data: ``obs`` and the expert's ``acts`` (dagger; after every round)
     RUN_DIR/rounds/round_R.zip  the policy after DAgger round R, learned std kept (policy.zip: the best round)
@@ -15,13 +15,14 @@ Run folder::
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from demo_rl.config import to_dict
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError
 from demo_rl.pretrain.config import PretrainConfig
 from demo_rl.runinfo import file_sha256, run_metadata, write_json
@@ -34,14 +35,22 @@ def make_model(cfg: PretrainConfig, venv: Any) -> Any:
     divide ``n_steps * n_envs`` (true of their one-env venv) is silenced. GAIL's generator does roll out, and
     keeps the warning.
     """
-    from demo_rl.policy import make_ppo, tag_observation
+    from demo_rl.policies.ppo import make_ppo
 
     with warnings.catch_warnings():
         if "gail" not in cfg.method:
             warnings.filterwarnings("ignore", message="You have specified a mini-batch size", category=UserWarning)
-        model = make_ppo(cfg.ppo, venv, cfg.seed)
-    tag_observation(model, cfg.obs_options())
-    return model
+        return make_ppo(cfg.ppo, venv, cfg.seed)
+
+
+def save_policy(model: Any, cfg: PretrainConfig, path: Path) -> None:
+    """Write ``model``'s policy as a model zip with the card of this pretraining run."""
+    from demo_rl.policies.card import ModelCard
+    from demo_rl.policies.loader import save_model
+    from demo_rl.runinfo import git_sha
+
+    recipe = {"stage": "pretrain", "method": cfg.method, "config": to_dict(cfg), "git_sha": git_sha()}
+    save_model(model, path, ModelCard.for_model(model, cfg.vehicle, cfg.observation, cfg.ppo, recipe=recipe))
 
 
 def _load_model_expert(cfg: PretrainConfig) -> tuple[Path, Any] | None:
@@ -49,11 +58,11 @@ def _load_model_expert(cfg: PretrainConfig) -> tuple[Path, Any] | None:
     observation so that a bad one fails before the run folder exists."""
     if cfg.dagger.expert == "heuristic":
         return None
-    from demo_rl.finetune.vec import env_class
-    from demo_rl.policy import policy_file
+    from demo_rl.envs.registration import env_class
+    from demo_rl.policies.loader import policy_file
     from demo_rl.pretrain.dagger import make_expert
 
-    env = env_class(cfg.vehicle)(map=None, **cfg.obs_options())
+    env = env_class(cfg.vehicle)(map=None, observation=cfg.observation)
     try:
         agent = make_expert(cfg.dagger, cfg.vehicle, env)
     finally:
@@ -62,16 +71,17 @@ def _load_model_expert(cfg: PretrainConfig) -> tuple[Path, Any] | None:
 
 
 def evaluate_on_maps(
-    model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, obs_options: Mapping[str, Any] | None = None
+    model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, observation: ObservationConfig | None = None
 ) -> dict[str, Any]:
     """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
-    from demo_rl.envs.rollout import ModelAgent, run_episode
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.envs.registration import env_class
+    from demo_rl.envs.rollout import run_episode
+    from demo_rl.evaluate.agents import ModelAgent
 
     cls = env_class(vehicle)
     rows = []
     for name in maps:
-        info = run_episode(ModelAgent(model), cls(map=name, **(obs_options or {})), seed).info
+        info = run_episode(ModelAgent(model), cls(map=name, observation=observation or ObservationConfig()), seed).info
         rows.append(
             {
                 "map": name,
@@ -105,9 +115,9 @@ def pretrain(
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.finetune.vec import env_class
+    from demo_rl.envs.registration import env_class
     from demo_rl.pretrain.bc import train_bc
-    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_memory, without_lidar
+    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_clock, without_lidar
     from demo_rl.pretrain.gail import build_gail, train_gail
 
     run_dir = Path(out)
@@ -123,11 +133,10 @@ def pretrain(
             if max_episodes < 1:
                 raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
             trajs = trajs[:max_episodes]
-        if not cfg.lidar:
-            trajs = [without_lidar(t, demos.metadata.observation_layout) for t in trajs]
         layout = demos.metadata.observation_layout
-        memory = (cfg.previous_action, cfg.standstill_time, cfg.standstill_hold, cfg.standstill_scale)
-        trajs = [with_memory(t, layout, *memory) for t in trajs]
+        if not cfg.observation.lidar:
+            trajs = [without_lidar(t, layout) for t in trajs]
+        trajs = [with_clock(t, layout, cfg.observation) for t in trajs]
     model_expert = _load_model_expert(cfg) if cfg.method == "dagger" else None
     run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
@@ -163,7 +172,7 @@ def pretrain(
     n_envs = cfg.ppo.n_envs if "gail" in cfg.method else 1
 
     def make(i: int) -> Callable[[], Any]:
-        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty, **cfg.obs_options()))
+        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty, observation=cfg.observation))
 
     venv = DummyVecEnv([make(i) for i in range(n_envs)])
     venv.seed(cfg.seed)
@@ -197,7 +206,7 @@ def pretrain(
 
         def keep_round(r: int, obs: np.ndarray, acts: np.ndarray) -> None:
             np.savez_compressed(run_dir / "dagger_data.npz", obs=obs, acts=acts)
-            model.save(run_dir / "rounds" / f"round_{r}.zip")
+            save_policy(model, cfg, run_dir / "rounds" / f"round_{r}.zip")
 
         seed_data = None
         if trajs:
@@ -209,7 +218,7 @@ def pretrain(
             cfg.dagger,
             cfg.bc,
             rng,
-            obs_options=cfg.obs_options(),
+            observation=cfg.observation,
             seed_data=seed_data,
             logger=logger,
             echo=echo,
@@ -222,9 +231,9 @@ def pretrain(
         metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)
         th.save(trainer.reward_train, run_dir / "reward_net.pt")
     policy_path = run_dir / "policy.zip"
-    model.save(policy_path)
+    save_policy(model, cfg, policy_path)
     metrics["validation_maps"] = evaluate_on_maps(
-        model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, obs_options=cfg.obs_options()
+        model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, observation=cfg.observation
     )
     write_json(run_dir / "metrics.json", metrics)
     v = metrics["validation_maps"]

@@ -15,4 +15,4 @@ factorial:
   factors:
     - {name: bc, low: {}, high: {pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}}}
     - {name: curriculum, low: {curriculum: null, difficulty: 0.5}, high: {}}
-    - {name: lidar, low: {finetune: {lidar: false}}, high: {}}
+    - {name: lidar, low: {finetune: {observation: {lidar: false}}}, high: {}}

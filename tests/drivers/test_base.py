@@ -28,7 +28,7 @@ def test_world_velocity_undoes_the_body_frame() -> None:
 
 def test_rejoin_route_heads_back_to_the_observed_checkpoints() -> None:
     from demo_rl.drivers import DroneDriverConfig, make_driver
-    from demo_rl.envs.maze_env import DroneMazeEnv
+    from demo_rl.envs.drone import DroneMazeEnv
 
     env = DroneMazeEnv(map="C")
     env.reset(seed=0)

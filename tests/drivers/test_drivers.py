@@ -93,7 +93,7 @@ def test_make_driver_rejects_bad_input(wall_map: MazeMap) -> None:
 
 def test_car_expert_decides_afresh_when_pushed_off_its_manoeuvre() -> None:
     from demo_rl.drivers import CarDriverConfig, make_driver
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.maps.generator import generate_map
 
     env = CarMazeEnv(map=None)

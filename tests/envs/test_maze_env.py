@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import demo_rl  # noqa: F401  (registers the envs)
-from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv
+from demo_rl.envs.car import CarMazeEnv
+from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.errors import ConfigError, InvalidAction, MapError
 from demo_rl.geometry import points_in_polygon
 from demo_rl.maps.model import MazeMap, Pose

@@ -90,7 +90,7 @@ def test_shipped_curricula_load(vehicle: str) -> None:
 
 
 def test_lessons_can_mix_in_serpentine_maps(tmp_path: Path) -> None:
-    from demo_rl.envs.maze_env import DroneMazeEnv
+    from demo_rl.envs.drone import DroneMazeEnv
 
     p = tmp_path / "c.yaml"
     p.write_text("lessons:\n  - {name: hairpins, difficulty: 0.5, serpentine_fraction: 1.0}\n")

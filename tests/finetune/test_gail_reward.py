@@ -39,7 +39,7 @@ def test_strength_fades_linearly_to_zero() -> None:
 def test_wrapper_adds_the_scaled_normalised_discriminator_reward(gail_run: Path) -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
 
     def venv() -> DummyVecEnv:
         v = DummyVecEnv([lambda: CarMazeEnv(map="C")])

@@ -1,7 +1,7 @@
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from demo_rl.envs.maze_env import CarMazeEnv
+from demo_rl.envs.car import CarMazeEnv
 from demo_rl.finetune.vec import LeanDummyVecEnv
 
 

@@ -3,7 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from demo_rl.envs.maze_env import CarMazeEnv, DroneMazeEnv
+from demo_rl.envs.car import CarMazeEnv
+
+from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.lower_bound import lower_bound_s, straight_line_time
 from demo_rl.vehicles import CAR, DRONE

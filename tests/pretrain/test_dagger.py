@@ -35,14 +35,14 @@ def test_beta_ramps_down_like_imitations_linear_schedule() -> None:
 def _policy():
     from stable_baselines3 import PPO
 
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
 
     return PPO("MlpPolicy", CarMazeEnv(map=None), n_steps=64, batch_size=64, seed=0).policy
 
 
 def test_collection_labels_learner_states_with_the_expert() -> None:
     from demo_rl.drivers import make_driver
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.maps.generator import generate_map
 
     env = CarMazeEnv(map=None, stall_timeout_s=4.0)
@@ -145,7 +145,7 @@ def test_expert_settings_change_the_expert_and_bad_ones_are_one_line_errors(
     """``expert_settings`` are driver-config fields applied before the margin; the expert then drives by them."""
     from demo_rl.cli.app import main
     from demo_rl.drivers import make_driver
-    from demo_rl.envs.maze_env import DroneMazeEnv
+    from demo_rl.envs.drone import DroneMazeEnv
     from demo_rl.evaluate.rollout import run_episode
     from demo_rl.pretrain.dagger import expert_config
 
@@ -210,7 +210,7 @@ def test_label_gain_stretches_the_stored_labels_along_their_direction(
 
     from demo_rl.cli.app import main
     from demo_rl.drivers import make_driver
-    from demo_rl.envs.maze_env import DroneMazeEnv
+    from demo_rl.envs.drone import DroneMazeEnv
     from demo_rl.pretrain.dagger import stretch_label
 
     np.testing.assert_allclose(stretch_label(np.array([0.4, -0.2]), 1.25), [0.5, -0.25])
@@ -286,8 +286,8 @@ def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
 
 
 def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote() -> None:
-    from demo_rl.ensemble import PolicyEnsemble
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.policies.ensemble import PolicyEnsemble
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.pretrain.dagger import make_expert
 
     env = CarMazeEnv(map="C", standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)

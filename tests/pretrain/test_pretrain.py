@@ -34,7 +34,7 @@ def test_bc_lowers_the_loss_and_matches_the_demonstrator(car_demos: Path, tmp_pa
     assert m["post_bc_std"] == 0.15
     from stable_baselines3 import PPO
 
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
 
     model = PPO.load(policy)
     assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
@@ -161,7 +161,7 @@ def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -
     # GAIL's generator does roll out, so there it stays.
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.pretrain.run import make_model
 
     cfg = PretrainConfig(method=method, ppo=dataclasses.replace(SMALL, n_envs=1, batch_size=256))  # type: ignore[arg-type]
@@ -174,7 +174,7 @@ def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -
 
 def test_the_demos_standstill_time_is_counted_as_the_env_counts_it(car_demos: Path) -> None:
     from demo_rl.data import load_demos
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.pretrain.dataset import load_demo_arrays, standstill_column
 
     env = CarMazeEnv(map="C", standstill_time=True)
@@ -236,7 +236,7 @@ def _bc_then_finetune(
 def test_the_standstill_clock_settings_travel_with_the_model(car_demos: Path, tmp_path: Path) -> None:
     """A model records its clock's hold and scale in its zip: the demos, evaluation and fine-tuning use them,
     and a mismatch is a one-line error."""
-    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.errors import ModelError
     from demo_rl.evaluate.agents import load_agent
     from demo_rl.finetune.config import FinetuneConfig, WarmupConfig

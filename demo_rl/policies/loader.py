@@ -1,0 +1,206 @@
+"""The one way demo-rl reads and writes model zips, without unpickling.
+
+A model zip is a Stable-Baselines3 zip (so ``stable_baselines3.PPO.load`` still opens one, for people who trust
+it) plus the model card ``card.json`` (:mod:`demo_rl.policies.card`). Loading reads only two entries:
+
+* ``card.json``, plain JSON: the vehicle, the observation, the architecture and the spaces, from which
+  :func:`build_policy` constructs the policy network;
+* ``policy.pth``, the network's weights, read with ``torch.load(weights_only=True)``, which refuses anything but
+  tensors and plain containers.
+
+SB3's ``data`` entry (cloudpickled classes and schedules) is never read, so a model file cannot run code when
+it is loaded. Models are written by :func:`save_model`, which adds the card and, unless asked to keep it,
+replaces the optimiser's state with a fresh one (its moments are twice the weights' size and only a resumed
+run needs them; fine-tuning's checkpoints keep them).
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demo_rl.errors import ModelError
+from demo_rl.policies.card import CARD_NAME, ModelCard, read_card, write_card
+from demo_rl.policies.ppo import PPOConfig, policy_class, policy_kwargs
+
+WEIGHTS_NAME = "policy.pth"
+"""The SB3 zip entry with the policy's ``state_dict``."""
+OPTIMIZER_NAME = "policy.optimizer.pth"
+"""The SB3 zip entry with the optimiser's ``state_dict``."""
+
+
+@dataclass
+class LoadedPolicy:
+    """A policy network read from a model zip, with its card: what evaluation, ensembles and DAgger drive.
+
+    Attributes:
+        policy: the SB3 actor-critic (``ActorCriticPolicy`` or the mixture policy), in evaluation mode.
+        card: the model card.
+        source: where it came from (a file name), for messages.
+    """
+
+    policy: Any
+    card: ModelCard
+    source: str
+
+    @property
+    def observation_space(self) -> Any:
+        """The policy's observation space."""
+        return self.policy.observation_space
+
+    @property
+    def action_space(self) -> Any:
+        """The policy's action space."""
+        return self.policy.action_space
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """SB3's ``predict``: the action for one observation or a batch, clipped to the action space."""
+        return self.policy.predict(observation, state, episode_start, deterministic)
+
+
+def build_policy(ppo: PPOConfig, observation_space: Any, action_space: Any) -> Any:
+    """A fresh SB3 actor-critic of ``ppo``'s architecture for these spaces (what :func:`make_ppo` would build)."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    cls = policy_class(ppo)
+    if isinstance(cls, str):
+        cls = ActorCriticPolicy
+    return cls(observation_space, action_space, lambda _: 0.0, **policy_kwargs(ppo))
+
+
+def read_state_dict(zf: zipfile.ZipFile, name: str, where: str) -> dict[str, Any]:
+    """A ``state_dict`` entry of a model zip, read with ``torch.load(weights_only=True)``."""
+    import torch as th
+
+    try:
+        blob = zf.read(name)
+    except KeyError:
+        raise ModelError(f"{where}: no {name} in the model zip") from None
+    try:
+        state = th.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError ... for bad or unsafe files
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ModelError(f"{where}: cannot read {name} as weights ({type(exc).__name__}: {reason[:160]})") from None
+    if not isinstance(state, dict):
+        raise ModelError(f"{where}: {name} holds no state dict")
+    return state
+
+
+def load_policy(source: str | Path | bytes, where: str | None = None) -> LoadedPolicy:
+    """Read a model zip (a path, or its bytes) into a :class:`LoadedPolicy`, without unpickling.
+
+    Raises:
+        ModelError: not a zip, no or a bad card, weights that are missing, unsafe or do not fit the card.
+    """
+    where = where or str(source if not isinstance(source, bytes) else "model")
+    try:
+        handle: Any = io.BytesIO(source) if isinstance(source, bytes) else source
+        with zipfile.ZipFile(handle) as zf:
+            card = read_card(zf, where)
+            state = read_state_dict(zf, WEIGHTS_NAME, where)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ModelError(f"{where}: not a model zip ({type(exc).__name__}: {exc})") from None
+    policy = build_policy(card.policy, card.observation_space.to_space(), card.action_space.to_space())
+    try:
+        policy.load_state_dict(state)
+    except (RuntimeError, KeyError, TypeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"{where}: the weights do not fit the card's architecture ({first[:200]})") from None
+    policy.set_training_mode(False)
+    return LoadedPolicy(policy=policy, card=card, source=where)
+
+
+def is_model_zip(path: str | Path) -> bool:
+    """Whether ``path`` is a zip with a model card."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return CARD_NAME in zf.namelist()
+    except (zipfile.BadZipFile, OSError):
+        return False
+
+
+def policy_file(spec: str | Path) -> Path:
+    """The policy zip of a run folder (pretraining's ``RUN_DIR/policy.zip`` or fine-tuning's ``model.zip``), or
+    ``spec`` itself when it is a file.
+
+    Raises:
+        ModelError: a folder with neither zip, or a path that does not exist.
+    """
+    p = Path(spec)
+    if p.is_dir():
+        for name in ("policy.zip", "model.zip"):
+            if (p / name).exists():
+                return p / name
+        raise ModelError(f"{p}: no policy.zip or model.zip in this run folder")
+    if not p.exists():
+        raise ModelError(f"{p}: no such policy file or run folder")
+    return p
+
+
+def load_model(spec: str | Path) -> Any:
+    """A model zip, an ensemble zip or a run folder, loaded: a :class:`LoadedPolicy` or a
+    :class:`~demo_rl.policies.ensemble.PolicyEnsemble` (both have ``predict``, ``card`` and the spaces).
+
+    Raises:
+        ModelError: anything that cannot be read as either.
+    """
+    from demo_rl.policies.ensemble import PolicyEnsemble, is_ensemble_file
+
+    path = policy_file(spec)
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
+    if not zipfile.is_zipfile(path):
+        raise ModelError(f"{path}: not a model zip file")
+    if is_ensemble_file(path):
+        return PolicyEnsemble.load(path)
+    return load_policy(path, str(path))
+
+
+def save_model(model: Any, path: str | Path, card: ModelCard, *, keep_optimizer: bool = False) -> Path:
+    """Save the SB3 ``model`` as a model zip at ``path``: SB3's zip plus ``card``; the optimiser's moments only
+    with ``keep_optimizer`` (a fresh optimiser's state otherwise, so SB3 can still load the zip)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    model.save(p)
+    if not keep_optimizer:
+        _reset_optimizer_state(p, model.policy.optimizer)
+    write_card(p, card)
+    return p
+
+
+def _reset_optimizer_state(path: Path, optimizer: Any) -> None:
+    import torch as th
+
+    fresh = type(optimizer)(_params_of(optimizer), **optimizer.defaults).state_dict()
+    buf = io.BytesIO()
+    th.save(fresh, buf)
+    with zipfile.ZipFile(path) as zf:
+        entries = [(info, zf.read(info.filename)) for info in zf.infolist()]
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as out:
+        for info, blob in entries:
+            out.writestr(info, buf.getvalue() if info.filename == OPTIMIZER_NAME else blob)
+    tmp.replace(path)
+
+
+def _params_of(optimizer: Any) -> list[Any]:
+    return [p for group in optimizer.param_groups for p in group["params"]]
+
+
+__all__ = [
+    "LoadedPolicy",
+    "build_policy",
+    "is_model_zip",
+    "load_model",
+    "load_policy",
+    "policy_file",
+    "read_state_dict",
+    "save_model",
+]

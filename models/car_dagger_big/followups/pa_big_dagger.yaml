@@ -1,4 +1,0 @@
-previous_action: true
-ppo: {net_arch: [512, 512, 512], activation: relu}
-bc: {batch_size: 512}
-dagger: {rounds: 9, expert_episodes: 300, episodes_per_round: 60, epochs_per_round: 10, difficulty_min: 0.5, validation_maps: 50}
