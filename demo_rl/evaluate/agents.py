@@ -17,7 +17,6 @@ Stable-Baselines3 (and torch) are imported only when a model is loaded.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -144,9 +143,8 @@ def agent_for(model: Any, vehicle: str, env: gym.Env[Any, Any], where: str) -> A
     check_card_fits(card, where, vehicle=vehicle)
     clock: tuple[float, float] | None = None
     if card.observation != env_obs:
-        plain = dataclasses.replace(card.observation, standstill_time=False, standstill_hold=0.0)
-        plain = dataclasses.replace(plain, standstill_scale=ObservationConfig().standstill_scale)
-        if card.observation.standstill_time and not env_obs.standstill_time and plain == env_obs:
+        without_clock = ObservationConfig(lidar=card.observation.lidar)
+        if card.observation.standstill_time and not env_obs.standstill_time and without_clock == env_obs:
             clock = (card.observation.standstill_hold, card.observation.standstill_scale)
         else:
             check_card_fits(card, where, vehicle=vehicle, observation=env_obs)  # raises, naming the difference

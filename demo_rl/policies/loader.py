@@ -140,7 +140,7 @@ def policy_file(spec: str | Path) -> Path:
                 return p / name
         raise ModelError(f"{p}: no policy.zip or model.zip in this run folder")
     if not p.exists():
-        raise ModelError(f"{p}: no such policy file or run folder")
+        raise ModelError(f"{p}: no such model file or run folder")
     return p
 
 

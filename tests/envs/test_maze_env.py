@@ -245,7 +245,7 @@ def test_render_rgb_array() -> None:
 
 
 def test_lidar_off_zeroes_the_slots() -> None:
-    env = CarMazeEnv(map="A", lidar=False)
+    env = CarMazeEnv(map="A", observation={"lidar": False})
     obs, _ = env.reset(seed=0)
     assert np.all(obs[10:] == 0.0)
 
@@ -358,29 +358,6 @@ def test_stalling_ends_the_episode_only_when_asked(cls: type) -> None:
         cls(map="A", stall_penalty=-1.0)
 
 
-@pytest.mark.parametrize("cls", [CarMazeEnv, DroneMazeEnv])
-def test_previous_action_is_appended_to_the_observation(cls: type) -> None:
-    plain, with_prev = cls(map="C"), cls(map="C", previous_action=True)
-    n = plain.observation_space.shape[0]
-    assert with_prev.observation_space.shape == (n + 2,)
-    assert [f.name for f in with_prev.observation_layout][-1] == "previous_action"
-    assert with_prev.observation_layout[-1].start == n  # after everything else (the drone's max_accel too)
-    np.testing.assert_array_equal(with_prev.observation_space.low[n:], [-1.0, -1.0])
-    np.testing.assert_array_equal(with_prev.observation_space.high[n:], [1.0, 1.0])
-    o1, _ = plain.reset(seed=1)
-    o2, _ = with_prev.reset(seed=1)
-    np.testing.assert_array_equal(o2[:n], o1)
-    np.testing.assert_array_equal(o2[n:], [0.0, 0.0])  # nothing applied yet
-    for action in ([0.5, -2.0], [1.0, 0.25], [-0.3, 0.0]):
-        o1, *_ = plain.step(np.array(action))
-        o2, *_ = with_prev.step(np.array(action))
-        np.testing.assert_array_equal(o2[:n], o1)  # the same physics and the same observation otherwise
-        np.testing.assert_allclose(o2[n:], np.clip(action, -1.0, 1.0))  # as applied: clipped
-        assert with_prev.observation_space.contains(o2)
-    o2, _ = with_prev.reset(seed=2)
-    np.testing.assert_array_equal(o2[n:], [0.0, 0.0])
-
-
 # On map C: stand 20 steps, drive forward 15, full reverse 30 (through a standstill while braking, then into the
 # wall behind), stand 100 (against that wall: the clock reaches 4 s after 80 steps).
 _STAND_DRIVE_REVERSE = [[0.0, 0.0]] * 20 + [[1.0, 0.0]] * 15 + [[-1.0, 0.0]] * 30 + [[0.0, 0.0]] * 100
@@ -390,7 +367,7 @@ _STAND_DRIVE_REVERSE = [[0.0, 0.0]] * 20 + [[1.0, 0.0]] * 15 + [[-1.0, 0.0]] * 3
 def test_standstill_time_counts_while_the_vehicle_stands_and_restarts_when_it_moves(cls: type) -> None:
     from demo_rl.envs.config import STANDSTILL_SCALE, STANDSTILL_SPEED
 
-    plain, timed = cls(map="C"), cls(map="C", standstill_time=True)
+    plain, timed = cls(map="C"), cls(map="C", observation={"standstill_time": True})
     n = plain.observation_space.shape[0]
     assert timed.observation_space.shape == (n + 1,)
     assert timed.observation_layout[-1].name == "standstill_time" and timed.observation_layout[-1].start == n
@@ -444,8 +421,8 @@ def test_the_env_counts_its_standstill_clock_with_hold_and_scale() -> None:
     from demo_rl.envs.config import StandstillClock
 
     plain, held = (
-        CarMazeEnv(map="C", standstill_time=True),
-        CarMazeEnv(map="C", standstill_time=True, standstill_hold=1.0, standstill_scale=8.0),
+        CarMazeEnv(map="C", observation={"standstill_time": True}),
+        CarMazeEnv(map="C", observation={"standstill_time": True, "standstill_hold": 1.0, "standstill_scale": 8.0}),
     )
     n = held.observation_space.shape[0] - 1
     assert held.observation_layout[-1].scale == 8.0 and "less than 1 s" in held.observation_layout[-1].description
@@ -470,51 +447,10 @@ def test_the_env_counts_its_standstill_clock_with_hold_and_scale() -> None:
 )
 def test_standstill_clock_settings_are_checked(settings: dict[str, float]) -> None:
     with pytest.raises(ConfigError, match="standstill_"):
-        CarMazeEnv(map="C", **settings)
+        CarMazeEnv(map="C", observation=settings)
     with pytest.raises(ConfigError, match="standstill_scale"):
-        CarMazeEnv(map="C", standstill_time=True, standstill_scale=float("nan"))
+        CarMazeEnv(map="C", observation={"standstill_time": True, "standstill_scale": float("nan")})
     with pytest.raises(ConfigError, match="standstill_scale must be a positive"):
-        CarMazeEnv(map="C", standstill_time=True, standstill_scale=0.0)
-
-
-@pytest.mark.parametrize(
-    "options",
-    [
-        {"previous_action": True},
-        {"standstill_time": True},
-        {"previous_action": True, "standstill_time": True},
-        {"standstill_time": True, "standstill_hold": 1.0, "standstill_scale": 8.0},
-    ],
-)
-def test_a_model_agent_appends_the_memory_slots_the_env_would(options: dict[str, bool]) -> None:
-    """ModelAgent on a plain env builds each observation exactly as the env with the options observes it."""
-    from gymnasium import spaces
-
-    from demo_rl.envs.rollout import ModelAgent
-
-    class Scripted:  # stands in for an SB3 model: records what it is shown, acts from a script
-        action_space = spaces.Box(-1.0, 1.0, (2,))
-
-        def __init__(self) -> None:
-            self.seen: list[np.ndarray] = []
-
-        def predict(self, obs: np.ndarray, deterministic: bool) -> tuple[np.ndarray, None]:
-            self.seen.append(np.array(obs, copy=True))
-            return np.array(_STAND_DRIVE_REVERSE[len(self.seen) - 1]), None
-
-    for cls in (CarMazeEnv, DroneMazeEnv):
-        plain, wide = cls(map="C"), cls(map="C", **options)
-        model = Scripted()
-        agent = ModelAgent(model, **options)
-        for episode in range(2):  # the second checks that reset clears the memory
-            obs, _ = plain.reset(seed=episode)
-            expected, _ = wide.reset(seed=episode)
-            agent.reset(plain)
-            model.seen.clear()
-            for _ in range(len(_STAND_DRIVE_REVERSE)):
-                action = agent.act(obs, plain)
-                np.testing.assert_array_equal(model.seen[-1], expected)
-                obs, *_ = plain.step(action)
-                expected, *_ = wide.step(action)
-            extra = np.array(model.seen)[:, plain.observation_space.shape[0] :]
-            assert len(np.unique(extra.round(4), axis=0)) >= 3  # the appended slots did change
+        CarMazeEnv(map="C", observation={"standstill_time": True, "standstill_scale": 0.0})
+    with pytest.raises(ConfigError, match="unknown key 'previous_action'"):
+        CarMazeEnv(map="C", observation={"previous_action": True})

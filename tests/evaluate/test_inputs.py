@@ -4,30 +4,30 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import typer
 from typer.testing import CliRunner
 
 from demo_rl.cli.evaluate import register
+from demo_rl.envs.car import CarMazeEnv
+from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.envs.registration import ENV_IDS
 from demo_rl.errors import ConfigError, MapError, ModelError
 from demo_rl.evaluate import EvaluationConfig, evaluate, load_agent
-from demo_rl.evaluate.agents import MEMORY_OPTIONS as MEMORY
 from demo_rl.maps.io import save_map
 from demo_rl.maps.model import MazeMap
 
 
 @pytest.fixture(scope="module")
 def car_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An untrained PPO model for the car env (a few kB)."""
-    from stable_baselines3 import PPO
+    """An untrained model zip (with its card) for the car env (a few kB)."""
+    from demo_rl.policies.testing import tiny_model
 
-    env = gym.make(ENV_IDS["car"], map="C")
-    path = tmp_path_factory.mktemp("models") / "car_ppo.zip"
-    PPO("MlpPolicy", env, n_steps=64, batch_size=64, device="cpu", seed=0, policy_kwargs={"net_arch": [8]}).save(path)
-    return path
+    return tiny_model(tmp_path_factory.mktemp("models") / "car_ppo.zip", "car")
 
 
 def test_unknown_map_and_agent() -> None:
@@ -45,7 +45,7 @@ def test_unknown_map_and_agent() -> None:
 def test_a_run_folder_stands_for_its_policy(tmp_path: Path, car_model: Path) -> None:
     import shutil
 
-    from demo_rl.envs.rollout import ModelAgent
+    from demo_rl.evaluate.agents import ModelAgent
 
     env = gym.make(ENV_IDS["car"], map="C")
     run = tmp_path / "run"
@@ -62,24 +62,27 @@ def test_unreadable_models(tmp_path: Path) -> None:
         load_agent(str(tmp_path / "missing.zip"), "car", env)
     text = tmp_path / "notes.zip"
     text.write_text("not a model")
-    with pytest.raises(ModelError, match="not a zip file"):
+    with pytest.raises(ModelError, match="not a model zip file"):
         load_agent(str(text), "car", env)
     import zipfile
 
     empty = tmp_path / "empty.zip"
     with zipfile.ZipFile(empty, "w") as z:
         z.writestr("hello.txt", "hi")
-    with pytest.raises(ModelError, match="cannot load the model"):
+    with pytest.raises(ModelError, match=r"no card\.json model card"):
         load_agent(str(empty), "car", env)
 
 
 def test_model_must_fit_the_env(car_model: Path, tmp_path: Path, wall_map: MazeMap) -> None:
     drone_env = gym.make(ENV_IDS["drone"], map="C")
-    with pytest.raises(ModelError, match=r"shape \(22,\) \(a car model\), the drone env gives \(35,\)"):
+    with pytest.raises(ModelError, match="a car model cannot drive the drone"):
         load_agent(str(car_model), "drone", drone_env)
-    shipped = Path(__file__).resolve().parents[2] / "models" / "car_hold3.zip"  # 23 observations (the clock)
-    with pytest.raises(ModelError, match=r"shape \(23,\) \(a car model\), the drone env gives \(35,\)"):
+    shipped = Path(__file__).resolve().parents[2] / "models" / "car.zip"  # 23 observations (the clock)
+    with pytest.raises(ModelError, match="a car model cannot drive the drone"):
         load_agent(str(shipped), "drone", drone_env)
+    no_lidar = gym.make(ENV_IDS["car"], map="C", observation={"lidar": False})
+    with pytest.raises(ModelError, match="the model observes lidar, this run gives no lidar"):
+        load_agent(str(car_model), "car", no_lidar)
     other_layout = gym.make(ENV_IDS["car"], map="C", n_checkpoints=3)
     with pytest.raises(ModelError, match="expects observations of shape"):
         load_agent(str(car_model), "car", other_layout)
@@ -147,23 +150,25 @@ def test_cli_bad_input_is_one_line(args: list[str], message: str, capsys: pytest
     assert err == message or (err.startswith(message) and "\n" not in err)
 
 
-@pytest.mark.parametrize(
-    "memory", [{"previous_action": True}, {"standstill_time": True}, {"previous_action": True, "standstill_time": True}]
-)
-def test_a_model_that_observes_its_own_memory_drives_the_plain_envs(tmp_path: Path, memory: dict[str, bool]) -> None:
-    from stable_baselines3 import PPO
+@pytest.mark.parametrize("clock", [{}, {"standstill_hold": 0.5, "standstill_scale": 8.0}])
+def test_a_model_that_observes_the_standstill_clock_drives_the_plain_envs(
+    tmp_path: Path, clock: dict[str, float]
+) -> None:
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.envs.rollout import run_episode
+    from demo_rl.evaluate.agents import ModelAgent
+    from demo_rl.policies.loader import load_policy
+    from demo_rl.policies.testing import tiny_model
 
-    from demo_rl.envs.rollout import ModelAgent, run_episode
-
-    env = gym.make(ENV_IDS["car"], map="C", **memory)
-    path = tmp_path / "prev.zip"
-    PPO("MlpPolicy", env, n_steps=64, batch_size=64, device="cpu", seed=3, policy_kwargs={"net_arch": [8]}).save(path)
+    observation = ObservationConfig(standstill_time=True, **clock)
+    path = tiny_model(tmp_path / "clock.zip", "car", observation=observation, seed=3)
     agent = load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C"))
     assert isinstance(agent, ModelAgent)
-    assert (agent.previous_action, agent.standstill_time) == tuple(memory.get(k, False) for k in MEMORY)
+    assert agent.clock_settings == (observation.standstill_hold, observation.standstill_scale)
     # The agent appends what the env would have: the same episode as the model on an env that observes it.
     (r,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(path),), maps=("C",), seed=4)).records
-    own = run_episode(ModelAgent(PPO.load(path, device="cpu")), env, r.seed).info
+    env = gym.make(ENV_IDS["car"], map="C", observation=observation)
+    own = run_episode(ModelAgent(load_policy(path)), env, r.seed).info
     assert (r.time_s if r.success else None, r.collisions, r.path_length_m, r.checkpoints_passed) == (
         own["time_s"] if own["success"] else None,
         own["collisions"],
@@ -171,6 +176,52 @@ def test_a_model_that_observes_its_own_memory_drives_the_plain_envs(tmp_path: Pa
         own["checkpoints_passed"],
     )
     assert r.path_length_m > 1.0  # it moved: the comparison is not between two cars standing still
-    if memory == {"previous_action": True}:  # 24 observations of another layout (a fifth checkpoint) are not
-        with pytest.raises(ModelError, match="observation bounds differ"):  # taken for a previous action
-            load_agent(str(path), "car", gym.make(ENV_IDS["car"], map="C", n_checkpoints=5))
+    other = gym.make(ENV_IDS["car"], map="C", observation={"standstill_time": True, "standstill_hold": 2.0})
+    with pytest.raises(ModelError, match="the model observes lidar, standstill clock"):
+        load_agent(str(path), "car", other)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"standstill_time": True},
+        {"standstill_time": True, "standstill_hold": 1.0, "standstill_scale": 8.0},
+    ],
+)
+def test_a_model_agent_appends_the_standstill_clock_the_env_would(options: dict[str, Any]) -> None:
+    """ModelAgent on a plain env builds each observation exactly as the env with the clock observes it."""
+    from gymnasium import spaces
+
+    from demo_rl.evaluate.agents import ModelAgent
+
+    class Scripted:  # stands in for an SB3 model: records what it is shown, acts from a script
+        action_space = spaces.Box(-1.0, 1.0, (2,))
+
+        def __init__(self) -> None:
+            self.seen: list[np.ndarray] = []
+
+        def predict(self, obs: np.ndarray, deterministic: bool) -> tuple[np.ndarray, None]:
+            self.seen.append(np.array(obs, copy=True))
+            return np.array(_STAND_DRIVE_REVERSE[len(self.seen) - 1]), None
+
+    for cls in (CarMazeEnv, DroneMazeEnv):
+        plain, wide = cls(map="C"), cls(map="C", observation=options)
+        model = Scripted()
+        agent = ModelAgent(model, clock=(options.get("standstill_hold", 0.0), options.get("standstill_scale", 4.0)))
+        for episode in range(2):  # the second checks that reset clears the memory
+            obs, _ = plain.reset(seed=episode)
+            expected, _ = wide.reset(seed=episode)
+            agent.reset(plain)
+            model.seen.clear()
+            for _ in range(len(_STAND_DRIVE_REVERSE)):
+                action = agent.act(obs, plain)
+                np.testing.assert_array_equal(model.seen[-1], expected)
+                obs, *_ = plain.step(action)
+                expected, *_ = wide.step(action)
+            extra = np.array(model.seen)[:, plain.observation_space.shape[0] :]
+            assert len(np.unique(extra.round(4), axis=0)) >= 3  # the appended slots did change
+
+
+# On map C: stand 20 steps, drive forward 15, full reverse 30 (through a standstill while braking, then into the
+# wall behind), stand 100 (against that wall: the clock reaches 4 s after 80 steps).
+_STAND_DRIVE_REVERSE = [[0.0, 0.0]] * 20 + [[1.0, 0.0]] * 15 + [[-1.0, 0.0]] * 30 + [[0.0, 0.0]] * 100
