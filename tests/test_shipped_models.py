@@ -1,24 +1,39 @@
-"""Every agent shipped in ``models/`` loads and drives the env of its vehicle (the README's commands rely on it)."""
+"""The four shipped agents load safely from their cards, drive their vehicle and reproduce their model cards'
+evaluation (``models/README.md``)."""
 
 from __future__ import annotations
 
+import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-MODELS = sorted((Path(__file__).resolve().parents[1] / "models").glob("*.zip"))
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = sorted((ROOT / "models").rglob("*.zip"))
+SHIPPED = {"car.zip": "car", "drone.zip": "drone", "baselines/car_ppo.zip": "car", "baselines/drone_ppo.zip": "drone"}
 
 
-@pytest.mark.parametrize("path", MODELS, ids=[p.stem for p in MODELS])
-def test_shipped_model_drives_its_vehicle(path: Path) -> None:
-    from demo_rl.evaluate import load_agent
+def test_exactly_the_four_agents_are_shipped_small_and_without_optimiser_moments() -> None:
+    assert {p.relative_to(ROOT / "models").as_posix() for p in MODELS} == set(SHIPPED)
+    assert not list((ROOT / "models").rglob("*.py"))
+    assert sum(p.stat().st_size for p in (ROOT / "models").rglob("*") if p.is_file()) < 20 * 2**20
+    for path in MODELS:
+        with zipfile.ZipFile(path) as zf:
+            card = json.loads(zf.read("card.json"))
+            assert card["format"] == "demo-rl-model" and card["recipe"]["steps"] > 0
+            assert zf.getinfo("policy.optimizer.pth").file_size < 10_000, path  # a fresh optimiser's state
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_model_loads_from_its_card_and_drives_its_vehicle(name: str) -> None:
     from demo_rl.envs.registration import env_class
+    from demo_rl.evaluate import load_agent
 
-    vehicle = path.stem.split("_")[0]
-    assert vehicle in ("car", "drone"), f"{path.name}: a shipped model's name starts with its vehicle"
+    vehicle = SHIPPED[name]
     env = env_class(vehicle)(map="C")
-    agent = load_agent(str(path), vehicle, env)  # as `demo-rl evaluate` loads it (memory slots included)
+    agent = load_agent(str(ROOT / "models" / name), vehicle, env)  # as `demo-rl evaluate` loads it
     obs, _ = env.reset(seed=0)
     agent.reset(env)
     for _ in range(20):
@@ -28,49 +43,28 @@ def test_shipped_model_drives_its_vehicle(path: Path) -> None:
     env.close()
 
 
-def test_the_readme_models_are_shipped() -> None:
-    names = {p.name for p in MODELS}
-    assert {
-        "car_distil_ppo.zip",
-        "car_residual.zip",
-        "drone_residual.zip",
-        "car_ensemble.zip",
-        "car_hold3.zip",
-        "car_hold3_seed0.zip",
-        "car_hold.zip",
-        "car_clock.zip",
-        "car_dagger_big.zip",
-        "drone_kl.zip",
-    } <= names
+def test_loading_a_shipped_model_never_reads_the_pickled_data(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The loader reads card.json and policy.pth only: SB3's cloudpickled ``data`` entry is never opened."""
+    from demo_rl.policies.loader import load_policy
+
+    opened: list[str] = []
+    original = zipfile.ZipFile.read
+
+    def spy(self: zipfile.ZipFile, name: str | zipfile.ZipInfo, pwd: bytes | None = None) -> bytes:
+        opened.append(name if isinstance(name, str) else name.filename)
+        return original(self, name, pwd)
+
+    monkeypatch.setattr(zipfile.ZipFile, "read", spy)
+    for name in SHIPPED:
+        load_policy(ROOT / "models" / name)
+    assert set(opened) == {"card.json", "policy.pth"}
 
 
-def test_the_shipped_car_ensemble_drives_map_d_as_its_evaluation_recorded() -> None:
-    """The ensemble zip (four members voting) reproduces its committed episode on D, step for step."""
-    import json
-
+@pytest.mark.parametrize(("name", "map_name", "time_s"), [("car.zip", "D", 8.55), ("drone.zip", "B", 47.35)])
+def test_the_recommended_agents_reproduce_their_cards(name: str, map_name: str, time_s: float) -> None:
     from demo_rl.evaluate import EvaluationConfig, evaluate
 
-    root = Path(__file__).resolve().parents[1] / "models"
-    recorded = json.loads((root / "car_ensemble" / "eval" / "maps.json").read_text())["episodes"]
-    (want,) = [r for r in recorded if r["map"] == "D" and r["agent"] == "car_ensemble"]
-    config = EvaluationConfig(vehicle="car", agents=(str(root / "car_ensemble.zip"),), maps=("D",))
+    vehicle = SHIPPED[name]
+    config = EvaluationConfig(vehicle=vehicle, agents=(str(ROOT / "models" / name),), maps=(map_name,))
     (got,) = evaluate(config).records
-    assert got.success and (got.time_s, got.collisions) == (want["time_s"], want["collisions"])
-
-
-def test_the_shipped_car_residual_drives_map_b_as_its_evaluation_recorded() -> None:
-    """The residual car (the heuristic driver plus the model's correction) reproduces its committed episode on B,
-    the built-in map where it beats the heuristic, and the same episode without the correction is the
-    heuristic's slower one."""
-    import json
-
-    from demo_rl.evaluate import EvaluationConfig, evaluate
-
-    root = Path(__file__).resolve().parents[1] / "models"
-    recorded = json.loads((root / "car_residual" / "eval" / "maps.json").read_text())["episodes"]
-    want = {r["agent"]: r for r in recorded if r["map"] == "B"}
-    config = EvaluationConfig(vehicle="car", agents=(str(root / "car_residual.zip"), "heuristic"), maps=("B",))
-    got = {r.agent: r for r in evaluate(config).records}
-    for agent in ("car_residual", "heuristic"):
-        assert got[agent].success and got[agent].time_s == want[agent]["time_s"], agent
-    assert got["car_residual"].time_s < got["heuristic"].time_s
+    assert got.success and got.time_s == time_s

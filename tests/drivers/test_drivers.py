@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -12,7 +11,7 @@ import pytest
 from demo_rl.drivers import CarDriverConfig, HeuristicCarDriver, make_driver
 from demo_rl.envs.registration import ENV_IDS
 from demo_rl.errors import ConfigError
-from demo_rl.maps.model import MazeMap, Pose
+from demo_rl.maps.model import MazeMap
 
 
 def drive(vehicle: str, m: MazeMap, quantise: bool = False, **env_kw: Any) -> tuple[dict[str, Any], list[np.ndarray]]:
@@ -112,48 +111,3 @@ def test_car_expert_decides_afresh_when_pushed_off_its_manoeuvre() -> None:
         outcome[research] = driver.manoeuvres
     # The default re-searches the same manoeuvre in place; DAgger's setting leaves it and decides again.
     assert outcome[True] == 1 and outcome[False] > 1
-
-
-def _reactive_drive(env: gym.Env[Any, Any], seed: int, **options: Any) -> tuple[dict[str, Any], list[np.ndarray]]:
-    from demo_rl.pretrain.dagger import expert_config
-
-    driver = HeuristicCarDriver(expert_config("car", reactive=True))
-    obs, info = env.reset(seed=seed, options=options or None)
-    driver.reset(env)
-    actions, done = [], False
-    while not done:
-        actions.append(driver.act(obs, env))
-        obs, _, terminated, truncated, info = env.step(actions[-1])
-        done = terminated or truncated
-    assert driver.manoeuvres == 0 and driver.mode == "drive"  # never searched, never entered a mode
-    return info, actions
-
-
-def test_reactive_car_backs_out_of_a_dead_end_start(backwards_map: MazeMap) -> None:
-    # 3.5 m from the wall it faces: no forward turn fits, so it must back up first.
-    tight = dataclasses.replace(backwards_map, start=Pose(3.5, 15.0, np.pi))
-    info, actions = _reactive_drive(gym.make(ENV_IDS["car"], map=tight), seed=0)
-    assert info["success"] and info["collisions"] == 0
-    assert min(a[0] for a in actions[:40]) < 0
-
-
-def test_reactive_car_keeps_backing_up_instead_of_dithering() -> None:
-    # A random map whose start faces a wall at an angle: switching direction at every step (before the reversing
-    # car kept its direction) left it rocking in place until the time limit.
-    env = gym.make(ENV_IDS["car"], map=None)
-    info, actions = _reactive_drive(env, seed=20_000_007, difficulty=1.0)
-    assert info["success"] and info["time_s"] < 30.0
-    reversing = np.array([a[0] < 0 for a in actions[:120]])
-    assert reversing.any() and np.count_nonzero(np.diff(reversing.astype(int))) < 10
-
-
-def test_reactive_expert_is_for_the_car() -> None:
-    from demo_rl.pretrain.dagger import expert_config
-
-    assert expert_config("car", reactive=True).reactive_recovery
-    with pytest.raises(ConfigError, match="expert_reactive is for the car"):
-        expert_config("drone", reactive=True)
-    from demo_rl.pretrain.config import DAggerConfig, PretrainConfig
-
-    with pytest.raises(ConfigError, match="expert_reactive is for the car"):  # before any run folder is made
-        PretrainConfig(method="dagger", vehicle="drone", dagger=DAggerConfig(expert_reactive=True))

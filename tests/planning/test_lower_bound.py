@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from demo_rl.envs.car import CarMazeEnv
-
 from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.lower_bound import lower_bound_s, straight_line_time

@@ -1,4 +1,4 @@
-"""Policy ensembles: the vote and mean rules, the zip format, evaluation through load_agent, and bad input."""
+"""Policy ensembles: the vote, the zip format, evaluation through load_agent, and bad input."""
 
 import json
 import zipfile
@@ -7,36 +7,33 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch as th
-from stable_baselines3.common.vec_env import DummyVecEnv
 
 from demo_rl.cli.app import main
-from demo_rl.policies.ensemble import MANIFEST, PolicyEnsemble, build_ensemble, is_ensemble_file
 from demo_rl.envs.car import CarMazeEnv
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.envs.drone import DroneMazeEnv
-from demo_rl.envs.rollout import ModelAgent
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.evaluate.agents import load_agent
-from demo_rl.finetune.config import PPOConfig
-from demo_rl.policies.ppo import make_ppo, standstill_clock, tag_observation
+from demo_rl.evaluate.agents import ModelAgent, load_agent
+from demo_rl.policies.ensemble import MANIFEST, PolicyEnsemble, build_ensemble, is_ensemble_file
+from demo_rl.policies.loader import LoadedPolicy, load_policy
+from demo_rl.policies.ppo import PPOConfig
+from demo_rl.policies.testing import tiny_model
 
 MIX = PPOConfig(n_envs=1, n_steps=64, batch_size=64, n_epochs=1, net_arch=(32,), action_head="mixture")
 GAUSS = PPOConfig(n_envs=1, n_steps=64, batch_size=64, n_epochs=1, net_arch=(32,))
-CLOCK = {"standstill_time": True, "standstill_hold": 0.5, "standstill_scale": 8.0}
+CLOCK = ObservationConfig(standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
 
 
-def _model(ppo: PPOConfig, seed: int, env_cls: type = CarMazeEnv, **options: object):  # type: ignore[no-untyped-def]
-    model = make_ppo(ppo, DummyVecEnv([lambda: env_cls(map="C", **options)]), seed)
-    tag_observation(model, dict(options))
-    return model
+def _saved(
+    tmp_path: Path, ppo: PPOConfig, seeds: range, vehicle: str = "car", observation: ObservationConfig | None = None
+) -> list[Path]:
+    return [
+        tiny_model(tmp_path / f"{vehicle}{s}.zip", vehicle, observation=observation, ppo=ppo, seed=s) for s in seeds
+    ]
 
 
-def _saved(tmp_path: Path, ppo: PPOConfig, seeds: range, **options: object) -> list[Path]:
-    paths = []
-    for s in seeds:
-        p = tmp_path / f"m{s}.zip"
-        _model(ppo, s, **options).save(p)
-        paths.append(p)
-    return paths
+def _members(tmp_path: Path, ppo: PPOConfig, seeds: range) -> list[LoadedPolicy]:
+    return [load_policy(p) for p in _saved(tmp_path, ppo, seeds)]
 
 
 def _obs(n: int, dim: int) -> np.ndarray:
@@ -44,9 +41,9 @@ def _obs(n: int, dim: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("ppo", [MIX, GAUSS], ids=["mixture", "gaussian"])
-def test_the_vote_takes_the_proposal_the_members_find_most_likely(ppo: PPOConfig) -> None:
-    members = [_model(ppo, s) for s in range(3)]
-    ensemble = PolicyEnsemble(members, "vote")
+def test_the_vote_takes_the_proposal_the_members_find_most_likely(ppo: PPOConfig, tmp_path: Path) -> None:
+    members = _members(tmp_path, ppo, range(3))
+    ensemble = PolicyEnsemble(members)
     obs = _obs(40, members[0].observation_space.shape[0])
     actions, _ = ensemble.predict(obs)
     x = th.as_tensor(obs)
@@ -63,17 +60,12 @@ def test_the_vote_takes_the_proposal_the_members_find_most_likely(ppo: PPOConfig
     assert len(chosen) > 1
 
 
-def test_the_mean_rule_averages_and_single_observations_keep_their_shape() -> None:
-    members = [_model(MIX, s) for s in range(2)]
+def test_single_observations_keep_their_shape_and_sampling_votes_too(tmp_path: Path) -> None:
+    members = _members(tmp_path, MIX, range(2))
     obs = _obs(5, members[0].observation_space.shape[0])
-    mean, _ = PolicyEnsemble(members, "mean").predict(obs)
-    expected = np.mean([m.predict(obs, deterministic=True)[0] for m in members], axis=0)
-    # SB3 clips each member's action before we average; the ensemble averages, then clips: equal inside the box.
-    inside = np.all(np.abs(expected) < 1, axis=1)
-    assert np.allclose(mean[inside], expected[inside], atol=1e-6)
-    one, _ = PolicyEnsemble(members, "vote").predict(obs[0])
+    one, _ = PolicyEnsemble(members).predict(obs[0])
     assert one.shape == (2,) and np.all(np.abs(one) <= 1)
-    sampled, _ = PolicyEnsemble(members, "vote").predict(obs, deterministic=False)
+    sampled, _ = PolicyEnsemble(members).predict(obs, deterministic=False)
     assert sampled.shape == (5, 2)
 
 
@@ -94,12 +86,12 @@ def test_an_ensemble_zip_holds_its_members_byte_for_byte_and_acts_as_built(tmp_p
 
 def test_load_agent_evaluates_an_ensemble_and_gives_it_its_clock(tmp_path: Path) -> None:
     out = tmp_path / "clock.zip"
-    build_ensemble(_saved(tmp_path, MIX, range(2), **CLOCK), out)
+    build_ensemble(_saved(tmp_path, MIX, range(2), observation=CLOCK), out)
     env = CarMazeEnv(map="C")  # no clock of its own: the agent counts it with the members' settings
     agent = load_agent(str(out), "car", env)
     assert isinstance(agent, ModelAgent) and isinstance(agent.model, PolicyEnsemble)
-    assert agent.standstill_time and (agent.standstill_hold, agent.standstill_scale) == (0.5, 8.0)
-    assert standstill_clock(agent.model) == {"standstill_hold": 0.5, "standstill_scale": 8.0}
+    assert agent.clock_settings == (0.5, 8.0)
+    assert agent.model.card.observation == CLOCK
     obs, _ = env.reset(seed=0)
     agent.reset(env)
     for _ in range(5):
@@ -114,34 +106,33 @@ def test_evaluate_cli_runs_an_ensemble(tmp_path: Path, capsys: pytest.CaptureFix
     run.mkdir()
     second.rename(run / "policy.zip")
     assert main(["ensemble", str(first), str(run), "--out", str(out)]) == 0
-    assert "2 members, rule vote" in capsys.readouterr().out
+    assert "2 members that vote" in capsys.readouterr().out
     assert main(["evaluate", "--agent", str(out), "--vehicle", "car", "--maps", "D", "--quiet"]) == 0
     assert "ens" in capsys.readouterr().out
 
 
 def test_bad_ensembles_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     plain = _saved(tmp_path, MIX, range(2))
-    clocked = tmp_path / "clocked.zip"
-    _model(MIX, 5, **CLOCK).save(clocked)
-    other_clock = tmp_path / "other_clock.zip"
-    _model(MIX, 6, **{**CLOCK, "standstill_scale": 4.0}).save(other_clock)
-    drone = tmp_path / "drone.zip"
-    _model(MIX, 7, DroneMazeEnv).save(drone)
+    (clocked,) = _saved(tmp_path / "c", MIX, range(5, 6), observation=CLOCK)
+    other = ObservationConfig(standstill_time=True, standstill_hold=0.5)
+    (other_clock,) = _saved(tmp_path / "o", MIX, range(6, 7), observation=other)
+    (drone,) = _saved(tmp_path, MIX, range(7, 8), vehicle="drone")
     out = tmp_path / "out.zip"
     cases = [
         ([str(plain[0])], "at least 2 members"),
-        ([str(plain[0]), str(drone)], "members must share a layout"),
-        ([str(plain[0]), str(clocked)], "members must share a layout"),
-        ([str(clocked), str(other_clock)], "standstill clock (hold 0.5 s, scale 4 s) differs"),
-        ([str(plain[0]), str(tmp_path / "missing.zip")], "no such policy file or run folder"),
-        ([str(plain[0]), str(tmp_path)], "no policy.zip or model.zip in this run folder"),
-        ([*map(str, plain), "--rule", "median"], "unknown ensemble rule 'median'"),
+        ([str(plain[0]), str(drone)], "members must share vehicle, observation and spaces"),
+        ([str(plain[0]), str(clocked)], "members must share vehicle, observation and spaces"),
+        ([str(clocked), str(other_clock)], "standstill clock (hold 0.5 s, scale 4 s)"),
+        ([str(plain[0]), str(tmp_path / "missing.zip")], "no such model file or run folder"),
+        ([str(plain[0]), str(tmp_path / "c")], "no policy.zip or model.zip in this run folder"),
     ]
     for args, message in cases:
         assert main(["ensemble", *args, "--out", str(out)]) == 1
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, (args, err)
         assert not out.exists()
+    assert main(["ensemble", *map(str, plain), "--rule", "mean", "--out", str(out)]) != 0  # one rule: the vote
+    capsys.readouterr()
     build_ensemble(plain, out)
     assert main(["ensemble", str(out), str(plain[0]), "--out", str(tmp_path / "o2.zip")]) == 1
     assert "is an ensemble itself" in capsys.readouterr().err
@@ -169,12 +160,13 @@ def test_a_broken_ensemble_zip_is_a_model_error_and_cannot_be_fine_tuned(tmp_pat
         manifest = {"format": "demo-rl-ensemble", "version": 1, "rule": "vote", "members": ["a"]}
         dst.writestr(MANIFEST, json.dumps(manifest))
         dst.writestr("a", b"not a zip")
-    with pytest.raises(ModelError, match="cannot load the member as PPO"):
+    with pytest.raises(ModelError, match="not a model zip"):
         load_agent(str(broken), "car", env)
-    with pytest.raises(ModelError, match="the drone env gives"):
+    with pytest.raises(ModelError, match="a car model cannot drive the drone"):
         load_agent(str(good), "drone", DroneMazeEnv(map="C"))
     env.close()
+    from demo_rl.finetune.config import FinetuneConfig
     from demo_rl.finetune.train import load_pretrained_policy
 
     with pytest.raises(ModelError, match="cannot be fine-tuned"):
-        load_pretrained_policy(_model(MIX, 0), good)
+        load_pretrained_policy(None, good, FinetuneConfig())

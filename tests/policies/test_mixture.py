@@ -16,7 +16,12 @@ from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig
 from demo_rl.finetune.curriculum import Curriculum, Lesson
 from demo_rl.finetune.train import finetune
-from demo_rl.policies.mixture import GaussianMixtureDistribution, MixtureActorCriticPolicy, component_weights, kl_estimate
+from demo_rl.policies.mixture import (
+    GaussianMixtureDistribution,
+    MixtureActorCriticPolicy,
+    component_weights,
+    kl_estimate,
+)
 from demo_rl.policies.ppo import make_ppo
 from demo_rl.pretrain.dagger import fit_epochs
 
@@ -83,11 +88,16 @@ def test_bc_on_two_mode_labels_gaussian_averages_mixture_commits(ppo: PPOConfig,
 
 
 def test_mixture_model_saves_loads_and_finetunes_with_a_kl_pull(tmp_path: Path) -> None:
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.policies.card import ModelCard
+    from demo_rl.policies.loader import load_policy, save_model
+
     model = _model(MIX, seed=1)
     path = tmp_path / "mix.zip"
-    model.save(path)
-    loaded = PPO.load(path, device="cpu")
-    assert isinstance(loaded.policy, MixtureActorCriticPolicy)
+    save_model(model, path, ModelCard.for_model(model, "car", ObservationConfig(), MIX))
+    loaded = load_policy(path)  # rebuilt from the card, weights only: the same head
+    assert isinstance(loaded.policy, MixtureActorCriticPolicy) and loaded.card.policy.mixture_components == 2
+    assert isinstance(PPO.load(path, device="cpu").policy, MixtureActorCriticPolicy)  # SB3 still opens the zip
     obs = np.random.default_rng(0).normal(size=(5, 22)).astype(np.float32)
     assert np.array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     # The sampled KL is exactly 0 against itself and positive against a moved policy.
@@ -103,11 +113,11 @@ def test_mixture_model_saves_loads_and_finetunes_with_a_kl_pull(tmp_path: Path) 
     kl = RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)
     cfg = FinetuneConfig(steps=256, seed=0, ppo=ppo, regulariser=kl, checkpoint_every=256)
     out = finetune(cfg, cur, tmp_path / "ft", init=path, progress_bar=False, echo=lambda s: None)
-    tuned = PPO.load(out, device="cpu")
+    tuned = load_policy(out)
     assert isinstance(tuned.policy, MixtureActorCriticPolicy)
     assert not th.equal(tuned.policy.action_net.weight, model.policy.action_net.weight)
     gauss = FinetuneConfig(steps=256, seed=0, ppo=GAUSS, checkpoint_every=256)
-    with pytest.raises(ModelError, match="mixture action head"):
+    with pytest.raises(ModelError, match="the model has a mixture action head, this run a gaussian one"):
         finetune(gauss, cur, tmp_path / "bad", init=path, progress_bar=False, echo=lambda s: None)
     assert not (tmp_path / "bad").exists()
 
@@ -123,6 +133,8 @@ def test_dagger_trains_a_mixture_clone_end_to_end(tmp_path: Path) -> None:
     path = pretrain(cfg, [], tmp_path / "run", progress_bar=False, echo=lambda s: None)
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())["dagger"]
     assert len(metrics["learned_std"]) == 4  # (components × action dims), flattened
-    model = PPO.load(path, device="cpu")
+    from demo_rl.policies.loader import load_policy
+
+    model = load_policy(path)
     assert isinstance(model.policy, MixtureActorCriticPolicy)
     assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)

@@ -11,21 +11,16 @@ import torch as th
 from demo_rl.drivers import make_driver
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.envs.drone import DroneMazeEnv
-from demo_rl.envs.rollout import ModelAgent, run_episode
+from demo_rl.envs.rollout import run_episode
 from demo_rl.errors import ConfigError, InvalidAction, ModelError
 from demo_rl.evaluate import load_agent
+from demo_rl.evaluate.agents import ModelAgent, ResidualAgent, model_agent
 from demo_rl.finetune.config import FinetuneConfig, GAILRewardConfig, PPOConfig, RegulariserConfig
 from demo_rl.finetune.curriculum import Completion, Curriculum, Lesson
 from demo_rl.finetune.train import finetune
-from demo_rl.policies.residual import (
-    RESIDUAL_ATTR,
-    ResidualAgent,
-    ResidualConfig,
-    ResidualWrapper,
-    combine,
-    model_agent,
-    residual_of,
-)
+from demo_rl.policies.loader import load_policy
+from demo_rl.policies.residual import ResidualConfig, ResidualWrapper, combine
+from demo_rl.policies.testing import tiny_model
 
 TINY = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(16, 16), log_std_init=-2.0)
 ON = ResidualConfig(base="heuristic", scale=0.5)
@@ -48,14 +43,19 @@ def residual_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _zero_correction(path: Path, tmp: Path, bias: tuple[float, float] = (0.0, 0.0)) -> Path:
     """A copy of the residual model at ``path`` whose deterministic correction is ``bias`` everywhere."""
-    from stable_baselines3 import PPO
+    import io
+    import zipfile
 
-    model = PPO.load(path, device="cpu")
+    policy = load_policy(path).policy
     with th.no_grad():
-        model.policy.action_net.weight.zero_()
-        model.policy.action_net.bias.copy_(th.tensor(bias))
+        policy.action_net.weight.zero_()
+        policy.action_net.bias.copy_(th.tensor(bias))
     out = tmp / f"bias_{bias[0]}_{bias[1]}.zip"
-    model.save(out)
+    buf = io.BytesIO()
+    th.save(policy.state_dict(), buf)
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            dst.writestr(info, buf.getvalue() if info.filename == "policy.pth" else src.read(info.filename))
     return out
 
 
@@ -107,11 +107,14 @@ def test_zero_correction_drives_exactly_as_the_heuristic(cls: type) -> None:
         wrapped.step(np.array([np.nan, 0.0], dtype=np.float32))
 
 
-def test_finetune_tags_the_model_and_evaluation_drives_it_with_the_driver(residual_zip: Path, tmp_path: Path) -> None:
-    from stable_baselines3 import PPO
+def test_finetune_cards_the_model_and_evaluation_drives_it_with_the_driver(residual_zip: Path, tmp_path: Path) -> None:
+    import json
+    import zipfile
 
-    model = PPO.load(residual_zip, device="cpu")
-    assert residual_of(model) == ON and getattr(model, RESIDUAL_ATTR) == {"base": "heuristic", "scale": 0.5}
+    model = load_policy(residual_zip)
+    assert model.card.residual == ON
+    with zipfile.ZipFile(residual_zip) as zf:
+        assert json.loads(zf.read("card.json"))["residual"] == {"base": "heuristic", "scale": 0.5}
     assert model.observation_space.shape == (24,)  # 22 car observations + the base action
     env = CarMazeEnv(map="D")
     agent = load_agent(str(residual_zip), "car", env)
@@ -123,28 +126,23 @@ def test_finetune_tags_the_model_and_evaluation_drives_it_with_the_driver(residu
     # a correction of -1 on the throttle (scale 0.5) holds the car back: slower than the heuristic
     slow = run_episode(load_agent(str(_zero_correction(residual_zip, tmp_path, (-1.0, 0.0))), "car", env), env, 0)
     assert slow.steps > heuristic.steps
-    with pytest.raises(ModelError, match="observations of shape"):
+    with pytest.raises(ModelError, match="a car model cannot drive the drone"):
         load_agent(str(residual_zip), "drone", DroneMazeEnv(map="D"))
 
 
 def test_init_must_match_the_residual_setting(residual_zip: Path, tmp_path: Path) -> None:
-    from stable_baselines3 import PPO
-
-    plain = tmp_path / "plain.zip"
-    PPO("MlpPolicy", CarMazeEnv(map="D"), policy_kwargs={"net_arch": [16, 16]}, device="cpu").save(plain)
-    with pytest.raises(ModelError, match="an ordinary policy, the fine-tuning config trains a residual"):
+    plain = tiny_model(tmp_path / "plain.zip", "car", ppo=TINY)
+    with pytest.raises(ModelError, match="the model is an ordinary policy, this run trains a residual"):
         _train(tmp_path / "a", init=plain)
     cfg = FinetuneConfig(steps=128, ppo=TINY, checkpoint_every=128)
-    with pytest.raises(
-        ModelError, match=r"a residual of the heuristic driver at scale 0\.5, the fine-tuning config trains an"
-    ):
+    with pytest.raises(ModelError, match=r"a residual of the heuristic driver at scale 0\.5, this run trains an"):
         finetune(cfg, _cur(), tmp_path / "b", init=residual_zip, progress_bar=False, echo=lambda s: None)
     other = FinetuneConfig(steps=128, ppo=TINY, checkpoint_every=128, residual=ResidualConfig("heuristic", 0.25))
-    with pytest.raises(ModelError, match=r"at scale 0\.5, the fine-tuning config trains a residual .* at scale 0\.25"):
+    with pytest.raises(ModelError, match=r"at scale 0\.5, this run trains a residual .* at scale 0\.25"):
         finetune(other, _cur(), tmp_path / "c", init=residual_zip, progress_bar=False, echo=lambda s: None)
     assert not any((tmp_path / n).exists() for n in "abc")  # no run folder for a refused --init
     final = _train(tmp_path / "d", init=residual_zip)  # a residual policy continues as one
-    assert residual_of(PPO.load(final, device="cpu")) == ON
+    assert load_policy(final).card.residual == ON
 
 
 def test_resumed_residual_run_continues(tmp_path: Path) -> None:
@@ -152,17 +150,13 @@ def test_resumed_residual_run_continues(tmp_path: Path) -> None:
     _train(out, steps=128)
     cfg = FinetuneConfig(steps=256, seed=1, ppo=TINY, checkpoint_every=128, residual=ON)
     finetune(cfg, _cur(), out, resume=True, progress_bar=False, echo=lambda s: None)
-    from stable_baselines3 import PPO
-
-    model = PPO.load(out / "model.zip", device="cpu")
-    assert model.num_timesteps == 256 and residual_of(model) == ON
+    card = load_policy(out / "model.zip").card
+    assert card.recipe["steps"] == 256 and card.residual == ON
 
 
 def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from stable_baselines3 import PPO
-
     from demo_rl.finetune.config import RegulariserConfig as Reg
     from demo_rl.finetune.curriculum import CurriculumTracker
     from demo_rl.finetune.train import build_model
@@ -177,7 +171,7 @@ def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(
         assert th.equal(v, ref[k]), k  # the reference is the fresh policy (a correction of about 0)
     out = tmp_path / "run"
     finetune(cfg, _cur(), out, progress_bar=False, echo=lambda s: None)
-    trained = PPO.load(out / "model.zip", device="cpu").policy.state_dict()
+    trained = load_policy(out / "model.zip").policy.state_dict()
     assert any(not th.equal(v, ref[k]) for k, v in trained.items())  # it trained away from the reference
     import dataclasses
 
@@ -198,8 +192,6 @@ def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(
 
 
 def test_ensembles_of_residual_members(residual_zip: Path, tmp_path: Path) -> None:
-    from stable_baselines3 import PPO
-
     from demo_rl.policies.ensemble import build_ensemble
 
     other = _train(tmp_path / "other", seed=2)
@@ -208,11 +200,11 @@ def test_ensembles_of_residual_members(residual_zip: Path, tmp_path: Path) -> No
     env = CarMazeEnv(map="D")
     agent = load_agent(str(ens), "car", env)
     assert isinstance(agent, ResidualAgent) and run_episode(agent, env, seed=0).info["success"]
-    plain = tmp_path / "plain.zip"
-    PPO("MlpPolicy", ResidualWrapper(CarMazeEnv(map="D"), ON), device="cpu").save(plain)  # same spaces, no tag
-    with pytest.raises(ModelError, match="residual setting"):
+    plain = tiny_model(tmp_path / "plain.zip", "car", ppo=TINY)
+    with pytest.raises(ModelError, match="members must share"):
         build_ensemble([residual_zip, plain], tmp_path / "bad.zip")
-    assert isinstance(model_agent(PPO.load(plain, device="cpu")), ModelAgent)
+    assert isinstance(model_agent(load_policy(plain)), ModelAgent)
+    assert isinstance(model_agent(load_policy(plain), ON), ResidualAgent)  # a model in training: its config says
 
 
 def test_cli_evaluates_a_residual_model(residual_zip: Path, tmp_path: Path) -> None:

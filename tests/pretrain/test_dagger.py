@@ -286,8 +286,8 @@ def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
 
 
 def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote() -> None:
-    from demo_rl.policies.ensemble import PolicyEnsemble
     from demo_rl.envs.car import CarMazeEnv
+    from demo_rl.policies.ensemble import PolicyEnsemble
     from demo_rl.pretrain.dagger import make_expert
 
     env = CarMazeEnv(map="C", standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
