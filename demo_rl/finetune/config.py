@@ -75,15 +75,16 @@ class FinetuneConfig:
     gail_reward: GAILRewardConfig = field(default_factory=GAILRewardConfig)
     """A GAIL reward mixed into the environment's."""
     residual: ResidualConfig = field(default_factory=ResidualConfig)
-    """Train a correction of the heuristic driver instead of a whole policy (:mod:`demo_rl.policies.residual`). Not with
-    ``gail_reward`` or the ``bc`` regulariser (their networks and demos observe without the base action); an
+    """Train a correction of the heuristic driver instead of a whole policy (:mod:`demo_rl.policies.residual`).
+    Not with ``gail_reward`` or the ``bc`` regulariser (their networks and demos observe without the base action); an
     ``--init`` policy must be a residual model of the same setting."""
     init_std: float | None = None
     """Set the ``--init`` policy's action standard deviation to this before fine-tuning starts (``None``: keep the
     one in its zip; pretraining leaves ``bc.post_bc_std``, 0.15). Every component's for a mixture head. On the car
     the sampled actions of a DAgger clone at std 0.15 reached the goal in 23 of 40 training episodes that its
-    deterministic actions finished 33 times, and at std 0.05 34 times (``car_hold3_seed0.zip``, difficulty 0.85,
-    stall limit 30 s): PPO learns from the sampled ones. Needs ``--init``."""
+    deterministic actions finished 33 times, and at std 0.05 34 times (a DAgger car clone, difficulty 0.85, stall
+    limit 30 s; ``docs/experiments.md``): PPO learns from the sampled ones. The shipped car used 0.05. Needs
+    ``--init``."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (and at the end)."""
     observation: ObservationConfig = field(default_factory=ObservationConfig)

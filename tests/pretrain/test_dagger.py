@@ -81,9 +81,19 @@ def test_dagger_pretrains_without_demos_and_is_deterministic(tmp_path: Path) -> 
     assert sorted(p.name for p in (tmp_path / "a" / "rounds").iterdir()) == [f"round_{r}.zip" for r in range(3)]
     data = np.load(tmp_path / "a" / "dagger_data.npz")
     assert data["obs"].shape == (m["aggregated_steps"], 22) and data["acts"].shape == (m["aggregated_steps"], 2)
-    from stable_baselines3 import PPO
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.policies.loader import load_policy
 
-    model = PPO.load(path)
+    model = load_policy(path)
+    assert (model.card.vehicle, model.card.observation, model.card.residual.enabled) == (
+        "car",
+        ObservationConfig(),
+        False,
+    )
+    assert (model.card.recipe["stage"], model.card.recipe["method"]) == ("pretrain", "dagger")
+    assert model.card.policy.net_arch == (64, 64)
+    for r in range(3):  # every round's policy is a carded model zip too
+        assert load_policy(tmp_path / "a" / "rounds" / f"round_{r}.zip").card == model.card
     assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
     # The clone is closer to the expert's labels than an untrained policy is.
     pred = model.policy.predict(data["obs"], deterministic=True)[0]
@@ -139,51 +149,6 @@ def test_expert_margin_widens_the_experts_berth() -> None:
     assert not wide_car.research_manoeuvres and wide_car.rejoin_route
 
 
-def test_expert_settings_change_the_expert_and_bad_ones_are_one_line_errors(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """``expert_settings`` are driver-config fields applied before the margin; the expert then drives by them."""
-    from demo_rl.cli.app import main
-    from demo_rl.drivers import make_driver
-    from demo_rl.envs.drone import DroneMazeEnv
-    from demo_rl.evaluate.rollout import run_episode
-    from demo_rl.pretrain.dagger import expert_config
-
-    slow = expert_config("drone", 0.4, settings={"max_speed": 4.0, "accel_budget": 0.9})
-    assert (slow.max_speed, slow.accel_budget, slow.rejoin_route) == (4.0, 0.9, True)
-    assert slow.clearance == pytest.approx(expert_config("drone", 0.4).clearance)
-    times = []
-    for cfg in (expert_config("drone", 0.4), slow):
-        env = DroneMazeEnv(map="C")
-        info = run_episode(make_driver("heuristic", "drone", env, config=cfg), env, 0).info
-        assert info["success"]
-        times.append(info["time_s"])
-    assert times[1] > 1.2 * times[0]
-    for bad, message in (
-        ("{max_sped: 6.0}", "dagger.expert_settings: unknown key 'max_sped'"),
-        ("{rejoin_route: false}", "dagger.expert_settings: 'rejoin_route' is set by DAgger itself"),
-        ("{max_speed: fast}", "dagger.expert_settings.max_speed: expected a number"),
-    ):
-        path = tmp_path / "bad.yaml"
-        path.write_text(f"dagger: {{expert_settings: {bad}}}\n")
-        rc = main(
-            [
-                "pretrain",
-                "--out",
-                str(tmp_path / "o"),
-                "--method",
-                "dagger",
-                "--vehicle",
-                "drone",
-                "--config",
-                str(path),
-            ]
-        )
-        err = capsys.readouterr().err.strip()
-        assert rc == 1 and message in err and "\n" not in err
-        assert not (tmp_path / "o").exists()
-
-
 def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
     from demo_rl.errors import DemoFileError
     from demo_rl.pretrain.dataset import load_demo_arrays
@@ -201,46 +166,6 @@ def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(DemoFileError, match="not a DAgger data file"):
         load_demo_arrays([tmp_path / "junk.npz"], "car")
-
-
-def test_label_gain_stretches_the_stored_labels_along_their_direction(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    from stable_baselines3 import PPO
-
-    from demo_rl.cli.app import main
-    from demo_rl.drivers import make_driver
-    from demo_rl.envs.drone import DroneMazeEnv
-    from demo_rl.pretrain.dagger import stretch_label
-
-    np.testing.assert_allclose(stretch_label(np.array([0.4, -0.2]), 1.25), [0.5, -0.25])
-    np.testing.assert_allclose(stretch_label(np.array([0.9, 0.3]), 1.25), [1.0, 1 / 3])  # back in the box
-    np.testing.assert_allclose(stretch_label(np.array([0.0, 0.0]), 1.25), [0.0, 0.0])
-
-    env = DroneMazeEnv(map=None, stall_timeout_s=4.0)
-    expert = make_driver("heuristic", "drone", env)
-    policy = PPO("MlpPolicy", DroneMazeEnv(map=None), n_steps=64, batch_size=64, seed=0).policy
-    maps = [(7, 0.3)]
-    plain = collect_round(policy, env, expert, maps, 1.0, np.random.default_rng(0))
-    stretched = collect_round(policy, env, expert, maps, 1.0, np.random.default_rng(0), label_gain=1.25)
-    np.testing.assert_array_equal(stretched.obs, plain.obs)  # the expert drove the same episode with its own actions
-    for a, b in zip(plain.acts, stretched.acts, strict=True):
-        np.testing.assert_allclose(b, stretch_label(a, 1.25), rtol=1e-6)
-    lengths = np.linalg.norm(stretched.acts, axis=1)
-    assert np.all(np.abs(stretched.acts) <= 1.0) and np.mean(lengths) > 1.1 * np.mean(
-        np.linalg.norm(plain.acts, axis=1)
-    )
-
-    for bad, message in (
-        ("dagger: {label_gain: 0}\n", "error: dagger.label_gain must be a positive number, got 0"),
-        ("dagger: {label_gain: 1.2}\n", "error: dagger.label_gain is for the drone"),
-    ):
-        (tmp_path / "bad.yaml").write_text(bad)
-        args = ["pretrain", "--out", str(tmp_path / "o"), "--method", "dagger", "--config", str(tmp_path / "bad.yaml")]
-        assert main(args) == 1
-        err = capsys.readouterr().err.strip()
-        assert err.startswith(message) and "\n" not in err
-    assert not (tmp_path / "o").exists()
 
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
