@@ -1,14 +1,17 @@
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch as th
 
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig, WarmupConfig
 from demo_rl.finetune.curriculum import Completion, Curriculum, Lesson
 from demo_rl.finetune.train import finetune
+from demo_rl.policies.loader import load_policy
 
 TINY = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(32, 32))
 
@@ -36,17 +39,30 @@ def test_from_scratch_writes_the_run_folder(tmp_path: Path) -> None:
     assert meta["seed"] == 3 and "torch" in meta["versions"]
     from stable_baselines3 import PPO
 
-    PPO.load(final)  # the final model is a plain SB3 PPO zip
+    assert PPO.load(final).num_timesteps == 512  # the final model is still a plain SB3 PPO zip
+    card = load_policy(final).card
+    assert (card.vehicle, card.observation, card.residual.enabled) == ("car", ObservationConfig(), False)
+    assert card.policy.net_arch == (32, 32) and card.observation_space.shape == (22,)
+    assert (card.recipe["stage"], card.recipe["steps"], card.recipe["init"]) == ("finetune", 512, None)
+    # The checkpoints keep the optimiser's moments (a resume needs them); the final model has a fresh optimiser.
+    assert _optimiser_state(out / "checkpoints" / "step_512.zip")["state"]
+    assert not _optimiser_state(final)["state"]
+    assert load_policy(out / "checkpoints" / "step_512.zip").card.recipe["steps"] == 512
     with pytest.raises(ConfigError, match="already holds a run"):
         finetune(_cfg(), _cur(), out, progress_bar=False, echo=lambda s: None)
+
+
+def _optimiser_state(path: Path) -> dict:
+    import io
+
+    with zipfile.ZipFile(path) as zf:
+        return th.load(io.BytesIO(zf.read("policy.optimizer.pth")), weights_only=True)
 
 
 def test_same_seed_same_run(tmp_path: Path) -> None:
     finetune(_cfg(), _cur(), tmp_path / "a", progress_bar=False, echo=lambda s: None)
     finetune(_cfg(), _cur(), tmp_path / "b", progress_bar=False, echo=lambda s: None)
-    from stable_baselines3 import PPO
-
-    pa, pb = PPO.load(tmp_path / "a" / "model.zip"), PPO.load(tmp_path / "b" / "model.zip")
+    pa, pb = load_policy(tmp_path / "a" / "model.zip"), load_policy(tmp_path / "b" / "model.zip")
     for (ka, va), (_, vb) in zip(pa.policy.state_dict().items(), pb.policy.state_dict().items(), strict=True):
         assert th.equal(va, vb), ka
 
@@ -91,10 +107,8 @@ def _scratch_policy(tmp_path: Path) -> Path:
 
 
 def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
-    from stable_baselines3 import PPO
-
     init = _scratch_policy(tmp_path)
-    before = PPO.load(init).policy.state_dict()
+    before = load_policy(init).policy.state_dict()
     # 256 steps = 2 rollouts of 128, both inside the 3-rollout warm-up.
     finetune(
         _cfg(steps=256, warmup=WarmupConfig(rollouts=3)),
@@ -104,7 +118,7 @@ def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
         progress_bar=False,
         echo=lambda s: None,
     )
-    after = PPO.load(tmp_path / "ft" / "model.zip").policy.state_dict()
+    after = load_policy(tmp_path / "ft" / "model.zip").policy.state_dict()
     actor = [k for k in before if k.startswith(("mlp_extractor.policy_net", "action_net")) or k == "log_std"]
     critic = [k for k in before if k.startswith(("mlp_extractor.value_net", "value_net"))]
     assert actor and critic
@@ -113,15 +127,13 @@ def test_warmup_freezes_the_actor_and_trains_the_critic(tmp_path: Path) -> None:
 
 
 def test_init_std_sets_the_pretrained_policys_std_and_the_kl_reference_has_it(tmp_path: Path) -> None:
-    from stable_baselines3 import PPO
-
     init = _scratch_policy(tmp_path)
-    before = PPO.load(init).policy.state_dict()
+    before = load_policy(init).policy.state_dict()
     assert not np.allclose(before["log_std"].numpy(), np.log(0.05))
     reg = RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)
     cfg = _cfg(steps=256, warmup=WarmupConfig(rollouts=3), regulariser=reg, init_std=0.05)
     finetune(cfg, _cur(), tmp_path / "ft", init=init, progress_bar=False, echo=lambda s: None)
-    after = PPO.load(tmp_path / "ft" / "model.zip").policy.state_dict()
+    after = load_policy(tmp_path / "ft" / "model.zip").policy.state_dict()
     # The warm-up froze the actor: its std is the one init_std set, and every other actor weight the zip's.
     assert np.allclose(np.exp(after["log_std"].numpy()), 0.05)
     assert all(th.equal(before[k], after[k]) for k in before if k.startswith("mlp_extractor.policy_net"))
@@ -153,9 +165,37 @@ def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
     big = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(64, 64))
     with pytest.raises(ModelError, match="net_arch differs"):
         finetune(_cfg(ppo=big), _cur(), tmp_path / "bad", init=init, progress_bar=False, echo=lambda s: None)
-    with pytest.raises(ModelError, match="another vehicle"):
-        finetune(_cfg(vehicle="drone"), _cur(), tmp_path / "bad2", init=init, progress_bar=False, echo=lambda s: None)
-    assert not (tmp_path / "bad").exists() and not (tmp_path / "bad2").exists()  # no folder from a failed start
+    from demo_rl.finetune.config import ResidualConfig
+
+    # The init policy's card must fit the run: vehicle, observation, residual setting, action head.
+    mixture = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(32, 32), action_head="mixture")
+    for i, (cfg, message) in enumerate(
+        [
+            (_cfg(vehicle="drone"), r"model\.zip: a car model cannot drive the drone$"),
+            (
+                _cfg(observation=ObservationConfig(lidar=False)),
+                r"model\.zip: the model observes lidar, this run gives no lidar \(set observation",
+            ),
+            (
+                _cfg(residual=ResidualConfig(base="heuristic")),
+                r"model\.zip: the model is an ordinary policy, this run trains a residual of the heuristic driver "
+                r"at scale 0\.5 \(set residual",
+            ),
+            (_cfg(ppo=mixture), r"model\.zip: the model has a gaussian action head, this run a mixture one"),
+        ]
+    ):
+        with pytest.raises(ModelError, match=message):
+            finetune(cfg, _cur(), tmp_path / f"bad{i}", init=init, progress_bar=False, echo=lambda s: None)
+    # A zip without a card (SB3's own, or an older demo-rl's) is refused before anything is unpickled.
+    uncarded = tmp_path / "uncarded.zip"
+    with zipfile.ZipFile(init) as zin, zipfile.ZipFile(uncarded, "w") as zout:
+        for info in zin.infolist():
+            if info.filename != "card.json":
+                zout.writestr(info, zin.read(info.filename))
+    with pytest.raises(ModelError, match=r"uncarded\.zip: no card\.json model card"):
+        finetune(_cfg(), _cur(), tmp_path / "bad4", init=uncarded, progress_bar=False, echo=lambda s: None)
+    assert not (tmp_path / "bad").exists()  # no folder from a failed start
+    assert not any((tmp_path / f"bad{i}").exists() for i in range(5))
 
 
 def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
@@ -213,17 +253,15 @@ def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path
     assert lines[0] == header and len(lines) > 1 and all(len(x.split(",")) == 5 for x in lines)
 
 
-def test_collision_penalty_reaches_the_training_envs() -> None:
-    """``collision_penalty`` overrides the env's per-crash penalty in training; unset, the paper's default stays."""
+def test_the_training_envs_keep_the_papers_crash_penalty() -> None:
+    """Fine-tuning does not change the per-crash penalty: the training envs lose the paper's constant per crash."""
+    from demo_rl.envs.config import CRASH_PENALTY
     from demo_rl.finetune.curriculum import CurriculumTracker
     from demo_rl.finetune.vec import make_env_fns
 
     tracker = CurriculumTracker(_cur())
-    for penalty, expected in ((None, 0.1), (5.0, 5.0)):
-        cfg = FinetuneConfig(vehicle="drone", collision_penalty=penalty)
-        env = make_env_fns("drone", 1, tracker, 0, cfg.train_env_options())[0]()
-        assert env.unwrapped.collision_penalty == expected
+    for vehicle, expected in (("car", 3.0), ("drone", 0.1)):
+        cfg = FinetuneConfig(vehicle=vehicle)  # type: ignore[arg-type]
+        env = make_env_fns(vehicle, 1, tracker, 0, cfg.train_env_options())[0]()
+        assert env.unwrapped.crash_penalty == CRASH_PENALTY[vehicle] == expected
         env.close()
-    bad = FinetuneConfig(vehicle="drone", collision_penalty=-1.0)
-    with pytest.raises(ConfigError, match="collision_penalty"):
-        make_env_fns("drone", 1, tracker, 0, bad.train_env_options())[0]()

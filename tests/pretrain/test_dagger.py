@@ -3,6 +3,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import PPOConfig
@@ -94,6 +95,10 @@ def test_dagger_pretrains_without_demos_and_is_deterministic(tmp_path: Path) -> 
     assert model.card.policy.net_arch == (64, 64)
     for r in range(3):  # every round's policy is a carded model zip too
         assert load_policy(tmp_path / "a" / "rounds" / f"round_{r}.zip").card == model.card
+    # policy.zip is the best round's policy with the std set after training
+    best = load_policy(tmp_path / "a" / "rounds" / f"round_{m['best_round']}.zip").policy.state_dict()
+    kept = model.policy.state_dict()
+    assert all(th.equal(best[k], kept[k]) for k in kept if k != "log_std")
     assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
     # The clone is closer to the expert's labels than an untrained policy is.
     pred = model.policy.predict(data["obs"], deterministic=True)[0]
@@ -169,17 +174,18 @@ def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
 
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
+TEACHER = MODELS / "baselines" / "car_ppo.zip"
+"""A shipped car model that observes what a default learner observes (no standstill clock)."""
 
 
 def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from stable_baselines3 import PPO
-
     from demo_rl.cli.app import main
+    from demo_rl.policies.loader import load_policy
     from demo_rl.runinfo import file_sha256
 
-    teacher_path = MODELS / "car_dagger.zip"
+    teacher_path = TEACHER
     cfg = tmp_path / "distil.yaml"
     cfg.write_text(
         "ppo: {n_envs: 1, n_steps: 64, batch_size: 64, n_epochs: 2, net_arch: [64, 64]}\nbc: {batch_size: 64}\n"
@@ -198,43 +204,72 @@ def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
     }
     # Every stored label is the teacher's deterministic action on the stored observation, whoever drove.
     data = np.load(out / "dagger_data.npz")
-    teacher = PPO.load(teacher_path, device="cpu")
+    teacher = load_policy(teacher_path)
     labels = np.clip(teacher.predict(data["obs"], deterministic=True)[0], -1, 1)
     assert np.allclose(labels, data["acts"], atol=1e-5)
     history = json.loads((out / "metrics.json").read_text())["dagger"]["history"]
     assert history[0]["learner_steps"] == 0 and history[1]["learner_steps"] == history[1]["round_steps"] > 0
-    student = PPO.load(out / "policy.zip", device="cpu")
+    student = load_policy(out / "policy.zip")
+    # The student has the run's architecture, not the teacher's.
+    assert teacher.card.policy.net_arch == (128, 128) and student.card.policy.net_arch == (64, 64)
     assert student.policy.net_arch == {"pi": [64, 64], "vf": [64, 64]}
+    assert student.card.observation == teacher.card.observation
     pred = student.predict(data["obs"], deterministic=True)[0]
     untrained = _policy().predict(data["obs"], deterministic=True)[0]
     assert ((pred - labels) ** 2).mean() < 0.5 * ((untrained - labels) ** 2).mean()
 
 
-def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote() -> None:
+def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote(tmp_path: Path) -> None:
     from demo_rl.envs.car import CarMazeEnv
-    from demo_rl.policies.ensemble import PolicyEnsemble
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.policies.ensemble import PolicyEnsemble, build_ensemble
+    from demo_rl.policies.testing import tiny_model
     from demo_rl.pretrain.dagger import make_expert
 
-    env = CarMazeEnv(map="C", standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
-    expert = make_expert(DAggerConfig(expert=str(MODELS / "car_ensemble.zip")), "car", env)
-    vote = PolicyEnsemble.load(MODELS / "car_ensemble.zip")
+    clock = ObservationConfig(standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
+    members = [tiny_model(tmp_path / f"m{seed}.zip", "car", observation=clock, seed=seed) for seed in (0, 1)]
+    build_ensemble(members, tmp_path / "ensemble.zip")
+    env = CarMazeEnv(map="C", observation={"standstill_time": True, "standstill_hold": 0.5, "standstill_scale": 8.0})
+    expert = make_expert(DAggerConfig(expert=str(tmp_path / "ensemble.zip")), "car", env)
+    vote = PolicyEnsemble.load(tmp_path / "ensemble.zip")
+    one = [m.predict for m in vote.members]
     obs, _ = env.reset(seed=0)
     expert.reset(env)
+    disagreed = False
     for _ in range(30):
         a = expert.act(obs, env)
         assert np.array_equal(a, vote.predict(obs, deterministic=True)[0])
+        first, second = (p(obs, deterministic=True)[0] for p in one)
+        disagreed |= not np.allclose(first, second)
         obs, *_ = env.step(a)
+    assert obs.shape == (23,) and disagreed  # the env's clock reached the members, and there was a vote
+
+
+def _without_card(src: Path, dst: Path) -> Path:
+    """A copy of the model zip ``src`` without its model card (as SB3 alone, or an older demo-rl, wrote them)."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            if info.filename != "card.json":
+                zout.writestr(info, zin.read(info.filename))
+    return dst
 
 
 def test_a_model_expert_that_does_not_fit_is_a_one_line_error_before_any_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from demo_rl.cli.app import main
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.policies.testing import tiny_model
 
+    blind = tiny_model(tmp_path / "blind.zip", "car", observation=ObservationConfig(lidar=False))
     cases = [
-        (["--expert", str(MODELS / "drone.zip")], "observ"),  # a drone teacher for a car learner
+        (["--expert", str(MODELS / "drone.zip")], "models/drone.zip: a drone model cannot drive the car"),
+        (["--expert", str(blind)], "the model observes no lidar, this run gives lidar"),
+        (["--expert", str(_without_card(blind, tmp_path / "uncarded.zip"))], "no card.json model card"),
         (["--expert", str(tmp_path / "missing.zip")], "no such model file"),
-        (["--expert", str(MODELS / "car_dagger.zip"), "--method", "bc"], "--expert is DAgger's"),
+        (["--expert", str(TEACHER), "--method", "bc"], "--expert is DAgger's"),
         (["--expert", "heuristc"], "unknown agent 'heuristc'"),
     ]
     for extra, message in cases:
@@ -246,9 +281,8 @@ def test_a_model_expert_that_does_not_fit_is_a_one_line_error_before_any_file(
         err = capsys.readouterr().err.strip()
         assert rc == 1 and message in err and "\n" not in err, (extra, err)
         assert not out.exists()
-    for kw in ({"expert_margin": 0.4}, {"expert_reactive": True}, {"expert_settings": {"max_speed": 20.0}}):
-        with pytest.raises(ConfigError, match="setting of the heuristic expert"):
-            DAggerConfig(expert="models/car_dagger.zip", **kw)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="setting of the heuristic expert"):
+        DAggerConfig(expert=str(TEACHER), expert_margin=0.4)
     with pytest.raises(ConfigError, match="empty"):
         DAggerConfig(expert=" ")
     with pytest.raises(ConfigError, match="never quantised"):

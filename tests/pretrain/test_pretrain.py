@@ -1,11 +1,13 @@
 import dataclasses
 import json
+import re
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.finetune.config import PPOConfig
 from demo_rl.pretrain.config import BCConfig, GAILConfig, PretrainConfig
@@ -32,11 +34,12 @@ def test_bc_lowers_the_loss_and_matches_the_demonstrator(car_demos: Path, tmp_pa
     assert m["trained"]["validation"]["neglogp"] < m["initial"]["validation"]["neglogp"]
     assert m["history"][-1]["train"]["neglogp"] < m["history"][0]["train"]["neglogp"]
     assert m["post_bc_std"] == 0.15
-    from stable_baselines3 import PPO
-
     from demo_rl.envs.car import CarMazeEnv
+    from demo_rl.policies.loader import load_policy
 
-    model = PPO.load(policy)
+    model = load_policy(policy)
+    assert (model.card.vehicle, model.card.observation) == ("car", ObservationConfig())
+    assert (model.card.recipe["stage"], model.card.recipe["method"]) == ("pretrain", "bc")
     assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
     # The clone acts like the demonstrator on fresh observations.
     env = CarMazeEnv(map="C")
@@ -117,42 +120,28 @@ def test_lidar_off_zeroes_the_demo_lidar(car_demos: Path, tmp_path: Path) -> Non
     assert np.any(traj.obs[:, 10:] != 0)
     masked = without_lidar(traj, demos.metadata.observation_layout)
     assert np.all(masked.obs[:, 10:] == 0) and np.array_equal(masked.obs[:, :10], traj.obs[:, :10])
-    cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=(), lidar=False)
-    assert _quiet(cfg, [car_demos], tmp_path / "nolidar").exists()
+    from demo_rl.policies.loader import load_policy
+
+    blind = ObservationConfig(lidar=False)
+    cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=(), observation=blind)
+    policy = _quiet(cfg, [car_demos], tmp_path / "nolidar")
+    assert load_policy(policy).card.observation == blind
 
 
 def test_finetune_demo_arrays_zero_the_lidar_when_it_is_off(car_demos: Path, tmp_path: Path) -> None:
     """Fine-tuning's BC regulariser sees the demos as the policy sees the env: no lidar with ``lidar: false``."""
     from demo_rl.pretrain.dataset import load_demo_arrays
 
-    with_lidar, acts = load_demo_arrays([car_demos], "car", previous_action=True)
-    assert np.any(with_lidar[:, 10:22] != 0)
+    clock = ObservationConfig(standstill_time=True)
+    with_lidar, acts = load_demo_arrays([car_demos], "car", clock)
+    assert with_lidar.shape[1] == 23 and np.any(with_lidar[:, 10:22] != 0)
     np.savez(tmp_path / "d.npz", obs=with_lidar, acts=acts)
     for paths in ([car_demos], [tmp_path / "d.npz"]):
-        obs, got_acts = load_demo_arrays(paths, "car", previous_action=True, lidar=False)
+        obs, got_acts = load_demo_arrays(paths, "car", ObservationConfig(lidar=False, standstill_time=True))
         assert np.all(obs[:, 10:22] == 0)
         np.testing.assert_array_equal(obs[:, :10], with_lidar[:, :10])
-        np.testing.assert_array_equal(obs[:, 22:], with_lidar[:, 22:])  # the previous action stays
+        np.testing.assert_array_equal(obs[:, 22:], with_lidar[:, 22:])  # the standstill clock stays
         np.testing.assert_array_equal(got_acts, acts)
-
-
-def test_previous_action_from_the_demos_through_finetune(car_demos: Path, tmp_path: Path) -> None:
-    from imitation.data.types import Trajectory
-
-    from demo_rl.data import load_demos
-    from demo_rl.pretrain.dataset import load_demo_arrays, with_previous_action
-
-    # Each observation gets the action before it, as the env would have appended it (zeros at the start).
-    traj = Trajectory(
-        obs=np.zeros((4, 3)), acts=np.array([[0.5, -1.0], [1.0, 0.0], [-1.0, 1.0]]), infos=None, terminal=True
-    )
-    np.testing.assert_array_equal(with_previous_action(traj).obs[:, 3:], [[0, 0], [0.5, -1], [1, 0], [-1, 1]])
-    ep = load_demos(car_demos).episodes[0]
-    obs, acts = load_demo_arrays([car_demos], "car", previous_action=True)
-    assert obs.shape[1] == 24
-    np.testing.assert_array_equal(obs[1 : ep.num_steps, 22:], np.clip(ep.actions[: ep.num_steps - 1], -1, 1))
-
-    _bc_then_finetune(car_demos, tmp_path, "previous_action", 24, (obs, acts))
 
 
 @pytest.mark.parametrize(("method", "warns"), [("bc", False), ("gail", True)])
@@ -175,9 +164,9 @@ def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -
 def test_the_demos_standstill_time_is_counted_as_the_env_counts_it(car_demos: Path) -> None:
     from demo_rl.data import load_demos
     from demo_rl.envs.car import CarMazeEnv
-    from demo_rl.pretrain.dataset import load_demo_arrays, standstill_column
+    from demo_rl.pretrain.dataset import load_demo_arrays, standstill_column, with_clock
 
-    env = CarMazeEnv(map="C", standstill_time=True)
+    env = CarMazeEnv(map="C", observation={"standstill_time": True})
     obs, _ = env.reset(seed=0)
     rows = [obs]
     for action in [[0.0, 0.0]] * 10 + [[1.0, 0.3]] * 20 + [[-1.0, 0.0]] * 30:
@@ -188,84 +177,115 @@ def test_the_demos_standstill_time_is_counted_as_the_env_counts_it(car_demos: Pa
     np.testing.assert_array_equal(column[:, 0], seen[:, -1])
     assert column.max() > 0 and (column == 0).sum() > 10  # it stood still and it moved
 
-    ep = load_demos(car_demos).episodes[0]
-    both, _ = load_demo_arrays([car_demos], "car", previous_action=True, standstill_time=True)
-    assert both.shape[1] == 25  # observation, previous action, standstill time: the env's order
-    np.testing.assert_array_equal(both[: ep.num_steps, 22:24][1:], np.clip(ep.actions[: ep.num_steps - 1], -1, 1))
+    demos = load_demos(car_demos)
+    ep = demos.episodes[0]
+    clocked, _ = load_demo_arrays([car_demos], "car", ObservationConfig(standstill_time=True))
+    assert clocked.shape[1] == 23  # observation, then standstill time: the env's order
+    np.testing.assert_array_equal(clocked[: ep.num_steps, :22], ep.observations[: ep.num_steps])
     np.testing.assert_array_equal(
-        both[: ep.num_steps, 24:], standstill_column(ep.observations, env.observation_layout)[: ep.num_steps]
+        clocked[: ep.num_steps, 22:], standstill_column(ep.observations, env.observation_layout)[: ep.num_steps]
     )
+    # The trajectories pretraining clones get the same column; without the clock they are left as they are.
+    layout, traj = demos.metadata.observation_layout, demos.to_trajectories()[0]
+    np.testing.assert_array_equal(
+        with_clock(traj, layout, ObservationConfig(standstill_time=True)).obs[:, 22:],
+        standstill_column(ep.observations, env.observation_layout),
+    )
+    assert with_clock(traj, layout, ObservationConfig()) is traj
 
 
 def test_standstill_time_through_bc_finetune_and_evaluate(car_demos: Path, tmp_path: Path) -> None:
     from demo_rl.evaluate import EvaluationConfig, evaluate
     from demo_rl.pretrain.dataset import load_demo_arrays
 
-    demos = load_demo_arrays([car_demos], "car", standstill_time=True)
-    final = _bc_then_finetune(car_demos, tmp_path, "standstill_time", 23, demos)
+    clock = ObservationConfig(standstill_time=True)
+    demos = load_demo_arrays([car_demos], "car", clock)
+    final = _bc_then_finetune(car_demos, tmp_path, clock, 23, demos)
     (record,) = evaluate(EvaluationConfig(vehicle="car", agents=(str(final),), maps=("C",))).records
     assert record.steps > 0  # the plain evaluation env drives it, the agent counting the clock
 
 
 def _bc_then_finetune(
-    car_demos: Path, tmp_path: Path, option: str, dim: int, demos: tuple[np.ndarray, np.ndarray]
+    car_demos: Path, tmp_path: Path, observation: ObservationConfig, dim: int, demos: tuple[np.ndarray, np.ndarray]
 ) -> Path:
-    """BC with the observation ``option`` on (``dim`` observations), then fine-tuning from it: refused with a
-    one-line error without the option, run with it (and the demos for the regulariser); the final model."""
-    from stable_baselines3 import PPO
-
+    """BC observing ``observation`` (``dim`` observations), then fine-tuning from it: refused with a one-line
+    error without that observation, run with it (and the demos for the regulariser); the final model."""
     from demo_rl.errors import ModelError
     from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
     from demo_rl.finetune.curriculum import Curriculum
     from demo_rl.finetune.train import finetune
+    from demo_rl.policies.loader import load_policy
 
     cfg = PretrainConfig(
-        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), **{option: True}
-    )  # type: ignore[arg-type]
-    assert PPO.load(_quiet(cfg, [car_demos], tmp_path / "bc")).observation_space.shape == (dim,)
+        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), observation=observation
+    )
+    pretrained = load_policy(_quiet(cfg, [car_demos], tmp_path / "bc"))
+    assert pretrained.card.observation == observation and pretrained.observation_space.shape == (dim,)
     ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
     run = dict(progress_bar=False, echo=lambda s: None)
-    with pytest.raises(ModelError, match=f"{option}.*must be the same as in pretraining"):
+    message = f"the model observes {re.escape(observation.describe())}, this run gives lidar \\("
+    with pytest.raises(ModelError, match=message):
         finetune(ft, Curriculum.single(0.2), tmp_path / "ft0", init=tmp_path / "bc", **run)  # type: ignore[arg-type]
-    ft = dataclasses.replace(ft, eval_every=128, eval_episodes=1, **{option: True})  # type: ignore[arg-type]
+    assert not (tmp_path / "ft0").exists()
+    ft = dataclasses.replace(ft, eval_every=128, eval_episodes=1, observation=observation)
     final = finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=tmp_path / "bc", demos=demos, **run)  # type: ignore[arg-type]
-    assert PPO.load(final).observation_space.shape == (dim,)
+    tuned = load_policy(final)
+    assert tuned.card.observation == observation and tuned.observation_space.shape == (dim,)
     return final
 
 
-def test_the_standstill_clock_settings_travel_with_the_model(car_demos: Path, tmp_path: Path) -> None:
-    """A model records its clock's hold and scale in its zip: the demos, evaluation and fine-tuning use them,
-    and a mismatch is a one-line error."""
+def test_the_standstill_clock_settings_travel_with_the_model(
+    car_demos: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A model's card records its clock's hold and scale: the demos, evaluation and fine-tuning use them, and a
+    mismatch is a one-line error."""
+    from demo_rl.cli.app import main
+    from demo_rl.data import load_demos
     from demo_rl.envs.car import CarMazeEnv
     from demo_rl.errors import ModelError
-    from demo_rl.evaluate.agents import load_agent
+    from demo_rl.evaluate.agents import ModelAgent, load_agent
     from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
     from demo_rl.finetune.curriculum import Curriculum
     from demo_rl.finetune.train import finetune
+    from demo_rl.policies.loader import load_policy
     from demo_rl.pretrain.dataset import load_demo_arrays, standstill_column
 
-    clock = {"standstill_hold": 0.5, "standstill_scale": 8.0}
-    from demo_rl.data import load_demos
-
+    clock = ObservationConfig(standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
     ep = load_demos(car_demos).episodes[0]
-    obs, _ = load_demo_arrays([car_demos], "car", standstill_time=True, **clock)  # type: ignore[arg-type]
+    obs, _ = load_demo_arrays([car_demos], "car", clock)
     layout, k = CarMazeEnv(map="C").observation_layout, ep.num_steps
     np.testing.assert_array_equal(obs[:k, -1:], standstill_column(ep.observations, layout, 0.5, 8.0)[:k])
     assert not np.array_equal(obs[:k, -1:], standstill_column(ep.observations, layout)[:k])
 
     cfg = PretrainConfig(
-        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), standstill_time=True, **clock
+        method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=("C",), observation=clock
     )
     policy = _quiet(cfg, [car_demos], tmp_path / "bc")
+    assert load_policy(policy).card.observation == clock
     agent = load_agent(str(policy), "car", CarMazeEnv(map="C"))  # the agent counts the clock with the model's settings
-    assert (agent.standstill_time, agent.standstill_hold, agent.standstill_scale) == (True, 0.5, 8.0)  # type: ignore[attr-defined]
-    assert load_agent(str(policy), "car", CarMazeEnv(map="C", standstill_time=True, **clock))  # type: ignore[arg-type]
-    with pytest.raises(ModelError, match=r"standstill clock has hold 0\.5 s, scale 8 s, the env's hold 0 s, scale 4"):
-        load_agent(str(policy), "car", CarMazeEnv(map="C", standstill_time=True))
-    ft = FinetuneConfig(steps=128, ppo=SMALL, warmup=WarmupConfig(rollouts=1), standstill_time=True)
-    with pytest.raises(ModelError, match=r"clock has hold 0\.5 s, scale 8 s, the fine-tuning config's hold 0"):
+    assert isinstance(agent, ModelAgent) and agent.clock_settings == (0.5, 8.0)
+    env_clock = {"standstill_time": True, "standstill_hold": 0.5, "standstill_scale": 8.0}
+    agent = load_agent(str(policy), "car", CarMazeEnv(map="C", observation=env_clock))  # the env counts it
+    assert isinstance(agent, ModelAgent) and agent.clock_settings is None
+    mismatch = (
+        r"the model observes lidar, standstill clock \(hold 0\.5 s, scale 8 s\), this run gives lidar, "
+        r"standstill clock \(hold 0 s, scale 4 s\)"
+    )
+    with pytest.raises(ModelError, match=mismatch):
+        load_agent(str(policy), "car", CarMazeEnv(map="C", observation={"standstill_time": True}))
+    ft = FinetuneConfig(
+        steps=128, ppo=SMALL, warmup=WarmupConfig(rollouts=1), observation=ObservationConfig(standstill_time=True)
+    )
+    with pytest.raises(ModelError, match=mismatch):
         finetune(ft, Curriculum.single(0.2), tmp_path / "ft", init=policy, progress_bar=False, echo=lambda s: None)
-    with pytest.raises(ConfigError, match="need standstill_time"):
-        PretrainConfig(standstill_hold=0.5)
-    with pytest.raises(ConfigError, match="need standstill_time"):
-        FinetuneConfig(standstill_scale=2.0)
+    assert not (tmp_path / "ft").exists()
+    for kw in ({"standstill_hold": 0.5}, {"standstill_scale": 2.0}):
+        with pytest.raises(ConfigError, match="need standstill_time"):
+            ObservationConfig(**kw)  # type: ignore[arg-type]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("observation: {standstill_hold: 0.5}\n")
+    for command in ("pretrain", "finetune"):
+        rc = main([command, "--out", str(tmp_path / "never"), "--config", str(bad)])
+        err = capsys.readouterr().err.strip()
+        assert rc == 1 and err == "error: observation.standstill_hold and standstill_scale need standstill_time: true"
+    assert not (tmp_path / "never").exists()
