@@ -75,7 +75,7 @@ class _ReferenceMixin:
         cp = (rel @ rot.T).reshape(-1) / CHECKPOINT_SCALE
         v = rot @ np.asarray(env.world_body.velocity) / VELOCITY_SCALE
         lidar = np.zeros(len(env.ray_angles))
-        if env.config.lidar:
+        if env.config.observation.lidar:
             self._cast(lidar)
             lidar = lidar / LIDAR_RANGE
         parts = [

@@ -65,7 +65,7 @@ factorial:
   factors:
     - {name: bc, low: {}, high: {pretrain: {method: bc}}}
     - {name: curriculum, low: {curriculum: null, difficulty: 0.5}, high: {}}
-    - {name: lidar, low: {finetune: {lidar: false}}, high: {}}
+    - {name: lidar, low: {finetune: {observation: {lidar: false}}}, high: {}}
 """
     )
     p = tmp_path / "fac.yaml"
