@@ -2,7 +2,8 @@
 
 The command body only parses options and calls :func:`demo_rl.record.recorder.run_recorder` (imported inside
 the body, so ``demo-rl --help`` imports neither viser nor h5py). Ctrl-C (or SIGTERM) ends the session cleanly:
-the finished episodes are already in the file, the unfinished one is dropped; a second Ctrl-C aborts.
+the finished episodes are already in the file, the unfinished one is dropped (and the summary says so); a
+second Ctrl-C aborts. Every episode saved, kept, discarded or dropped is printed as it happens.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def register(app: typer.Typer) -> None:
             typer.Option(
                 "--out",
                 metavar="FILE.h5",
-                help="Demo file to write (appended to if it exists); default demos/<participant>-<vehicle>.h5.",
+                help="Demo file to write (appended to if it exists); default: see above.",
                 show_default=False,
             ),
         ] = None,
@@ -86,7 +87,17 @@ def register(app: typer.Typer) -> None:
         ] = False,
         lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
     ) -> None:
-        """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file."""
+        """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file.
+
+        Keys in the page (click the 3D view first): W A S D or the arrows drive. R starts recording; R again
+        stops it and keeps the episode in progress, saved as not finished (success false, last step
+        truncated). E ends the episode, keeps it as not finished and starts the next one. X or Backspace
+        discards the episode in progress and restarts it. N draws a new map (discarding the episode in
+        progress). An episode that reaches the goal, or the 150 s limit, is saved by itself. Ctrl-C here ends
+        the session and drops the episode in progress.
+
+        Without --out the demo file is demos/PARTICIPANT-VEHICLE.h5 (anonymous without --participant).
+        """
         from demo_rl.maps.builtin import TEST_MAPS
         from demo_rl.record.config import RecorderConfig, default_out_path
         from demo_rl.record.recorder import Recorder, run_recorder
@@ -114,12 +125,15 @@ def register(app: typer.Typer) -> None:
         def ready(rec: Recorder) -> None:
             existing = f" ({rec.episodes_at_start} episode(s) already in it)" if rec.episodes_at_start else ""
             typer.echo(f"recording page: {rec.url}")
-            typer.echo(f"writing to {config.out}{existing}; press R in the page to start recording, Ctrl-C to quit")
+            typer.echo(
+                f"writing to {config.out}{existing}; press R in the page to start recording (R again stops it "
+                "and keeps the episode, E ends & keeps it, X discards it), Ctrl-C to quit"
+            )
 
         stop = threading.Event()
         previous = _install_stop_handlers(stop)
         try:
-            summary = run_recorder(config, stop, on_ready=ready)
+            summary = run_recorder(config, stop, on_ready=ready, on_event=typer.echo)
         finally:
             for sig, old in previous.items():
                 signal.signal(sig, old)

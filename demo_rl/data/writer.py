@@ -250,12 +250,14 @@ class DemoWriter:
         for key, value in step_info.items():
             buf.infos[key].append(value)
 
-    def end_episode(self, *, success: bool, time_s: float | None = None) -> int:
+    def end_episode(self, *, success: bool, time_s: float | None = None, truncate: bool = False) -> int:
         """Write the episode in progress to the file, flush and close it; return the episode id.
 
         Args:
             success: whether the goal was reached.
             time_s: simulated duration (s); defaults to ``steps / control_rate_hz``.
+            truncate: mark the last step truncated (unless it already terminated or was truncated): the episode
+                was ended early, e.g. by the driver, and is kept as an unfinished one.
 
         If the file cannot be written (disk full, file moved away), the episode stays in progress, so the
         caller may fix the problem and call ``end_episode`` again, or discard it.
@@ -270,6 +272,8 @@ class DemoWriter:
             raise RuntimeError("no episode in progress; call begin_episode() first")
         if not buf.actions:
             raise DemoFileError("cannot end an episode with no steps; discard it instead")
+        if truncate and not buf.done:
+            buf.truncations[-1] = True
         steps = len(buf.actions)
         ep = Episode(
             observations=np.stack(buf.observations),

@@ -13,6 +13,7 @@ TOGGLE_RECORDING = "toggle_recording"
 START_RECORDING = "start_recording"
 STOP_RECORDING = "stop_recording"
 DISCARD_EPISODE = "discard_episode"
+END_EPISODE = "end_episode"
 NEW_MAP = "new_map"
 SET_MAP = "set_map"
 SET_DIFFICULTY = "set_difficulty"
@@ -28,6 +29,7 @@ CONTROL_COMMANDS = frozenset(
         START_RECORDING,
         STOP_RECORDING,
         DISCARD_EPISODE,
+        END_EPISODE,
         NEW_MAP,
         SET_MAP,
         SET_DIFFICULTY,

@@ -50,6 +50,7 @@ SHORTCUTS: Mapping[str, str] = {
     "KeyR": "toggle_recording",
     "Backspace": "discard_episode",
     "KeyX": "discard_episode",
+    "KeyE": "end_episode",
     "KeyN": "new_map",
 }
 """Non-driving keys forwarded from the page as one-shot events: ``code`` → command name."""

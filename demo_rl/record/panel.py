@@ -20,9 +20,16 @@ from demo_rl.record.keyproto import Role
 
 KEY_HELP = (
     "**Keys** (click the 3D view first): **W/↑** throttle · **S/↓** brake/reverse · **A/←**, **D/→** steer "
-    "(drone: the four directions) · **R** start/stop recording · **X** or **Backspace** discard and restart "
-    "the episode · **N** new map (random maps; a fixed map restarts)"
+    "(drone: the four directions) · **R** start recording; **R** again stops it and keeps the episode in "
+    "progress, saved as not finished · **E** end the episode, keep it as not finished and start the next one · "
+    "**X** or **Backspace** discard the episode in progress and restart it · **N** new map (random maps; a "
+    "fixed map restarts; the episode in progress is discarded). An episode that reaches the goal, or the 150 s "
+    "limit, is saved by itself. Not finished = success false, last step truncated."
 )
+RECORD_COLOR = "red"
+"""The start-recording button's colour."""
+STOP_COLOR = "orange"
+"""The stop-recording button's colour while recording: clearly active (viser's grey looks disabled)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +74,8 @@ class HudView:
     """The ``reset`` seed of the current episode."""
     driver_client_id: int | None = None
     """The viser client id of the driving tab, ``None`` if no tab drives."""
+    message: str = ""
+    """What became of the last episode saved, kept, discarded or dropped (empty until then)."""
 
 
 def format_role(role: Role | str) -> str:
@@ -104,7 +113,13 @@ def format_hud(view: HudView) -> str:
     if view.time_left_s is not None:
         rows.append(("Time left", f"{max(0.0, view.time_left_s):.0f} s"))
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
-    return f"{head}\n\n| | |\n|:--|--:|\n{table}\n"
+    note = f"**Last:** {_escape(view.message)}\n\n" if view.message else ""
+    return f"{head}\n\n{note}| | |\n|:--|--:|\n{table}\n"
+
+
+def _escape(text: str) -> str:
+    """``text`` with markdown's special characters escaped."""
+    return "".join("\\" + ch if ch in "\\`*_[]<>#|" else ch for ch in text)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,7 +161,8 @@ class ClientPanel:
         gui: Any = client.gui
         self.role_md: Any = gui.add_markdown(format_role("offline"), order=0)
         self.hud_md: Any = gui.add_markdown("", order=1)
-        self.record_button: Any = gui.add_button("Start recording (R)", color="red", icon=None, order=2)
+        self.record_button: Any = gui.add_button("Start recording (R)", color=RECORD_COLOR, icon=None, order=2)
+        self.end_button: Any = gui.add_button("End & keep episode (E)", color="teal", order=2.5)
         self.discard_button: Any = gui.add_button("Discard & restart episode (X)", order=3)
         self.take_button: Any = gui.add_button("Drive from this tab", color="blue", order=4, visible=False)
         with gui.add_folder("Task", order=5):
@@ -161,6 +177,7 @@ class ClientPanel:
         self.help_md: Any = gui.add_markdown(KEY_HELP, order=7)
         self._controls: tuple[Any, ...] = (
             self.record_button,
+            self.end_button,
             self.discard_button,
             self.map_dropdown,
             self.difficulty_slider,
@@ -185,6 +202,7 @@ class ClientPanel:
             return callback
 
         self.record_button.on_click(on_click(cmd.TOGGLE_RECORDING))
+        self.end_button.on_click(on_click(cmd.END_EPISODE))
         self.discard_button.on_click(on_click(cmd.DISCARD_EPISODE))
         self.new_map_button.on_click(on_click(cmd.NEW_MAP))
         self.take_button.on_click(on_click(cmd.TAKE_CONTROL))
@@ -215,8 +233,8 @@ class ClientPanel:
             self.take_button.visible = role == "watcher" and not finished
             self._role, self._finished = str(role), finished
         if view.recording != self._recording:
-            self.record_button.label = "Stop recording (R)" if view.recording else "Start recording (R)"
-            self.record_button.color = "gray" if view.recording else "red"
+            self.record_button.label = "Stop recording, keep episode (R)" if view.recording else "Start recording (R)"
+            self.record_button.color = STOP_COLOR if view.recording else RECORD_COLOR
             self._recording = view.recording
         if settings is not None:
             self.map_dropdown.value = settings.map_label

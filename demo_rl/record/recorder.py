@@ -57,13 +57,21 @@ class RecordSummary:
     """``stopped``, ``max episodes``, ``time limit`` or ``error``."""
     timing: LoopTiming
     """The loop's rate and jitter."""
+    dropped_steps: int = 0
+    """Recorded steps of the unfinished episode dropped when the session ended (0: none was in progress)."""
 
     def describe(self) -> str:
-        """Two lines for the CLI."""
-        return (
+        """Two lines for the CLI (three when an unfinished episode was dropped)."""
+        text = (
             f"{self.stop_reason}: wrote {self.episodes_written} episode(s), {self.steps_written} steps to "
-            f"{self.out} ({self.episodes_in_file} episode(s) in the file)\n{self.timing.summary()}"
+            f"{self.out} ({self.episodes_in_file} episode(s) in the file)"
         )
+        if self.dropped_steps:
+            text += (
+                f"\ndropped the unfinished episode in progress ({self.dropped_steps} steps); to keep one, press R "
+                "(stop recording) or E (end & keep) in the page before quitting"
+            )
+        return f"{text}\n{self.timing.summary()}"
 
 
 def check_port_free(host: str, port: int) -> None:
@@ -137,14 +145,23 @@ class Recorder:
         print(rec.summary().describe())
     """
 
-    def __init__(self, config: RecorderConfig, stop_event: threading.Event | None = None) -> None:
+    def __init__(
+        self,
+        config: RecorderConfig,
+        stop_event: threading.Event | None = None,
+        *,
+        on_event: Callable[[str], None] | None = None,
+    ) -> None:
         """Prepare a session (nothing runs until :meth:`start`).
 
         Args:
             config: The session's settings.
             stop_event: Setting it ends the session (e.g. from a signal handler); one is created if omitted.
+            on_event: Called from the loop thread with one line whenever an episode is saved, kept, discarded
+                or dropped (the CLI prints it).
         """
         self.config = config
+        self._on_event = on_event
         self._stop = stop_event if stop_event is not None else threading.Event()
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
@@ -235,6 +252,7 @@ class Recorder:
             page=page,
             map_specs=map_specs,
             map_label=label,
+            on_event=self._on_event,
         )
         server.on_client_connect(lambda c: session.commands.put(Command(cmd.CLIENT_CONNECTED, c)))
         server.on_client_disconnect(
@@ -255,7 +273,7 @@ class Recorder:
             self._done.set()
 
     def stop(self) -> None:
-        """Ask the loop to end (the unfinished episode is dropped); returns at once."""
+        """Ask the loop to end (the unfinished episode is dropped, and reported); returns at once."""
         self._stop.set()
 
     def wait(self, timeout: float | None = None) -> bool:
@@ -353,6 +371,7 @@ class Recorder:
             episodes_in_file=int(s.writer.episodes_written),
             stop_reason=s.reason or "running",
             timing=self.timing(),
+            dropped_steps=s.dropped_steps,
         )
 
 
@@ -361,6 +380,7 @@ def run_recorder(
     stop_event: threading.Event | None = None,
     *,
     on_ready: Callable[[Recorder], None] | None = None,
+    on_event: Callable[[str], None] | None = None,
 ) -> RecordSummary:
     """Run a recording session until ``stop_event`` is set, ``max_episodes`` were written or the time limit.
 
@@ -368,6 +388,8 @@ def run_recorder(
         config: The session's settings.
         stop_event: Set it (from another thread or a signal handler) to end the session cleanly.
         on_ready: Called with the started :class:`Recorder` (e.g. to print its URL).
+        on_event: Called from the loop thread with one line whenever an episode is saved, kept, discarded or
+            dropped.
 
     Returns:
         What the session wrote and how well the loop kept its rate.
@@ -377,7 +399,7 @@ def run_recorder(
         MapError: For a map that cannot be loaded.
         DemoFileError: For an output file of another env; or whatever made the loop fail.
     """
-    with Recorder(config, stop_event) as rec:
+    with Recorder(config, stop_event, on_event=on_event) as rec:
         if on_ready is not None:
             on_ready(rec)
         while not rec.wait(0.5):  # short waits keep the main thread responsive to signals

@@ -11,8 +11,11 @@ At the env's control rate (20 Hz) :meth:`Session.run` ticks; every tick it
 4. moves the vehicle in the scene and refreshes every tab's panel.
 
 viser callbacks and the bridge only enqueue commands. While no tab drives, the simulation is paused (the loop
-keeps ticking). An episode is written only from its reset: starting the recording restarts the episode,
-stopping it (or ending the session) drops the unfinished one, "discard" drops it and restarts it.
+keeps ticking). An episode is written only from its reset: starting the recording restarts the episode.
+Stopping the recording keeps the episode in progress as an unfinished one (``success`` false, its last step
+truncated), and so does "end & keep", which then starts the next episode; "discard" drops it and restarts it,
+a new map drops it too, and ending the session (Ctrl-C, the time limit) drops it. Each of these says what
+became of the episode in the HUD, in the log and through the ``on_event`` callback.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import logging
 import queue
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -85,6 +89,7 @@ class Session:
         page: KeyCapturePage,
         map_specs: dict[str, Any],
         map_label: str,
+        on_event: Callable[[str], None] | None = None,
     ) -> None:
         """Take over the opened resources and start the first episode (drawn in the scene).
 
@@ -97,6 +102,8 @@ class Session:
             page: The key-capture page installed in ``server``.
             map_specs: The page's map choices: label → env map spec (``None`` = random map per episode).
             map_label: The initial choice.
+            on_event: Called (in the loop thread) with one line whenever an episode is saved, kept, discarded
+                or dropped; the same line is logged and shown in the HUD.
         """
         self.config = config
         self.env = env
@@ -122,6 +129,10 @@ class Session:
         self._recording = config.start_recording
         self.saved = 0
         self.saved_steps = 0
+        self.dropped_steps = 0
+        """Recorded steps of the unfinished episode dropped when the session ended (0: none)."""
+        self._on_event = on_event
+        self._message = ""
         self._drawn_map = ""
         self._ep_difficulty: float | None = None
         self._ep_steps = 0
@@ -213,14 +224,49 @@ class Session:
         if not (terminated or truncated):
             return
         if record:
-            self.writer.end_episode(success=bool(info["success"]), time_s=float(info["time_s"]))
-            self.saved += 1
-            self.saved_steps += self._ep_steps
-            limit = self.config.max_episodes
-            if limit is not None and self.saved >= limit:
-                self.reason = "max episodes"
+            steps = self.writer.episode_steps
+            index = self.writer.end_episode(success=bool(info["success"]), time_s=float(info["time_s"]))
+            how = "reached the goal" if info["success"] else "hit the time limit, saved as not finished"
+            self._saved(index, steps, f"{how} ({float(info['time_s']):.1f} s, {steps} steps)")
+            if self.reason:
                 return
         self._reset(new_seed=True)
+
+    def _saved(self, index: int, steps: int, how: str) -> None:
+        """Count a written episode, say so, and end the session at its episode limit."""
+        self.saved += 1
+        self.saved_steps += steps
+        self._event(f"saved episode {index + 1} of the file: {how}")
+        limit = self.config.max_episodes
+        if limit is not None and self.saved >= limit:
+            self.reason = "max episodes"
+
+    def _event(self, text: str) -> None:
+        """Show ``text`` in the HUD, log it and pass it to ``on_event``."""
+        self._message = text
+        logger.info("%s", text)
+        if self._on_event is not None:
+            self._on_event(text)
+
+    def _recorded(self) -> tuple[int, float]:
+        """Steps and simulated seconds of the episode being recorded (``(0, 0.0)`` if none)."""
+        steps = self.writer.episode_steps if self._recording else 0
+        return steps, float(self._info.get("time_s", 0.0)) if steps else 0.0
+
+    def _keep_episode(self, why: str) -> bool:
+        """Write the episode in progress as unfinished (success false, last step truncated); whether it was."""
+        steps, time_s = self._recorded()
+        if not steps:
+            return False
+        index = self.writer.end_episode(success=False, time_s=time_s, truncate=True)
+        self._saved(index, steps, f"{why}, kept as not finished ({time_s:.1f} s, {steps} steps)")
+        return True
+
+    def _drop_episode(self, why: str) -> None:
+        """Say that the episode in progress is dropped (the caller resets or ends the session)."""
+        steps, time_s = self._recorded()
+        if steps:
+            self._event(f"discarded the episode in progress ({time_s:.1f} s, {steps} steps, not saved): {why}")
 
     def _reset(self, *, new_seed: bool) -> None:
         """Start an episode (same seed: the same random map again); begin writing it when recording."""
@@ -268,6 +314,12 @@ class Session:
         return out
 
     def _finish(self) -> None:
+        steps, time_s = self._recorded()
+        if steps:
+            self.dropped_steps = steps
+            self._event(
+                f"session ended ({self.reason}): dropped the unfinished episode ({time_s:.1f} s, {steps} steps)"
+            )
         self.writer.discard_episode()
         self.writer.close()
         with contextlib.suppress(Exception):  # the page may already be going away
@@ -302,13 +354,29 @@ class Session:
             self._recording = True
             self._reset(new_seed=False)  # an episode is recorded from its reset
         elif kind == cmd.STOP_RECORDING and self._recording:
+            if not self._keep_episode("recording stopped"):
+                self._event("recording stopped (the episode had no recorded step; nothing saved)")
             self._recording = False
             self.writer.discard_episode()
+        elif kind == cmd.END_EPISODE:
+            if not self._recording:
+                self._event("not recording: no episode to keep (press R to record)")
+            elif not self._keep_episode("ended by the driver"):
+                self._event("the episode has no recorded step yet: nothing to keep")
+            elif not self.reason:
+                self._reset(new_seed=True)
         elif kind == cmd.DISCARD_EPISODE:
+            steps, _ = self._recorded()
+            if steps:
+                self._drop_episode("restarted it")
+            else:
+                self._event("restarted the episode (nothing recorded to discard)")
             self._reset(new_seed=False)
         elif kind == cmd.NEW_MAP:
+            self._drop_episode("new map")
             self._reset(new_seed=True)
         elif kind == cmd.SET_MAP and value in self.map_specs and value != self.map_label:
+            self._drop_episode(f"map changed to {value}")
             self.map_label = str(value)
             self.u.set_task(map=self.map_specs[self.map_label])
             self._reset(new_seed=True)
@@ -377,6 +445,7 @@ class Session:
             episode_steps=self._ep_steps,
             episode_seed=self._seed,
             driver_client_id=self.page.driver_client_id(),
+            message=self._message,
         )
 
     def _publish(self) -> None:

@@ -96,3 +96,4 @@ def test_shortcuts_do_not_overlap_driving_keys() -> None:
     assert SHORTCUTS["KeyR"] == "toggle_recording"
     assert SHORTCUTS["Backspace"] == SHORTCUTS["KeyX"] == "discard_episode"
     assert SHORTCUTS["KeyN"] == "new_map"
+    assert SHORTCUTS["KeyE"] == "end_episode"

@@ -145,6 +145,9 @@ def test_hud_and_role_text() -> None:
     paused = format_hud(HudView(**{**view.__dict__, "recording": False, "paused": True, "finished": None}))
     assert "Not recording" in paused and "paused" in paused
     assert "Session ended (max episodes)" in format_hud(HudView(**{**view.__dict__, "finished": "max episodes"}))
+    assert "Last:" not in text
+    note = format_hud(HudView(**{**view.__dict__, "message": "saved episode 3 of the file: kept_as *not* finished"}))
+    assert "**Last:** saved episode 3 of the file: kept\\_as \\*not\\* finished\n" in note
     assert "drive" in format_role("driver") and "Watching" in format_role("watcher")
     assert "connecting" in format_role("offline")
 

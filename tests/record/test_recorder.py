@@ -7,6 +7,7 @@ A :class:`FakePage` (the page protocol without a browser) holds the keys; the lo
 from __future__ import annotations
 
 import json
+import re
 import socket
 import threading
 import time
@@ -82,13 +83,16 @@ def test_episode_flow_discard_stop_and_max_episodes(tmp_path: Path, tiny_map_fil
         rec.submit(Command(cmd.DISCARD_EPISODE))
         assert wait_until(lambda: rec.status().episode_steps < steps_before)
         assert rec.status().episode_seed == seed
-        # Stopping mid-episode drops it; starting again records from a reset.
+        assert "discarded the episode in progress" in rec.status().message
+        # Stopping mid-episode keeps it, as not finished; starting again records from a reset.
         assert wait_until(lambda: rec.status().episode_steps >= 5)
         rec.submit(Command(cmd.STOP_RECORDING))
         assert wait_until(lambda: not rec.status().recording)
+        assert rec.status().saved_session == 1
+        assert "recording stopped, kept as not finished" in rec.status().message
         rec.submit(Command(cmd.TOGGLE_RECORDING))
         assert wait_until(lambda: rec.status().recording)
-        # Holding W reaches the goal: two episodes are written, then the session ends by itself.
+        # Holding W reaches the goal: a second episode is written, then the session ends by itself.
         assert rec.wait(WAIT * 2), rec.status()
         summary = rec.summary()
     assert rec.error is None
@@ -96,13 +100,17 @@ def test_episode_flow_discard_stop_and_max_episodes(tmp_path: Path, tiny_map_fil
     assert summary.episodes_written == 2 == summary.episodes_in_file
     demos = validate(out)
     assert demos.num_episodes == 2
+    kept, finished = demos.episodes
+    assert not kept.success and kept.truncations[-1] and not kept.truncations[:-1].any()
+    assert not kept.terminations.any() and kept.num_steps >= 5
+    assert kept.time_s == pytest.approx(kept.infos["time_s"][-1])
+    assert finished.success
     meta = demos.metadata
     assert meta.env_id == "demo_rl/CarMaze-v0"
     assert meta.key_names == KEY_NAMES
     assert meta.info_keys == INFO_KEYS
     assert meta.control_rate_hz == pytest.approx(20.0)
     for ep in demos.episodes:
-        assert ep.success and ep.terminations[-1] and not ep.truncations.any()
         assert ep.participant == "tester" and ep.driver == "human"
         assert ep.seed is not None and ep.difficulty is None  # a fixed map
         assert json.loads(ep.map_spec)["name"] == "tiny"
@@ -118,7 +126,44 @@ def test_episode_flow_discard_stop_and_max_episodes(tmp_path: Path, tiny_map_fil
         # Real time: about 50 ms of wall time per step.
         wall = ep.infos["wall_time_s"]
         assert wall[-1] == pytest.approx(0.05 * ep.num_steps, rel=0.25)
-    assert demos.episodes[0].seed != demos.episodes[1].seed
+    assert finished.terminations[-1] and not finished.truncations.any()
+    assert kept.seed == finished.seed  # stopping did not reset; starting again restarted the same map
+
+
+def test_end_and_keep_discard_and_the_events_they_report(
+    tmp_path: Path, tiny_map_file: Path, driver_page: object
+) -> None:
+    out = tmp_path / "keep.h5"
+    events: list[str] = []
+    with Recorder(config(out, map=str(tiny_map_file), start_recording=True), on_event=events.append) as rec:
+        assert callable(driver_page)
+        page = driver_page(rec)
+        page.send("keys", ["KeyS"])  # reversing never reaches the goal
+        assert wait_until(lambda: rec.status().episode_steps >= 6)
+        seed = rec.status().episode_seed
+        page.send("event", code="KeyE")  # the shortcut: end & keep, then the next episode starts
+        assert wait_until(lambda: rec.status().saved_session == 1)
+        assert wait_until(lambda: rec.status().episode_steps < 6)
+        assert rec.status().recording and rec.status().episode_seed != seed
+        assert "ended by the driver, kept as not finished" in rec.status().message
+        assert wait_until(lambda: rec.status().episode_steps >= 4)
+        page.send("event", code="KeyX")  # discard: says what it dropped
+        assert wait_until(lambda: "discarded the episode in progress" in rec.status().message)
+        assert rec.status().saved_session == 1
+        assert wait_until(lambda: rec.status().episode_steps >= 3)
+        rec.stop()  # ends the session: the episode in progress is dropped, and the summary says so
+        assert rec.wait(WAIT)
+        summary = rec.summary()
+    assert summary.episodes_written == 1 and summary.dropped_steps >= 3
+    assert "dropped the unfinished episode in progress" in summary.describe()
+    assert len(events) == 3, events
+    assert events[0].startswith("saved episode 1 of the file: ended by the driver, kept as not finished ("), events
+    discarded = r"discarded the episode in progress \(\d+\.\d s, \d+ steps, not saved\): restarted it"
+    assert re.fullmatch(discarded, events[1]), events
+    assert events[2].startswith("session ended (stopped): dropped the unfinished episode ("), events
+    ep = validate(out).episodes[0]
+    assert not ep.success and ep.truncations[-1] and ep.seed == seed
+    np.testing.assert_array_equal(ep.actions[-1], [-1.0, 0.0])
 
 
 def test_stop_event_and_time_limit_drop_the_unfinished_episode(

@@ -208,6 +208,56 @@ def test_drive_and_record_in_the_browser(new_context: Any, tmp_path: Path, bend_
     assert 14.0 < timing.achieved_hz < 22.0
 
 
+def test_keys_keep_and_discard_episodes_and_the_page_says_so(new_context: Any, tmp_path: Path) -> None:
+    """R starts, E ends & keeps, X discards, the stop button keeps: each shown in the HUD; the file has the two."""
+    out = tmp_path / "keep.h5"
+    events: list[str] = []
+    cfg = RecorderConfig(out=out, map="A", port=0, time_limit_s=120, seed=4)
+    with Recorder(cfg, on_event=events.append) as rec:
+        context = new_context(viewport={"width": 1024, "height": 640})
+        tab = open_tab(context, rec.url, "driver")
+        click_scene(tab)
+        kb = tab.keyboard
+
+        def drive(steps: int) -> None:
+            before = recorded_steps_with(rec, {"KeyW"})
+            kb.down("KeyW")
+            assert wait_until(lambda: recorded_steps_with(rec, {"KeyW"}) >= before + steps)
+            kb.up("KeyW")
+
+        kb.press("KeyR")
+        tab.get_by_role("heading", name=re.compile("REC")).wait_for()
+        drive(8)
+        first_seed = rec.status().episode_seed
+        kb.press("KeyE")  # end & keep: saved as not finished, the next episode starts, still recording
+        tab.get_by_text(re.compile("ended by the driver, kept as not finished")).wait_for()
+        assert rec.status().recording and rec.status().saved_session == 1
+        assert rec.status().episode_seed != first_seed
+        drive(4)
+        kb.press("KeyX")  # discard: the page says what was dropped
+        tab.get_by_text(re.compile(r"discarded the episode in progress \(\d+\.\d s, \d+ steps, not saved\)")).wait_for()
+        drive(5)
+        stop = tab.get_by_role("button", name="Stop recording, keep episode (R)")
+        color = stop.evaluate("b => getComputedStyle(b).backgroundColor")
+        r, _g, b = (int(v) for v in re.findall(r"\d+", color)[:3])
+        assert r > 200 and r - b > 100, color  # orange: clearly active, not viser's grey
+        stop.click()
+        tab.get_by_text(re.compile("recording stopped, kept as not finished")).wait_for()
+        tab.get_by_role("heading", name=re.compile("Not recording")).wait_for()
+        assert rec.status().saved_session == 2
+        rec.stop()
+        assert rec.wait(WAIT)
+        context.close()
+
+    assert rec.error is None
+    demos = validate(out)
+    assert demos.num_episodes == 2 and len(events) == 3, events
+    for ep in demos.episodes:
+        assert not ep.success and ep.truncations[-1] and not ep.terminations.any()
+        assert ep.key_states is not None and ep.key_states[:, 0].sum() >= 4  # W held
+    assert demos.episodes[0].seed == first_seed
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -264,6 +314,7 @@ def test_cli_record_drive_screenshot_and_ctrl_c(new_context: Any, tmp_path: Path
     assert proc.returncode == 0, stderr
     assert "Traceback" not in stderr
     assert "stopped: wrote 0 episode(s)" in stdout
+    assert "dropped the unfinished episode in progress" in stdout  # Ctrl-C says what it threw away
     assert "loop " in stdout and " Hz" in stdout
     demos = validate(out)  # the unfinished episode was dropped, the file is valid
     assert demos.num_episodes == 0
