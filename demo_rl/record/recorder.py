@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from demo_rl.errors import RecordError
 from demo_rl.record import commands as cmd
@@ -27,6 +27,9 @@ from demo_rl.record.config import RecorderConfig
 from demo_rl.record.panel import HudView
 from demo_rl.record.session import INFO_KEYS, RECORDER_INFO_KEYS, Session, StepRecord
 from demo_rl.record.timing import LoopTiming
+
+if TYPE_CHECKING:
+    from demo_rl.data import DemoWriter
 
 logger = logging.getLogger(__name__)
 
@@ -59,13 +62,18 @@ class RecordSummary:
     """The loop's rate and jitter."""
     dropped_steps: int = 0
     """Recorded steps of the unfinished episode dropped when the session ended (0: none was in progress)."""
+    removed_empty: bool = False
+    """The session created :attr:`out`, saved no episode and removed the empty file again."""
 
     def describe(self) -> str:
         """Two lines for the CLI (three when an unfinished episode was dropped)."""
-        text = (
-            f"{self.stop_reason}: wrote {self.episodes_written} episode(s), {self.steps_written} steps to "
-            f"{self.out} ({self.episodes_in_file} episode(s) in the file)"
-        )
+        if self.removed_empty:
+            text = f"{self.stop_reason}: wrote 0 episode(s); no episode saved, so {self.out} was not kept"
+        else:
+            text = (
+                f"{self.stop_reason}: wrote {self.episodes_written} episode(s), {self.steps_written} steps to "
+                f"{self.out} ({self.episodes_in_file} episode(s) in the file)"
+            )
         if self.dropped_steps:
             text += (
                 f"\ndropped the unfinished episode in progress ({self.dropped_steps} steps); to keep one, press R "
@@ -171,6 +179,8 @@ class Recorder:
         self._session: Session | None = None
         self.episodes_at_start = 0
         """Episodes the output file held when the session started."""
+        self.removed_empty = False
+        """Whether closing removed the output file this session had created but written no episode to."""
 
     # ------------------------------------------------------------------------------------------ lifecycle
     def start(self) -> Recorder:
@@ -226,7 +236,10 @@ class Recorder:
                 "rad, speed in m/s, wall-clock seconds since the reset)."
             ),
         )
+        existed = cfg.out.exists()
         writer = DemoWriter(cfg.out, meta)
+        if not existed:  # runs after writer.close (closers run in reverse order)
+            self._closers.append(lambda: self._remove_if_empty(writer))
         self._closers.append(writer.close)  # drops an unfinished episode (the loop already did)
         self.episodes_at_start = writer.episodes_written
 
@@ -261,6 +274,13 @@ class Recorder:
         for client in server.get_clients().values():  # connected before the callbacks existed
             session.commands.put(Command(cmd.CLIENT_CONNECTED, client))
         return session
+
+    def _remove_if_empty(self, writer: DemoWriter) -> None:
+        """Delete the demo file this session created if it holds no episode (a file the user chose to append to
+        is always kept)."""
+        if writer.episodes_written == 0:
+            writer.path.unlink(missing_ok=True)
+            self.removed_empty = True
 
     def _run(self) -> None:
         assert self._session is not None
@@ -372,6 +392,7 @@ class Recorder:
             stop_reason=s.reason or "running",
             timing=self.timing(),
             dropped_steps=s.dropped_steps,
+            removed_empty=self.removed_empty,
         )
 
 

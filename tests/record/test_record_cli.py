@@ -7,8 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-from demo_rl.data import validate
-
 TIMEOUT = 60  # s
 
 
@@ -31,14 +29,15 @@ def test_time_limit_smoke_leaves_a_valid_file(tmp_path: Path) -> None:
     assert "recording page: http://127.0.0.1:" in proc.stdout
     assert "time limit: wrote 0 episode(s)" in proc.stdout  # nobody drove: the unfinished episode is dropped
     assert "viser" not in proc.stdout  # viser's own banner is kept out of the CLI's output
-    assert validate(out).num_episodes == 0
+    assert f"no episode saved, so {out} was not kept" in proc.stdout
+    assert not out.exists()  # no empty file is left behind
 
 
 def test_default_out_is_built_from_the_sanitised_participant(tmp_path: Path) -> None:
     proc = run_cli("--participant", "../../Eve Smith", "--port", "0", "--time-limit", "0.5", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "demos" / "Eve_Smith-car.h5").exists()
-    assert sorted(p.name for p in tmp_path.rglob("*.h5")) == ["Eve_Smith-car.h5"]
+    assert f"writing to {Path('demos') / 'Eve_Smith-car.h5'}" in proc.stdout
+    assert not list(tmp_path.rglob("*.h5"))  # nothing recorded: the new file was removed again
 
 
 def test_port_in_use_is_one_line(tmp_path: Path) -> None:

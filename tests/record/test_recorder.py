@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from demo_rl.data import validate
+from demo_rl.data import DemoWriter, validate
 from demo_rl.errors import DemoFileError, MapError, RecordError
 from demo_rl.record import commands as cmd
 from demo_rl.record.commands import Command
@@ -178,11 +178,12 @@ def test_stop_event_and_time_limit_drop_the_unfinished_episode(
         stop.set()
         assert rec.wait(WAIT)
         assert rec.summary().stop_reason == "stopped"
-    assert validate(out).num_episodes == 0
+    assert rec.removed_empty and not out.exists()  # nothing saved: the new file is not left behind
 
     summary = run_recorder(config(out, map="A", time_limit_s=0.6, start_recording=True))
-    assert summary.stop_reason == "time limit"
+    assert summary.stop_reason == "time limit" and summary.removed_empty
     assert summary.episodes_written == 0 and summary.episodes_in_file == 0
+    assert "no episode saved" in summary.describe()
     assert summary.timing.ticks >= 8
     assert 15.0 < summary.timing.achieved_hz < 25.0
 
@@ -233,13 +234,16 @@ def test_bad_map_and_mismatched_file(tmp_path: Path) -> None:
     with pytest.raises(MapError):
         Recorder(config(tmp_path / "m.h5", map=str(tmp_path / "missing.json"))).start()
     out = tmp_path / "car.h5"
-    run_recorder(config(out, map="A", time_limit_s=0.2))
+    with Recorder(config(out, map="A", time_limit_s=0.2)) as rec:
+        DemoWriter(tmp_path / "empty.h5", rec.session.writer.metadata).close()  # an empty car file
+    (tmp_path / "empty.h5").rename(out)
     with pytest.raises(DemoFileError, match="cannot append"):
         Recorder(config(out, vehicle="drone", map="A")).start()
-    # Appending a second car session is fine.
+    # Appending a second car session is fine, and the file it appended to stays even if it saved nothing.
     with Recorder(config(out, map="B", time_limit_s=0.2)) as rec:
         assert rec.episodes_at_start == 0
         assert rec.wait(WAIT)
+    assert not rec.removed_empty and validate(out).num_episodes == 0
 
 
 def test_drone_moves_along_both_axes(tmp_path: Path, driver_page: object) -> None:
@@ -250,10 +254,13 @@ def test_drone_moves_along_both_axes(tmp_path: Path, driver_page: object) -> Non
         x0, y0 = u.vehicle_state()["x"], u.vehicle_state()["y"]
         driver_page(rec).send("keys", ["KeyD", "ArrowUp"])  # right (+x) and up (+y)
         assert wait_until(lambda: rec.status().episode_steps >= 8)
+        rec.submit(Command(cmd.STOP_RECORDING))  # keeps the episode
+        assert wait_until(lambda: rec.status().saved_session == 1)
         rec.stop()
         assert rec.wait(WAIT)
         log = [s for s in rec.step_log() if s.keys]
         assert log and all(s.action == (1.0, 1.0) for s in log)
         state = u.vehicle_state()
         assert state["x"] > x0 + 0.2 and state["y"] > y0 + 0.2
-    assert validate(out).metadata.env_id == "demo_rl/DroneMaze-v0"
+    demos = validate(out)
+    assert demos.metadata.env_id == "demo_rl/DroneMaze-v0" and demos.num_episodes == 1

@@ -5,7 +5,7 @@
   validate, its actions must be the held keys step by step, the car must go forward with W and turn right with
   D. Prints the loop rate and the key → env-step latency.
 * CLI: ``python -m demo_rl record`` in a subprocess on map A, started with the R shortcut, driven for a moment,
-  screenshot, then Ctrl-C: exit code 0 and a valid file without the unfinished episode. With
+  screenshot, then Ctrl-C: exit code 0, the unfinished episode dropped (and said so), no empty file left. With
   ``DEMO_RL_UPDATE_SCREENSHOT=1`` the screenshot is copied to ``docs/record-screenshot.png``.
 """
 
@@ -316,5 +316,4 @@ def test_cli_record_drive_screenshot_and_ctrl_c(new_context: Any, tmp_path: Path
     assert "stopped: wrote 0 episode(s)" in stdout
     assert "dropped the unfinished episode in progress" in stdout  # Ctrl-C says what it threw away
     assert "loop " in stdout and " Hz" in stdout
-    demos = validate(out)  # the unfinished episode was dropped, the file is valid
-    assert demos.num_episodes == 0
+    assert not out.exists()  # the unfinished episode was dropped, so the new file was not kept
