@@ -1,10 +1,14 @@
-"""Install the key-capture script (``keys.js``) into every page of a running viser server.
+"""Install the key-capture script (``keys.js``) into every page of a running viser server, and the loading notice.
 
 viser 1.1.1 has no public way to run a script in the page: ``gui.add_html`` sets ``innerHTML``, which never
 executes ``<script>`` tags. What works is viser's own private ``RunJavascriptMessage`` (``viser._messages``),
 which the client evaluates with ``new Function(source)()`` -- viser uses it to ship ``plotly.min.js``. It is
 sent to one client through that client's connection, so every tab gets its own token. This is private API:
 viser is pinned to 1.1.1 and ``tests/record/test_keybridge_browser.py`` checks it in a real browser.
+
+:func:`install_loading_notice` broadcasts ``loading.js`` the same way (through the server's message buffer, so
+viser replays it to every tab that connects later, ahead of the scene drawn after it): a "Loading the maze…"
+notice that ``keys.js`` takes down once the scene has been drawn.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import json
 import threading
 import warnings
 from importlib import resources
+from typing import TYPE_CHECKING
 
 import viser
 
@@ -22,11 +27,16 @@ from demo_rl.errors import RecordError
 from demo_rl.record.keybridge import KeyBridge
 from demo_rl.record.keymap import KEY_NAMES, SHORTCUTS
 
+if TYPE_CHECKING:
+    from viser._messages import Message
+
 VISER_VERSION_TESTED = "1.1.1"
 """The viser version whose private script-injection message this module was checked against."""
 
 KEYS_JS_RESOURCE = ("demo_rl.record", "web/keys.js")
 """The page script, as package data: ``(package, path inside it)`` for :mod:`importlib.resources`."""
+LOADING_JS_RESOURCE = ("demo_rl.record", "web/loading.js")
+"""The loading notice's script, as package data."""
 
 _DISPOSE_JS = "if (window.__demoRlKeys) { window.__demoRlKeys.dispose(); }"
 _ANY_INTERFACE = frozenset({"", "0.0.0.0", "::"})
@@ -63,7 +73,11 @@ class PageConfig:
 
 @functools.cache
 def _keys_js_source() -> str:
-    package, name = KEYS_JS_RESOURCE
+    return _web_source(KEYS_JS_RESOURCE)
+
+
+def _web_source(resource: tuple[str, str]) -> str:
+    package, name = resource
     try:
         return resources.files(package).joinpath(name).read_text(encoding="utf-8")
     except OSError as exc:
@@ -103,6 +117,31 @@ def keys_script(token: str, port: int, *, host: str | None, config: PageConfig |
     return f"{_keys_js_source()}\ninstallDemoRlKeys({json.dumps(payload)});\n"
 
 
+def _run_javascript_message(source: str) -> Message:
+    try:
+        from viser._messages import RunJavascriptMessage
+    except ImportError:
+        raise RecordError(
+            f"viser {viser.__version__} has no RunJavascriptMessage; demo-rl needs viser=={VISER_VERSION_TESTED}"
+        ) from None
+    return RunJavascriptMessage(source=source)
+
+
+def install_loading_notice(server: viser.ViserServer) -> None:
+    """Show "Loading the maze…" in every tab from its first messages until ``keys.js`` reports the scene drawn.
+
+    Call it before drawing the scene: the script is kept in the server's message buffer, which viser replays
+    to every tab that connects, in order.
+
+    Args:
+        server: A running viser server.
+
+    Raises:
+        RecordError: If this viser version lacks the message or ``loading.js`` is missing.
+    """
+    server._websock_server.queue_message(_run_javascript_message(_web_source(LOADING_JS_RESOURCE)))
+
+
 def run_javascript(client: viser.ClientHandle, source: str) -> None:
     """Run ``source`` in one client's page through viser's private ``RunJavascriptMessage``.
 
@@ -113,13 +152,7 @@ def run_javascript(client: viser.ClientHandle, source: str) -> None:
     Raises:
         RecordError: If this viser version lacks the message.
     """
-    try:
-        from viser._messages import RunJavascriptMessage
-    except ImportError:
-        raise RecordError(
-            f"viser {viser.__version__} has no RunJavascriptMessage; demo-rl needs viser=={VISER_VERSION_TESTED}"
-        ) from None
-    client._websock_connection.queue_message(RunJavascriptMessage(source=source))
+    client._websock_connection.queue_message(_run_javascript_message(source))
     client.flush()
 
 

@@ -213,7 +213,7 @@ class Recorder:
         from demo_rl.envs.registration import ENV_IDS
         from demo_rl.record.keybridge import KeyBridge, KeyBridgeConfig
         from demo_rl.record.keymap import KEY_NAMES
-        from demo_rl.record.page import KeyCapturePage
+        from demo_rl.record.page import KeyCapturePage, install_loading_notice
 
         cfg = self.config
         check_port_free(cfg.host, cfg.port)
@@ -250,6 +250,7 @@ class Recorder:
             raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")
         server.gui.configure_theme(show_share_button=False)
         server.gui.main_panel.dock_right()
+        install_loading_notice(server)  # before the session draws the scene: every tab shows it first
         bridge = KeyBridge(
             KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S, handover_after_s=HANDOVER_AFTER_S)
         ).start()

@@ -39,6 +39,15 @@ window.addEventListener("keydown", (e) => {
 }, true);
 """
 """Installed before viser and keys.js (whose capture listener stops propagation), so it sees every keydown."""
+LOADING_LOG_JS = """
+window.__loadingLog = [];
+new MutationObserver(() => {
+  const state = [!!document.getElementById("demo-rl-loading"), !!window.__demoRlKeys];
+  const last = window.__loadingLog[window.__loadingLog.length - 1];
+  if (!last || last[0] !== state[0] || last[1] !== state[1]) window.__loadingLog.push(state);
+}).observe(document, {childList: true, subtree: true});
+"""
+"""Logs ``[notice shown, keys.js installed]`` whenever either changes."""
 
 pytestmark = [
     pytest.mark.browser,
@@ -215,7 +224,16 @@ def test_keys_keep_and_discard_episodes_and_the_page_says_so(new_context: Any, t
     cfg = RecorderConfig(out=out, map="A", port=0, time_limit_s=120, seed=4)
     with Recorder(cfg, on_event=events.append) as rec:
         context = new_context(viewport={"width": 1024, "height": 640})
+        context.add_init_script(LOADING_LOG_JS)
         tab = open_tab(context, rec.url, "driver")
+        # The "Loading the maze…" notice showed before the scene (and keys.js, sent after it), and went after.
+        tab.wait_for_function("window.__demoRlLoading && window.__demoRlLoading.removedAt !== null")
+        tab.wait_for_function("!document.getElementById('demo-rl-loading')")
+        log = [tuple(x) for x in tab.evaluate("window.__loadingLog")]
+        assert log[0] == (False, False) and (True, False) in log and log[-1] == (False, True), log
+        assert log.index((True, False)) < log.index((False, True))
+        badge = tab.locator("#demo-rl-keys-badge").bounding_box()
+        assert badge is not None and badge["x"] >= 64  # right of viser's axis gizmo (bottom left)
         click_scene(tab)
         kb = tab.keyboard
 

@@ -9,7 +9,10 @@
 //   * releases all keys (sends an empty set) on window blur, when the tab is hidden, and on pagehide /
 //     beforeunload;
 //   * forwards shortcut keys (R, Backspace, X, N, ...) as one-shot events;
-//   * reconnects with back-off, and shows a small badge: driving / watching / disconnected.
+//   * reconnects with back-off, and shows a small badge: driving / watching / disconnected (bottom left, right
+//     of viser's axis gizmo);
+//   * tells the page's loading notice (loading.js, if present) that the scene has arrived: viser sends this
+//     script after the scene.
 //
 // Python (demo_rl/record/page.py) reads this file as package data (demo_rl/record/web/keys.js), appends
 // `installDemoRlKeys({...});` with the per-client token and the bridge URL, and sends the result to the page
@@ -120,7 +123,7 @@ function installDemoRlKeys(config) {
       badge = document.createElement("div");
       badge.id = "demo-rl-keys-badge";
       badge.style.cssText =
-        "position:fixed;left:8px;bottom:8px;z-index:100000;pointer-events:none;padding:2px 8px;" +
+        "position:fixed;left:72px;bottom:8px;z-index:100000;pointer-events:none;padding:2px 8px;" +
         "border-radius:4px;font:12px/1.6 system-ui,sans-serif;color:#fff;opacity:0.85";
       document.body.appendChild(badge);
     }
@@ -200,5 +203,6 @@ function installDemoRlKeys(config) {
   root.__demoRlKeys = api;
   setRole("connecting");
   connect();
+  if (root.__demoRlLoading && typeof root.__demoRlLoading.arrived === "function") root.__demoRlLoading.arrived();
   return api;
 }
