@@ -62,6 +62,11 @@ class Evaluation:
     def __post_init__(self) -> None:
         if self.seed < EVAL_SEED_MIN:
             raise ConfigError(f"evaluation.seed must be ≥ {EVAL_SEED_MIN} so that evaluation maps are held out")
+        for name, low in (("random_maps", 0), ("curve_every", 0), ("curve_episodes", 1)):
+            if getattr(self, name) < low:
+                raise ConfigError(f"evaluation.{name} must be at least {low}, got {getattr(self, name)}")
+        if not self.time_limit_s > 0:
+            raise ConfigError(f"evaluation.time_limit_s must be positive, got {self.time_limit_s}")
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,10 @@ class Pipeline:
             raise ConfigError(f"training seeds must be < {EVAL_SEED_MIN} (evaluation seeds start there)")
         if bool(self.arms) == (self.factorial is not None):
             raise ConfigError("give either 'arms' or 'factorial'")
+        if self.steps < 1:
+            raise ConfigError(f"steps must be at least 1, got {self.steps}")
+        if min(self.seeds) < 0:
+            raise ConfigError(f"seeds must be ≥ 0, got {min(self.seeds)}")
 
 
 def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:

@@ -24,8 +24,10 @@ def register(app: typer.Typer) -> None:
         dry_run: Annotated[bool, typer.Option("--dry-run", help="List the cells and exit.")] = False,
     ) -> None:
         """Run every (arm, seed) cell of an ablation (finished cells are skipped) and write the report."""
+        from demo_rl.cli.checks import at_least
         from demo_rl.errors import ConfigError
 
+        at_least("--workers", workers, 1)
         if target == "report":
             if runs_dir is None:
                 raise ConfigError("usage: demo-rl ablate report RUNS_DIR")

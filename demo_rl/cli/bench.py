@@ -17,6 +17,10 @@ def bench_env(
 ) -> None:
     """Env steps/s for car and drone on 20/60/150-obstacle maps, beside a reference loop, in one run."""
     from demo_rl.bench.env_speed import run_env_benchmark
+    from demo_rl.cli.checks import at_least
+
+    at_least("--steps", steps, 1)
+    at_least("--repeats", repeats, 1)
 
     run_env_benchmark(steps=steps, repeats=repeats, seed=seed, echo=typer.echo)
 
@@ -35,8 +39,15 @@ def bench_train(
 ) -> None:
     """End-to-end PPO env steps/s of the default fine-tuning configuration beside SB3's defaults, in one run."""
     from demo_rl.bench.train_speed import run_train_benchmark
+    from demo_rl.cli.checks import at_least, fraction
     from demo_rl.vehicles import spec_for
 
+    at_least("--steps", steps, 1)
+    at_least("--repeats", repeats, 1)
+    at_least("--learning-steps", learning_steps, 0)
+    at_least("--learning-seeds", learning_seeds, 1)
+    at_least("--seed", seed, 0)
+    fraction("--difficulty", difficulty)
     spec_for(vehicle)
     run_train_benchmark(
         steps=steps,

@@ -50,12 +50,18 @@ def register(app: typer.Typer) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init)."""
         import dataclasses
 
+        from demo_rl.cli.checks import at_least, fraction, positive
         from demo_rl.config import from_dict, load_yaml, project_file
         from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
         from demo_rl.finetune.curriculum import Curriculum
         from demo_rl.finetune.train import finetune
         from demo_rl.vehicles import spec_for
 
+        at_least("--steps", steps, 1)
+        at_least("--n-envs", n_envs, 1)
+        at_least("--seed", seed, 0)
+        fraction("--difficulty", difficulty)
+        positive("--max-minutes", max_minutes)
         spec_for(vehicle)
         raw = load_yaml(config) if config is not None else {}
         raw.setdefault("vehicle", vehicle)

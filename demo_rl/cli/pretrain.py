@@ -35,12 +35,15 @@ def register(app: typer.Typer) -> None:
         trained agent as the expert (distillation)."""
         import dataclasses
 
+        from demo_rl.cli.checks import at_least
         from demo_rl.config import from_dict, load_yaml
         from demo_rl.errors import ConfigError
         from demo_rl.pretrain.config import METHODS, PretrainConfig
         from demo_rl.pretrain.run import pretrain
         from demo_rl.vehicles import spec_for
 
+        at_least("--gail-steps", gail_steps, 1)
+        at_least("--seed", seed, 0)
         spec_for(vehicle)
         if method not in METHODS:
             raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")

@@ -128,6 +128,11 @@ class FinetuneConfig:
     """First seed of the held-out maps (far from the training seeds, so never a training map)."""
 
     def __post_init__(self) -> None:
+        for name, low in (("steps", 1), ("checkpoint_every", 1), ("seed", 0)):
+            if getattr(self, name) < low:
+                raise ConfigError(f"{name} must be at least {low}, got {getattr(self, name)}")
+        if self.ppo.n_envs < 1:
+            raise ConfigError(f"ppo.n_envs must be at least 1, got {self.ppo.n_envs}")
         check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
         if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
             raise ConfigError(f"init_std must be a positive number, got {self.init_std}")

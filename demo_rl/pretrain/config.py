@@ -61,6 +61,11 @@ class GAILConfig:
     known bias, imitation's guide on variable horizons); we accept it because ending at the goal is the task,
     and in ``mixed`` mode the env reward keeps the true termination incentive. Recorded in meta.json."""
 
+    def __post_init__(self) -> None:
+        for name in ("total_timesteps", "demo_batch_size", "n_disc_updates_per_round"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"gail.{name} must be at least 1, got {getattr(self, name)}")
+
 
 @dataclass(frozen=True)
 class DAggerConfig:
@@ -193,6 +198,10 @@ class PretrainConfig:
     """The clock's ``MazeEnvConfig.standstill_scale`` (s)."""
 
     def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ConfigError(f"seed must be at least 0, got {self.seed}")
+        if self.ppo.n_envs < 1:
+            raise ConfigError(f"ppo.n_envs must be at least 1, got {self.ppo.n_envs}")
         check_standstill(self.standstill_time, self.standstill_hold, self.standstill_scale)
         d = self.dagger
         if d.label_gain != 1.0 and self.vehicle != "drone":
