@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Backend
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``ablate`` command to ``app``."""
@@ -15,10 +17,10 @@ def register(app: typer.Typer) -> None:
     def ablate_cmd(
         target: Annotated[str, typer.Argument(metavar="PIPELINE.yaml | report", help="Pipeline file, or 'report'.")],
         runs_dir: Annotated[
-            Path | None, typer.Argument(metavar="[RUNS_DIR]", help="With 'report': the run folder.")
+            Path | None, typer.Argument(metavar="RUNS_DIR", help="With 'report': the run folder.")
         ] = None,
         out: Annotated[Path | None, typer.Option("--out", help="Run folder of the ablation.")] = None,
-        backend: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
+        backend: Annotated[Backend, typer.Option(help="local: a process pool; ray: a Ray cluster.")] = Backend.local,
         workers: Annotated[int, typer.Option(help="Cells run at once.")] = 1,
         address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
         dry_run: Annotated[bool, typer.Option("--dry-run", help="List the cells and exit.")] = False,
@@ -42,7 +44,7 @@ def register(app: typer.Typer) -> None:
         ablate(
             target,
             out or Path("."),
-            backend=backend,
+            backend=backend.value,
             workers=workers,
             address=address,
             dry_run=dry_run,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import sys
 
 import typer
@@ -32,7 +33,24 @@ def _register_commands() -> None:
         module.register(app)
 
 
+def _reflow(text: str) -> str:
+    """``text`` with every paragraph on one line (typer's rich help keeps a docstring's single line breaks)."""
+    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(text).split("\n\n"))
+
+
+def _reflow_help(typer_app: typer.Typer) -> None:
+    """Reflow the help text of every command of ``typer_app`` and of its sub-apps (for ``--help`` at any width)."""
+    for info in typer_app.registered_commands:
+        text = info.help if isinstance(info.help, str) else inspect.getdoc(info.callback) if info.callback else None
+        if text:
+            info.help = _reflow(text)
+    for group in typer_app.registered_groups:
+        if group.typer_instance is not None:
+            _reflow_help(group.typer_instance)
+
+
 _register_commands()
+_reflow_help(app)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,6 +6,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Vehicle
+
 app = typer.Typer(help="Speed benchmarks.", no_args_is_help=True)
 
 
@@ -29,7 +31,7 @@ def bench_env(
 def bench_train(
     steps: Annotated[int, typer.Option(help="Env steps per measurement.")] = 50_000,
     repeats: Annotated[int, typer.Option(help="Alternating repeats; the best of each is reported.")] = 2,
-    vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
     difficulty: Annotated[float, typer.Option(help="Random-map difficulty.")] = 0.1,
     learning_steps: Annotated[
         int, typer.Option(help="Also train both this many steps and compare success on held-out maps (0: skip).")
@@ -48,11 +50,11 @@ def bench_train(
     at_least("--learning-seeds", learning_seeds, 1)
     at_least("--seed", seed, 0)
     fraction("--difficulty", difficulty)
-    spec_for(vehicle)
+    spec_for(vehicle.value)
     run_train_benchmark(
         steps=steps,
         repeats=repeats,
-        vehicle=vehicle,
+        vehicle=vehicle.value,
         difficulty=difficulty,
         seed=seed,
         learning_steps=learning_steps,

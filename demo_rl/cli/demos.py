@@ -30,7 +30,9 @@ class ExportFormat(enum.StrEnum):
     minari = "minari"
 
 
-FileArg = Annotated[Path, typer.Argument(help="A demo-rl demonstration file (.h5).", show_default=False)]
+FileArg = Annotated[
+    Path, typer.Argument(metavar="FILE", help="A demo-rl demonstration file (.h5).", show_default=False)
+]
 
 
 @app.command("info")

@@ -11,9 +11,7 @@ import typer
 def ensemble_command(
     members: Annotated[
         list[Path],
-        typer.Argument(
-            metavar="MEMBER...", help="SB3 model zips (PPO) of one observation layout, or their run folders."
-        ),
+        typer.Argument(metavar="MEMBER", help="SB3 model zips (PPO) of one observation layout, or their run folders."),
     ],
     out: Annotated[Path, typer.Option("--out", help="The ensemble zip to write.")],
     rule: Annotated[
@@ -21,7 +19,7 @@ def ensemble_command(
     ] = "vote",
     force: Annotated[bool, typer.Option("--force", help="Overwrite --out if it exists.")] = False,
 ) -> None:
-    """Write an ensemble zip of MEMBER.zip files; evaluate it with ``demo-rl evaluate --agent OUT``."""
+    """Write an ensemble zip of MEMBER.zip files; evaluate it with: demo-rl evaluate --agent OUT."""
     from demo_rl.ensemble import build_ensemble
     from demo_rl.errors import ConfigError
 

@@ -7,16 +7,19 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Vehicle
+
 
 def evaluate_command(
     agent: Annotated[
         str,
         typer.Option(
             "--agent",
+            metavar="NAME|ZIP|DIR",
             help="heuristic, heuristic-quantised, an SB3 model .zip (PPO), an ensemble .zip or a run folder.",
         ),
     ] = "heuristic",
-    vehicle: Annotated[str, typer.Option("--vehicle", help="car or drone.")] = "car",
+    vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
     maps: Annotated[
         str | None,
         typer.Option(
@@ -48,9 +51,7 @@ def evaluate_command(
     ] = None,
     video_dir: Annotated[
         Path | None,
-        typer.Option(
-            "--video", help="Write one video per episode here (MP4, or GIF without ffmpeg).", show_default=False
-        ),
+        typer.Option("--video", help="Write one video (MP4) per episode here.", show_default=False),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
 ) -> None:
@@ -65,6 +66,7 @@ def evaluate_command(
     )
     from demo_rl.runinfo import run_metadata
 
+    vehicle = vehicle_choice.value
     agents = (agent, *(a.strip() for c in (compare or ()) for a in c.split(",") if a.strip()))
     if maps is None:
         map_list: tuple[str, ...] = () if random_maps else ("A", "B", "C", "D", "E")

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Vehicle
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``finetune`` command to ``app``."""
@@ -14,18 +16,36 @@ def register(app: typer.Typer) -> None:
     @app.command("finetune")
     def finetune_cmd(
         out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
-        vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+        vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
         init: Annotated[
             str | None, typer.Option(help="Pretrain run folder or policy zip to start from (omit: from scratch).")
         ] = None,
         curriculum: Annotated[
-            Path | None, typer.Option(help="Curriculum YAML (default pipelines/curricula/<vehicle>.yaml).")
+            Path | None,
+            typer.Option(
+                metavar="FILE.yaml",
+                help="Curriculum YAML; default: the vehicle's, car.yaml or drone.yaml in pipelines/curricula/.",
+                show_default=False,
+            ),
         ] = None,
-        steps: Annotated[int | None, typer.Option(help="Total env steps.")] = None,
-        n_envs: Annotated[int | None, typer.Option("--n-envs", help="Envs stepped together.")] = None,
-        seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
+        steps: Annotated[
+            int | None,
+            typer.Option(help="Total env steps (default 1,000,000, or the config file's steps).", show_default=False),
+        ] = None,
+        n_envs: Annotated[
+            int | None,
+            typer.Option(
+                "--n-envs",
+                help="Envs stepped together (default 16, or the config file's ppo.n_envs).",
+                show_default=False,
+            ),
+        ] = None,
+        seed: Annotated[
+            int | None, typer.Option(help="Seed (default 0, or the config file's seed).", show_default=False)
+        ] = None,
         config: Annotated[
-            Path | None, typer.Option(help="FinetuneConfig YAML (keys as in demo_rl.finetune.config).")
+            Path | None,
+            typer.Option(metavar="FILE.yaml", help="Settings file (keys: see above).", show_default=False),
         ] = None,
         demos: Annotated[
             list[Path] | None,
@@ -47,7 +67,13 @@ def register(app: typer.Typer) -> None:
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
     ) -> None:
-        """Train with PPO under a curriculum of maze difficulty (pure self-training without --init)."""
+        """Train with PPO under a curriculum of maze difficulty (pure self-training without --init).
+
+        --config takes a YAML file of FinetuneConfig settings (demo_rl/finetune/config.py). Its top-level keys
+        include vehicle, steps, seed, ppo, warmup, regulariser, gail_reward, residual, checkpoint_every,
+        progress_reward, stall_timeout_s and the eval_* settings, each section with the fields of its dataclass,
+        e.g. "ppo: {n_envs: 8, learning_rate: 0.0001}". Unknown keys are an error; the options override the file.
+        """
         import dataclasses
 
         from demo_rl.cli.checks import at_least, fraction, positive
@@ -62,6 +88,7 @@ def register(app: typer.Typer) -> None:
         at_least("--seed", seed, 0)
         fraction("--difficulty", difficulty)
         positive("--max-minutes", max_minutes)
+        vehicle = vehicle_choice.value
         spec_for(vehicle)
         raw = load_yaml(config) if config is not None else {}
         raw.setdefault("vehicle", vehicle)

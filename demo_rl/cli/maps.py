@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Vehicle, VehicleOrAll
+
 app = typer.Typer(help="List, draw and check maze maps.", no_args_is_help=True)
 
 
@@ -25,7 +27,7 @@ def list_maps() -> None:
 def show(
     map_spec: Annotated[str, typer.Argument(metavar="NAME|FILE", help="Built-in map name (A–E) or map JSON file.")],
     out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("map.png"),
-    vehicle: Annotated[str, typer.Option(help="Vehicle whose checkpoints to draw: car or drone.")] = "car",
+    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle whose checkpoints to draw.")] = Vehicle.car,
 ) -> None:
     """Draw a map with its obstacles, start, goal and planned checkpoints."""
     from demo_rl.maps.builtin import resolve_map
@@ -33,22 +35,22 @@ def show(
     from demo_rl.maps.plot import save_map_picture
     from demo_rl.vehicles import spec_for
 
-    spec_for(vehicle)
+    spec_for(vehicle.value)
     m = resolve_map(map_spec)
-    check_map(m, (vehicle,), source=map_spec)
-    p = save_map_picture(m, out, vehicle)
+    check_map(m, (vehicle.value,), source=map_spec)
+    p = save_map_picture(m, out, vehicle.value)
     typer.echo(f"wrote {p}")
 
 
 @app.command("check")
 def check(
     file: Annotated[str, typer.Argument(metavar="FILE", help="Map JSON file (or a built-in name).")],
-    vehicle: Annotated[str, typer.Option(help="car, drone or all.")] = "all",
+    vehicle: Annotated[VehicleOrAll, typer.Option(help="Vehicle to check for, or both.")] = VehicleOrAll.all,
 ) -> None:
     """Validate a map file: prints OK, or the problem and exits 1."""
     from demo_rl.maps.checks import check_map_file
     from demo_rl.vehicles import VEHICLES, spec_for
 
-    vehicles = VEHICLES if vehicle == "all" else (spec_for(vehicle) and vehicle,)
+    vehicles = VEHICLES if vehicle == "all" else (spec_for(vehicle.value) and vehicle.value,)
     m = check_map_file(file, tuple(str(v) for v in vehicles))
     typer.echo(f"OK: {m.name}, {m.width:g}×{m.height:g} m, {len(m.obstacles)} obstacles")

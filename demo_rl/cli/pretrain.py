@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Method, Vehicle
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``pretrain`` command to ``app``."""
@@ -18,35 +20,53 @@ def register(app: typer.Typer) -> None:
             list[Path] | None,
             typer.Option("--demos", help="Demo HDF5 files (repeat or list; optional for dagger)."),
         ] = None,
-        method: Annotated[str, typer.Option(help="bc, gail, bc+gail or dagger.")] = "bc",
-        vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+        method_choice: Annotated[
+            Method, typer.Option("--method", metavar="METHOD", help="bc, gail, bc+gail (BC, then GAIL) or dagger.")
+        ] = Method.bc,
+        vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
         config: Annotated[
-            Path | None, typer.Option(help="PretrainConfig YAML (e.g. pipelines/pretrain/bc.yaml).")
+            Path | None,
+            typer.Option(metavar="FILE.yaml", help="Settings file (keys: see above).", show_default=False),
         ] = None,
-        seed: Annotated[int | None, typer.Option(help="Seed.")] = None,
-        gail_steps: Annotated[int | None, typer.Option("--gail-steps", help="GAIL generator env steps.")] = None,
+        seed: Annotated[
+            int | None, typer.Option(help="Seed (default 0, or the config file's seed).", show_default=False)
+        ] = None,
+        gail_steps: Annotated[
+            int | None,
+            typer.Option(
+                "--gail-steps",
+                help="GAIL generator env steps (default 200,000, or total_timesteps under gail in the config file).",
+                show_default=False,
+            ),
+        ] = None,
         expert: Annotated[
             str | None,
             typer.Option(help="DAgger's expert: heuristic, or a model / ensemble zip or run folder to distil."),
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
     ) -> None:
-        """Pretrain a policy from demos by BC, GAIL or BC then GAIL, or by DAgger with the heuristic expert or a
-        trained agent as the expert (distillation)."""
+        """Pretrain a policy from demos by BC, GAIL, BC then GAIL, or DAgger (an expert labels the learner's states).
+
+        DAgger's expert is the heuristic driver, or a trained agent (distillation).
+
+        --config takes a YAML file of PretrainConfig settings (demo_rl/pretrain/config.py). Its top-level keys
+        are method, vehicle, seed, ppo, bc, gail, dagger, eval_maps, lidar and the observation settings, each
+        section with the fields of its dataclass, e.g. "bc: {epochs: 20, batch_size: 128}" or "gail:
+        {total_timesteps: 100000, reward: mixed}". Unknown keys are an error; the options override the file.
+        """
         import dataclasses
 
         from demo_rl.cli.checks import at_least
         from demo_rl.config import from_dict, load_yaml
         from demo_rl.errors import ConfigError
-        from demo_rl.pretrain.config import METHODS, PretrainConfig
+        from demo_rl.pretrain.config import PretrainConfig
         from demo_rl.pretrain.run import pretrain
         from demo_rl.vehicles import spec_for
 
         at_least("--gail-steps", gail_steps, 1)
         at_least("--seed", seed, 0)
+        method, vehicle = method_choice.value, vehicle_choice.value
         spec_for(vehicle)
-        if method not in METHODS:
-            raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
         raw = load_yaml(config) if config is not None else {}
         # The options join the file's settings before the config is built, so that its checks see the vehicle.
         raw = {**raw, "method": method, "vehicle": vehicle, **({"seed": seed} if seed is not None else {})}

@@ -135,7 +135,6 @@ def test_cli_writes_json_table_and_plots(tmp_path: Path, wall_map: MazeMap) -> N
     [
         (["--maps", "Z"], "error: unknown map 'Z'"),
         (["--agent", "nobody.zip", "--maps", "C"], "error: nobody.zip: no such model file"),
-        (["--vehicle", "boat", "--maps", "C"], "error: unknown vehicle 'boat'"),
         (["--random", "2", "--difficulty", "3"], "error: difficulty must be in [0, 1], got 3.0"),
     ],
 )
@@ -145,6 +144,14 @@ def test_cli_bad_input_is_one_line(args: list[str], message: str, capsys: pytest
     assert main(["evaluate", *args]) == 1
     err = capsys.readouterr().err.strip()
     assert err == message or (err.startswith(message) and "\n" not in err)
+
+
+def test_cli_vehicle_is_a_choice(capsys: pytest.CaptureFixture[str]) -> None:
+    from demo_rl.cli.app import main
+
+    assert main(["evaluate", "--vehicle", "boat", "--maps", "C"]) == 2  # typer's usage error, before any episode
+    err = " ".join(capsys.readouterr().err.replace("│", " ").split())
+    assert "'boat' is not one of 'car', 'drone'" in err
 
 
 @pytest.mark.parametrize(
