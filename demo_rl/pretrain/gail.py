@@ -84,16 +84,38 @@ def build_gail(
     return trainer
 
 
+def env_return(gen: Any) -> tuple[float, int]:
+    """The generator's environment return (Monitor's, never the GAIL reward) and its finished episode count.
+
+    A round is ``n_steps`` steps per env, far shorter than an episode (up to 150 s, 3000 steps), so for the
+    first rounds no episode has ended and SB3's ``ep_info_buffer`` (finished episodes only) is empty: its mean
+    was NaN for ~20 rounds of the default settings. Then this is the mean return so far of the episodes in
+    progress (Monitor's running rewards); once episodes have ended, the mean return of the last 100 of them.
+
+    Args:
+        gen: The generator (an SB3 algorithm) whose env's envs are wrapped in ``Monitor``.
+
+    Returns:
+        ``(mean return, episodes finished so far)``.
+    """
+    finished = sum(len(r) for r in gen.env.get_attr("episode_returns"))
+    buf = gen.ep_info_buffer
+    if buf:
+        return float(np.mean([e["r"] for e in buf])), finished
+    running = [float(np.sum(r)) for r in gen.env.get_attr("rewards")]
+    return float(np.mean(running)), finished
+
+
 def train_gail(
     trainer: Any, total_timesteps: int, echo: Callable[[str], None] = print, progress_bar: bool = True
 ) -> dict[str, Any]:
-    """Run GAIL rounds; returns the generator's env-return history (from Monitor, not the GAIL reward)."""
+    """Run GAIL rounds; returns the generator's env-return history (from Monitor, not the GAIL reward).
+
+    Each round records ``env_return_mean`` (:func:`env_return`: of the finished episodes, or of the episodes in
+    progress while none has finished) and ``env_episodes_finished``.
+    """
     rounds: list[dict[str, Any]] = []
     gen = trainer.gen_algo
-
-    def env_return() -> float:
-        buf = gen.ep_info_buffer
-        return float(np.mean([e["r"] for e in buf])) if buf else float("nan")
 
     n_rounds = max(1, total_timesteps // trainer.gen_train_timesteps)
     bar: Any = None
@@ -106,11 +128,13 @@ def train_gail(
         stats: dict[str, float] = {}
         for _ in range(trainer.n_disc_updates_per_round):
             stats = dict(trainer.train_disc())
+        ret, finished = env_return(gen)
         rounds.append(
             {
                 "round": r + 1,
                 "gen_steps": int(gen.num_timesteps),
-                "env_return_mean": env_return(),
+                "env_return_mean": ret,
+                "env_episodes_finished": finished,
                 "disc_loss": float(stats.get("disc_loss", float("nan"))),
                 "disc_acc": float(stats.get("disc_acc", float("nan"))),
             }
@@ -118,7 +142,8 @@ def train_gail(
         trainer.logger.dump(trainer._global_step)
         if bar is not None:
             bar.update(1)
-            bar.set_postfix_str(f"env return {rounds[-1]['env_return_mean']:.2f}")
+            of = f"{finished} episodes" if finished else "episodes in progress, none finished yet"
+            bar.set_postfix_str(f"env return {ret:.2f} ({of})")
     if bar is not None:
         bar.close()
     return {"rounds": rounds}

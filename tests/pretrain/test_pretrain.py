@@ -77,8 +77,35 @@ def test_gail_runs_a_few_rounds_and_saves(car_demos: Path, tmp_path: Path, rewar
     _quiet(cfg, [car_demos], out)
     m = json.loads((out / "metrics.json").read_text())
     assert len(m["gail"]["rounds"]) == 2 and (out / "reward_net.pt").exists() and (out / "policy.zip").exists()
+    # No 3000-step episode ends within two 64-step rounds: the return is that of the episodes in progress.
+    for row in m["gail"]["rounds"]:
+        assert np.isfinite(row["env_return_mean"]) and row["env_episodes_finished"] == 0, row
+        assert row["env_return_mean"] < 0  # 64 steps of the time penalty and no goal
     meta = json.loads((out / "meta.json").read_text())
     assert meta["gail_horizon"].startswith("variable") and meta["gail_reward"] == reward
+
+
+def test_gail_reports_the_env_return_of_finished_episodes(car_demos: Path) -> None:
+    """With 2 s episodes, episodes end in every round: the mean is Monitor's, the env's return, not GAIL's."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.data import load_demos
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from demo_rl.pretrain.gail import build_gail, train_gail
+    from demo_rl.pretrain.run import make_model
+
+    cfg = PretrainConfig(method="gail", ppo=SMALL)
+    venv = DummyVecEnv([lambda: Monitor(CarMazeEnv(map="C", time_limit_s=2.0)) for _ in range(2)])
+    trainer = build_gail(
+        make_model(cfg, venv), venv, load_demos(car_demos).to_trajectories(), GAILConfig(demo_batch_size=64)
+    )
+    rounds = train_gail(trainer, 256, progress_bar=False)["rounds"]
+    returns = [r for m in venv.envs for r in m.get_episode_rewards()]
+    assert rounds[-1]["env_episodes_finished"] == len(returns) >= 4  # 40-step episodes, 128 steps per env
+    assert rounds[-1]["env_return_mean"] == pytest.approx(np.mean(returns[-100:]), rel=1e-6)
+    assert all(np.isfinite(r["env_return_mean"]) for r in rounds)
+    venv.close()
 
 
 def test_input_errors(car_demos: Path, tmp_path: Path) -> None:
