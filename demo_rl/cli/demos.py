@@ -79,12 +79,16 @@ def export_command(
     ] = None,
 ) -> None:
     """Export FILE as a Minari dataset (readable by minari.load_dataset) under DIR."""
-    from demo_rl.data import export_minari
+    from demo_rl.data import export_minari, load_demos
+    from demo_rl.data.minari_export import map_use
 
     assert fmt is ExportFormat.minari  # the only member; typer rejects anything else
-    data_dir = export_minari(file, out, dataset_id=dataset_id)
+    demos = load_demos(file)
+    data_dir = export_minari(demos, out, dataset_id=dataset_id)
     dataset = data_dir.parent.relative_to(out).as_posix()
     typer.echo(f"exported {file} to {data_dir}")
+    maps = map_use(demos)
+    typer.echo(("" if maps.shared is not None else "note: ") + maps.describe(demos.num_episodes))
     typer.echo(f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\"")
 
 

@@ -15,6 +15,12 @@ demo-rl files already use that HDF5 layout (Minari ignores the extra ``key_state
 so the export copies the complete episodes, renumbered ``0..N-1``, and writes ``metadata.json`` next to them,
 with the demo-rl metadata under the key ``"demo_rl"``. The result loads with ``minari.load_dataset(ID)`` (with
 ``MINARI_DATASETS_PATH=DIR``) or ``minari.MinariDataset(DIR/ID/data)``; Minari itself is not needed to export.
+
+The env spec carries the env kwargs the file records. The recorder keeps each episode's map with the episode,
+not in those kwargs, so when every episode was recorded on the same map the export adds it (``map=`` the
+built-in name or the map's JSON, which the env accepts), and ``recover_environment()`` rebuilds that map. When
+the episodes were recorded on different maps no single env can, and ``metadata.json`` says so (``demo_rl.maps``
+and the description); each episode keeps its own map in its metadata (``map``). :func:`map_use` tells which.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from typing import Any
 import gymnasium
 
 from demo_rl.config import to_dict
+from demo_rl.data.episode import map_label
 from demo_rl.data.h5io import LIBVER, write_episode
 from demo_rl.data.reader import DemoFile, load_demos
 from demo_rl.data.schema import DemoMetadata, space_to_dict
@@ -40,6 +47,54 @@ MINARI_VERSION = "0.5.3"
 
 DATASET_ID_RE = re.compile(r"^(?:[-_\w][-_\w/]*[-_\w]+/)?[-_\w]+?-v\d+$")
 """Minari's ``(namespace/)name-vN`` dataset id (the version is required)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class MapUse:
+    """The maps the episodes of a (possibly concatenated) demo file were recorded on."""
+
+    specs: tuple[str, ...]
+    """The distinct maps, in first-seen order: a built-in name or the map's JSON (keys sorted)."""
+    labels: tuple[str, ...]
+    """Their short names (:func:`~demo_rl.data.episode.map_label`)."""
+
+    @property
+    def shared(self) -> str | None:
+        """The one map all episodes share, ``None`` if they were recorded on several."""
+        return self.specs[0] if len(self.specs) == 1 else None
+
+    def describe(self, episodes: int) -> str:
+        """One sentence for the CLI and the dataset's description."""
+        if self.shared is not None:
+            return (
+                f"All {episodes} episode(s) were recorded on map {self.labels[0]}; recover_environment() "
+                "rebuilds it (env kwarg map)."
+            )
+        shown = ", ".join(self.labels[:5]) + (", …" if len(self.labels) > 5 else "")
+        return (
+            f"The episodes were recorded on {len(self.specs)} different maps ({shown}): recover_environment() "
+            "makes an env that draws a random map at every reset; each episode's own map is its episode "
+            "metadata 'map' (a built-in name or the map's JSON, accepted as gymnasium.make(env_id, map=...))."
+        )
+
+
+def map_use(demos: DemoFile) -> MapUse:
+    """Which maps the episodes of ``demos`` were recorded on (JSON maps compared by content)."""
+    specs: dict[str, str] = {}
+    for ep in demos.episodes:
+        spec = _canonical_map(ep.map_spec)
+        specs.setdefault(spec, map_label(spec))
+    return MapUse(tuple(specs), tuple(specs.values()))
+
+
+def _canonical_map(spec: str) -> str:
+    text = spec.strip()
+    if not text.startswith("{"):
+        return text
+    try:
+        return json.dumps(json.loads(text), sort_keys=True)
+    except json.JSONDecodeError:
+        return text
 
 
 def default_dataset_id(meta: DemoMetadata, source: str | Path) -> str:
@@ -107,6 +162,8 @@ def _write_hdf5(path: Path, demos: DemoFile) -> None:
 
 def _minari_metadata(dataset_id: str, demos: DemoFile) -> dict[str, Any]:
     meta = demos.metadata
+    maps = map_use(demos)
+    description = meta.description or f"{demos.num_episodes} demonstrations in {meta.env_id} exported from demo-rl"
     drivers = sorted({ep.driver for ep in demos.episodes})
     out: dict[str, Any] = {
         "dataset_id": dataset_id,
@@ -117,8 +174,7 @@ def _minari_metadata(dataset_id: str, demos: DemoFile) -> dict[str, Any]:
         "action_space": json.dumps(space_to_dict(meta.action_space)),
         "minari_version": MINARI_VERSION,
         "algorithm_name": f"demo-rl demonstrations ({', '.join(drivers)})",
-        "description": meta.description
-        or f"{demos.num_episodes} demonstrations in {meta.env_id} exported from demo-rl",
+        "description": f"{description} {maps.describe(demos.num_episodes)}",
         "requirements": [f"demo-rl=={meta.demo_rl_version}"],
         "demo_rl": {
             "env_id": meta.env_id,
@@ -132,19 +188,29 @@ def _minari_metadata(dataset_id: str, demos: DemoFile) -> dict[str, Any]:
             "package_versions": dict(meta.package_versions),
             "created_utc": meta.created_utc,
             "source_files": [str(p) for p in demos.paths],
+            "maps": {
+                "shared": maps.shared is not None,
+                "count": len(maps.specs),
+                "labels": list(maps.labels),
+                "note": maps.describe(demos.num_episodes),
+            },
         },
     }
-    env_spec = _env_spec_json(meta)
+    env_spec = _env_spec_json(meta, maps.shared)
     if env_spec is not None:
         out["env_spec"] = env_spec
     return out
 
 
-def _env_spec_json(meta: DemoMetadata) -> str | None:
-    """The EnvSpec (with the recorded kwargs) as JSON, or ``None`` if the env id is not registered here."""
+def _env_spec_json(meta: DemoMetadata, shared_map: str | None) -> str | None:
+    """The EnvSpec as JSON, with the recorded kwargs and the map all episodes share (if they do); ``None`` if
+    the env id is not registered here."""
     try:
         spec = gymnasium.spec(meta.env_id)
-        spec = dataclasses.replace(spec, kwargs={**spec.kwargs, **meta.env_config})
+        kwargs = {**spec.kwargs, **meta.env_config}
+        if shared_map is not None:
+            kwargs["map"] = shared_map
+        spec = dataclasses.replace(spec, kwargs=kwargs)
         return spec.to_json()
     except Exception:  # unregistered id, or a spec gymnasium cannot serialise: Minari works without it
         return None
@@ -159,4 +225,4 @@ def _write_namespace_files(root: Path, dataset_id: str) -> None:
             ns_file.write_text(json.dumps({}), encoding="utf-8")
 
 
-__all__ = ["DATASET_ID_RE", "MINARI_VERSION", "default_dataset_id", "export_minari"]
+__all__ = ["DATASET_ID_RE", "MINARI_VERSION", "MapUse", "default_dataset_id", "export_minari", "map_use"]
