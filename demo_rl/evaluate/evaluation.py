@@ -209,7 +209,7 @@ def _record(
         checkpoints_total=int(info["checkpoints_total"]),
         path_length_m=round(float(info["path_length_m"]), 6),
         lower_bound_s=round(task.lower_bound_s, 6),
-        ratio_to_lower_bound=round(ratio(time_s, task.lower_bound_s), 6),
+        ratio_to_lower_bound=round(ratio(time_s, task.lower_bound_s), 6) if success else None,
         steps=roll.steps,
         map_seed=task.map_seed,
         difficulty=task.difficulty,

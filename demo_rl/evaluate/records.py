@@ -39,8 +39,8 @@ class EpisodeRecord:
     """Distance driven (m)."""
     lower_bound_s: float
     """The time no controller can beat (:mod:`demo_rl.evaluate.lower_bound`)."""
-    ratio_to_lower_bound: float
-    """``time_s / lower_bound_s``."""
+    ratio_to_lower_bound: float | None
+    """``time_s / lower_bound_s``; ``None`` when it did not finish (a DNF has no ratio)."""
     steps: int
     """Env steps taken."""
     map_seed: int | None = None
@@ -79,8 +79,11 @@ class Summary:
     """Mean crashes per episode."""
     lower_bound_s: float
     """Mean lower bound of the maps (s)."""
-    ratio_to_lower_bound: float
-    """Mean of the episodes' ``time_s / lower_bound_s``."""
+    ratio_to_lower_bound: float | None
+    """Mean of ``time_s / lower_bound_s`` over the finished episodes only (a DNF has no ratio; counting it as
+    150 s would make a ratio of the time limit); ``None`` when no episode finished."""
+    finished: int = 0
+    """Episodes that reached the goal (those the ratio is the mean of)."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -92,6 +95,7 @@ def summarise(records: Sequence[EpisodeRecord], label: str | None = None) -> Sum
     if not records:
         raise ConfigError("no episodes to summarise")
     n = len(records)
+    ratios = [r.ratio_to_lower_bound for r in records if r.success and r.ratio_to_lower_bound is not None]
     return Summary(
         map=label if label is not None else records[0].map,
         vehicle=records[0].vehicle,
@@ -103,7 +107,8 @@ def summarise(records: Sequence[EpisodeRecord], label: str | None = None) -> Sum
         best_time_s=min(r.time_s for r in records),
         mean_collisions=sum(r.collisions for r in records) / n,
         lower_bound_s=sum(r.lower_bound_s for r in records) / n,
-        ratio_to_lower_bound=sum(r.ratio_to_lower_bound for r in records) / n,
+        ratio_to_lower_bound=sum(ratios) / len(ratios) if ratios else None,
+        finished=sum(r.success for r in records),
     )
 
 

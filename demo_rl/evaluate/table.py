@@ -2,7 +2,9 @@
 
 Every agent gets three columns: mean completion time (s; a "did not finish" counts as the 150 s limit, and a
 map all of whose episodes failed shows ``DNF``), success rate, and the mean ratio of the time to the map's lower
-bound. Random maps are one row per difficulty, averaged over the maps.
+bound over the finished episodes only: a DNF has no ratio, so a row none of whose episodes finished shows
+``—`` and one where some did not is marked ``*``, and a note under the table says so. Random maps are one row
+per difficulty, averaged over the maps (the ratio over the maps' finished episodes).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ def format_table(records: Sequence[EpisodeRecord], agents: Sequence[str]) -> str
         head1 += f" | {a[:22]:^22}"
         head2 += f" | {'time (s)':>8} {'succ':>5} {'×LB':>6}"
     lines = [head1, head2, "-" * len(head2)]
+    partial = False
     for name, by_agent in rows.items():
         bound = next(iter(by_agent.values())).lower_bound_s
         line = f"{name:<{width}}  {bound:>7.2f}"
@@ -34,9 +37,19 @@ def format_table(records: Sequence[EpisodeRecord], agents: Sequence[str]) -> str
                 continue
             s = by_agent[a]
             t = "DNF" if s.success_rate == 0 else f"{s.mean_time_s:.2f}"
-            line += f" | {t:>8} {s.success_rate:>5.0%} {s.ratio_to_lower_bound:>6.2f}"
+            line += f" | {t:>8} {s.success_rate:>5.0%} {_ratio(s):>6}"
+            partial = partial or s.finished < s.episodes
         lines.append(line)
+    if partial:
+        lines.append("×LB: mean over the finished episodes only (a DNF has no ratio); — none finished, * some did not")
     return "\n".join(lines)
+
+
+def _ratio(s: Summary) -> str:
+    """The ×LB cell: the finished episodes' mean ratio, ``*`` if some did not finish, ``—`` if none did."""
+    if s.ratio_to_lower_bound is None:
+        return "—"
+    return f"{s.ratio_to_lower_bound:.2f}" + ("*" if s.finished < s.episodes else "")
 
 
 def _is_random(s: Summary, records: Sequence[EpisodeRecord]) -> bool:

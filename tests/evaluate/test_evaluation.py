@@ -19,6 +19,7 @@ from demo_rl.evaluate import (
     evaluate,
     format_table,
     summaries_by_map,
+    summaries_of_random,
     write_json,
 )
 from demo_rl.maps.io import load_map, save_map
@@ -78,9 +79,12 @@ def test_did_not_finish_counts_as_the_time_limit(wall_file: Path, monkeypatch: p
     monkeypatch.setattr(evaluation, "load_agent", lambda spec, vehicle, env: Idle())
     (r,) = evaluate(EvaluationConfig(vehicle="drone", agents=("idle",), maps=(str(wall_file),))).records
     assert not r.success and r.time_s == 150.0 and r.steps == 3000
-    assert r.ratio_to_lower_bound == pytest.approx(150.0 / r.lower_bound_s)
+    assert r.ratio_to_lower_bound is None  # a DNF has no ratio to the lower bound
     table = format_table([r], ["idle"])
-    assert "DNF" in table and "0%" in table
+    row = table.splitlines()[3]
+    assert row.split("|")[1].split() == ["DNF", "0%", "—"], row  # no ×LB figure made of the 150 s limit
+    assert f"{150.0 / r.lower_bound_s:.2f}" not in table
+    assert "mean over the finished episodes only" in table
 
 
 def test_same_agent_map_and_seed_give_the_same_record(wall_file: Path) -> None:
@@ -150,4 +154,25 @@ def test_summary_of_a_group() -> None:
 
     (s,) = summaries_by_map([rec(10.0, True), rec(150.0, False)])
     assert s.success_rate == 0.5 and s.mean_time_s == 80.0 and s.best_time_s == 10.0
-    assert s.ratio_to_lower_bound == 16.0 and s.mean_collisions == 1.0 and s.episodes == 2
+    # The DNF's ratio (150 s / 5 s) is left out: the mean ratio is the finished episode's, 10 / 5.
+    assert s.ratio_to_lower_bound == 2.0 and s.finished == 1
+    assert s.mean_collisions == 1.0 and s.episodes == 2
+
+
+def test_random_groups_average_the_ratio_over_finished_episodes_of_all_maps() -> None:
+    def rec(map_seed: int, t: float, ok: bool, bound: float) -> EpisodeRecord:
+        return EpisodeRecord(
+            f"random-{map_seed}", "car", "a", 0, 0, ok, t, 0, 3, 3, 10.0, bound, t / bound if ok else None, 100,
+            map_seed=map_seed, difficulty=1.0,
+        )  # fmt: skip
+
+    records = [rec(1, 10.0, True, 5.0), rec(2, 150.0, False, 4.0), rec(3, 12.0, True, 4.0)]
+    (group,) = summaries_of_random(records)
+    assert group.ratio_to_lower_bound == pytest.approx((2.0 + 3.0) / 2) and group.finished == 2
+    assert group.mean_time_s == pytest.approx(172.0 / 3)  # the DNF still counts as 150 s in the time
+    lines = format_table(records, ["a"]).splitlines()
+    assert lines[3].startswith("random(d=1)") and lines[3].rstrip().endswith("2.50*"), lines[3]
+    assert "* some did not" in lines[-1]
+    assert all(not line.startswith("×LB") for line in format_table(records[:1], ["a"]).splitlines())
+    (none,) = summaries_of_random([records[1]])
+    assert none.ratio_to_lower_bound is None and none.finished == 0
