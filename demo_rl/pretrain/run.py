@@ -123,6 +123,13 @@ def pretrain(
             if max_episodes < 1:
                 raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
             trajs = trajs[:max_episodes]
+        used = demos.episodes[: len(trajs)]
+        failed = sum(not ep.success for ep in used)
+        if failed:
+            echo(
+                f"warning: {failed} of {len(used)} demo episodes did not reach the goal (success false); "
+                f"{cfg.method} imitates them as well (drop them from the demo files to train on finished ones)"
+            )
         if not cfg.lidar:
             trajs = [without_lidar(t, demos.metadata.observation_layout) for t in trajs]
         layout = demos.metadata.observation_layout

@@ -108,6 +108,36 @@ def test_gail_reports_the_env_return_of_finished_episodes(car_demos: Path) -> No
     venv.close()
 
 
+def _with_success(src: Path, dst: Path, successes: int) -> Path:
+    """A copy of the demo file ``src`` whose first ``successes`` episodes are marked as reaching the goal."""
+    from demo_rl.data import DemoWriter, load_demos
+
+    demos = load_demos(src)
+    with DemoWriter(dst, demos.metadata) as w:
+        for i, ep in enumerate(demos.episodes):
+            w.begin_episode(ep.observations[0], map_spec=ep.map_spec, driver=ep.driver, seed=ep.seed)
+            for t in range(ep.num_steps):
+                w.add_step(ep.actions[t], ep.observations[t + 1], ep.rewards[t], False, t == ep.num_steps - 1)
+            w.end_episode(success=i < successes, time_s=ep.time_s)
+    return dst
+
+
+def test_bc_warns_once_with_counts_when_demos_did_not_reach_the_goal(car_demos: Path, tmp_path: Path) -> None:
+    cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=())
+    for successes, warning in (
+        (2, "warning: 3 of 5 demo episodes did not reach the goal (success false); bc imitates them as well"),
+        (5, None),
+    ):
+        demos = _with_success(car_demos, tmp_path / f"s{successes}.h5", successes)
+        lines: list[str] = []
+        pretrain(cfg, [demos], tmp_path / f"bc{successes}", progress_bar=False, echo=lines.append)
+        warnings_ = [line for line in lines if line.startswith("warning:")]
+        if warning is None:
+            assert not warnings_, warnings_
+        else:
+            assert len(warnings_) == 1 and warnings_[0].startswith(warning) and "\n" not in warnings_[0]
+
+
 def test_input_errors(car_demos: Path, tmp_path: Path) -> None:
     with pytest.raises(DemoFileError, match="env id mismatch"):
         _quiet(PretrainConfig(vehicle="drone", ppo=SMALL), [car_demos], tmp_path / "x")
