@@ -125,4 +125,8 @@ def register(app: typer.Typer) -> None:
             echo=typer.echo,
             max_minutes=max_minutes,
         )
-        typer.echo(f"wrote {final}")
+        from demo_rl.cli.outputs import FINETUNE_OUTPUTS, describe_outputs
+
+        typer.echo(f"wrote {final} (the final model)")
+        for line in describe_outputs(final.parent, FINETUNE_OUTPUTS):
+            typer.echo(line)

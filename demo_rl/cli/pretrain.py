@@ -81,4 +81,8 @@ def register(app: typer.Typer) -> None:
         if gail_steps is not None:
             cfg = dataclasses.replace(cfg, gail=dataclasses.replace(cfg.gail, total_timesteps=gail_steps))
         path = pretrain(cfg, demos or [], out, progress_bar=progress, echo=typer.echo)
-        typer.echo(f"wrote {path}")
+        from demo_rl.cli.outputs import PRETRAIN_OUTPUTS, describe_outputs
+
+        typer.echo(f"wrote {path} (the pretrained policy)")
+        for line in describe_outputs(path.parent, PRETRAIN_OUTPUTS):
+            typer.echo(line)

@@ -163,11 +163,17 @@ class ProgressCallback(BaseCallback):
                 self.logger.record(f"demo_rl/{k}", v)
         self.logger.record("demo_rl/lesson", row["lesson"])
         if self.bar is not None:
-            self.bar.set_postfix_str(f"lesson {row['lesson_name']} success {row['success_rate']:.2f}")
+            self.bar.set_postfix_str(f"lesson {row['lesson_name']} {success_text(s['success_rate'])}")
 
     def _on_training_end(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def success_text(rate: float) -> str:
+    """The progress bar's success figure: the recent episodes' success rate, or that none has finished yet
+    (the rate of no episode is NaN)."""
+    return f"success {rate:.2f}" if np.isfinite(rate) else "no episode finished yet"
 
 
 def _csv_header(path: Path) -> tuple[str, ...]:

@@ -227,3 +227,10 @@ def test_collision_penalty_reaches_the_training_envs() -> None:
     bad = FinetuneConfig(vehicle="drone", collision_penalty=-1.0)
     with pytest.raises(ConfigError, match="collision_penalty"):
         make_env_fns("drone", 1, tracker, 0, bad.train_env_options())[0]()
+
+
+def test_the_progress_bar_says_when_no_episode_has_finished() -> None:
+    from demo_rl.finetune.callbacks import success_text
+
+    assert success_text(float("nan")) == "no episode finished yet"
+    assert success_text(0.5) == "success 0.50"
