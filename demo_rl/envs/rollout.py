@@ -8,6 +8,7 @@ with an :class:`Agent`: a scripted driver or :class:`ModelAgent` (an SB3 model a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -123,7 +124,14 @@ def drive_signal(vehicle: str, action: np.ndarray, velocity: FloatArray) -> floa
     return float(a @ velocity / speed) if speed > 1e-6 else float(n)
 
 
-def run_episode(agent: Agent, env: gym.Env[Any, Any], seed: int, *, render: bool = False) -> Rollout:
+def run_episode(
+    agent: Agent,
+    env: gym.Env[Any, Any],
+    seed: int,
+    *,
+    render: bool = False,
+    on_frame: Callable[[gym.Env[Any, Any]], None] | None = None,
+) -> Rollout:
     """Reset ``env`` with ``seed``, let ``agent`` drive until the episode ends, and return the :class:`Rollout`.
 
     Args:
@@ -131,6 +139,8 @@ def run_episode(agent: Agent, env: gym.Env[Any, Any], seed: int, *, render: bool
         env: the env (its map and options already set).
         seed: the ``env.reset`` seed.
         render: keep every :data:`VIDEO_EVERY`-th frame of ``env.render()`` (``render_mode="rgb_array"``).
+        on_frame: called with the env after the reset, after every :data:`VIDEO_EVERY`-th step and after the
+            last, e.g. to render a frame and stream it into a video file; nothing is kept.
     """
     u = env.unwrapped
     vehicle = str(getattr(u, "vehicle", "car"))
@@ -142,6 +152,8 @@ def run_episode(agent: Agent, env: gym.Env[Any, Any], seed: int, *, render: bool
     frames: list[np.ndarray] = []
     if render:
         frames.append(np.asarray(env.render()))
+    if on_frame is not None:
+        on_frame(env)
     steps = 0
     done = False
     while not done:
@@ -153,6 +165,9 @@ def run_episode(agent: Agent, env: gym.Env[Any, Any], seed: int, *, render: bool
         state = u.vehicle_state()  # type: ignore[attr-defined]
         positions.append((state["x"], state["y"]))
         drive.append(drive_signal(vehicle, action, velocity))
-        if render and (steps % VIDEO_EVERY == 0 or done):
-            frames.append(np.asarray(env.render()))
+        if steps % VIDEO_EVERY == 0 or done:
+            if render:
+                frames.append(np.asarray(env.render()))
+            if on_frame is not None:
+                on_frame(env)
     return Rollout(info=dict(info), steps=steps, positions=np.array(positions), drive=np.array(drive), frames=frames)

@@ -160,32 +160,38 @@ def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], No
     Bad input fails before any episode runs: an unknown map (MapError), an unknown agent (ConfigError), a model
     that cannot be loaded or does not fit the env (ModelError).
     """
+    if config.video_dir is not None:
+        from demo_rl.evaluate.video import require_ffmpeg
+
+        require_ffmpeg()
     tasks = map_tasks(config)
     labels = unique_labels(config.agents)
     probe = make_env(config.vehicle, tasks[0].maze_map, 0, False)
     agents: list[Agent] = [load_agent(spec, config.vehicle, probe) for spec in config.agents]
     probe.close()
     result = EvaluationResult(agents=labels)
-    render = config.video_dir is not None
     for task in tasks:
-        env = make_env(config.vehicle, task.maze_map, config.unexpected_obstacles, render)
+        env = make_env(config.vehicle, task.maze_map, config.unexpected_obstacles, False)
         time_limit = float(env.unwrapped.config.time_limit_s)  # type: ignore[attr-defined]
         fps = env.metadata.get("render_fps", 20) / VIDEO_EVERY
         for label, agent in zip(labels, agents, strict=True):
             for j in range(config.episodes):
                 seed = episode_seed(config, task, j)
-                roll = run_episode(agent, env, seed, render=render)
+                stem = f"{_safe(task.maze_map.name)}_{_safe(label)}"
+                if config.video_dir is None:
+                    roll = run_episode(agent, env, seed)
+                else:
+                    from demo_rl.evaluate.video import VideoWriter, render_video_frame
+
+                    with VideoWriter(config.video_dir / f"{stem}_ep{j}", fps) as video:  # frames streamed
+                        roll = run_episode(agent, env, seed, on_frame=lambda e: video.append(render_video_frame(e)))
+                    result.videos.append(video.path)
                 record = _record(config, task, label, seed, j, roll, time_limit)
                 result.records.append(record)
                 if progress is not None:
                     progress(record)
-                stem = f"{_safe(task.maze_map.name)}_{_safe(label)}"
                 if config.plot_dir is not None and j == 0:
                     result.plots.append(_plot(config.plot_dir / f"{stem}.png", env, roll, record))
-                if config.video_dir is not None:
-                    from demo_rl.evaluate.video import write_video
-
-                    result.videos.append(write_video(config.video_dir / f"{stem}_ep{j}", roll.frames, fps))
         env.close()
     return result
 
