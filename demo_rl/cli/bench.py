@@ -6,6 +6,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Vehicle
+
 app = typer.Typer(help="Speed benchmarks.", no_args_is_help=True)
 
 
@@ -17,6 +19,10 @@ def bench_env(
 ) -> None:
     """Env steps/s for car and drone on 20/60/150-obstacle maps, beside a reference loop, in one run."""
     from demo_rl.bench.env_speed import run_env_benchmark
+    from demo_rl.cli.checks import at_least
+
+    at_least("--steps", steps, 1)
+    at_least("--repeats", repeats, 1)
 
     run_env_benchmark(steps=steps, repeats=repeats, seed=seed, echo=typer.echo)
 
@@ -25,7 +31,7 @@ def bench_env(
 def bench_train(
     steps: Annotated[int, typer.Option(help="Env steps per measurement.")] = 50_000,
     repeats: Annotated[int, typer.Option(help="Alternating repeats; the best of each is reported.")] = 2,
-    vehicle: Annotated[str, typer.Option(help="car or drone.")] = "car",
+    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
     difficulty: Annotated[float, typer.Option(help="Random-map difficulty.")] = 0.1,
     learning_steps: Annotated[
         int, typer.Option(help="Also train both this many steps and compare success on held-out maps (0: skip).")
@@ -35,13 +41,20 @@ def bench_train(
 ) -> None:
     """End-to-end PPO env steps/s of the default fine-tuning configuration beside SB3's defaults, in one run."""
     from demo_rl.bench.train_speed import run_train_benchmark
+    from demo_rl.cli.checks import at_least, fraction
     from demo_rl.vehicles import spec_for
 
-    spec_for(vehicle)
+    at_least("--steps", steps, 1)
+    at_least("--repeats", repeats, 1)
+    at_least("--learning-steps", learning_steps, 0)
+    at_least("--learning-seeds", learning_seeds, 1)
+    at_least("--seed", seed, 0)
+    fraction("--difficulty", difficulty)
+    spec_for(vehicle.value)
     run_train_benchmark(
         steps=steps,
         repeats=repeats,
-        vehicle=vehicle,
+        vehicle=vehicle.value,
         difficulty=difficulty,
         seed=seed,
         learning_steps=learning_steps,

@@ -11,14 +11,14 @@ import typer
 def ensemble_command(
     members: Annotated[
         list[Path],
-        typer.Argument(metavar="MEMBER...", help="Model zips of one vehicle and observation, or their run folders."),
+        typer.Argument(metavar="MEMBER", help="Model zips of one vehicle and observation, or their run folders."),
     ],
     out: Annotated[Path, typer.Option("--out", help="The ensemble zip to write.")],
     force: Annotated[bool, typer.Option("--force", help="Overwrite --out if it exists.")] = False,
 ) -> None:
     """Write an ensemble zip of MEMBER.zip files that vote on every action.
 
-    Evaluate it with `demo-rl evaluate --agent OUT`.
+    Evaluate it with: demo-rl evaluate --agent OUT.
     """
     from demo_rl.errors import ConfigError
     from demo_rl.policies.ensemble import build_ensemble

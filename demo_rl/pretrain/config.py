@@ -60,6 +60,11 @@ class GAILConfig:
     known bias, imitation's guide on variable horizons); we accept it because ending at the goal is the task,
     and in ``mixed`` mode the env reward keeps the true termination incentive. Recorded in meta.json."""
 
+    def __post_init__(self) -> None:
+        for name in ("total_timesteps", "demo_batch_size", "n_disc_updates_per_round"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"gail.{name} must be at least 1, got {getattr(self, name)}")
+
 
 @dataclass(frozen=True)
 class DAggerConfig:
@@ -159,3 +164,9 @@ class PretrainConfig:
     """What the policy observes (:class:`~demo_rl.envs.config.ObservationConfig`). The envs observe it; the demos'
     observations get the standstill clock computed from their own velocities, as the env would, and with
     ``lidar: false`` their lidar slots are zeroed, as the env's are (ablations)."""
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ConfigError(f"seed must be at least 0, got {self.seed}")
+        if self.ppo.n_envs < 1:
+            raise ConfigError(f"ppo.n_envs must be at least 1, got {self.ppo.n_envs}")

@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from demo_rl.errors import RecordError
 from demo_rl.record import commands as cmd
@@ -27,6 +27,9 @@ from demo_rl.record.config import RecorderConfig
 from demo_rl.record.panel import HudView
 from demo_rl.record.session import INFO_KEYS, RECORDER_INFO_KEYS, Session, StepRecord
 from demo_rl.record.timing import LoopTiming
+
+if TYPE_CHECKING:
+    from demo_rl.data import DemoWriter
 
 logger = logging.getLogger(__name__)
 
@@ -57,13 +60,26 @@ class RecordSummary:
     """``stopped``, ``max episodes``, ``time limit`` or ``error``."""
     timing: LoopTiming
     """The loop's rate and jitter."""
+    dropped_steps: int = 0
+    """Recorded steps of the unfinished episode dropped when the session ended (0: none was in progress)."""
+    removed_empty: bool = False
+    """The session created :attr:`out`, saved no episode and removed the empty file again."""
 
     def describe(self) -> str:
-        """Two lines for the CLI."""
-        return (
-            f"{self.stop_reason}: wrote {self.episodes_written} episode(s), {self.steps_written} steps to "
-            f"{self.out} ({self.episodes_in_file} episode(s) in the file)\n{self.timing.summary()}"
-        )
+        """Two lines for the CLI (three when an unfinished episode was dropped)."""
+        if self.removed_empty:
+            text = f"{self.stop_reason}: wrote 0 episode(s); no episode saved, so {self.out} was not kept"
+        else:
+            text = (
+                f"{self.stop_reason}: wrote {self.episodes_written} episode(s), {self.steps_written} steps to "
+                f"{self.out} ({self.episodes_in_file} episode(s) in the file)"
+            )
+        if self.dropped_steps:
+            text += (
+                f"\ndropped the unfinished episode in progress ({self.dropped_steps} steps); to keep one, press R "
+                "(stop recording) or E (end & keep) in the page before quitting"
+            )
+        return f"{text}\n{self.timing.summary()}"
 
 
 def check_port_free(host: str, port: int) -> None:
@@ -137,14 +153,23 @@ class Recorder:
         print(rec.summary().describe())
     """
 
-    def __init__(self, config: RecorderConfig, stop_event: threading.Event | None = None) -> None:
+    def __init__(
+        self,
+        config: RecorderConfig,
+        stop_event: threading.Event | None = None,
+        *,
+        on_event: Callable[[str], None] | None = None,
+    ) -> None:
         """Prepare a session (nothing runs until :meth:`start`).
 
         Args:
             config: The session's settings.
             stop_event: Setting it ends the session (e.g. from a signal handler); one is created if omitted.
+            on_event: Called from the loop thread with one line whenever an episode is saved, kept, discarded
+                or dropped (the CLI prints it).
         """
         self.config = config
+        self._on_event = on_event
         self._stop = stop_event if stop_event is not None else threading.Event()
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
@@ -154,6 +179,8 @@ class Recorder:
         self._session: Session | None = None
         self.episodes_at_start = 0
         """Episodes the output file held when the session started."""
+        self.removed_empty = False
+        """Whether closing removed the output file this session had created but written no episode to."""
 
     # ------------------------------------------------------------------------------------------ lifecycle
     def start(self) -> Recorder:
@@ -186,7 +213,7 @@ class Recorder:
         from demo_rl.envs.registration import ENV_IDS
         from demo_rl.record.keybridge import KeyBridge, KeyBridgeConfig
         from demo_rl.record.keymap import KEY_NAMES
-        from demo_rl.record.page import KeyCapturePage
+        from demo_rl.record.page import KeyCapturePage, install_loading_notice
 
         cfg = self.config
         check_port_free(cfg.host, cfg.port)
@@ -209,7 +236,10 @@ class Recorder:
                 "rad, speed in m/s, wall-clock seconds since the reset)."
             ),
         )
+        existed = cfg.out.exists()
         writer = DemoWriter(cfg.out, meta)
+        if not existed:  # runs after writer.close (closers run in reverse order)
+            self._closers.append(lambda: self._remove_if_empty(writer))
         self._closers.append(writer.close)  # drops an unfinished episode (the loop already did)
         self.episodes_at_start = writer.episodes_written
 
@@ -220,6 +250,7 @@ class Recorder:
             raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")
         server.gui.configure_theme(show_share_button=False)
         server.gui.main_panel.dock_right()
+        install_loading_notice(server)  # before the session draws the scene: every tab shows it first
         bridge = KeyBridge(
             KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S, handover_after_s=HANDOVER_AFTER_S)
         ).start()
@@ -235,6 +266,7 @@ class Recorder:
             page=page,
             map_specs=map_specs,
             map_label=label,
+            on_event=self._on_event,
         )
         server.on_client_connect(lambda c: session.commands.put(Command(cmd.CLIENT_CONNECTED, c)))
         server.on_client_disconnect(
@@ -243,6 +275,13 @@ class Recorder:
         for client in server.get_clients().values():  # connected before the callbacks existed
             session.commands.put(Command(cmd.CLIENT_CONNECTED, client))
         return session
+
+    def _remove_if_empty(self, writer: DemoWriter) -> None:
+        """Delete the demo file this session created if it holds no episode (a file the user chose to append to
+        is always kept)."""
+        if writer.episodes_written == 0:
+            writer.path.unlink(missing_ok=True)
+            self.removed_empty = True
 
     def _run(self) -> None:
         assert self._session is not None
@@ -255,7 +294,7 @@ class Recorder:
             self._done.set()
 
     def stop(self) -> None:
-        """Ask the loop to end (the unfinished episode is dropped); returns at once."""
+        """Ask the loop to end (the unfinished episode is dropped, and reported); returns at once."""
         self._stop.set()
 
     def wait(self, timeout: float | None = None) -> bool:
@@ -353,6 +392,8 @@ class Recorder:
             episodes_in_file=int(s.writer.episodes_written),
             stop_reason=s.reason or "running",
             timing=self.timing(),
+            dropped_steps=s.dropped_steps,
+            removed_empty=self.removed_empty,
         )
 
 
@@ -361,6 +402,7 @@ def run_recorder(
     stop_event: threading.Event | None = None,
     *,
     on_ready: Callable[[Recorder], None] | None = None,
+    on_event: Callable[[str], None] | None = None,
 ) -> RecordSummary:
     """Run a recording session until ``stop_event`` is set, ``max_episodes`` were written or the time limit.
 
@@ -368,6 +410,8 @@ def run_recorder(
         config: The session's settings.
         stop_event: Set it (from another thread or a signal handler) to end the session cleanly.
         on_ready: Called with the started :class:`Recorder` (e.g. to print its URL).
+        on_event: Called from the loop thread with one line whenever an episode is saved, kept, discarded or
+            dropped.
 
     Returns:
         What the session wrote and how well the loop kept its rate.
@@ -377,7 +421,7 @@ def run_recorder(
         MapError: For a map that cannot be loaded.
         DemoFileError: For an output file of another env; or whatever made the loop fail.
     """
-    with Recorder(config, stop_event) as rec:
+    with Recorder(config, stop_event, on_event=on_event) as rec:
         if on_ready is not None:
             on_ready(rec)
         while not rec.wait(0.5):  # short waits keep the main thread responsive to signals

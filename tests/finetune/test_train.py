@@ -265,3 +265,10 @@ def test_the_training_envs_keep_the_papers_crash_penalty() -> None:
         env = make_env_fns(vehicle, 1, tracker, 0, cfg.train_env_options())[0]()
         assert env.unwrapped.crash_penalty == CRASH_PENALTY[vehicle] == expected
         env.close()
+
+
+def test_the_progress_bar_says_when_no_episode_has_finished() -> None:
+    from demo_rl.finetune.callbacks import success_text
+
+    assert success_text(float("nan")) == "no episode finished yet"
+    assert success_text(0.5) == "success 0.50"

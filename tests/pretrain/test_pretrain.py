@@ -80,8 +80,65 @@ def test_gail_runs_a_few_rounds_and_saves(car_demos: Path, tmp_path: Path, rewar
     _quiet(cfg, [car_demos], out)
     m = json.loads((out / "metrics.json").read_text())
     assert len(m["gail"]["rounds"]) == 2 and (out / "reward_net.pt").exists() and (out / "policy.zip").exists()
+    # No 3000-step episode ends within two 64-step rounds: the return is that of the episodes in progress.
+    for row in m["gail"]["rounds"]:
+        assert np.isfinite(row["env_return_mean"]) and row["env_episodes_finished"] == 0, row
+        assert row["env_return_mean"] < 0  # 64 steps of the time penalty and no goal
     meta = json.loads((out / "meta.json").read_text())
     assert meta["gail_horizon"].startswith("variable") and meta["gail_reward"] == reward
+
+
+def test_gail_reports_the_env_return_of_finished_episodes(car_demos: Path) -> None:
+    """With 2 s episodes, episodes end in every round: the mean is Monitor's, the env's return, not GAIL's."""
+    from demo_rl.envs.maze_env import CarMazeEnv
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.data import load_demos
+    from demo_rl.pretrain.gail import build_gail, train_gail
+    from demo_rl.pretrain.run import make_model
+
+    cfg = PretrainConfig(method="gail", ppo=SMALL)
+    venv = DummyVecEnv([lambda: Monitor(CarMazeEnv(map="C", time_limit_s=2.0)) for _ in range(2)])
+    trainer = build_gail(
+        make_model(cfg, venv), venv, load_demos(car_demos).to_trajectories(), GAILConfig(demo_batch_size=64)
+    )
+    rounds = train_gail(trainer, 256, progress_bar=False)["rounds"]
+    returns = [r for m in venv.envs for r in m.get_episode_rewards()]
+    assert rounds[-1]["env_episodes_finished"] == len(returns) >= 4  # 40-step episodes, 128 steps per env
+    assert rounds[-1]["env_return_mean"] == pytest.approx(np.mean(returns[-100:]), rel=1e-6)
+    assert all(np.isfinite(r["env_return_mean"]) for r in rounds)
+    venv.close()
+
+
+def _with_success(src: Path, dst: Path, successes: int) -> Path:
+    """A copy of the demo file ``src`` whose first ``successes`` episodes are marked as reaching the goal."""
+    from demo_rl.data import DemoWriter, load_demos
+
+    demos = load_demos(src)
+    with DemoWriter(dst, demos.metadata) as w:
+        for i, ep in enumerate(demos.episodes):
+            w.begin_episode(ep.observations[0], map_spec=ep.map_spec, driver=ep.driver, seed=ep.seed)
+            for t in range(ep.num_steps):
+                w.add_step(ep.actions[t], ep.observations[t + 1], ep.rewards[t], False, t == ep.num_steps - 1)
+            w.end_episode(success=i < successes, time_s=ep.time_s)
+    return dst
+
+
+def test_bc_warns_once_with_counts_when_demos_did_not_reach_the_goal(car_demos: Path, tmp_path: Path) -> None:
+    cfg = PretrainConfig(method="bc", ppo=SMALL, bc=BCConfig(epochs=1, batch_size=64), eval_maps=())
+    for successes, warning in (
+        (2, "warning: 3 of 5 demo episodes did not reach the goal (success false); bc imitates them as well"),
+        (5, None),
+    ):
+        demos = _with_success(car_demos, tmp_path / f"s{successes}.h5", successes)
+        lines: list[str] = []
+        pretrain(cfg, [demos], tmp_path / f"bc{successes}", progress_bar=False, echo=lines.append)
+        warnings_ = [line for line in lines if line.startswith("warning:")]
+        if warning is None:
+            assert not warnings_, warnings_
+        else:
+            assert len(warnings_) == 1 and warnings_[0].startswith(warning) and "\n" not in warnings_[0]
 
 
 def test_input_errors(car_demos: Path, tmp_path: Path) -> None:
@@ -108,7 +165,8 @@ def test_cli_one_line_errors(car_demos: Path, tmp_path: Path, capsys: pytest.Cap
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err.startswith("error: env id mismatch") and "\n" not in err
     rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--method", "dqn"])
-    assert rc == 1 and "--method must be" in capsys.readouterr().err
+    assert rc == 2 and "'dqn' is not one" in capsys.readouterr().err.replace("│", " ")  # typer's usage error
+    assert not (tmp_path / "o").exists()
 
 
 def test_lidar_off_zeroes_the_demo_lidar(car_demos: Path, tmp_path: Path) -> None:
