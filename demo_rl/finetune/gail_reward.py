@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from demo_rl.errors import ConfigError, ModelError
+from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import GAILRewardConfig
-from demo_rl.pretrain.gail import MixedRewardVecEnvWrapper
+from demo_rl.pretrain.gail import MixedRewardVecEnvWrapper, load_reward_net_file
 
 REWARD_NET_FILE = "reward_net.pt"
 
@@ -41,20 +41,9 @@ def find_reward_net(cfg: GAILRewardConfig, init_path: Path | None) -> Path:
 
 
 def load_reward_net(path: Path, observation_space: Any, action_space: Any) -> Any:
-    """The reward net saved by GAIL pretraining, checked against the env's spaces, frozen, on the CPU."""
-    import torch as th
-
-    try:
-        net = th.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # any unreadable file is a user error here
-        raise ModelError(f"{path}: cannot load the GAIL reward net ({type(exc).__name__}: {exc})") from None
-    if not hasattr(net, "predict_processed"):
-        raise ModelError(f"{path}: not an imitation reward net ({type(net).__name__})")
-    if net.observation_space.shape != observation_space.shape or net.action_space.shape != action_space.shape:
-        raise ModelError(
-            f"{path}: the reward net scores observations {net.observation_space.shape} and actions "
-            f"{net.action_space.shape}, the env has {observation_space.shape} and {action_space.shape}"
-        )
+    """The reward net saved by GAIL pretraining, checked against the env's spaces, frozen, on the CPU (loaded as
+    weights only: :func:`demo_rl.pretrain.gail.load_reward_net_file`)."""
+    net = load_reward_net_file(path, observation_space, action_space)
     net.eval()
     for p in net.parameters():
         p.requires_grad_(False)

@@ -16,6 +16,7 @@ reward wrapper), never the mixed one.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,8 +54,6 @@ def build_gail(
 ) -> Any:
     """An imitation ``GAIL`` trainer around ``gen_algo`` (whose policy may already be BC-initialised)."""
     from imitation.algorithms.adversarial.gail import GAIL
-    from imitation.rewards.reward_nets import BasicRewardNet
-    from imitation.util.networks import RunningNorm
 
     n_transitions = sum(len(t.acts) for t in demonstrations)
     if n_transitions < cfg.demo_batch_size:
@@ -62,7 +61,7 @@ def build_gail(
             f"GAIL needs at least demo_batch_size = {cfg.demo_batch_size} demo transitions, the demos hold "
             f"{n_transitions}; record more or lower gail.demo_batch_size"
         )
-    reward_net = BasicRewardNet(venv.observation_space, venv.action_space, normalize_input_layer=RunningNorm)
+    reward_net = make_reward_net(venv.observation_space, venv.action_space)
     trainer = GAIL(
         demonstrations=list(demonstrations),
         demo_batch_size=cfg.demo_batch_size,
@@ -147,3 +146,65 @@ def train_gail(
     if bar is not None:
         bar.close()
     return {"rounds": rounds}
+
+
+REWARD_NET_FORMAT = "demo-rl-gail-reward-net"
+"""The ``format`` field of a saved reward net (``reward_net.pt``)."""
+
+
+def make_reward_net(observation_space: Any, action_space: Any) -> Any:
+    """GAIL's discriminator: imitation's ``BasicRewardNet`` with running input normalisation."""
+    from imitation.rewards.reward_nets import BasicRewardNet
+    from imitation.util.networks import RunningNorm
+
+    return BasicRewardNet(observation_space, action_space, normalize_input_layer=RunningNorm)
+
+
+def save_reward_net(net: Any, path: str | Path) -> None:
+    """Save GAIL's reward (``trainer.reward_train``: the discriminator's logit as a reward) as plain tensors and numbers (its ``state_dict`` and spaces' shapes), so that it
+    loads with ``torch.load(weights_only=True)``: no pickled module, nothing in the file can run code."""
+    import torch as th
+
+    th.save(
+        {
+            "format": REWARD_NET_FORMAT,
+            "version": 1,
+            "observation_shape": list(net.observation_space.shape),
+            "action_shape": list(net.action_space.shape),
+            "state_dict": net.state_dict(),
+        },
+        path,
+    )
+
+
+def load_reward_net_file(path: str | Path, observation_space: Any, action_space: Any) -> Any:
+    """A reward net written by :func:`save_reward_net`, rebuilt for these spaces (weights only).
+
+    Raises:
+        ModelError: an unreadable or unsafe file, another format, or spaces that differ from the env's.
+    """
+    import torch as th
+
+    from demo_rl.errors import ModelError
+
+    try:
+        saved = th.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # unreadable, truncated, or a pickle that weights_only refuses
+        first = (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise ModelError(f"{path}: cannot load the GAIL reward net ({type(exc).__name__}: {first[:160]})") from None
+    if not isinstance(saved, dict) or saved.get("format") != REWARD_NET_FORMAT:
+        raise ModelError(f"{path}: not a demo-rl GAIL reward net")
+    shapes = (tuple(saved["observation_shape"]), tuple(saved["action_shape"]))
+    if shapes != (observation_space.shape, action_space.shape):
+        raise ModelError(
+            f"{path}: the reward net scores observations {shapes[0]} and actions {shapes[1]}, the env has "
+            f"{observation_space.shape} and {action_space.shape}"
+        )
+    from imitation.algorithms.adversarial.gail import RewardNetFromDiscriminatorLogit
+
+    net = RewardNetFromDiscriminatorLogit(make_reward_net(observation_space, action_space))  # GAIL's reward_train
+    try:
+        net.load_state_dict(saved["state_dict"])
+    except (RuntimeError, KeyError, TypeError) as exc:
+        raise ModelError(f"{path}: the reward net's weights do not fit ({str(exc).splitlines()[0][:160]})") from None
+    return net

@@ -236,7 +236,9 @@ def pretrain(
     if cfg.method in ("gail", "bc+gail"):
         trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
         metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)
-        th.save(trainer.reward_train, run_dir / "reward_net.pt")
+        from demo_rl.pretrain.gail import save_reward_net
+
+        save_reward_net(trainer.reward_train, run_dir / "reward_net.pt")
     policy_path = run_dir / "policy.zip"
     save_policy(model, cfg, policy_path)
     metrics["validation_maps"] = evaluate_on_maps(

@@ -102,3 +102,30 @@ def test_gail_reward_input_errors(gail_run: Path, tmp_path: Path) -> None:
     with pytest.raises(ModelError, match="cannot load the GAIL reward net"):
         finetune(bad, Curriculum.single(0.2), tmp_path / "c", progress_bar=False, echo=lambda s: None)
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+
+
+class _Evil:
+    """Unpickling this writes a file: what a hostile pickled "reward net" could do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple[object, tuple[str, str]]:
+        return (Path.write_text, (str(self.marker), "pwned"))  # type: ignore[return-value]
+
+
+def test_a_pickled_reward_net_is_refused_without_running_it(gail_run: Path, tmp_path: Path) -> None:
+    """reward_net.pt holds tensors and numbers only; a file that needs unpickling is refused and never runs."""
+    import torch as th
+
+    from demo_rl.envs.car import CarMazeEnv
+
+    saved = th.load(gail_run / "reward_net.pt", weights_only=True)  # the saved net is weights only
+    assert saved["format"] == "demo-rl-gail-reward-net" and "state_dict" in saved
+    marker = tmp_path / "marker.txt"
+    evil = tmp_path / "evil.pt"
+    th.save({"format": "demo-rl-gail-reward-net", "net": _Evil(marker)}, evil)
+    env = CarMazeEnv(map="C")
+    with pytest.raises(ModelError, match="cannot load the GAIL reward net"):
+        load_reward_net(evil, env.observation_space, env.action_space)
+    assert not marker.exists()
