@@ -59,8 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     A :class:`DemoRLError` becomes ``error: <message>`` on stderr and exit code 1; usage errors are typer's
     (a short message and exit code 2). Typer handles ``--help``, ``typer.Exit`` and Ctrl-C (standalone mode).
     """
+    from demo_rl.policies.loader import trusted_pickles
+
     try:
-        app(args=argv, standalone_mode=True)
+        with trusted_pickles(False):  # a command's --trust-model lasts for that command only
+            app(args=argv, standalone_mode=True)
     except SystemExit as exc:
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else 1)

@@ -54,8 +54,19 @@ def evaluate_command(
         typer.Option("--video", help="Write one video (MP4) per episode here.", show_default=False),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
+    trust_model: Annotated[
+        bool,
+        typer.Option(
+            "--trust-model",
+            help="Also load model zips without a demo-rl model card, with pickle: this runs code from the file.",
+        ),
+    ] = False,
 ) -> None:
     """Run agents on maps and print completion times, success rates and the ratio to the lower bound."""
+    if trust_model:
+        from demo_rl.policies.loader import trust_pickles
+
+        trust_pickles()
     from demo_rl.evaluate import (
         EVAL_SEED_OFFSET,
         EpisodeRecord,

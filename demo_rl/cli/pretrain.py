@@ -44,16 +44,27 @@ def register(app: typer.Typer) -> None:
             typer.Option(help="DAgger's expert: heuristic, or a model / ensemble zip or run folder to distil."),
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
+        trust_model: Annotated[
+            bool,
+            typer.Option(
+                "--trust-model",
+                help="Also load model zips without a demo-rl model card, with pickle: this runs code from the file.",
+            ),
+        ] = False,
     ) -> None:
         """Pretrain a policy from demos by BC, GAIL, BC then GAIL, or DAgger (an expert labels the learner's states).
 
         DAgger's expert is the heuristic driver, or a trained agent (distillation).
 
         --config takes a YAML file of PretrainConfig settings (demo_rl/pretrain/config.py). Its top-level keys
-        are method, vehicle, seed, ppo, bc, gail, dagger, eval_maps, lidar and the observation settings, each
+        are method, vehicle, seed, ppo, observation, bc, gail, dagger and eval_maps, each
         section with the fields of its dataclass, e.g. "bc: {epochs: 20, batch_size: 128}" or "gail:
         {total_timesteps: 100000, reward: mixed}". Unknown keys are an error; the options override the file.
         """
+        if trust_model:
+            from demo_rl.policies.loader import trust_pickles
+
+            trust_pickles()
         import dataclasses
 
         from demo_rl.cli.checks import at_least

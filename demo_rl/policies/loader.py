@@ -16,8 +16,11 @@ run needs them; fine-tuning's checkpoints keep them).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import io
 import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,8 +28,11 @@ from typing import Any
 import numpy as np
 
 from demo_rl.errors import ModelError
-from demo_rl.policies.card import CARD_NAME, ModelCard, read_card, write_card
+from demo_rl.policies.card import CARD_NAME, BoxSpec, ModelCard, read_card, write_card
 from demo_rl.policies.ppo import PPOConfig, policy_class, policy_kwargs
+
+_PICKLES_TRUSTED: contextvars.ContextVar[bool] = contextvars.ContextVar("demo_rl_pickles_trusted", default=False)
+"""Whether a zip without a model card may be loaded with SB3's ``PPO.load`` (unpickling: ``--trust-model``)."""
 
 WEIGHTS_NAME = "policy.pth"
 """The SB3 zip entry with the policy's ``state_dict``."""
@@ -93,17 +99,41 @@ def read_state_dict(zf: zipfile.ZipFile, name: str, where: str) -> dict[str, Any
     return state
 
 
+@contextlib.contextmanager
+def trusted_pickles(enabled: bool = True) -> Iterator[None]:
+    """Within the block, a zip without a model card is loaded with SB3's ``PPO.load`` when ``enabled`` (the
+    CLI's ``--trust-model``): that unpickles the zip's ``data``, which runs any code stored in it."""
+    token = _PICKLES_TRUSTED.set(enabled)
+    try:
+        yield
+    finally:
+        _PICKLES_TRUSTED.reset(token)
+
+
+def trust_pickles() -> None:
+    """Trust zips without a card for the rest of the current context (a CLI command's ``--trust-model``)."""
+    _PICKLES_TRUSTED.set(True)
+
+
 def load_policy(source: str | Path | bytes, where: str | None = None) -> LoadedPolicy:
     """Read a model zip (a path, or its bytes) into a :class:`LoadedPolicy`, without unpickling.
 
     Raises:
-        ModelError: not a zip, no or a bad card, weights that are missing, unsafe or do not fit the card.
+        ModelError: not a zip, no or a bad card (unless :func:`trusted_pickles`), weights that are missing,
+            unsafe or do not fit the card.
     """
     where = where or str(source if not isinstance(source, bytes) else "model")
     try:
         handle: Any = io.BytesIO(source) if isinstance(source, bytes) else source
         with zipfile.ZipFile(handle) as zf:
-            card = read_card(zf, where)
+            if CARD_NAME not in zf.namelist() and _PICKLES_TRUSTED.get():
+                return _load_pickled(source, where)
+            try:
+                card = read_card(zf, where)
+            except ModelError as exc:
+                if CARD_NAME in zf.namelist():
+                    raise
+                raise ModelError(f"{exc}; pass --trust-model to load it with pickle, which runs code from it") from None
             state = read_state_dict(zf, WEIGHTS_NAME, where)
     except (zipfile.BadZipFile, OSError) as exc:
         raise ModelError(f"{where}: not a model zip ({type(exc).__name__}: {exc})") from None
@@ -115,6 +145,51 @@ def load_policy(source: str | Path | bytes, where: str | None = None) -> LoadedP
         raise ModelError(f"{where}: the weights do not fit the card's architecture ({first[:200]})") from None
     policy.set_training_mode(False)
     return LoadedPolicy(policy=policy, card=card, source=where)
+
+
+def _load_pickled(source: str | Path | bytes, where: str) -> LoadedPolicy:
+    """SB3's ``PPO.load`` of a zip without a card (only under :func:`trusted_pickles`); its card is derived from
+    the model: the spaces, the architecture, and the observation and residual settings that older demo-rl
+    versions stored as attributes."""
+    from stable_baselines3 import PPO
+
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.policies.residual import ResidualConfig
+
+    try:
+        model = PPO.load(io.BytesIO(source) if isinstance(source, bytes) else source, device="cpu")
+    except Exception as exc:  # SB3 raises many kinds (KeyError, ValueError, pickle and torch errors)
+        first = (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise ModelError(
+            f"{where}: cannot load the model with PPO.load ({type(exc).__name__}: {first[:160]})"
+        ) from None
+    tags = dict(getattr(model, "observation_options", None) or {})
+    observation = ObservationConfig(**{k: v for k, v in tags.items() if k in ObservationConfig.__dataclass_fields__})
+    residual = ResidualConfig(**(getattr(model, "residual_base", None) or {}))
+    shape = tuple(model.observation_space.shape or (0,))
+    n = int(shape[0]) - (2 if residual.enabled else 0) - int(observation.standstill_time)
+    vehicle = {22: "car", 35: "drone"}.get(n)
+    if vehicle is None:
+        raise ModelError(f"{where}: observes {model.observation_space.shape}, neither a car nor a drone model")
+    kwargs = model.policy_kwargs
+    arch = kwargs.get("net_arch", {})
+    ppo = PPOConfig(
+        net_arch=tuple(arch.get("pi", arch) if isinstance(arch, dict) else arch),
+        activation="relu" if "ReLU" in str(kwargs.get("activation_fn", "")) else "tanh",
+        action_head="mixture" if "n_components" in kwargs else "gaussian",
+        mixture_components=int(kwargs.get("n_components", 2)),
+    )
+    card = ModelCard(
+        vehicle=vehicle,
+        observation=observation,
+        policy=ppo,
+        observation_space=BoxSpec.of(model.observation_space),
+        action_space=BoxSpec.of(model.action_space),
+        residual=residual,
+        recipe={"stage": "unknown (loaded with --trust-model)"},
+    )
+    model.policy.set_training_mode(False)
+    return LoadedPolicy(policy=model.policy, card=card, source=where)
 
 
 def is_model_zip(path: str | Path) -> bool:
@@ -203,4 +278,6 @@ __all__ = [
     "policy_file",
     "read_state_dict",
     "save_model",
+    "trust_pickles",
+    "trusted_pickles",
 ]

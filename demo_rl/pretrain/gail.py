@@ -161,8 +161,9 @@ def make_reward_net(observation_space: Any, action_space: Any) -> Any:
 
 
 def save_reward_net(net: Any, path: str | Path) -> None:
-    """Save GAIL's reward (``trainer.reward_train``: the discriminator's logit as a reward) as plain tensors and numbers (its ``state_dict`` and spaces' shapes), so that it
-    loads with ``torch.load(weights_only=True)``: no pickled module, nothing in the file can run code."""
+    """Save GAIL's reward (``trainer.reward_train``: the discriminator's logit as a reward) as plain tensors and
+    numbers (its ``state_dict`` and the spaces' shapes), so that it loads with ``torch.load(weights_only=True)``:
+    no pickled module, nothing in the file can run code."""
     import torch as th
 
     th.save(
