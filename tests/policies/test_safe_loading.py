@@ -78,7 +78,7 @@ def test_trust_model_loads_a_zip_of_an_older_demo_rl_with_a_derived_card(
     import numpy as np
 
     old = _without_card(carded, tmp_path / "old.zip")
-    with pytest.raises(ModelError, match="no card.json"):
+    with pytest.raises(ModelError, match=r"no card\.json"):
         load_policy(old)
     with trusted_pickles():
         loaded = load_policy(old)
