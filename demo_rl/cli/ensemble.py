@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.trust import TrustModel, apply_trust_model
+
 
 def ensemble_command(
     members: Annotated[
@@ -15,22 +17,13 @@ def ensemble_command(
     ],
     out: Annotated[Path, typer.Option("--out", help="The ensemble zip to write.")],
     force: Annotated[bool, typer.Option("--force", help="Overwrite --out if it exists.")] = False,
-    trust_model: Annotated[
-        bool,
-        typer.Option(
-            "--trust-model",
-            help="Also load model zips without a demo-rl model card, with pickle: this runs code from the file.",
-        ),
-    ] = False,
+    trust_model: TrustModel = False,
 ) -> None:
     """Write an ensemble zip of MEMBER.zip files that vote on every action.
 
     Evaluate it with: demo-rl evaluate --agent OUT.
     """
-    if trust_model:
-        from demo_rl.policies.loader import trust_pickles
-
-        trust_pickles()
+    apply_trust_model(trust_model)
     from demo_rl.errors import ConfigError
     from demo_rl.policies.ensemble import build_ensemble
 

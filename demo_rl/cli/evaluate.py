@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Vehicle
+from demo_rl.cli.trust import TrustModel, apply_trust_model
 
 
 def evaluate_command(
@@ -54,19 +55,10 @@ def evaluate_command(
         typer.Option("--video", help="Write one video (MP4) per episode here.", show_default=False),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
-    trust_model: Annotated[
-        bool,
-        typer.Option(
-            "--trust-model",
-            help="Also load model zips without a demo-rl model card, with pickle: this runs code from the file.",
-        ),
-    ] = False,
+    trust_model: TrustModel = False,
 ) -> None:
     """Run agents on maps and print completion times, success rates and the ratio to the lower bound."""
-    if trust_model:
-        from demo_rl.policies.loader import trust_pickles
-
-        trust_pickles()
+    apply_trust_model(trust_model)
     from demo_rl.evaluate import (
         EVAL_SEED_OFFSET,
         EpisodeRecord,

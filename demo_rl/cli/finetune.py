@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Vehicle
+from demo_rl.cli.trust import TrustModel, apply_trust_model
 
 
 def register(app: typer.Typer) -> None:
@@ -66,13 +67,7 @@ def register(app: typer.Typer) -> None:
             typer.Option("--max-minutes", help="Stop (and finalise) after this much total training time."),
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
-        trust_model: Annotated[
-            bool,
-            typer.Option(
-                "--trust-model",
-                help="Also load model zips without a demo-rl model card, with pickle: this runs code from the file.",
-            ),
-        ] = False,
+        trust_model: TrustModel = False,
     ) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init).
 
@@ -81,10 +76,7 @@ def register(app: typer.Typer) -> None:
         progress_reward, stall_timeout_s and the eval_* settings, each section with the fields of its dataclass,
         e.g. "ppo: {n_envs: 8, learning_rate: 0.0001}". Unknown keys are an error; the options override the file.
         """
-        if trust_model:
-            from demo_rl.policies.loader import trust_pickles
-
-            trust_pickles()
+        apply_trust_model(trust_model)
         import dataclasses
 
         from demo_rl.cli.checks import at_least, fraction, positive

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Method, Vehicle
+from demo_rl.cli.trust import TrustModel, apply_trust_model
 
 
 def register(app: typer.Typer) -> None:
@@ -44,13 +45,7 @@ def register(app: typer.Typer) -> None:
             typer.Option(help="DAgger's expert: heuristic, or a model / ensemble zip or run folder to distil."),
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
-        trust_model: Annotated[
-            bool,
-            typer.Option(
-                "--trust-model",
-                help="Also load model zips without a demo-rl model card, with pickle: this runs code from the file.",
-            ),
-        ] = False,
+        trust_model: TrustModel = False,
     ) -> None:
         """Pretrain a policy from demos by BC, GAIL, BC then GAIL, or DAgger (an expert labels the learner's states).
 
@@ -61,10 +56,7 @@ def register(app: typer.Typer) -> None:
         section with the fields of its dataclass, e.g. "bc: {epochs: 20, batch_size: 128}" or "gail:
         {total_timesteps: 100000, reward: mixed}". Unknown keys are an error; the options override the file.
         """
-        if trust_model:
-            from demo_rl.policies.loader import trust_pickles
-
-            trust_pickles()
+        apply_trust_model(trust_model)
         import dataclasses
 
         from demo_rl.cli.checks import at_least
