@@ -192,15 +192,6 @@ def _load_pickled(source: str | Path | bytes, where: str) -> LoadedPolicy:
     return LoadedPolicy(policy=model.policy, card=card, source=where)
 
 
-def is_model_zip(path: str | Path) -> bool:
-    """Whether ``path`` is a zip with a model card."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return CARD_NAME in zf.namelist()
-    except (zipfile.BadZipFile, OSError):
-        return False
-
-
 def policy_file(spec: str | Path) -> Path:
     """The policy zip of a run folder (pretraining's ``RUN_DIR/policy.zip`` or fine-tuning's ``model.zip``), or
     ``spec`` itself when it is a file.
@@ -272,7 +263,6 @@ def _params_of(optimizer: Any) -> list[Any]:
 __all__ = [
     "LoadedPolicy",
     "build_policy",
-    "is_model_zip",
     "load_model",
     "load_policy",
     "policy_file",
