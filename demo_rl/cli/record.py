@@ -71,6 +71,18 @@ def register(app: typer.Typer) -> None:
             str, typer.Option(help="Pseudonymous name of the driver, stored with every episode.")
         ] = "",
         host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
+        allow_origin: Annotated[
+            list[str] | None,
+            typer.Option(
+                "--allow-origin",
+                metavar="URL",
+                help=(
+                    "Also accept the page opened under this origin (scheme://host[:port], e.g. the address typed "
+                    "on another machine with --host 0.0.0.0); repeatable. Other origins are refused."
+                ),
+                show_default=False,
+            ),
+        ] = None,
         port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
         max_episodes: Annotated[
             int | None, typer.Option(min=1, help="Stop after writing this many episodes.", show_default=False)
@@ -110,6 +122,7 @@ def register(app: typer.Typer) -> None:
             participant=participant,
             host=host,
             port=port,
+            allowed_origins=tuple(allow_origin or ()),
             max_episodes=max_episodes,
             time_limit_s=time_limit,
             seed=seed,

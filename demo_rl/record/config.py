@@ -10,6 +10,7 @@ from pathlib import Path
 
 from demo_rl.errors import ConfigError
 from demo_rl.record.keymap import VEHICLES
+from demo_rl.record.keyproto import normalize_origin
 
 RANDOM_MAP = "random"
 """``--map`` value for a new random map at every episode."""
@@ -102,15 +103,26 @@ class RecorderConfig:
     """Record from the first episode without waiting for the start button."""
     show_lidar: bool = True
     """Draw the lidar rays."""
+    allowed_origins: tuple[str, ...] = ()
+    """Origins (``scheme://host[:port]``) allowed to open the page besides its own (``http://127.0.0.1:PORT``,
+    ``localhost`` and ``[::1]``, or ``http://HOST:PORT`` for another ``host``): e.g. the LAN address typed on a
+    tablet when serving on ``0.0.0.0``, or a reverse proxy's ``https://`` origin. Connections from any other
+    origin are refused."""
 
     def __post_init__(self) -> None:
         """Validate and normalise the fields.
 
         Raises:
-            ConfigError: For an unknown vehicle, a difficulty outside [0, 1], a bad port or limit.
+            ConfigError: For an unknown vehicle, a difficulty outside [0, 1], a bad port or limit, or an allowed
+                origin that is not ``scheme://host[:port]``.
         """
         object.__setattr__(self, "out", Path(self.out))
         object.__setattr__(self, "participant", clean_participant(self.participant))
+        try:
+            origins = tuple(dict.fromkeys(normalize_origin(o) for o in self.allowed_origins))
+        except ValueError as exc:
+            raise ConfigError(f"--allow-origin: {exc}") from None
+        object.__setattr__(self, "allowed_origins", origins)
         if self.vehicle not in VEHICLES:
             raise ConfigError(f"unknown vehicle {self.vehicle!r}; expected one of {', '.join(VEHICLES)}")
         if not (math.isfinite(self.difficulty) and 0.0 <= self.difficulty <= 1.0):

@@ -213,6 +213,7 @@ class Recorder:
         from demo_rl.envs.registration import ENV_IDS
         from demo_rl.record.keybridge import KeyBridge, KeyBridgeConfig
         from demo_rl.record.keymap import KEY_NAMES
+        from demo_rl.record.keyproto import page_origins
         from demo_rl.record.page import KeyCapturePage, install_loading_notice
 
         cfg = self.config
@@ -252,7 +253,13 @@ class Recorder:
         server.gui.main_panel.dock_right()
         install_loading_notice(server)  # before the session draws the scene: every tab shows it first
         bridge = KeyBridge(
-            KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S, handover_after_s=HANDOVER_AFTER_S)
+            KeyBridgeConfig(
+                host=cfg.host,
+                port=0,
+                stale_after_s=STALE_AFTER_S,
+                handover_after_s=HANDOVER_AFTER_S,
+                allowed_origins=page_origins(cfg.host, server.get_port(), cfg.allowed_origins),
+            )
         ).start()
         self._closers.append(bridge.stop)
         page = KeyCapturePage(server, bridge)
@@ -378,9 +385,16 @@ class Recorder:
         """The recent env steps, oldest first: when each action was applied and from which keys."""
         return self.session.step_log()
 
-    def timing(self) -> LoopTiming:
-        """The loop's rate and jitter so far."""
-        return self.session.clock.timing()
+    def timing(self, since: float | None = None) -> LoopTiming:
+        """The loop's rate and jitter so far.
+
+        Args:
+            since: Only the ticks from this ``session.clock.now()`` on; ``None``: the whole session.
+
+        Returns:
+            The loop's statistics.
+        """
+        return self.session.clock.timing(since)
 
     def summary(self) -> RecordSummary:
         """What the session wrote."""

@@ -134,14 +134,31 @@ class TickClock:
         with self._lock:
             self._work.append(time.perf_counter() - self._tick_start)
 
-    def timing(self) -> LoopTiming:
-        """Statistics of the recent ticks (thread-safe)."""
+    def now(self) -> float:
+        """The clock's time base (``time.perf_counter()``, s), for :meth:`timing`'s ``since``."""
+        return time.perf_counter()
+
+    def timing(self, since: float | None = None) -> LoopTiming:
+        """Statistics of the recent ticks (thread-safe).
+
+        Args:
+            since: Only the ticks that started at or after this :meth:`now` value (e.g. while a test floods the
+                page); ``None``: all kept ticks. ``resyncs`` always counts the whole run.
+
+        Returns:
+            The statistics.
+        """
         with self._lock:
             starts = np.array(self._starts)
             late = np.array(self._late)
             work = np.array(self._work)
             fresh = np.array(self._fresh, dtype=bool)
             resyncs = self._resyncs
+        if len(work) < len(starts):  # the current tick is still running
+            starts, late, fresh = starts[: len(work)], late[: len(work)], fresh[: len(work)]
+        if since is not None:
+            keep = starts >= since
+            starts, late, work, fresh = starts[keep], late[keep], work[keep], fresh[keep]
         dt_ms = self.dt * 1e3
         if len(starts) < 2:
             return LoopTiming(len(starts), 1 / self.dt, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, resyncs)

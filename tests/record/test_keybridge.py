@@ -1,4 +1,7 @@
-"""Tests of the key bridge with plain websockets clients (no browser)."""
+"""Tests of the key bridge with plain websockets clients (no browser).
+
+The hostile cases (foreign origins, bad tokens, bad frames, floods) are in ``test_hostile.py``.
+"""
 
 from __future__ import annotations
 
@@ -12,9 +15,11 @@ from typing import Any
 import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
+from websockets.typing import Origin
 
 from demo_rl.errors import RecordError
 from demo_rl.record.keybridge import (
+    CLOSE_MALFORMED,
     CLOSE_REPLACED,
     CLOSE_UNKNOWN_TOKEN,
     CLOSE_UNREGISTERED,
@@ -24,14 +29,32 @@ from demo_rl.record.keybridge import (
 from demo_rl.record.keyproto import parse_message
 
 WAIT = 2.0  # s, upper bound for anything that should happen "at once"
+TEST_ORIGIN = "http://127.0.0.1:8080"
+"""The origin the test bridges allow (the page they pretend to serve)."""
+
+
+def page_origin(bridge: KeyBridge) -> str | None:
+    """The origin a page of ``bridge`` sends: its first allowed origin (``None`` if it allows none)."""
+    origins = bridge.config.allowed_origins
+    return origins[0] if origins else None
+
+
+def open_ws(bridge: KeyBridge, origin: str | None = TEST_ORIGIN) -> ClientConnection:
+    """A raw websocket to ``bridge`` whose handshake carries ``origin`` (none if ``None``)."""
+    return connect(
+        f"ws://127.0.0.1:{bridge.port}", origin=None if origin is None else Origin(origin), open_timeout=WAIT
+    )
 
 
 class FakePage:
-    """A websocket client speaking the page protocol, with an optional heartbeat thread."""
+    """A websocket client speaking the page protocol, with an optional heartbeat thread.
+
+    Its handshake carries the bridge's first allowed origin, as the recording page's would.
+    """
 
     def __init__(self, bridge: KeyBridge, token: str, *, heartbeat_s: float | None = None) -> None:
         self.token = token
-        self.ws: ClientConnection = connect(f"ws://127.0.0.1:{bridge.port}", open_timeout=WAIT)
+        self.ws: ClientConnection = open_ws(bridge, page_origin(bridge))
         self.seq = 0
         self.keys: list[str] = []
         self.roles: list[str] = []
@@ -97,7 +120,9 @@ def wait_for(predicate: Any, timeout: float = WAIT) -> bool:
 
 @pytest.fixture
 def bridge() -> Iterator[KeyBridge]:
-    with KeyBridge(KeyBridgeConfig(stale_after_s=0.3, handover_after_s=0.8, watchdog_period_s=0.02)) as b:
+    with KeyBridge(
+        KeyBridgeConfig(stale_after_s=0.3, handover_after_s=0.8, watchdog_period_s=0.02, allowed_origins=(TEST_ORIGIN,))
+    ) as b:
         yield b
 
 
@@ -139,10 +164,21 @@ def test_config_validation() -> None:
         KeyBridgeConfig(stale_after_s=2.0, handover_after_s=1.0)
     with pytest.raises(ValueError, match="port"):
         KeyBridgeConfig(port=70000)
+    with pytest.raises(ValueError, match="max_messages_per_s"):
+        KeyBridgeConfig(max_messages_per_s=0)
+    with pytest.raises(ValueError, match="max_message_bytes"):
+        KeyBridgeConfig(max_message_bytes=10)
+    with pytest.raises(ValueError, match="message_burst"):
+        KeyBridgeConfig(message_burst=0)
+    with pytest.raises(ValueError, match="allowed_origins"):
+        KeyBridgeConfig(allowed_origins=("null",))
+    assert KeyBridgeConfig(allowed_origins=("HTTP://LocalHost:80/", "http://localhost")).allowed_origins == (
+        "http://localhost",
+    )
 
 
 def test_unknown_token_is_rejected(bridge: KeyBridge) -> None:
-    with connect(f"ws://127.0.0.1:{bridge.port}") as ws:
+    with open_ws(bridge) as ws:
         ws.send(json.dumps({"type": "keys", "token": "nope", "keys": ["KeyW"], "seq": 1}))
         with pytest.raises(ConnectionClosed) as info:
             ws.recv(timeout=WAIT)
@@ -239,24 +275,48 @@ def test_events_only_from_driver(bridge: KeyBridge) -> None:
     p2.close()
 
 
-def test_malformed_and_out_of_order_messages_are_dropped(bridge: KeyBridge) -> None:
+def test_out_of_order_messages_are_dropped(bridge: KeyBridge) -> None:
     token = bridge.new_token()
     page = FakePage(bridge, token, heartbeat_s=0.05)
     page.send("keys", ["KeyW"])
     assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW"}, WAIT)
-    page.ws.send("not json")
-    page.ws.send(json.dumps({"type": "keys", "token": token, "keys": "KeyS"}))
-    page.ws.send(json.dumps({"type": "keys", "token": token, "keys": ["x" * 100]}))
-    page.ws.send(json.dumps({"type": "keys", "token": "other", "keys": ["KeyD"]}))
     page.ws.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyA"], "seq": 1}))  # old seq
     page.send("keys", ["KeyW", "KeyD"])
     assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW", "KeyD"}, WAIT)
+    assert bridge.held_keys(token) == {"KeyW", "KeyD"}
     page.close()
+
+
+@pytest.mark.parametrize(
+    "frame",
+    [
+        "not json",
+        json.dumps({"type": "keys", "token": "TOKEN", "keys": "KeyS"}),
+        json.dumps({"type": "keys", "token": "TOKEN", "keys": ["x" * 100]}),
+        json.dumps({"type": "keys", "token": "other", "keys": ["KeyD"]}),
+    ],
+)
+def test_a_malformed_frame_closes_only_its_connection(bridge: KeyBridge, frame: str) -> None:
+    token, other = bridge.new_token(), bridge.new_token()
+    page = FakePage(bridge, token, heartbeat_s=0.05)
+    assert wait_for(lambda: page.role == "driver")
+    watcher = FakePage(bridge, other, heartbeat_s=0.05)
+    assert wait_for(lambda: watcher.role == "watcher")
+    watcher.ws.send(frame.replace("TOKEN", other))
+    assert wait_for(lambda: not watcher._threads[0].is_alive())  # its reader saw the close
+    assert watcher.ws.close_code == CLOSE_MALFORMED
+    assert bridge.role(other) == "offline"
+    assert bridge.stats().refused == {"malformed frame": 1}
+    page.send("keys", ["KeyW"])  # the other connection is untouched
+    assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW"}, WAIT)
+    assert bridge.driver == token
+    page.close()
+    watcher.close()
 
 
 def test_unregister_closes_connection(bridge: KeyBridge) -> None:
     token = bridge.new_token()
-    with connect(f"ws://127.0.0.1:{bridge.port}") as ws:
+    with open_ws(bridge) as ws:
         ws.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyW"], "seq": 1}))
         assert json.loads(ws.recv(timeout=WAIT)) == {"type": "role", "role": "driver"}
         bridge.unregister(token)
@@ -269,10 +329,10 @@ def test_unregister_closes_connection(bridge: KeyBridge) -> None:
 
 def test_second_connection_replaces_first(bridge: KeyBridge) -> None:
     token = bridge.new_token()
-    with connect(f"ws://127.0.0.1:{bridge.port}") as old:
+    with open_ws(bridge) as old:
         old.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyW"], "seq": 5}))
         assert json.loads(old.recv(timeout=WAIT))["role"] == "driver"
-        with connect(f"ws://127.0.0.1:{bridge.port}") as new:
+        with open_ws(bridge) as new:
             new.send(json.dumps({"type": "keys", "token": token, "keys": ["KeyS"], "seq": 1}))
             with pytest.raises(ConnectionClosed) as info:
                 old.recv(timeout=WAIT)
@@ -282,7 +342,7 @@ def test_second_connection_replaces_first(bridge: KeyBridge) -> None:
 
 
 def test_stop_closes_clients() -> None:
-    b = KeyBridge().start()
+    b = KeyBridge(KeyBridgeConfig(allowed_origins=(TEST_ORIGIN,))).start()
     token = b.new_token()
     page = FakePage(b, token)
     assert wait_for(lambda: page.role == "driver")
@@ -294,7 +354,7 @@ def test_stop_closes_clients() -> None:
 
 
 def test_accept_unknown_tokens() -> None:
-    with KeyBridge(KeyBridgeConfig(accept_unknown_tokens=True)) as b:
+    with KeyBridge(KeyBridgeConfig(accept_unknown_tokens=True, allowed_origins=(TEST_ORIGIN,))) as b:
         page = FakePage(b, "free-token")
         page.send("keys", ["KeyA"])
         assert b.wait_until(lambda: b.driver_keys() == {"KeyA"}, WAIT)

@@ -34,6 +34,7 @@ playwright_sync = pytest.importorskip("playwright.sync_api", reason="browser tes
 viser = pytest.importorskip("viser")
 
 from demo_rl.record.keybridge import KeyBridge, KeyBridgeConfig  # noqa: E402
+from demo_rl.record.keyproto import page_origins  # noqa: E402
 from demo_rl.record.page import KeyCapturePage, keys_script, run_javascript  # noqa: E402
 
 
@@ -42,7 +43,7 @@ def app() -> Iterator[tuple[Any, KeyBridge, KeyCapturePage]]:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     server.scene.add_grid("/grid", width=10.0, height=10.0)
     server.gui.add_text("Name", initial_value="")
-    with KeyBridge(KeyBridgeConfig()) as bridge:
+    with KeyBridge(KeyBridgeConfig(allowed_origins=page_origins("127.0.0.1", server.get_port()))) as bridge:
         page = KeyCapturePage(server, bridge)
         try:
             yield server, bridge, page
