@@ -9,26 +9,39 @@ viser is pinned to 1.1.1 and ``tests/record/test_keybridge_browser.py`` checks i
 :func:`install_loading_notice` broadcasts ``loading.js`` the same way (through the server's message buffer, so
 viser replays it to every tab that connects later, ahead of the scene drawn after it): a "Loading the maze…"
 notice that ``keys.js`` takes down once the scene has been drawn.
+
+**Origin check on viser's websocket.** viser 1.1.1 accepts websocket connections from any ``Origin``, so any web
+page open in the same browser could become a viser client, receive its tab's bridge token in ``keys.js`` and
+press the recorder's buttons. :class:`KeyCapturePage` therefore hooks viser's low-level connect callback
+(private ``server._websock_server``; it runs in viser's event loop before viser reads the client's first
+message) and closes (1008) every connection whose ``Origin`` the bridge would refuse: such a client gets no
+token, no panel, and none of its messages is handled.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import dataclasses
 import functools
 import json
+import logging
 import threading
 import warnings
 from importlib import resources
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import viser
 
 from demo_rl.errors import RecordError
-from demo_rl.record.keybridge import KeyBridge
+from demo_rl.record.keybridge import KeyBridge, RefusalLog
 from demo_rl.record.keymap import KEY_NAMES, SHORTCUTS
+from demo_rl.record.keyproto import ANY_INTERFACE
 
 if TYPE_CHECKING:
     from viser._messages import Message
+
+logger = logging.getLogger(__name__)
 
 VISER_VERSION_TESTED = "1.1.1"
 """The viser version whose private script-injection message this module was checked against."""
@@ -39,7 +52,8 @@ LOADING_JS_RESOURCE = ("demo_rl.record", "web/loading.js")
 """The loading notice's script, as package data."""
 
 _DISPOSE_JS = "if (window.__demoRlKeys) { window.__demoRlKeys.dispose(); }"
-_ANY_INTERFACE = frozenset({"", "0.0.0.0", "::"})
+CLOSE_POLICY = 1008
+"""Close code (policy violation) for a viser connection from a foreign origin."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,11 +170,22 @@ def run_javascript(client: viser.ClientHandle, source: str) -> None:
     client.flush()
 
 
+def _connection_origin(connection: Any) -> tuple[bool, str | None]:
+    """``(ok, origin)`` of a raw viser websocket connection: ``ok`` false if it has several ``Origin`` headers."""
+    request = getattr(connection, "request", None)
+    if request is None:
+        return False, None
+    origins = request.headers.get_all("Origin")
+    return len(origins) <= 1, origins[0] if origins else None
+
+
 class KeyCapturePage:
-    """Give every viser client a bridge token and install ``keys.js`` in its page.
+    """Give every viser client from an allowed origin a bridge token and install ``keys.js`` in its page.
 
     Tokens are created on client connect and unregistered on disconnect; :meth:`token_for` and
-    :meth:`client_id_for` map between viser client ids and tokens.
+    :meth:`client_id_for` map between viser client ids and tokens. Viser connections whose ``Origin`` the bridge
+    refuses (:meth:`KeyBridge.origin_refusal`) are closed before viser handles any of their messages, get no
+    token and are logged once (:meth:`refused`).
     """
 
     def __init__(self, server: viser.ViserServer, bridge: KeyBridge, config: PageConfig | None = None) -> None:
@@ -168,11 +193,12 @@ class KeyCapturePage:
 
         Args:
             server: A running viser server.
-            bridge: A started key bridge.
+            bridge: A started key bridge; its allowed origins also decide which viser connections are kept.
             config: Page behaviour; defaults to :class:`PageConfig()`.
 
         Raises:
-            RecordError: If the bridge is not running or ``keys.js`` is missing.
+            RecordError: If the bridge is not running, ``keys.js`` is missing, or this viser version does not
+                expose its connections (the Origin check would be impossible).
         """
         if viser.__version__ != VISER_VERSION_TESTED:
             warnings.warn(
@@ -188,14 +214,101 @@ class KeyCapturePage:
         if self._config.ws_host is not None:
             self._host: str | None = self._config.ws_host
         else:
-            self._host = None if bridge.host in _ANY_INTERFACE else bridge.host
+            self._host = None if bridge.host in ANY_INTERFACE else bridge.host
         self._lock = threading.Lock()
         self._tokens: dict[int, str] = {}
+        self._allowed: set[int] = set()  # viser client ids whose Origin passed
+        self._refused: dict[int, str] = {}  # viser client id -> reason, while the connection lasts
+        self._refused_total = 0
         self._closed = False
+        self._log_refusal = RefusalLog("recording page", logger)
+        self._install_origin_guard()
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
 
+    # ------------------------------------------------------------------ the Origin check on viser's websocket
+
+    def _install_origin_guard(self) -> None:
+        ws_server: Any = getattr(self._server, "_websock_server", None)
+        live = getattr(ws_server, "_live_connections", None)
+        if not isinstance(live, dict) or not callable(getattr(ws_server, "on_client_connect", None)):
+            raise RecordError(
+                f"viser {viser.__version__} does not expose its websocket connections, so their Origin cannot be "
+                f"checked; demo-rl needs viser=={VISER_VERSION_TESTED}"
+            )
+        self._live: dict[int, Any] = live
+        ws_server.on_client_connect(self._guard)
+        ws_server.on_client_disconnect(self._forget)
+        loop = getattr(ws_server, "_background_event_loop", None)
+        for client_id, connection in list(live.items()):  # connected before the hook existed
+            if not self._check(client_id, connection) and loop is not None:
+                with contextlib.suppress(RuntimeError):
+                    asyncio.run_coroutine_threadsafe(self._close(connection), loop)
+
+    def _check(self, client_id: int, connection: Any) -> bool:
+        """Decide on one viser connection (idempotent); log a refusal once."""
+        with self._lock:
+            if client_id in self._allowed:
+                return True
+            if client_id in self._refused:
+                return False
+        ok, origin = _connection_origin(connection) if connection is not None else (False, None)
+        if connection is None:
+            reason: str | None = "connection not found"
+        elif not ok:
+            reason = "malformed origin"
+        else:
+            reason = self._bridge.origin_refusal(origin)
+        with self._lock:
+            if reason is None:
+                self._allowed.add(client_id)
+                return True
+            self._refused[client_id] = reason
+            self._refused_total += 1
+        allowed = ", ".join(self._bridge.config.allowed_origins) or "none"
+        detail = f" (Origin {origin!r:.80}; the page's: {allowed})" if origin is not None else ""
+        self._log_refusal(f"closed viser client {client_id}: {reason}{detail}")
+        return False
+
+    async def _guard(self, conn: Any) -> None:
+        """viser's low-level connect callback: runs before viser reads the client's first message."""
+        client_id = int(conn.client_id)
+        connection = self._live.get(client_id)
+        if not self._check(client_id, connection) and connection is not None:
+            await self._close(connection)
+
+    @staticmethod
+    async def _close(connection: Any) -> None:
+        with contextlib.suppress(Exception):  # already closing
+            await connection.close(CLOSE_POLICY, "origin not allowed")
+
+    def _forget(self, conn: Any) -> None:
+        with self._lock:
+            self._allowed.discard(int(conn.client_id))
+            self._refused.pop(int(conn.client_id), None)
+
+    def allowed(self, client_id: int) -> bool:
+        """Whether a viser client's connection came from one of the page's origins.
+
+        Args:
+            client_id: ``ClientHandle.client_id``.
+
+        Returns:
+            ``True`` if its Origin passed the check; ``False`` if it was refused or is unknown.
+        """
+        with self._lock:
+            return client_id in self._allowed
+
+    def refused(self) -> int:
+        """How many viser connections were closed for their Origin since the page was installed."""
+        with self._lock:
+            return self._refused_total
+
+    # ------------------------------------------------------------------ tokens
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        if not self.allowed(client.client_id):
+            return  # a foreign page (its connection is being closed) or already gone: no token
         with self._lock:
             if self._closed or client.client_id in self._tokens:
                 return

@@ -10,12 +10,14 @@ At the env's control rate (20 Hz) :meth:`Session.run` ticks; every tick it
    (a new random map when the map is ``random``),
 4. moves the vehicle in the scene and refreshes every tab's panel.
 
-viser callbacks and the bridge only enqueue commands. While no tab drives, the simulation is paused (the loop
-keeps ticking). An episode is written only from its reset: starting the recording restarts the episode.
-Stopping the recording keeps the episode in progress as an unfinished one (``success`` false, its last step
-truncated), and so does "end & keep", which then starts the next episode; "discard" drops it and restarts it,
-a new map drops it too, and ending the session (Ctrl-C, the time limit) drops it. Each of these says what
-became of the episode in the HUD, in the log and through the ``on_event`` callback.
+viser callbacks and the bridge only enqueue commands. A tab's widgets count only once its page has connected to
+the bridge with its token from an allowed origin (:meth:`KeyBridge.proven`); until then its commands are ignored,
+so a foreign page that reached viser's websocket cannot press the recorder's buttons. While no tab drives, the
+simulation is paused (the loop keeps ticking). An episode is written only from its reset: starting the recording
+restarts the episode. Stopping the recording keeps the episode in progress as an unfinished one (``success``
+false, its last step truncated), and so does "end & keep", which then starts the next episode; "discard" drops it
+and restarts it, a new map drops it too, and ending the session (Ctrl-C, the time limit) drops it. Each of these
+says what became of the episode in the HUD, in the log and through the ``on_event`` callback.
 """
 
 from __future__ import annotations
@@ -122,6 +124,9 @@ class Session:
         self._log: collections.deque[StepRecord] = collections.deque(maxlen=STEP_LOG_LENGTH)
         self._panels: dict[int, ClientPanel] = {}
         self._fitted: dict[int, float] = {}
+        self._unproven_warned: set[int] = set()
+        self.ignored_commands = 0
+        """Widget commands ignored because their tab had not proven its bridge token."""
         self._difficulty = config.difficulty
         self._participant = config.participant
         self._seeds = np.random.default_rng(config.seed)
@@ -327,7 +332,25 @@ class Session:
 
     # ------------------------------------------------------------------------------------------- commands
     def _allowed(self, command: Command) -> bool:
-        if command.client_id is None or command.kind not in cmd.CONTROL_COMMANDS:
+        if command.client_id is None or command.kind == cmd.CLIENT_DISCONNECTED:
+            return True
+        token = self.page.token_for(command.client_id)
+        if token is None or not self.bridge.proven(token):
+            self.ignored_commands += 1
+            if command.client_id not in self._unproven_warned:
+                self._unproven_warned.add(command.client_id)
+                logger.warning(
+                    "ignored %s from viser client %d: its page has not connected to the key bridge with its token",
+                    command.kind,
+                    command.client_id,
+                )
+            client = self.server.get_clients().get(command.client_id)
+            if client is not None:
+                client.add_notification(
+                    "Not connected", "This tab's keyboard link is not connected yet.", auto_close_seconds=3.0
+                )
+            return False
+        if command.kind not in cmd.CONTROL_COMMANDS:
             return True
         driver = self.page.driver_client_id()
         if driver is None or driver == command.client_id:
@@ -397,13 +420,18 @@ class Session:
                 self.bridge.set_driver(token)
         elif kind == cmd.CLIENT_CONNECTED:
             client = value
-            if client.client_id not in self._panels and client.client_id in self.server.get_clients():
+            if (
+                client.client_id not in self._panels
+                and client.client_id in self.server.get_clients()
+                and self.page.allowed(client.client_id)  # no panel for a foreign page (being closed)
+            ):
                 self._panels[client.client_id] = ClientPanel(
                     client, self.commands.put, tuple(self.map_specs), self._settings()
                 )
         elif kind == cmd.CLIENT_DISCONNECTED and command.client_id is not None:
             self._panels.pop(command.client_id, None)
             self._fitted.pop(command.client_id, None)
+            self._unproven_warned.discard(command.client_id)
 
     # ------------------------------------------------------------------------------------- page updates
     def _settings(self) -> PanelSettings:
