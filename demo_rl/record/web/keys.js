@@ -5,7 +5,9 @@
 //     after the user clicked the 3D canvas) and swallows the driving and shortcut keys
 //     (preventDefault + stopImmediatePropagation), so viser's camera never sees them;
 //   * sends the set of held driving keys (`KeyboardEvent.code`) to demo-rl's key bridge over a second
-//     websocket on every change, plus a heartbeat every `heartbeatMs` so a stale or closed tab is detected;
+//     websocket on every change, plus a heartbeat every `heartbeatMs` so a stale or closed tab is detected
+//     (the bridge accepts the handshake only with this page's Origin, and the first message only with the
+//     token below);
 //   * releases all keys (sends an empty set) on window blur, when the tab is hidden, and on pagehide /
 //     beforeunload;
 //   * forwards shortcut keys (R, Backspace, X, N, ...) as one-shot events;
