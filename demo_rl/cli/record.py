@@ -77,8 +77,8 @@ def register(app: typer.Typer) -> None:
                 "--allow-origin",
                 metavar="URL",
                 help=(
-                    "Also accept the page opened under this origin (scheme://host[:port], e.g. the address typed "
-                    "on another machine with --host 0.0.0.0); repeatable. Other origins are refused."
+                    "Also accept the page opened under this origin, e.g. http://myhost:8080 typed on another "
+                    "machine with --host 0.0.0.0; repeatable. Other origins are refused."
                 ),
                 show_default=False,
             ),

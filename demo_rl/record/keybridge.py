@@ -28,7 +28,6 @@ import asyncio
 import collections
 import contextlib
 import dataclasses
-import http
 import itertools
 import json
 import logging
@@ -42,10 +41,10 @@ from typing import Any
 
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
-from websockets.frames import CloseCode
-from websockets.http11 import Request, Response
 
 from demo_rl.errors import RecordError
+from demo_rl.record.bridge_connections import BridgeConnections
+from demo_rl.record.guard import RefusalLog, origin_refusal
 from demo_rl.record.keyproto import (
     CLOSE_MALFORMED,
     CLOSE_REPLACED,
@@ -55,10 +54,7 @@ from demo_rl.record.keyproto import (
     ClientInfo,
     KeyBridgeConfig,
     KeyEvent,
-    ProtocolError,
     Role,
-    decode_message,
-    normalize_origin,
 )
 
 __all__ = [
@@ -78,113 +74,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-_MALFORMED_CLOSE_CODES = frozenset({CloseCode.PROTOCOL_ERROR, CloseCode.INVALID_DATA, CloseCode.UNSUPPORTED_DATA})
-
-
-def origin_refusal(origin: str | None, allowed: tuple[str, ...], *, allow_missing: bool = False) -> str | None:
-    """Why a connection with ``origin`` must be refused, or ``None`` if it comes from an allowed page.
-
-    Args:
-        origin: The ``Origin`` header of the handshake, ``None`` if absent.
-        allowed: Normalised allowed origins (:func:`~demo_rl.record.keyproto.normalize_origin`).
-        allow_missing: Accept a handshake without an ``Origin`` header.
-
-    Returns:
-        ``"missing origin"``, ``"malformed origin"``, ``"foreign origin"`` or ``None``.
-    """
-    if origin is None:
-        return None if allow_missing else "missing origin"
-    try:
-        normalized = normalize_origin(origin)
-    except ValueError:
-        return "malformed origin"
-    return None if normalized in allowed else "foreign origin"
-
-
-class RefusalLog:
-    """Log refused connections one line each, but at most ``limit`` lines per ``period_s``; then count them.
-
-    A flood of refused connections would otherwise flood the log; the count of the lines left out is logged
-    with the next line after the period.
-    """
-
-    def __init__(self, name: str, log: logging.Logger | None = None, limit: int = 20, period_s: float = 10.0) -> None:
-        """Create the log.
-
-        Args:
-            name: Prefix of every line (``"key bridge"``).
-            log: Where the lines go (warning level); this module's logger by default.
-            limit: Lines logged per period.
-            period_s: Length of a period (s).
-        """
-        self._name = name
-        self._log = log if log is not None else logger
-        self._limit = limit
-        self._period_s = period_s
-        self._lock = threading.Lock()
-        self._start = time.monotonic()
-        self._logged = 0
-        self._suppressed = 0
-
-    def __call__(self, text: str) -> None:
-        """Log one refusal (thread-safe).
-
-        Args:
-            text: What was refused and why.
-        """
-        with self._lock:
-            now = time.monotonic()
-            if now - self._start >= self._period_s:
-                if self._suppressed:
-                    self._log.warning(
-                        "%s: %d more refusal(s) not logged in the last %.0f s",
-                        self._name,
-                        self._suppressed,
-                        now - self._start,
-                    )
-                self._start, self._logged, self._suppressed = now, 0, 0
-            if self._logged >= self._limit:
-                self._suppressed += 1
-                return
-            self._logged += 1
-        self._log.warning("%s: %s", self._name, text)
-
-
-class _Bucket:
-    """A token bucket: ``rate`` messages per second sustained, ``burst`` at once."""
-
-    __slots__ = ("_burst", "_rate", "_t", "_tokens")
-
-    def __init__(self, rate: float, burst: int) -> None:
-        self._rate = rate
-        self._burst = float(burst)
-        self._tokens = float(burst)
-        self._t = time.monotonic()
-
-    def take(self) -> bool:
-        now = time.monotonic()
-        self._tokens = min(self._burst, self._tokens + (now - self._t) * self._rate)
-        self._t = now
-        if self._tokens < 1.0:
-            return False
-        self._tokens -= 1.0
-        return True
-
-
-def _peer(ws: ServerConnection) -> str:
-    try:
-        address = ws.remote_address
-    except Exception:  # the transport may already be gone
-        return "?"
-    if isinstance(address, tuple) and len(address) >= 2:
-        host, port = address[0], address[1]
-        return f"[{host}]:{port}" if ":" in str(host) else f"{host}:{port}"
-    return str(address)
-
-
-def _short(text: str, limit: int = 80) -> str:
-    return repr(text if len(text) <= limit else text[:limit] + "…")
-
 
 @dataclasses.dataclass
 class _Client:
@@ -203,7 +92,7 @@ class _Client:
     dropped: int = 0
 
 
-class KeyBridge:
+class KeyBridge(BridgeConnections):
     """Websocket server holding the keys each recording page holds, with driver arbitration.
 
     Typical use::
@@ -706,108 +595,3 @@ class KeyBridge:
                     )
                 )
             self._changed.notify_all()
-
-    def _refuse(self, peer: str, reason: str, detail: str = "", who: str | None = None) -> None:
-        """Count and log one refused or closed connection."""
-        with self._lock:
-            self._refused[reason] += 1
-        subject = f"{who} ({peer})" if who else peer
-        self._log_refusal(f"refused {subject}: {reason}" + (f" ({detail})" if detail else ""))
-
-    def _check_handshake(self, connection: ServerConnection, request: Request) -> Response | None:
-        """Refuse (HTTP 403) a handshake without one of the page's origins, before any frame is read."""
-        origins = request.headers.get_all("Origin")
-        origin = origins[0] if len(origins) == 1 else None
-        reason = "malformed origin" if len(origins) > 1 else self.origin_refusal(origin)
-        if reason is None:
-            return None
-        allowed = ", ".join(self._config.allowed_origins) or "none"
-        detail = f"Origin {_short(origin)}; the page's: {allowed}" if origin is not None else ""
-        self._refuse(_peer(connection), reason, detail)
-        return connection.respond(http.HTTPStatus.FORBIDDEN, f"{reason}\n")
-
-    def _closed_by_error(self, exc: ConnectionClosed, peer: str, who: str | None = None) -> None:
-        """Log a connection the websocket layer closed for a bad frame (too large, invalid)."""
-        sent = exc.sent
-        if sent is None:
-            return
-        if sent.code == CloseCode.MESSAGE_TOO_BIG:
-            self._refuse(peer, "frame too large", f"limit {self._config.max_message_bytes} bytes", who)
-        elif sent.code in _MALFORMED_CLOSE_CODES:
-            self._refuse(peer, "malformed frame", sent.reason or f"close code {sent.code}", who)
-
-    def _count_dropped(self, token: str) -> int:
-        with self._lock:
-            self._dropped += 1
-            client = self._clients.get(token)
-            if client is None:
-                return 0
-            client.dropped += 1
-            return client.dropped
-
-    async def _handle(self, ws: ServerConnection) -> None:
-        cfg = self._config
-        peer = _peer(ws)
-        try:
-            first = await asyncio.wait_for(ws.recv(), timeout=cfg.hello_timeout_s)
-        except TimeoutError:
-            self._refuse(peer, "missing token", f"no first frame within {cfg.hello_timeout_s:g} s")
-            await ws.close(CLOSE_UNKNOWN_TOKEN, "missing token")
-            return
-        except ConnectionClosed as exc:
-            self._closed_by_error(exc, peer)
-            return
-        try:
-            msg = decode_message(first, cfg.max_keys)
-        except ProtocolError as exc:
-            reason = "missing token" if str(exc) == "no token" else "malformed frame"
-            self._refuse(peer, reason, f"first frame: {exc}")
-            await ws.close(CLOSE_UNKNOWN_TOKEN, reason)
-            return
-        token: str = msg["token"]
-        ok, old = self._attach(token, ws)
-        if not ok:
-            self._refuse(peer, "unknown token")
-            await ws.close(CLOSE_UNKNOWN_TOKEN, "unknown token")
-            return
-        with self._lock:
-            client = self._clients.get(token)
-            who = (client.label if client is not None else None) or "a page"
-        if old is not None:
-            with contextlib.suppress(ConnectionClosed):
-                await old.close(CLOSE_REPLACED, "replaced by a newer connection")
-        bucket = _Bucket(cfg.max_messages_per_s, cfg.message_burst)
-        dropped = 0
-        try:
-            self._apply(token, msg)
-            await self._announce_roles()
-            async for raw in ws:
-                if not bucket.take():  # over the rate: drop unread
-                    dropped += 1
-                    if self._count_dropped(token) == 1:
-                        logger.warning(
-                            "key bridge: %s (%s) sends more than %g messages/s; dropping the excess",
-                            who,
-                            peer,
-                            cfg.max_messages_per_s,
-                        )
-                    continue
-                try:
-                    msg = decode_message(raw, cfg.max_keys)
-                    if msg["token"] != token:
-                        raise ProtocolError("another token")
-                except ProtocolError as exc:
-                    self._refuse(peer, "malformed frame", str(exc), who)
-                    await ws.close(CLOSE_MALFORMED, "malformed frame")
-                    break
-                self._apply(token, msg)
-                await self._announce_roles()
-        except ConnectionClosed as exc:
-            self._closed_by_error(exc, peer, who)
-        finally:
-            if dropped:
-                logger.warning(
-                    "key bridge: %s (%s) closed; %d message(s) over the rate were dropped", who, peer, dropped
-                )
-            self._detach(token, ws)
-            await self._announce_roles()
