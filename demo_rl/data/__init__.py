@@ -3,14 +3,17 @@
 Modules, in data-flow order: :mod:`~demo_rl.data.schema` (the metadata), :mod:`~demo_rl.data.episode` (one
 episode in memory), :mod:`~demo_rl.data.writer` (crash-safe recording), :mod:`~demo_rl.data.reader` (checked
 loading, concatenation, imitation trajectories), :mod:`~demo_rl.data.compat` (demos vs. an env),
-:mod:`~demo_rl.data.stats` (``demos info``), :mod:`~demo_rl.data.minari_export` (``demos export``),
-:mod:`~demo_rl.data.h5io` (the HDF5 details) and :mod:`~demo_rl.data.testing` (synthetic files for tests).
+:mod:`~demo_rl.data.assist` (interventions), :mod:`~demo_rl.data.stats` (``demos info``),
+:mod:`~demo_rl.data.minari_export` (``demos export``), :mod:`~demo_rl.data.h5io` (the HDF5 details) and
+:mod:`~demo_rl.data.testing` (synthetic files for tests).
 
-File layout (schema version 1) — Minari's HDF5 layout plus demo-rl's self-description::
+File layout (schema version 1; version 2 adds assisted driving, :mod:`~demo_rl.data.assist`) — Minari's HDF5
+layout plus demo-rl's self-description::
 
     /                                   root attributes:
         format = "demo_rl.demos"        marks a demo-rl file
-        schema_version = 1              readers refuse newer versions
+        schema_version = 1 or 2         readers refuse newer versions; 2 only for assisted files
+        assisted = True                 only in assisted files (record --assist), schema version 2
         env_id                          e.g. "demo_rl/CarMaze-v0"
         env_config                      JSON of the env kwargs
         observation_space, action_space JSON, Minari's serialisation {"type": "Box", dtype, shape, low, high}
@@ -29,6 +32,8 @@ File layout (schema version 1) — Minari's HDF5 layout plus demo-rl's self-desc
         truncations    (T,) bool
         infos/<key>    (T+1, ...) float64 per recorded info key (row 0 from reset); the group may be empty
         key_states     (T, K) uint8, 1 = pressed; absent when the driver used no keys (has_key_states=False)
+        interventions  (T,) uint8, 1 = the person drove; assisted files only
+        agent_actions  (T, *act_shape)    the agent's proposed action at every step; assisted files only
         attributes: id, total_steps, seed (if any), success, time_s (simulated s), map (name or full JSON),
             difficulty (if any), participant, driver, recorded_utc, has_key_states,
             complete = True (written last; groups without it are interrupted writes and are ignored)

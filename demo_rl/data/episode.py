@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from demo_rl.data.assist import assist_problem
 from demo_rl.data.schema import DemoMetadata
 
 if TYPE_CHECKING:
@@ -44,6 +45,10 @@ class Episode:
         key_states: ``(T, K)`` uint8 raw key states (1 = pressed) in the order of the file's ``key_names``, or
             ``None`` when the driver used no keys.
         infos: recorded info keys, each ``(T + 1, ...)`` float64 with row 0 from ``reset``; empty if none.
+        interventions: ``(T,)`` uint8 of an assisted episode, 1 where the person drove (the applied action is
+            theirs), 0 where the agent did; ``None`` for a file without assistance.
+        agent_actions: ``(T, *action_shape)`` of an assisted episode, the agent's proposed action at every step
+            (the applied one where ``interventions`` is 0); ``None`` without assistance.
         recorded_utc: when the episode was finished, UTC ISO 8601.
         index: the episode id in its file (``episode_{index}``); ``-1`` before it is written.
         source: the file the episode was read from; empty before it is written.
@@ -63,6 +68,8 @@ class Episode:
     difficulty: float | None = None
     key_states: np.ndarray | None = None
     infos: Mapping[str, np.ndarray] = field(default_factory=dict)
+    interventions: np.ndarray | None = None
+    agent_actions: np.ndarray | None = None
     recorded_utc: str = ""
     index: int = -1
     source: str = ""
@@ -140,6 +147,9 @@ def episode_problem(ep: Episode, meta: DemoMetadata) -> str | None:
     for key, arr in ep.infos.items():
         if len(arr) != steps + 1:
             return f"infos/{key} has {len(arr)} rows, expected {steps + 1}"
+    problem = assist_problem(ep, meta)
+    if problem is not None:
+        return problem
     for name, arr in (("observations", obs), ("actions", acts), ("rewards", ep.rewards)):
         bad = _first_bad_row(~np.isfinite(arr))
         if bad is not None:

@@ -95,6 +95,9 @@ def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -
         _put(infos, key, np.asarray(arr, dtype=np.float64))
     if ep.key_states is not None:
         _put(g, "key_states", np.asarray(ep.key_states, dtype=np.uint8))
+    if ep.interventions is not None and ep.agent_actions is not None:
+        _put(g, "interventions", np.asarray(ep.interventions, dtype=np.uint8))
+        _put(g, "agent_actions", np.asarray(ep.agent_actions))
     attrs: dict[str, Any] = {
         "id": index,
         "total_steps": ep.num_steps,
@@ -156,6 +159,7 @@ def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, s
     try:
         data = {name: _dataset(g, name, where) for name in _DATASETS}
         key_states = _dataset(g, "key_states", where) if "key_states" in g else None
+        assist = {n: _dataset(g, n, where) if n in g else None for n in ("interventions", "agent_actions")}
         info_group = g.get("infos")
         infos: dict[str, np.ndarray] = {}
         if isinstance(info_group, h5py.Group):
@@ -187,6 +191,8 @@ def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, s
         difficulty=None if difficulty is None else float(difficulty),
         key_states=key_states,
         infos=infos,
+        interventions=assist["interventions"],
+        agent_actions=assist["agent_actions"],
         recorded_utc=_text(attrs.get("recorded_utc", "")),
         index=index,
         source=source,

@@ -28,8 +28,13 @@ from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.layout import ObsField
 from demo_rl.runinfo import package_versions, utc_now
 
-SCHEMA_VERSION = 1
-"""The schema version written by this demo-rl; readers accept files up to this version."""
+SCHEMA_VERSION = 2
+"""The newest schema version: this demo-rl reads files up to it. Version 2 adds assisted driving (the root
+attribute ``assisted`` and, per episode, ``interventions`` and ``agent_actions``); a file without assistance is
+still written as version 1, so older demo-rl keeps reading it, and refuses an assisted one with a clear error."""
+
+ASSISTED_SCHEMA_VERSION = 2
+"""The first schema version with assisted driving."""
 
 FORMAT_NAME = "demo_rl.demos"
 """Value of the root attribute ``format`` that marks a demo-rl demonstration file."""
@@ -141,7 +146,10 @@ class DemoMetadata:
             ``len(key_names)``); empty when no key states are recorded.
         info_keys: keys of the env's ``info`` dicts to record per step (numeric values only); empty for none.
         description: free text about the recording session or generator.
-        schema_version: the file schema version (see :data:`SCHEMA_VERSION`).
+        assisted: episodes are assisted driving (``demo-rl record --assist``): every step stores who drove
+            (``interventions``, 1 = the person) and the agent's proposed action (``agent_actions``).
+        schema_version: the file schema version; 0 (the default) picks the lowest that describes the file: 1,
+            or :data:`ASSISTED_SCHEMA_VERSION` when ``assisted``.
         demo_rl_version: ``demo_rl.__version__`` of the writer that created the file.
         package_versions: versions of Python and the key packages when the file was created.
         created_utc: creation time of the file, UTC ISO 8601.
@@ -156,7 +164,8 @@ class DemoMetadata:
     key_names: tuple[str, ...] = ()
     info_keys: tuple[str, ...] = ()
     description: str = ""
-    schema_version: int = SCHEMA_VERSION
+    assisted: bool = False
+    schema_version: int = 0
     demo_rl_version: str = __version__
     package_versions: Mapping[str, str] = field(default_factory=package_versions)
     created_utc: str = field(default_factory=utc_now)
@@ -169,6 +178,10 @@ class DemoMetadata:
         config_text = canonical_json(to_dict(dict(self.env_config)), what="metadata: env_config")
         object.__setattr__(self, "env_config", json.loads(config_text))
         object.__setattr__(self, "package_versions", dict(self.package_versions))
+        if self.schema_version == 0:
+            object.__setattr__(self, "schema_version", ASSISTED_SCHEMA_VERSION if self.assisted else 1)
+        if self.assisted and self.schema_version < ASSISTED_SCHEMA_VERSION:
+            raise DemoFileError(f"metadata: assisted driving needs schema version {ASSISTED_SCHEMA_VERSION} or newer")
         if not self.env_id:
             raise DemoFileError("metadata: env_id is empty")
         for name in ("observation_space", "action_space"):
@@ -197,6 +210,7 @@ class DemoMetadata:
         key_names: Sequence[str] = (),
         info_keys: Sequence[str] = (),
         description: str = "",
+        assisted: bool = False,
     ) -> DemoMetadata:
         """Build the metadata of an env made with ``gymnasium.make`` (env id and spaces are read from it).
 
@@ -209,6 +223,7 @@ class DemoMetadata:
             key_names: names of the recorded keys, in column order.
             info_keys: info keys to record per step.
             description: free text.
+            assisted: the episodes are assisted driving (interventions and agent actions per step).
 
         Raises:
             DemoFileError: if the env has no spec, its spaces are not Boxes, or a default is unavailable.
@@ -235,11 +250,13 @@ class DemoMetadata:
             key_names=tuple(key_names),
             info_keys=tuple(info_keys),
             description=description,
+            assisted=assisted,
         )
 
     def to_attrs(self) -> dict[str, Any]:
         """Return the root attributes that store this metadata (strings, numbers and JSON text)."""
-        return {
+        extra = {"assisted": True} if self.assisted else {}
+        return extra | {
             "format": FORMAT_NAME,
             "schema_version": self.schema_version,
             "env_id": self.env_id,
@@ -304,6 +321,7 @@ class DemoMetadata:
                 key_names=tuple(get_json("key_names")),
                 info_keys=tuple(get_json("info_keys")),
                 description=_text(attrs.get("description", "")),
+                assisted=bool(attrs.get("assisted", False)),
                 schema_version=int(version),
                 demo_rl_version=_text(get("demo_rl_version")),
                 package_versions=get_json("package_versions"),
@@ -339,6 +357,8 @@ def metadata_mismatch(a: DemoMetadata, b: DemoMetadata) -> str | None:
         return f"key names differ: {list(a.key_names)} vs {list(b.key_names)}"
     if a.info_keys != b.info_keys:
         return f"info keys differ: {list(a.info_keys)} vs {list(b.info_keys)}"
+    if a.assisted != b.assisted:
+        return "one holds assisted driving (record --assist), the other does not"
     ca, cb = (canonical_json(m.env_config, what="env_config") for m in (a, b))
     if ca != cb:
         return f"env config differs: {ca} vs {cb}"
@@ -373,6 +393,7 @@ def _text(value: Any) -> str:
 
 
 __all__ = [
+    "ASSISTED_SCHEMA_VERSION",
     "FORMAT_NAME",
     "SCHEMA_VERSION",
     "DemoMetadata",

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demo_rl.data.assist import InterventionCounts, count_interventions
 from demo_rl.data.reader import DemoFile
 
 
@@ -26,6 +27,7 @@ class DemoStats:
         maps: episodes per map label (see :func:`~demo_rl.data.episode.map_label`), most frequent first.
         with_key_states: episodes that carry raw key states.
         skipped_incomplete: ignored episode groups of interrupted writes.
+        interventions: who drove in assisted episodes (``None`` for a file without assistance).
     """
 
     episodes: int
@@ -39,6 +41,7 @@ class DemoStats:
     maps: dict[str, int]
     with_key_states: int
     skipped_incomplete: int
+    interventions: InterventionCounts | None = None
 
 
 def summarize(demos: DemoFile) -> DemoStats:
@@ -58,6 +61,7 @@ def summarize(demos: DemoFile) -> DemoStats:
         maps=dict(Counter(ep.map_name for ep in eps).most_common()),
         with_key_states=sum(ep.key_states is not None for ep in eps),
         skipped_incomplete=demos.skipped_incomplete,
+        interventions=count_interventions(eps) if demos.metadata.assisted else None,
     )
 
 
@@ -89,6 +93,8 @@ def format_stats(demos: DemoFile, stats: DemoStats) -> str:
         f"drivers: {counts(stats.drivers)}",
         f"maps: {counts(stats.maps)}",
     ]
+    if stats.interventions is not None:
+        lines.append(stats.interventions.describe())
     if stats.skipped_incomplete:
         lines.append(f"skipped: {stats.skipped_incomplete} unfinished episode(s) of an interrupted write")
     return "\n".join(lines)

@@ -42,6 +42,7 @@ from typing import Any, SupportsFloat
 import h5py
 import numpy as np
 
+from demo_rl.data.assist import assist_step
 from demo_rl.data.commit import remove_stale_partials, transaction
 from demo_rl.data.episode import ACTION_TOLERANCE, Episode, episode_problem
 from demo_rl.data.h5io import episode_ids, open_h5, read_metadata, write_episode
@@ -66,6 +67,7 @@ class _Buffer:
     keys: list[np.ndarray] = field(default_factory=list)
     infos: dict[str, list[np.ndarray]] = field(default_factory=dict)
     with_keys: bool | None = None
+    assist: list[tuple[int, np.ndarray]] = field(default_factory=list)
 
     @property
     def done(self) -> bool:
@@ -209,6 +211,8 @@ class DemoWriter:
         *,
         keys: Any = None,
         info: Mapping[str, Any] | None = None,
+        intervention: bool | None = None,
+        agent_action: Any = None,
     ) -> None:
         """Record one ``env.step``: the action taken and what the env returned.
 
@@ -221,6 +225,8 @@ class DemoWriter:
             keys: the raw key states behind the action, ``K`` values in ``key_names`` order (bool or 0/1);
                 give them on every step of an episode or on none (scripted drivers).
             info: the step ``info`` dict; required if the metadata declares ``info_keys``.
+            intervention: whether the person drove this step (assisted files only, then on every step).
+            agent_action: the agent's proposed action (assisted files only, then on every step).
 
         Raises:
             RuntimeError: if no episode is in progress, it already ended, or the writer is closed.
@@ -240,6 +246,7 @@ class DemoWriter:
             raise DemoFileError(f"step {t}: reward {reward} is not finite")
         key_row = self._keys(keys, buf, t)
         step_info = self._info(info, f"step {t}")
+        assist = assist_step(self._meta, intervention, agent_action, t)
         buf.actions.append(act)
         buf.observations.append(obs)
         buf.rewards.append(float(reward))
@@ -249,6 +256,8 @@ class DemoWriter:
             buf.keys.append(key_row)
         for key, value in step_info.items():
             buf.infos[key].append(value)
+        if assist is not None:
+            buf.assist.append(assist)
 
     def end_episode(self, *, success: bool, time_s: float | None = None, truncate: bool = False) -> int:
         """Write the episode in progress to the file, flush and close it; return the episode id.
@@ -290,6 +299,8 @@ class DemoWriter:
             difficulty=buf.difficulty,
             key_states=np.stack(buf.keys) if buf.with_keys else None,
             infos={k: np.stack(v) for k, v in buf.infos.items()},
+            interventions=np.array([i for i, _ in buf.assist], dtype=np.uint8) if buf.assist else None,
+            agent_actions=np.stack([a for _, a in buf.assist]) if buf.assist else None,
         )
         problem = episode_problem(ep, self._meta)
         if problem is not None:  # the per-step checks make this unreachable; keep the file clean regardless
