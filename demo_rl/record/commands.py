@@ -20,6 +20,10 @@ SET_DIFFICULTY = "set_difficulty"
 SET_PARTICIPANT = "set_participant"
 SET_LIDAR = "set_lidar"
 TAKE_CONTROL = "take_control"
+TOGGLE_PAUSE = "toggle_pause"
+SET_SPEED = "set_speed"
+SET_GHOST = "set_ghost"
+HAND_BACK = "hand_back"
 CLIENT_CONNECTED = "client_connected"
 CLIENT_DISCONNECTED = "client_disconnected"
 
@@ -34,6 +38,10 @@ CONTROL_COMMANDS = frozenset(
         SET_MAP,
         SET_DIFFICULTY,
         SET_PARTICIPANT,
+        TOGGLE_PAUSE,
+        SET_SPEED,
+        SET_GHOST,
+        HAND_BACK,
     }
 )
 """Commands only the driving tab (or a script) may give; a watching tab's are refused."""

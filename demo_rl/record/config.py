@@ -17,6 +17,9 @@ RANDOM_MAP = "random"
 MAX_PARTICIPANT_LEN = 64
 """Longest participant name kept (characters)."""
 
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
+"""The playback speeds of ``demo-rl watch`` (× real time)."""
+
 DEFAULT_OUT_DIR = Path("demos")
 """Folder of the default output file ``demos/<participant>-<vehicle>.h5``."""
 
@@ -76,10 +79,15 @@ def default_out_path(participant: str, vehicle: str) -> Path:
 
 @dataclasses.dataclass(frozen=True)
 class RecorderConfig:
-    """One recording session (the options of ``demo-rl record``)."""
+    """One session of the recording page: ``demo-rl record`` (keyboard), ``record --assist`` or ``watch``.
 
-    out: Path
-    """The demo file (HDF5); created, or appended to if it exists and matches the env."""
+    The mode follows from two fields: without ``agent`` the keyboard drives and ``out`` records (``record``);
+    with ``agent`` and ``out`` the agent drives and the person may take the wheel (``record --assist``); with
+    ``agent`` and no ``out`` nothing is recorded and the agent drives for the viewers (``watch``).
+    """
+
+    out: Path | None
+    """The demo file (HDF5); created, or appended to if it exists and matches the env. ``None``: ``watch``."""
     vehicle: str = "car"
     """``car`` or ``drone``."""
     map: str = RANDOM_MAP
@@ -102,14 +110,28 @@ class RecorderConfig:
     """Record from the first episode without waiting for the start button."""
     show_lidar: bool = True
     """Draw the lidar rays."""
+    agent: str | None = None
+    """The agent that drives (``heuristic``, ``heuristic-quantised``, a model zip or run folder); ``None``: the
+    keyboard drives."""
+    speed: float = 1.0
+    """``watch``: simulated seconds per wall second, one of :data:`SPEEDS` (changeable in the page)."""
+    ghost: str | None = None
+    """``watch``: a second agent driving the same map in lockstep, drawn translucent (``None``: none)."""
+    handback_s: float = 1.0
+    """``record --assist``: the agent takes the wheel back after the person released every driving key this
+    long (s of simulated time)."""
 
     def __post_init__(self) -> None:
         """Validate and normalise the fields.
 
         Raises:
-            ConfigError: For an unknown vehicle, a difficulty outside [0, 1], a bad port or limit.
+            ConfigError: For an unknown vehicle, a difficulty outside [0, 1], a bad port or limit, or options of
+                another mode (no agent to watch, a speed or ghost while recording).
         """
-        object.__setattr__(self, "out", Path(self.out))
+        if self.out is not None:
+            object.__setattr__(self, "out", Path(self.out))
+        elif self.agent is None:
+            raise ConfigError("watching needs an agent (--agent)")
         object.__setattr__(self, "participant", clean_participant(self.participant))
         if self.vehicle not in VEHICLES:
             raise ConfigError(f"unknown vehicle {self.vehicle!r}; expected one of {', '.join(VEHICLES)}")
@@ -123,8 +145,21 @@ class RecorderConfig:
             raise ConfigError(f"time limit must be a positive number of seconds, got {self.time_limit_s}")
         if not str(self.map).strip():
             raise ConfigError("map must be a built-in name, a map file or 'random'")
-        if self.out.suffix.lower() not in (".h5", ".hdf5"):
+        if self.out is not None and self.out.suffix.lower() not in (".h5", ".hdf5"):
             raise ConfigError(f"output file must end in .h5 or .hdf5, got {self.out}")
+        if self.speed not in SPEEDS:
+            raise ConfigError(f"speed must be one of {', '.join(f'{s:g}' for s in SPEEDS)}, got {self.speed:g}")
+        if self.out is not None and (self.speed != 1.0 or self.ghost is not None):
+            raise ConfigError("a recording runs at real time without a ghost (--speed and --ghost are for watch)")
+        if not (math.isfinite(self.handback_s) and self.handback_s > 0):
+            raise ConfigError(f"the hand-back time must be a positive number of seconds, got {self.handback_s}")
+
+    @property
+    def mode(self) -> str:
+        """``record``, ``assist`` or ``watch``."""
+        if self.out is None:
+            return "watch"
+        return "record" if self.agent is None else "assist"
 
     @property
     def random_map(self) -> bool:

@@ -15,6 +15,7 @@ from typing import Any
 import viser
 
 from demo_rl.record import commands as cmd
+from demo_rl.record.agent_hud import ASSIST_HELP, WATCH_HELP, AgentView, WatchControls, agent_head, agent_rows
 from demo_rl.record.commands import Command
 from demo_rl.record.keyproto import Role
 
@@ -76,6 +77,8 @@ class HudView:
     """The viser client id of the driving tab, ``None`` if no tab drives."""
     message: str = ""
     """What became of the last episode saved, kept, discarded or dropped (empty until then)."""
+    agent: AgentView | None = None
+    """The agent at the wheel (``watch``, ``record --assist``); ``None`` when the keyboard alone drives."""
 
 
 def format_role(role: Role | str) -> str:
@@ -89,14 +92,17 @@ def format_role(role: Role | str) -> str:
 
 def format_hud(view: HudView) -> str:
     """The HUD as markdown."""
+    watching = view.agent is not None and view.agent.mode == "watch"
     if view.finished is not None:
         head = f"### ■ Session ended ({view.finished})"
+    elif view.agent is not None and watching:
+        head = agent_head(view.agent)
     elif view.recording:
         head = "### ● REC — recording"
     else:
         head = "### ○ Not recording"
     if view.paused and view.finished is None:
-        head += " · paused, no tab drives"
+        head += " · paused, no tab open" if watching else " · paused, no tab drives"
     saved = f"{view.saved_session}" + (f" / {view.max_episodes}" if view.max_episodes else "")
     map_text = view.map_label + (f" (difficulty {view.difficulty:.2f})" if view.difficulty is not None else "")
     rows = [
@@ -110,6 +116,10 @@ def format_hud(view: HudView) -> str:
         ("Participant", view.participant or "—"),
         ("Loop", f"{view.loop_hz:.1f} Hz"),
     ]
+    if watching:
+        rows = [r for r in rows if r[0] not in ("Saved this session", "Episodes in file", "Participant")]
+    if view.agent is not None:
+        rows[4:4] = agent_rows(view.agent)
     if view.time_left_s is not None:
         rows.append(("Time left", f"{max(0.0, view.time_left_s):.0f} s"))
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)
@@ -130,6 +140,8 @@ class PanelSettings:
     difficulty: float
     participant: str
     show_lidar: bool
+    speed: float = 1.0
+    ghost: bool | None = None
 
 
 class ClientPanel:
@@ -141,6 +153,7 @@ class ClientPanel:
         submit: Callable[[Command], None],
         map_labels: Sequence[str],
         settings: PanelSettings,
+        mode: str = "record",
     ) -> None:
         """Build the panel in the tab's GUI.
 
@@ -149,6 +162,8 @@ class ClientPanel:
             submit: Puts a command in the loop's queue (thread-safe).
             map_labels: Choices of the map dropdown.
             settings: Initial values of the inputs.
+            mode: ``record``, ``assist`` (adds hand back) or ``watch`` (no recording controls; pause, speed,
+                ghost instead).
         """
         self.client = client
         self.client_id = client.client_id
@@ -174,8 +189,22 @@ class ClientPanel:
         with gui.add_folder("Session", order=6):
             self.participant_text: Any = gui.add_text("Participant", initial_value=settings.participant)
             self.lidar_checkbox: Any = gui.add_checkbox("Show lidar", initial_value=settings.show_lidar)
-        self.help_md: Any = gui.add_markdown(KEY_HELP, order=7)
+        self.help_md: Any = gui.add_markdown({"watch": WATCH_HELP, "assist": ASSIST_HELP}.get(mode, KEY_HELP), order=7)
+        self.watch: WatchControls | None = None
+        self.hand_back_button: Any = None
+        extra: tuple[Any, ...] = ()
+        if mode == "watch":
+            for control in (self.record_button, self.end_button, self.participant_text):
+                control.visible = False
+            self.discard_button.label = "Restart episode (X)"
+            self.new_map_button.label = "Next map (N)"
+            self.watch = WatchControls(gui, submit, settings.speed, settings.ghost)
+            extra = self.watch.controls
+        elif mode == "assist":
+            self.hand_back_button = gui.add_button("Hand back to the agent (T)", color="violet", order=1.5)
+            extra = (self.hand_back_button,)
         self._controls: tuple[Any, ...] = (
+            *extra,
             self.record_button,
             self.end_button,
             self.discard_button,
@@ -206,6 +235,8 @@ class ClientPanel:
         self.discard_button.on_click(on_click(cmd.DISCARD_EPISODE))
         self.new_map_button.on_click(on_click(cmd.NEW_MAP))
         self.take_button.on_click(on_click(cmd.TAKE_CONTROL))
+        if self.hand_back_button is not None:
+            self.hand_back_button.on_click(on_click(cmd.HAND_BACK))
         self.map_dropdown.on_update(on_value(cmd.SET_MAP))
         self.difficulty_slider.on_update(on_value(cmd.SET_DIFFICULTY))
         self.participant_text.on_update(on_value(cmd.SET_PARTICIPANT))
@@ -236,6 +267,12 @@ class ClientPanel:
             self.record_button.label = "Stop recording, keep episode (R)" if view.recording else "Start recording (R)"
             self.record_button.color = STOP_COLOR if view.recording else RECORD_COLOR
             self._recording = view.recording
+        if self.watch is not None:
+            self.watch.update(
+                view.agent is not None and view.agent.user_paused,
+                settings.speed if settings is not None else None,
+                settings.ghost if settings is not None else None,
+            )
         if settings is not None:
             self.map_dropdown.value = settings.map_label
             self.difficulty_slider.value = settings.difficulty

@@ -48,8 +48,8 @@ TRAINING_MAP_LABELS = ("A", "B", "C")
 class RecordSummary:
     """The outcome of a session."""
 
-    out: Path
-    """The demo file."""
+    out: Path | None
+    """The demo file (``None``: ``watch``, nothing recorded)."""
     episodes_written: int
     """Episodes written in this session."""
     steps_written: int
@@ -64,9 +64,13 @@ class RecordSummary:
     """Recorded steps of the unfinished episode dropped when the session ended (0: none was in progress)."""
     removed_empty: bool = False
     """The session created :attr:`out`, saved no episode and removed the empty file again."""
+    episodes_driven: int = 0
+    """``watch``: episodes the agent finished (reached the goal or the time limit)."""
 
     def describe(self) -> str:
         """Two lines for the CLI (three when an unfinished episode was dropped)."""
+        if self.out is None:
+            return f"{self.stop_reason}: watched {self.episodes_driven} episode(s)\n{self.timing.summary()}"
         if self.removed_empty:
             text = f"{self.stop_reason}: wrote 0 episode(s); no episode saved, so {self.out} was not kept"
         else:
@@ -209,18 +213,80 @@ class Recorder:
         import gymnasium
         import viser
 
-        from demo_rl.data import DemoMetadata, DemoWriter
         from demo_rl.envs.registration import ENV_IDS
+        from demo_rl.record.agents import make_ghost, make_pilot, make_reference, shortcuts_for
         from demo_rl.record.keybridge import KeyBridge, KeyBridgeConfig
-        from demo_rl.record.keymap import KEY_NAMES
-        from demo_rl.record.page import KeyCapturePage, install_loading_notice
+        from demo_rl.record.page import KeyCapturePage, PageConfig, install_loading_notice
+        from demo_rl.record.pilot import NullWriter
 
         cfg = self.config
         check_port_free(cfg.host, cfg.port)
         map_specs, label = _map_choices(cfg.map)
         env = gymnasium.make(ENV_IDS[cfg.vehicle], map=map_specs[label], difficulty=cfg.difficulty)
         self._closers.append(env.close)
+        pilot = make_pilot(cfg, env)  # a bad model fails here, before any file or server
+        ghost = make_ghost(cfg, map_specs[label])
+        if ghost is not None:
+            self._closers.append(ghost.close)
+        reference = make_reference(cfg)
+        if reference is not None:
+            self._closers.append(reference.close)
+        writer: DemoWriter | NullWriter = NullWriter() if cfg.out is None else self._open_writer(env)
+        with _quiet():  # viser prints a banner with its websocket URL even when not verbose
+            server = viser.ViserServer(host=cfg.host, port=cfg.port, label=f"demo-rl {cfg.mode}", verbose=False)
+        self._closers.append(lambda: _quietly(server.stop))
+        if cfg.port != 0 and server.get_port() != cfg.port:  # lost a race for the port
+            raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")
+        server.gui.configure_theme(show_share_button=False)
+        server.gui.main_panel.dock_right()
+        install_loading_notice(server)  # before the session draws the scene: every tab shows it first
+        bridge = KeyBridge(
+            KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S, handover_after_s=HANDOVER_AFTER_S)
+        ).start()
+        self._closers.append(bridge.stop)
+        shortcuts = shortcuts_for(cfg)
+        page = KeyCapturePage(server, bridge, PageConfig(event_codes=tuple(shortcuts)))
+        self._closers.append(page.close)
+        if ghost is not None:
+            ghost.server = server
+        session = Session(
+            cfg,
+            env=env,
+            writer=writer,
+            server=server,
+            bridge=bridge,
+            page=page,
+            map_specs=map_specs,
+            map_label=label,
+            on_event=self._on_event,
+            pilot=pilot,
+            ghost=ghost,
+            reference=reference,
+            shortcuts=shortcuts,
+        )
+        server.on_client_connect(lambda c: session.commands.put(Command(cmd.CLIENT_CONNECTED, c)))
+        server.on_client_disconnect(
+            lambda c: session.commands.put(Command(cmd.CLIENT_DISCONNECTED, client_id=c.client_id))
+        )
+        for client in server.get_clients().values():  # connected before the callbacks existed
+            session.commands.put(Command(cmd.CLIENT_CONNECTED, client))
+        return session
+
+    def _open_writer(self, env: Any) -> DemoWriter:
+        """Open (create or append to) the demo file of a recording."""
+        from demo_rl.data import DemoMetadata, DemoWriter
+        from demo_rl.record.keymap import KEY_NAMES
+
+        cfg = self.config
+        assert cfg.out is not None
         u: Any = env.unwrapped
+        assist = (
+            f" Assisted driving: the agent {cfg.agent} drove, the person took the wheel with any driving key and "
+            f"handed it back after {cfg.handback_s:g} s without one (or T); interventions says who drove each "
+            "step (1 = the person), agent_actions holds the agent's proposed action at every step."
+            if cfg.mode == "assist"
+            else ""
+        )
         meta = DemoMetadata.for_env(
             env,
             observation_layout=u.observation_layout,
@@ -233,8 +299,9 @@ class Recorder:
                 "and seed of every episode are stored with the episode (env_config holds only the settings "
                 "common to all episodes). key_states are the KeyboardEvent.code keys held during each step; "
                 f"the infos {', '.join(RECORDER_INFO_KEYS)} are added by the recorder (vehicle pose in m and "
-                "rad, speed in m/s, wall-clock seconds since the reset)."
+                "rad, speed in m/s, wall-clock seconds since the reset)." + assist
             ),
+            assisted=cfg.mode == "assist",
         )
         existed = cfg.out.exists()
         writer = DemoWriter(cfg.out, meta)
@@ -242,39 +309,7 @@ class Recorder:
             self._closers.append(lambda: self._remove_if_empty(writer))
         self._closers.append(writer.close)  # drops an unfinished episode (the loop already did)
         self.episodes_at_start = writer.episodes_written
-
-        with _quiet():  # viser prints a banner with its websocket URL even when not verbose
-            server = viser.ViserServer(host=cfg.host, port=cfg.port, label="demo-rl record", verbose=False)
-        self._closers.append(lambda: _quietly(server.stop))
-        if cfg.port != 0 and server.get_port() != cfg.port:  # lost a race for the port
-            raise RecordError(f"port {cfg.port} on {cfg.host} is already in use; choose another with --port")
-        server.gui.configure_theme(show_share_button=False)
-        server.gui.main_panel.dock_right()
-        install_loading_notice(server)  # before the session draws the scene: every tab shows it first
-        bridge = KeyBridge(
-            KeyBridgeConfig(host=cfg.host, port=0, stale_after_s=STALE_AFTER_S, handover_after_s=HANDOVER_AFTER_S)
-        ).start()
-        self._closers.append(bridge.stop)
-        page = KeyCapturePage(server, bridge)
-        self._closers.append(page.close)
-        session = Session(
-            cfg,
-            env=env,
-            writer=writer,
-            server=server,
-            bridge=bridge,
-            page=page,
-            map_specs=map_specs,
-            map_label=label,
-            on_event=self._on_event,
-        )
-        server.on_client_connect(lambda c: session.commands.put(Command(cmd.CLIENT_CONNECTED, c)))
-        server.on_client_disconnect(
-            lambda c: session.commands.put(Command(cmd.CLIENT_DISCONNECTED, client_id=c.client_id))
-        )
-        for client in server.get_clients().values():  # connected before the callbacks existed
-            session.commands.put(Command(cmd.CLIENT_CONNECTED, client))
-        return session
+        return writer
 
     def _remove_if_empty(self, writer: DemoWriter) -> None:
         """Delete the demo file this session created if it holds no episode (a file the user chose to append to
@@ -394,6 +429,7 @@ class Recorder:
             timing=self.timing(),
             dropped_steps=s.dropped_steps,
             removed_empty=self.removed_empty,
+            episodes_driven=s.episodes_driven,
         )
 
 

@@ -27,7 +27,7 @@ import logging
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -35,12 +35,15 @@ import viser
 
 from demo_rl.data import DemoWriter
 from demo_rl.record import commands as cmd
+from demo_rl.record.agent_session import AgentDriving
 from demo_rl.record.commands import Command
 from demo_rl.record.config import RecorderConfig, clean_participant
+from demo_rl.record.ghost import Ghost, ReferenceTimes
 from demo_rl.record.keybridge import KeyBridge
-from demo_rl.record.keymap import SHORTCUTS, key_state_vector, keys_to_action
+from demo_rl.record.keymap import SHORTCUTS, key_state_vector
 from demo_rl.record.page import KeyCapturePage
 from demo_rl.record.panel import ClientPanel, HudView, PanelSettings
+from demo_rl.record.pilot import Decision, NullWriter, Pilot
 from demo_rl.record.scene import MazeScene, apply_camera, client_aspect, set_initial_camera, top_down_camera
 from demo_rl.record.timing import TickClock
 
@@ -73,9 +76,13 @@ class StepRecord:
     """Index of the step in its episode."""
     recording: bool
     """Whether the step was written."""
+    intervention: bool | None = None
+    """Whether the person drove (``None`` when no agent is at the wheel)."""
+    proposal: tuple[float, float] | None = None
+    """The agent's proposed action (``None`` when no agent is at the wheel)."""
 
 
-class Session:
+class Session(AgentDriving):
     """The state of a recording session, driven by :meth:`run` in the loop thread."""
 
     def __init__(
@@ -83,13 +90,17 @@ class Session:
         config: RecorderConfig,
         *,
         env: Any,
-        writer: DemoWriter,
+        writer: DemoWriter | NullWriter,
         server: viser.ViserServer,
         bridge: KeyBridge,
         page: KeyCapturePage,
         map_specs: dict[str, Any],
         map_label: str,
         on_event: Callable[[str], None] | None = None,
+        pilot: Pilot | None = None,
+        ghost: Ghost | None = None,
+        reference: ReferenceTimes | None = None,
+        shortcuts: Mapping[str, str] = SHORTCUTS,
     ) -> None:
         """Take over the opened resources and start the first episode (drawn in the scene).
 
@@ -104,6 +115,10 @@ class Session:
             map_label: The initial choice.
             on_event: Called (in the loop thread) with one line whenever an episode is saved, kept, discarded
                 or dropped; the same line is logged and shown in the HUD.
+            pilot: Who drives (:mod:`demo_rl.record.pilot`); the keyboard by default.
+            ghost: ``watch``'s ghost, stepped in lockstep.
+            reference: The heuristic's times per map, for the HUD.
+            shortcuts: The page's one-shot keys: ``KeyboardEvent.code`` → command.
         """
         self.config = config
         self.env = env
@@ -141,6 +156,18 @@ class Session:
         self._loop_hz = 0.0
         self._ticks = 0
         self._t_start = time.monotonic()
+        self.pilot = pilot if pilot is not None else Pilot()
+        self.ghost = ghost
+        self.reference = reference
+        self.shortcuts = shortcuts
+        self.user_paused = False
+        self.speed = config.speed
+        self._credit = 0.0
+        self._obs: Any = None
+        self._last: Decision | None = None
+        self._result = ""
+        self.episodes_driven = 0
+        """Episodes an agent finished (reached the goal or the time limit)."""
         self._reset(new_seed=True)
         self._status = self._view()
 
@@ -191,23 +218,35 @@ class Session:
                 break
             self.apply(command)
         for event in self.bridge.poll_events():
-            kind = SHORTCUTS.get(event.code)
+            kind = self.shortcuts.get(event.code)
             if kind is not None:
                 self.apply(Command(kind))
-        if self.bridge.driver is not None and not self.reason:
-            self._step(self.bridge.driver_keys())
+        if self.bridge.driver is not None and not self.reason and not self.user_paused:
+            self._credit += self.speed  # watch's playback speed: steps per tick, on average
+            while self._credit >= 1.0 and not self.reason:
+                self._credit -= 1.0
+                self._step(self.bridge.driver_keys())
         self._fit_cameras()
         if self._ticks % _RATE_EVERY == 0:
             self._loop_hz = self.clock.timing().achieved_hz
         self._publish()
 
     def _step(self, keys: frozenset[str]) -> None:
-        action = keys_to_action(keys, self.config.vehicle)
         wall = time.time()
+        decision = self.pilot.decide(self._obs, keys, self.env, self.config.vehicle)
+        action, proposal = decision.action, decision.proposal
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self._obs, self._last = obs, decision
         record = self._recording and self.writer.in_episode
+        assisted = proposal is not None and self.config.mode == "assist"
+        pair = None if proposal is None else (float(proposal[0]), float(proposal[1]))
         with self._lock:
-            self._log.append(StepRecord(wall, keys, (float(action[0]), float(action[1])), self._ep_steps, record))
+            self._log.append(
+                StepRecord(
+                    wall, keys, (float(action[0]), float(action[1])), self._ep_steps, record,
+                    decision.intervention if proposal is not None else None, pair,
+                )
+            )  # fmt: skip
         self._ep_steps += 1
         self._info = info
         if record:
@@ -219,10 +258,16 @@ class Session:
                 truncated,
                 keys=key_state_vector(keys),
                 info=self._record_info(info, wall),
+                intervention=decision.intervention if assisted else None,
+                agent_action=proposal if assisted else None,
             )
         self.scene.update(self.u)
+        if self.ghost is not None:
+            self.ghost.step()
+            self.ghost.update_scene()
         if not (terminated or truncated):
             return
+        self._episode_result(info)
         if record:
             steps = self.writer.episode_steps
             index = self.writer.end_episode(success=bool(info["success"]), time_s=float(info["time_s"]))
@@ -274,7 +319,8 @@ class Session:
             self._seed = int(self._seeds.integers(0, 2**31 - 1))
         self.writer.discard_episode()
         obs, info = self.env.reset(seed=self._seed)
-        self._info = info
+        self._obs, self._info, self._last, self._credit = obs, info, None, 0.0
+        self.pilot.reset(self.env)
         self._ep_steps = 0
         self._ep_wall0 = time.time()
         spec = self.map_specs[self.map_label]
@@ -289,11 +335,15 @@ class Session:
             self._fitted.clear()
         else:
             self.scene.update(self.u)
+        if self.ghost is not None:
+            self.ghost.reset(self._seed, m)
+        if self.reference is not None:
+            self.reference.request(ReferenceTimes.key(self.u, self._seed), m, self._seed)
         if self._recording:
             self.writer.begin_episode(
                 obs,
                 map_spec=spec if isinstance(spec, str) else m.to_json(),
-                driver=DRIVER,
+                driver=DRIVER if self.pilot.agent_label is None else f"assist:{self.pilot.agent_label}",
                 seed=self._seed,
                 difficulty=self._ep_difficulty,
                 participant=self._participant,
@@ -395,11 +445,13 @@ class Session:
             token = self.page.token_for(command.client_id)
             if token is not None:
                 self.bridge.set_driver(token)
+        elif kind in (cmd.TOGGLE_PAUSE, cmd.SET_SPEED, cmd.SET_GHOST, cmd.HAND_BACK):
+            self._apply_agent_command(kind, value)
         elif kind == cmd.CLIENT_CONNECTED:
             client = value
             if client.client_id not in self._panels and client.client_id in self.server.get_clients():
                 self._panels[client.client_id] = ClientPanel(
-                    client, self.commands.put, tuple(self.map_specs), self._settings()
+                    client, self.commands.put, tuple(self.map_specs), self._settings(), self.config.mode
                 )
         elif kind == cmd.CLIENT_DISCONNECTED and command.client_id is not None:
             self._panels.pop(command.client_id, None)
@@ -407,7 +459,10 @@ class Session:
 
     # ------------------------------------------------------------------------------------- page updates
     def _settings(self) -> PanelSettings:
-        return PanelSettings(self.map_label, self._difficulty, self._participant, self.scene.show_lidar)
+        ghost = None if self.ghost is None else self.ghost.visible
+        return PanelSettings(
+            self.map_label, self._difficulty, self._participant, self.scene.show_lidar, self.speed, ghost
+        )
 
     def _fit_cameras(self) -> None:
         """Fit each tab's camera to the arena once its viewport size is known (and again after resizing)."""
@@ -446,6 +501,7 @@ class Session:
             episode_seed=self._seed,
             driver_client_id=self.page.driver_client_id(),
             message=self._message,
+            agent=self._agent_view(),
         )
 
     def _publish(self) -> None:
