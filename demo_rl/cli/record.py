@@ -86,6 +86,14 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option("--start-recording", help="Record from the first episode (no need to press R).")
         ] = False,
         lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
+        assist: Annotated[
+            str | None,
+            typer.Option(
+                metavar="MODEL",
+                help="An agent drives (a model, heuristic or heuristic-quantised) and you take over with the keys.",
+                show_default=False,
+            ),
+        ] = None,
     ) -> None:
         """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file.
 
@@ -97,6 +105,10 @@ def register(app: typer.Typer) -> None:
         the session and drops the episode in progress.
 
         Without --out the demo file is demos/PARTICIPANT-VEHICLE.h5 (anonymous without --participant).
+
+        With --assist the agent drives: press a driving key and you have the wheel at once; release every
+        driving key for 1 s, or press T, and the agent takes it back. Every step stores who drove
+        (interventions) and the agent's proposed action, for pretrain --method hg-dagger.
         """
         from demo_rl.maps.builtin import TEST_MAPS
         from demo_rl.record.config import RecorderConfig, default_out_path
@@ -115,6 +127,7 @@ def register(app: typer.Typer) -> None:
             seed=seed,
             start_recording=start_recording,
             show_lidar=lidar,
+            agent=assist,
         )
         if map_spec.strip().upper() in TEST_MAPS:
             typer.echo(
@@ -125,6 +138,8 @@ def register(app: typer.Typer) -> None:
         def ready(rec: Recorder) -> None:
             existing = f" ({rec.episodes_at_start} episode(s) already in it)" if rec.episodes_at_start else ""
             typer.echo(f"recording page: {rec.url}")
+            if assist is not None:
+                typer.echo(f"{assist} drives; a driving key takes the wheel, 1 s without one (or T) hands it back")
             typer.echo(
                 f"writing to {config.out}{existing}; press R in the page to start recording (R again stops it "
                 "and keeps the episode, E ends & keeps it, X discards it), Ctrl-C to quit"

@@ -1,0 +1,107 @@
+"""``demo-rl watch``: an agent drives in the recording page, live, beside an optional ghost.
+
+The command body only parses options and calls :func:`demo_rl.record.recorder.run_recorder` with a
+:class:`~demo_rl.record.config.RecorderConfig` without a demo file (imported inside the body, so ``demo-rl
+--help`` imports neither viser nor torch). Ctrl-C ends it.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from typing import Annotated
+
+import typer
+
+from demo_rl.cli.choices import Vehicle
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``watch`` command to the top-level app."""
+
+    @app.command("watch")
+    def watch(
+        agent: Annotated[
+            str,
+            typer.Option(
+                metavar="AGENT",
+                help="The agent that drives: a model zip or run folder, heuristic or heuristic-quantised "
+                "(human-model is not available yet).",
+                show_default=False,
+            ),
+        ],
+        vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
+        map_spec: Annotated[
+            str,
+            typer.Option(
+                "--map",
+                metavar="NAME|PATH|random",
+                help="Built-in map (A–E), a map JSON file, or 'random' for a new random map every episode.",
+            ),
+        ] = "random",
+        difficulty: Annotated[
+            float, typer.Option(min=0.0, max=1.0, help="Difficulty of random maps, 0 (easy) to 1 (hard).")
+        ] = 0.5,
+        speed: Annotated[
+            float, typer.Option(metavar="X", help="Playback speed: 0.25, 0.5, 1, 2 or 4 × real time.")
+        ] = 1.0,
+        ghost: Annotated[
+            str | None,
+            typer.Option(
+                metavar="AGENT",
+                help="Also drive this agent (e.g. heuristic) on the same map, drawn translucent.",
+                show_default=False,
+            ),
+        ] = None,
+        host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
+        port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
+        seed: Annotated[
+            int | None, typer.Option(help="Seed of the episode seeds (reproducible random maps).", show_default=False)
+        ] = None,
+        time_limit: Annotated[
+            float | None,
+            typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
+        ] = None,
+        lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
+    ) -> None:
+        """Serve the recording page with an agent driving live; nothing is recorded.
+
+        The HUD shows the agent's action as bars and its time against the heuristic driver's on the same
+        map. Keys in the page (click the 3D view first): Space pauses, N goes to the next map, X restarts the
+        episode; the speed and the ghost are in the panel. Several tabs may watch; the first one controls.
+        Ctrl-C here ends it.
+        """
+        from demo_rl.cli.record import _install_stop_handlers
+        from demo_rl.record.config import RecorderConfig
+        from demo_rl.record.recorder import Recorder, run_recorder
+
+        config = RecorderConfig(
+            out=None,
+            agent=agent,
+            vehicle=vehicle.value,
+            map=map_spec,
+            difficulty=difficulty,
+            host=host,
+            port=port,
+            seed=seed,
+            time_limit_s=time_limit,
+            show_lidar=lidar,
+            speed=speed,
+            ghost=ghost,
+        )
+
+        def ready(rec: Recorder) -> None:
+            typer.echo(f"watch page: {rec.url}")
+            typer.echo("open it to start the agent; Space pauses, N next map, X restarts; Ctrl-C to quit")
+
+        stop = threading.Event()
+        previous = _install_stop_handlers(stop)
+        try:
+            summary = run_recorder(config, stop, on_ready=ready, on_event=typer.echo)
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
+        typer.echo(summary.describe())
+
+
+__all__ = ["register"]

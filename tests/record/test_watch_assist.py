@@ -1,0 +1,207 @@
+"""``watch`` and ``record --assist`` without a browser: the hand-over rule, the loop with a websocket page.
+
+A :class:`FakePage` (the page protocol without a browser) holds the keys; the loops run in real time.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from demo_rl.data import validate
+from demo_rl.errors import ConfigError
+from demo_rl.record import commands as cmd
+from demo_rl.record.commands import Command
+from demo_rl.record.config import RecorderConfig
+from demo_rl.record.keymap import keys_from_state_vector, keys_to_action
+from demo_rl.record.pilot import AssistPilot
+from demo_rl.record.recorder import Recorder
+from tests.record.test_keybridge import FakePage
+
+WAIT = 20.0  # s
+REPO = Path(__file__).resolve().parents[2]
+CAR_MODEL = REPO / "models" / "car.zip"
+DRONE_MODEL = REPO / "models" / "drone.zip"
+
+
+def wait_until(predicate: Any, timeout: float = WAIT) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return bool(predicate())
+
+
+class ConstantAgent:
+    def reset(self, env: Any) -> None:
+        pass
+
+    def act(self, obs: Any, env: Any) -> np.ndarray:
+        return np.array([0.5, -0.25], np.float32)
+
+
+def test_the_person_takes_over_with_a_key_and_hands_back_after_the_wait() -> None:
+    pilot = AssistPilot(ConstantAgent(), "const", handback_steps=3)
+    seq = [(), (), ("KeyS",), ("KeyS", "KeyA"), (), (), (), (), (), ("KeyR",)]
+    got = [pilot.decide(None, frozenset(k), None, "car") for k in seq]
+    flags = [d.intervention for d in got]
+    # the key steps, then 3 steps without a key (the person still has the wheel), then the agent
+    assert flags == [False, False, True, True, True, True, True, False, False, False]
+    for d, keys in zip(got, seq, strict=True):
+        np.testing.assert_array_equal(d.proposal, [0.5, -0.25])  # proposed at every step
+        expected = keys_to_action(frozenset(keys), "car") if d.intervention else d.proposal
+        np.testing.assert_array_equal(d.action, expected)
+    # T hands back at once; the keys still held through it count again only after a fresh press
+    pilot.decide(None, frozenset({"KeyW"}), None, "car")
+    assert pilot.person_drives and pilot.hand_back(frozenset({"KeyW"}))
+    assert not pilot.decide(None, frozenset({"KeyW"}), None, "car").intervention
+    assert not pilot.decide(None, frozenset(), None, "car").intervention
+    assert pilot.decide(None, frozenset({"KeyW"}), None, "car").intervention
+
+
+def test_watch_and_assist_config_rules(tmp_path: Path) -> None:
+    assert RecorderConfig(out=None, agent="heuristic").mode == "watch"
+    assert RecorderConfig(out=tmp_path / "a.h5", agent="heuristic").mode == "assist"
+    assert RecorderConfig(out=tmp_path / "a.h5").mode == "record"
+    with pytest.raises(ConfigError, match="watching needs an agent"):
+        RecorderConfig(out=None)
+    with pytest.raises(ConfigError, match=r"speed must be one of 0\.25, 0\.5, 1, 2, 4"):
+        RecorderConfig(out=None, agent="heuristic", speed=3.0)
+    with pytest.raises(ConfigError, match="--speed and --ghost are for watch"):
+        RecorderConfig(out=tmp_path / "a.h5", agent="heuristic", ghost="heuristic")
+
+
+@pytest.fixture
+def page() -> Any:
+    pages: list[FakePage] = []
+
+    def make(rec: Recorder) -> FakePage:
+        bridge = rec.session.bridge
+        p = FakePage(bridge, bridge.new_token("test"), heartbeat_s=0.1)
+        pages.append(p)
+        assert wait_until(lambda: bridge.driver == p.token)
+        return p
+
+    yield make
+    for p in pages:
+        p.close()
+
+
+def test_watch_drives_at_the_chosen_speed_pauses_and_compares(page: Any) -> None:
+    events: list[str] = []
+    cfg = RecorderConfig(out=None, agent=str(CAR_MODEL), ghost="heuristic", map="C", port=0, seed=1, time_limit_s=90)
+    with Recorder(cfg, on_event=events.append) as rec:
+        assert rec.status().paused and rec.status().episode_steps == 0  # nobody watches yet
+        page(rec)
+        assert wait_until(lambda: rec.status().episode_steps >= 20)
+        view = rec.status().agent
+        assert view is not None and view.driver == "agent" and view.position[0] > 5.0
+        session = rec.session
+        assert session.ghost is not None and session.ghost.u._steps == session.u._steps  # lockstep
+        # speed: simulated time per wall time follows the setting
+        for speed in (4.0, 0.5):
+            rec.submit(Command(cmd.SET_SPEED, speed))
+            assert wait_until(lambda s=speed: rec.status().agent.speed_factor == s)  # type: ignore[union-attr]
+            steps0, t0 = rec.status().episode_steps, time.monotonic()
+            time.sleep(2.0)
+            steps1, t1 = rec.status().episode_steps, time.monotonic()
+            rate = (steps1 - steps0) / (t1 - t0) / 20.0
+            if steps1 > steps0:  # not across an episode's end
+                assert rate == pytest.approx(speed, rel=0.3), (speed, rate)
+        rec.submit(Command(cmd.SET_SPEED, 4.0))
+        rec.submit(Command(cmd.TOGGLE_PAUSE))
+        assert wait_until(lambda: rec.status().agent.user_paused)  # type: ignore[union-attr]
+        frozen = rec.status().episode_steps
+        time.sleep(0.5)
+        assert rec.status().episode_steps == frozen
+        rec.submit(Command(cmd.TOGGLE_PAUSE))
+        # the episode ends; its time is set against the heuristic's on map C
+        assert wait_until(lambda: bool(events), timeout=60)
+        view = rec.status().agent
+        assert view is not None and view.reference.endswith(" s") and "heuristic" in events[0]
+        rec.stop()
+        assert rec.wait(WAIT)
+    assert rec.error is None and rec.summary().episodes_driven >= 1
+    assert "watched" in rec.summary().describe()
+
+
+def test_assist_records_who_drove_and_the_agent_proposals(tmp_path: Path, page: Any) -> None:
+    out = tmp_path / "assist.h5"
+    cfg = RecorderConfig(out=out, agent="heuristic", map="A", port=0, seed=2, time_limit_s=90, start_recording=True)
+    with Recorder(cfg) as rec:
+        p = page(rec)
+        assert wait_until(lambda: rec.status().episode_steps >= 15)
+        assert rec.status().agent.driver == "agent"  # type: ignore[union-attr]
+        p.send("keys", ["KeyS"])
+        assert wait_until(lambda: rec.status().agent.driver == "you")  # type: ignore[union-attr]
+        held = rec.status().episode_steps
+        assert wait_until(lambda: rec.status().episode_steps >= held + 10)
+        p.send("keys", [])
+        assert wait_until(lambda: rec.status().agent.driver == "agent")  # type: ignore[union-attr]
+        after = rec.status().episode_steps
+        assert wait_until(lambda: rec.status().episode_steps >= after + 5)
+        rec.submit(Command(cmd.END_EPISODE))
+        assert wait_until(lambda: rec.status().saved_session == 1)
+        rec.stop()
+        assert rec.wait(WAIT)
+    demos = validate(out)
+    assert demos.metadata.assisted and demos.metadata.schema_version == 2
+    ep = demos.episodes[0]
+    assert ep.driver == "assist:heuristic" and ep.interventions is not None and ep.agent_actions is not None
+    check_interventions(ep, handback_steps=20)
+
+
+def check_interventions(ep: Any, handback_steps: int) -> None:
+    """Who drove follows the keys: from the first held step to ``handback_steps`` after the last one."""
+    assert ep.key_states is not None and ep.interventions is not None and ep.agent_actions is not None
+    held = np.array([bool(keys_from_state_vector(k)) for k in ep.key_states])
+    flags = ep.interventions.astype(bool)
+    on = np.flatnonzero(held)
+    assert on.size and on[0] > 0  # the agent drove first
+    expected = np.zeros_like(flags)
+    expected[on[0] : on[-1] + handback_steps + 1] = True
+    np.testing.assert_array_equal(flags, expected[: len(flags)])
+    assert not flags[-1]  # handed back before the end
+    for t in range(ep.num_steps):
+        if flags[t]:
+            keys = keys_from_state_vector(ep.key_states[t])
+            np.testing.assert_array_equal(ep.actions[t], keys_to_action(keys, "car"))
+        else:
+            np.testing.assert_allclose(ep.actions[t], ep.agent_actions[t])
+    assert np.abs(ep.agent_actions).sum() > 0 and np.isfinite(ep.agent_actions).all()
+
+
+def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "demo_rl", *args], capture_output=True, text=True, timeout=120, cwd=cwd
+    )
+
+
+def test_bad_models_are_one_line(tmp_path: Path) -> None:
+    corrupt = tmp_path / "broken.zip"
+    with zipfile.ZipFile(corrupt, "w") as zf:
+        zf.writestr("card.json", "{not json")
+    out = tmp_path / "x.h5"
+    cases = [
+        (("watch", "--agent", str(DRONE_MODEL), "--vehicle", "car", "--port", "0"), "drone"),
+        (("watch", "--agent", str(corrupt), "--port", "0"), "broken.zip"),
+        (("watch", "--agent", "nobody", "--port", "0"), "unknown agent 'nobody'"),
+        (("watch", "--agent", "heuristic", "--ghost", str(DRONE_MODEL), "--port", "0"), "drone"),
+        (("watch", "--agent", "heuristic", "--speed", "3", "--port", "0"), "speed must be one of"),
+        (("record", "--assist", str(DRONE_MODEL), "--out", str(out), "--port", "0"), "drone"),
+        (("record", "--assist", str(corrupt), "--out", str(out), "--port", "0"), "broken.zip"),
+    ]
+    for args, needle in cases:
+        proc = run_cli(*args, cwd=tmp_path)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 1 and len(lines) == 1 and lines[0].startswith("error: "), (args, proc.stderr)
+        assert needle in lines[0], (args, lines)
+    assert not out.exists()  # a bad model fails before the demo file is created
