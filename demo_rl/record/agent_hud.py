@@ -42,12 +42,13 @@ SPEED_LABELS = {speed_label(s): s for s in SPEEDS}
 
 
 def action_bar(value: float, half: int = BAR_HALF) -> str:
-    """A signed bar for a value in [-1, 1]: filled from the centre to the left (negative) or right (positive)."""
+    """A signed bar for a value in [-1, 1]: filled from the centre to the left (negative) or right (positive), in
+    code font (no ``|``: it would split the HUD's table cell)."""
     v = max(-1.0, min(1.0, float(value)))
     n = round(abs(v) * half)
-    left = "·" * (half - n) + "█" * n if v < 0 else "·" * half
-    right = "█" * n + "·" * (half - n) if v > 0 else "·" * half
-    return f"`{left}|{right}` {v:+.2f}"
+    left = "·" * (half - n) + "■" * n if v < 0 else "·" * half
+    right = "■" * n + "·" * (half - n) if v > 0 else "·" * half
+    return f"`{left}┃{right}` {v:+.2f}"
 
 
 AXES = {"car": ("Throttle", "Steering"), "drone": ("Accel x", "Accel y")}

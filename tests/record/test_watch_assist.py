@@ -159,17 +159,31 @@ def test_assist_records_who_drove_and_the_agent_proposals(tmp_path: Path, page: 
     check_interventions(ep, handback_steps=20)
 
 
-def check_interventions(ep: Any, handback_steps: int) -> None:
-    """Who drove follows the keys: from the first held step to ``handback_steps`` after the last one."""
+def expected_interventions(held: np.ndarray, handback_steps: int, hand_backs: frozenset[int]) -> np.ndarray:
+    """Who should have driven: the person from a step with a key held until ``handback_steps`` steps without
+    one have passed, or until a T press took effect (at the steps in ``hand_backs``)."""
+    out = np.zeros(len(held), dtype=bool)
+    human, idle = False, 0
+    for t, h in enumerate(held):
+        if t in hand_backs:
+            human, idle = False, 0
+        if h:
+            human, idle = True, 0
+        elif human:
+            idle += 1
+            human = idle <= handback_steps
+        out[t] = human
+    return out
+
+
+def check_interventions(ep: Any, handback_steps: int, hand_backs: frozenset[int] = frozenset()) -> None:
+    """Who drove follows the keys (see :func:`expected_interventions`), the applied action is the keys' while
+    the person drives and the agent's otherwise, and the agent's proposals are stored at every step."""
     assert ep.key_states is not None and ep.interventions is not None and ep.agent_actions is not None
     held = np.array([bool(keys_from_state_vector(k)) for k in ep.key_states])
     flags = ep.interventions.astype(bool)
-    on = np.flatnonzero(held)
-    assert on.size and on[0] > 0  # the agent drove first
-    expected = np.zeros_like(flags)
-    expected[on[0] : on[-1] + handback_steps + 1] = True
-    np.testing.assert_array_equal(flags, expected[: len(flags)])
-    assert not flags[-1]  # handed back before the end
+    assert held.any() and not flags[0] and not flags[-1]  # the agent drove first and last
+    np.testing.assert_array_equal(flags, expected_interventions(held, handback_steps, hand_backs))
     for t in range(ep.num_steps):
         if flags[t]:
             keys = keys_from_state_vector(ep.key_states[t])
