@@ -27,6 +27,7 @@ class Method(enum.StrEnum):
     gail = "gail"
     bc_gail = "bc+gail"
     dagger = "dagger"
+    hg_dagger = "hg-dagger"
 
 
 class Backend(enum.StrEnum):

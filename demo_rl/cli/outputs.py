@@ -23,6 +23,7 @@ PRETRAIN_OUTPUTS: tuple[tuple[str, str, str], ...] = (
     ("GAIL reward net", "reward_net.pt", "for finetune's gail_reward"),
     ("DAgger data", "dagger_data.npz", "finetune --demos takes it for the BC regulariser"),
     ("DAgger rounds", "rounds", "the policy after each round"),
+    ("HG-DAgger labels", "hg_dagger_data.npz", "finetune --demos takes it for the BC regulariser"),
     ("settings", "config.json", ""),
 )
 """The same for a pretraining run (``demo_rl.pretrain.run``'s layout)."""

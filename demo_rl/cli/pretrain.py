@@ -1,4 +1,4 @@
-"""``demo-rl pretrain``: behaviour cloning or GAIL from demo files, or DAgger with the heuristic expert."""
+"""``demo-rl pretrain``: behaviour cloning or GAIL from demo files, DAgger with an expert, or HG-DAgger."""
 
 from __future__ import annotations
 
@@ -18,10 +18,13 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
         demos: Annotated[
             list[Path] | None,
-            typer.Option("--demos", help="Demo HDF5 files (repeat or list; optional for dagger)."),
+            typer.Option(
+                "--demos", help="Demo HDF5 files (repeat; optional for dagger; hg-dagger: record --assist files)."
+            ),
         ] = None,
         method_choice: Annotated[
-            Method, typer.Option("--method", metavar="METHOD", help="bc, gail, bc+gail (BC, then GAIL) or dagger.")
+            Method,
+            typer.Option("--method", metavar="METHOD", help="bc, gail, bc+gail (BC, then GAIL), dagger or hg-dagger."),
         ] = Method.bc,
         vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
         config: Annotated[
@@ -43,6 +46,14 @@ def register(app: typer.Typer) -> None:
             str | None,
             typer.Option(help="DAgger's expert: heuristic, or a model / ensemble zip or run folder to distil."),
         ] = None,
+        init: Annotated[
+            str | None,
+            typer.Option(metavar="MODEL", help="HG-DAgger: the policy the person corrected.", show_default=False),
+        ] = None,
+        original_demos: Annotated[
+            list[Path] | None,
+            typer.Option("--original-demos", help="HG-DAgger: demos to train on with the corrections (repeat)."),
+        ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
         trust_model: Annotated[
             bool,
@@ -54,10 +65,12 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Pretrain a policy from demos by BC, GAIL, BC then GAIL, or DAgger (an expert labels the learner's states).
 
-        DAgger's expert is the heuristic driver, or a trained agent (distillation).
+        DAgger's expert is the heuristic driver, or a trained agent (distillation). HG-DAgger trains the
+        --init policy on the steps a person drove in record --assist files (--demos), with --original-demos if
+        given; meta.json lists the files and their intervention steps.
 
         --config takes a YAML file of PretrainConfig settings (demo_rl/pretrain/config.py). Its top-level keys
-        are method, vehicle, seed, ppo, observation, bc, gail, dagger and eval_maps, each
+        are method, vehicle, seed, ppo, observation, bc, gail, dagger, hg_dagger and eval_maps, each
         section with the fields of its dataclass, e.g. "bc: {epochs: 20, batch_size: 128}" or "gail:
         {total_timesteps: 100000, reward: mixed}". Unknown keys are an error; the options override the file.
         """
@@ -88,10 +101,19 @@ def register(app: typer.Typer) -> None:
             if not isinstance(dagger, dict):
                 raise ConfigError(f"{config}: dagger must be a mapping of DAgger settings")
             raw = {**raw, "dagger": {**dagger, "expert": expert}}
+        if init is not None:
+            if method != "hg-dagger":
+                raise ConfigError("--init is the policy HG-DAgger corrects; use it with --method hg-dagger")
+            section = raw.get("hg_dagger") or {}
+            if not isinstance(section, dict):
+                raise ConfigError(f"{config}: hg_dagger must be a mapping of HG-DAgger settings")
+            raw = {**raw, "hg_dagger": {**section, "init": init}}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
         if gail_steps is not None:
             cfg = dataclasses.replace(cfg, gail=dataclasses.replace(cfg.gail, total_timesteps=gail_steps))
-        path = pretrain(cfg, demos or [], out, progress_bar=progress, echo=typer.echo)
+        path = pretrain(
+            cfg, demos or [], out, progress_bar=progress, echo=typer.echo, original_demos=original_demos or []
+        )
         from demo_rl.cli.outputs import PRETRAIN_OUTPUTS, describe_outputs
 
         typer.echo(f"wrote {path} (the pretrained policy)")

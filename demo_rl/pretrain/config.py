@@ -9,8 +9,8 @@ from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 
-Method = Literal["bc", "gail", "bc+gail", "dagger"]
-METHODS: tuple[str, ...] = ("bc", "gail", "bc+gail", "dagger")
+Method = Literal["bc", "gail", "bc+gail", "dagger", "hg-dagger"]
+METHODS: tuple[str, ...] = ("bc", "gail", "bc+gail", "dagger", "hg-dagger")
 """The pretraining methods ``demo-rl pretrain --method`` knows."""
 
 
@@ -141,11 +141,34 @@ class DAggerConfig:
 
 
 @dataclass(frozen=True)
+class HGDAggerConfig:
+    """HG-DAgger (Kelly et al. 2019): the ``init`` policy trained on a person's corrections.
+
+    The labels are the person's applied actions at the intervention steps of assisted demo files (``demo-rl
+    record --assist``), aggregated over all given files, plus the original demos if given; the policy trains
+    ``epochs`` epochs of BC (the ``bc`` section's batch size, learning rate and loss weights) on them.
+    """
+
+    init: str = ""
+    """The policy to correct: a model zip or run folder (the one that drove the assisted sessions)."""
+    epochs: int = 30
+    """Passes of BC over the aggregated labels."""
+    keep_handback_wait: bool = False
+    """Also label the steps after the last key of each intervention (the person waiting for the 1 s hand-back,
+    no key held); left out by default."""
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1:
+            raise ConfigError(f"hg_dagger.epochs must be at least 1, got {self.epochs}")
+
+
+@dataclass(frozen=True)
 class PretrainConfig:
     """A pretraining run."""
 
     method: Method = "bc"
-    """bc, gail, bc+gail (BC warm start, then GAIL), or dagger (a scripted expert labels the learner's states)."""
+    """bc, gail, bc+gail (BC warm start, then GAIL), dagger (a scripted expert labels the learner's states) or
+    hg-dagger (a person's corrections of a policy, from ``record --assist``)."""
     vehicle: Literal["car", "drone"] = "car"
     """Which vehicle the demos and the policy are for."""
     seed: int = 0
@@ -158,6 +181,8 @@ class PretrainConfig:
     """GAIL."""
     dagger: DAggerConfig = field(default_factory=DAggerConfig)
     """DAgger with a scripted expert."""
+    hg_dagger: HGDAggerConfig = field(default_factory=HGDAggerConfig)
+    """HG-DAgger on a person's corrections."""
     eval_maps: tuple[str, ...] = ("A", "B", "C")
     """Validation maps for the success rate reported after training (never D or E)."""
     observation: ObservationConfig = field(default_factory=ObservationConfig)

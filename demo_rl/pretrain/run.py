@@ -1,10 +1,12 @@
-"""``pretrain()``: BC, GAIL or BC+GAIL from demo files, or DAgger with an expert, into a run folder.
+"""``pretrain()``: BC, GAIL or BC+GAIL from demo files, DAgger with an expert, or HG-DAgger on a person's
+corrections, into a run folder.
 
 Run folder::
 
     RUN_DIR/policy.zip     the pretrained policy: a model zip with its card (finetune --init, evaluate --agent)
     RUN_DIR/reward_net.pt  GAIL's discriminator reward net (gail methods; for fine-tuning with a GAIL reward)
     RUN_DIR/dagger_data.npz  DAgger's aggregated data: ``obs`` and the expert's ``acts`` (dagger; after every round)
+    RUN_DIR/hg_dagger_data.npz  HG-DAgger's labels: the person's corrections (and original demos), ``obs`` and ``acts``
     RUN_DIR/rounds/round_R.zip  the policy after DAgger round R, learned std kept (policy.zip: the best round)
     RUN_DIR/config.json    the resolved PretrainConfig
     RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment, DAgger's model expert
@@ -103,10 +105,13 @@ def pretrain(
     progress_bar: bool = True,
     echo: Callable[[str], None] = print,
     max_episodes: int | None = None,
+    original_demos: Sequence[str | Path] = (),
 ) -> Path:
     """Pretrain a policy from ``demo_paths``; returns the path of ``policy.zip``.
 
     DAgger needs no demos (its expert drives and labels); demo files given to it join its data from round 0.
+    HG-DAgger (:mod:`demo_rl.pretrain.hg_dagger`) trains ``cfg.hg_dagger.init`` on the interventions of the
+    assisted ``demo_paths``, with ``original_demos`` (only for it) if given.
 
     ``max_episodes`` keeps only the first N episodes of the (concatenated) demo files, for data-size ablations.
     """
@@ -120,6 +125,12 @@ def pretrain(
     from demo_rl.pretrain.dataset import load_checked, split_episodes, with_clock, without_lidar
     from demo_rl.pretrain.gail import build_gail, train_gail
 
+    if cfg.method == "hg-dagger":
+        from demo_rl.pretrain.hg_dagger import pretrain_hg_dagger
+
+        return pretrain_hg_dagger(cfg, demo_paths, out, original_demos=original_demos, echo=echo)
+    if original_demos:
+        raise ConfigError("--original-demos are the demos HG-DAgger adds to the corrections (--method hg-dagger)")
     run_dir = Path(out)
     if (run_dir / "policy.zip").exists():
         raise ConfigError(f"{run_dir} already holds a pretrained policy; choose another --out")

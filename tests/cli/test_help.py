@@ -12,7 +12,7 @@ from demo_rl.cli.app import app, main
 
 CHOICE_OPTIONS: dict[str, tuple[str, ...]] = {
     "--vehicle": ("car", "drone"),
-    "--method": ("bc", "gail", "bc+gail", "dagger"),
+    "--method": ("bc", "gail", "bc+gail", "dagger", "hg-dagger"),
     "--backend": ("local", "ray"),
     "--format": ("minari",),
     "--driver": ("heuristic",),
@@ -32,7 +32,15 @@ COMMANDS = _command_paths(typer.main.get_command(app))
 
 
 def test_every_command_is_checked() -> None:
-    for expected in (("record",), ("pretrain",), ("finetune",), ("evaluate",), ("ensemble",), ("demos", "export")):
+    for expected in (
+        ("record",),
+        ("watch",),
+        ("pretrain",),
+        ("finetune",),
+        ("evaluate",),
+        ("ensemble",),
+        ("demos", "export"),
+    ):
         assert expected in COMMANDS
 
 
