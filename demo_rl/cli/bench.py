@@ -61,3 +61,17 @@ def bench_train(
         learning_seeds=learning_seeds,
         echo=typer.echo,
     )
+
+
+@app.command("agents")
+def bench_agents(
+    steps: Annotated[int, typer.Option(help="Most env steps per map and agent.")] = 1000,
+    maps: Annotated[str, typer.Option(metavar="A,B,C", help="Built-in maps to drive, comma-separated.")] = "A,B,C",
+) -> None:
+    """Inference time per step of each shipped agent (and the heuristic), beside the env step and the 50 ms tick
+    of the recording page's loop."""
+    from demo_rl.bench.agent_speed import run_agent_benchmark
+    from demo_rl.cli.checks import at_least
+
+    at_least("--steps", steps, 1)
+    run_agent_benchmark(maps=[m.strip() for m in maps.split(",") if m.strip()], steps=steps, echo=typer.echo)
