@@ -112,7 +112,7 @@ def agent_rows(view: AgentView) -> list[tuple[str, str]]:
         rows.append(("Heuristic here", view.reference))
     if view.ghost is not None:
         rows.append(("Ghost", view.ghost))
-    if view.last_result:
+    if view.last_result and view.mode == "assist":  # watch says it in the HUD's "Last:" line
         rows.append(("Last episode", view.last_result))
     return rows
 

@@ -88,7 +88,7 @@ class AgentDriving:
             reference = "computing…"
         else:
             reference = f"{ref.time_s:.1f} s" if ref.success else "not finished"
-        ghost = None if self.ghost is None else f"{self.ghost.label}: {self.ghost.status()}"
+        ghost = None if self.ghost is None else f"{self.ghost.label}, {self.ghost.status()}"
         state = self.u.vehicle_state()
         return AgentView(
             mode=self.config.mode,

@@ -27,6 +27,44 @@ logger = logging.getLogger(__name__)
 
 GHOST_COLOR = (150, 60, 200)
 GHOST_OPACITY = 0.4
+SEARCH_AHEAD = 12
+"""Path segments :class:`PathProgress` looks ahead of the last matched one (it never jumps to a far lane)."""
+
+
+class PathProgress:
+    """How far along the planned path (start, then the checkpoints) a vehicle is, tracked step by step.
+
+    The env counts checkpoints only in order, which a driver cutting a corner (the heuristic) stops advancing;
+    the projection on the path does not. The search stays near the last matched segment, so a lane next to
+    the current one (a hairpin) is never taken for it.
+    """
+
+    def __init__(self, points: np.ndarray) -> None:
+        """Track along ``points`` ``(N, 2)`` (m)."""
+        self._a = np.asarray(points, dtype=np.float64)[:-1]
+        self._d = np.diff(np.asarray(points, dtype=np.float64), axis=0)
+        lengths = np.hypot(self._d[:, 0], self._d[:, 1])
+        self._len2 = np.maximum(lengths**2, 1e-12)
+        self._cum = np.concatenate([[0.0], np.cumsum(lengths)])
+        self._i = 0
+
+    def update(self, x: float, y: float) -> float:
+        """The metres along the path of the point nearest to ``(x, y)`` near the last match."""
+        if not len(self._a):
+            return 0.0
+        lo, hi = max(0, self._i - 1), min(len(self._a), self._i + SEARCH_AHEAD)
+        a, d = self._a[lo:hi], self._d[lo:hi]
+        t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / self._len2[lo:hi], 0.0, 1.0)
+        dist2 = (a[:, 0] + t * d[:, 0] - x) ** 2 + (a[:, 1] + t * d[:, 1] - y) ** 2
+        k = int(np.argmin(dist2))
+        self._i = lo + k
+        return float(self._cum[self._i] + t[k] * (self._cum[self._i + 1] - self._cum[self._i]))
+
+
+def path_points(env: Any) -> np.ndarray:
+    """The planned path of an env just reset: its start, then its checkpoints."""
+    m = env.maze_map
+    return np.vstack([[m.start.x, m.start.y], np.asarray(env.checkpoints, dtype=np.float64).reshape(-1, 2)])
 
 
 class Ghost:
@@ -51,6 +89,9 @@ class Ghost:
         self._visible = True
         self.done = True
         self.info: dict[str, Any] = {}
+        self.gap_m = 0.0
+        """How far ahead of the watched vehicle the ghost is along the path (m; negative: behind)."""
+        self._mine = self._theirs = PathProgress(np.zeros((1, 2)))
 
     @property
     def visible(self) -> bool:
@@ -68,25 +109,31 @@ class Ghost:
         self._obs, self.info = self.env.reset(seed=seed, options={"map": maze_map})
         self.agent.reset(self.env)
         self.done = False
+        points = path_points(self.u)
+        self._mine, self._theirs = PathProgress(points), PathProgress(points)
+        self.gap_m = 0.0
         self._draw()
 
-    def step(self) -> None:
-        """One step of the ghost's agent (none once its episode ended)."""
-        if self.done:
-            return
-        action = np.clip(np.asarray(self.agent.act(self._obs, self.env), dtype=np.float32).reshape(-1), -1, 1)
-        self._obs, _, terminated, truncated, self.info = self.env.step(action)
-        self.done = bool(terminated or truncated)
+    def step(self, watched: Any) -> None:
+        """One step of the ghost's agent (none once its episode ended), and the gap to ``watched`` (the watched
+        env, unwrapped)."""
+        if not self.done:
+            action = np.clip(np.asarray(self.agent.act(self._obs, self.env), dtype=np.float32).reshape(-1), -1, 1)
+            self._obs, _, terminated, truncated, self.info = self.env.step(action)
+            self.done = bool(terminated or truncated)
+        mine = self._mine.update(*(float(v) for v in self.u.world_body.position))
+        theirs = self._theirs.update(*(float(v) for v in watched.world_body.position))
+        self.gap_m = mine - theirs
 
     def status(self) -> str:
         """One line for the HUD: the ghost's progress or how its episode ended."""
         info = self.info
         if not info:
             return "—"
-        cps = f"{int(info['checkpoints_passed'])} / {int(info['checkpoints_total'])}"
-        if not self.done:
-            return f"{cps} checkpoints, {float(info['time_s']):.1f} s"
-        return f"goal in {float(info['time_s']):.1f} s" if info["success"] else f"not finished ({cps})"
+        if self.done:
+            return f"goal in {float(info['time_s']):.1f} s" if info["success"] else "did not finish"
+        gap = self.gap_m
+        return f"{abs(gap):.0f} m {'ahead' if gap >= 0 else 'behind'}"
 
     def _draw(self) -> None:
         if self.server is None:

@@ -263,7 +263,7 @@ class Session(AgentDriving):
             )
         self.scene.update(self.u)
         if self.ghost is not None:
-            self.ghost.step()
+            self.ghost.step(self.u)
             self.ghost.update_scene()
         if not (terminated or truncated):
             return

@@ -93,7 +93,7 @@ def test_watch_an_agent_with_a_ghost(new_context: Any) -> None:
         first = hud_value(tab, "Position")
         assert wait_until(lambda: hud_value(tab, "Position") != first)  # the agent moves, the HUD says so
         assert wait_until(lambda: hud_value(tab, "Heuristic here").endswith(" s"), timeout=60)
-        assert "heuristic:" in hud_value(tab, "Ghost")
+        assert re.match(r"heuristic, \d+ m (ahead|behind)", hud_value(tab, "Ghost"))
         assert re.search(r"[■]", hud_value(tab, "Throttle") + hud_value(tab, "Steering"))  # the action bars
 
         # A second tab watches: its controls are disabled.
@@ -128,7 +128,7 @@ def test_watch_an_agent_with_a_ghost(new_context: Any) -> None:
         ghost = rec.session.ghost
         assert ghost is not None and ghost.visible and abs(ghost.u._steps - rec.session.u._steps) <= 1
         tab.wait_for_function("!document.getElementById('demo-rl-loading')", timeout=PAGE_WAIT * 1e3)
-        assert wait_until(lambda: rec.status().time_s >= 9.0, timeout=60)  # the ghost pulls ahead on A
+        assert wait_until(lambda: rec.status().time_s >= 16.0, timeout=60)  # the ghost pulls ahead on A
         notice = tab.locator(".mantine-Notification-closeButton")
         if notice.count():
             notice.first.click()  # the "software WebGL" notice of headless Chromium
