@@ -4,18 +4,21 @@ At the env's control rate (20 Hz) :meth:`Session.run` ticks; every tick it
 
 1. applies the queued :class:`~demo_rl.record.commands.Command` objects (from the page's widgets, the driver's
    shortcut keys, or scripts),
-2. reads the driving tab's held keys from the :class:`~demo_rl.record.keybridge.KeyBridge`, maps them to an
-   action (:func:`~demo_rl.record.keymap.keys_to_action`) and steps the env once,
+2. reads the driving tab's held keys from the :class:`~demo_rl.record.keybridge.KeyBridge`, asks its
+   :class:`~demo_rl.record.pilot.Pilot` for the action (the keys' for ``record``, the agent's for ``watch``, the
+   agent's unless the person holds a key for ``record --assist``) and steps the env once (``watch``: ``speed``
+   times per tick on average; a ghost steps with it),
 3. writes the step if recording; when the episode terminates or is truncated it writes the episode and resets
    (a new random map when the map is ``random``),
 4. moves the vehicle in the scene and refreshes every tab's panel.
 
-viser callbacks and the bridge only enqueue commands. While no tab drives, the simulation is paused (the loop
-keeps ticking). An episode is written only from its reset: starting the recording restarts the episode.
-Stopping the recording keeps the episode in progress as an unfinished one (``success`` false, its last step
-truncated), and so does "end & keep", which then starts the next episode; "discard" drops it and restarts it,
-a new map drops it too, and ending the session (Ctrl-C, the time limit) drops it. Each of these says what
-became of the episode in the HUD, in the log and through the ``on_event`` callback.
+viser callbacks and the bridge only enqueue commands. While no tab drives (or ``watch`` is paused with Space), the
+simulation is paused (the loop keeps ticking). ``watch`` has no demo file (a
+:class:`~demo_rl.record.pilot.NullWriter`) and never records. An episode is written only from its reset: starting
+the recording restarts the episode. Stopping the recording keeps the episode in progress as an unfinished one
+(``success`` false, its last step truncated), and so does "end & keep", which then starts the next episode;
+"discard" drops it and restarts it, a new map drops it too, and ending the session (Ctrl-C, the time limit) drops
+it. Each of these says what became of the episode in the HUD, in the log and through the ``on_event`` callback.
 """
 
 from __future__ import annotations
