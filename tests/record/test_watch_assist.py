@@ -199,13 +199,14 @@ def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
-def test_bad_models_are_one_line(tmp_path: Path) -> None:
+def test_bad_models_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from demo_rl.cli.app import main
+
     corrupt = tmp_path / "broken.zip"
     with zipfile.ZipFile(corrupt, "w") as zf:
         zf.writestr("card.json", "{not json")
     out = tmp_path / "x.h5"
     cases = [
-        (("watch", "--agent", str(DRONE_MODEL), "--vehicle", "car", "--port", "0"), "drone"),
         (("watch", "--agent", str(corrupt), "--port", "0"), "broken.zip"),
         (("watch", "--agent", "nobody", "--port", "0"), "unknown agent 'nobody'"),
         (("watch", "--agent", "heuristic", "--ghost", str(DRONE_MODEL), "--port", "0"), "drone"),
@@ -214,8 +215,12 @@ def test_bad_models_are_one_line(tmp_path: Path) -> None:
         (("record", "--assist", str(corrupt), "--out", str(out), "--port", "0"), "broken.zip"),
     ]
     for args, needle in cases:
-        proc = run_cli(*args, cwd=tmp_path)
-        lines = proc.stderr.strip().splitlines()
-        assert proc.returncode == 1 and len(lines) == 1 and lines[0].startswith("error: "), (args, proc.stderr)
-        assert needle in lines[0], (args, lines)
+        assert main(list(args)) == 1, args
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], (args, lines)
     assert not out.exists()  # a bad model fails before the demo file is created
+    # and through the console entry point, as a user runs it
+    proc = run_cli("watch", "--agent", str(DRONE_MODEL), "--vehicle", "car", "--port", "0", cwd=tmp_path)
+    assert proc.returncode == 1 and proc.stderr.strip().splitlines() == [
+        f"error: {DRONE_MODEL}: a drone model cannot drive the car"
+    ], proc.stderr
