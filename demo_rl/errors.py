@@ -42,3 +42,8 @@ class RecordError(DemoRLError):
 
 class CellError(DemoRLError):
     """One or more cells of an ablation failed (the others finished and are kept)."""
+
+
+class OutputError(DemoRLError):
+    """An output file (checkpoint, demo file, results, plot) could not be written, e.g. the disk is full; the
+    message says what was kept."""

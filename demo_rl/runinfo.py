@@ -1,16 +1,26 @@
-"""Provenance shared by every stage (run folders and demo files): versions, time, git SHA, command line, hashes."""
+"""Provenance shared by every stage (run folders and demo files): versions, time, git SHA, command line, hashes;
+and the atomic writes of run files (:func:`atomic_output`, :func:`write_json`)."""
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
+import errno
 import hashlib
 import importlib.metadata
 import json
+import os
 import platform
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from demo_rl.errors import OutputError
+
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EFBIG, errno.EDQUOT})
+"""``errno`` values of a write that found no room: a full disk, a file-size limit (``ulimit -f``), a quota."""
 
 PACKAGES = ("numpy", "torch", "gymnasium", "stable-baselines3", "imitation", "pymunk", "numba", "h5py", "viser")
 
@@ -63,10 +73,78 @@ def run_metadata(**extra: Any) -> dict[str, Any]:
     }
 
 
-def write_json(path: str | Path, data: Any) -> Path:
-    """Write JSON atomically (write to a temporary file, then rename)."""
+def is_disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` (or an exception it was raised from) is a write that found no room (:data:`DISK_FULL_ERRNOS`)."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, OSError) and seen.errno in DISK_FULL_ERRNOS:
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
+
+
+def output_error(path: str | Path, exc: BaseException, kept: str) -> OutputError:
+    """The one-line error of a failed write of ``path``: ``no space left writing PATH (reason); KEPT`` for a full
+    disk or a file-size limit, ``cannot write PATH (reason); KEPT`` otherwise."""
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else " ".join(str(exc).split())
+    what = "no space left writing" if is_disk_full(exc) else "cannot write"
+    return OutputError(f"{what} {path} ({reason or type(exc).__name__}); {kept}")
+
+
+def fsync_path(path: str | Path) -> None:
+    """Flush a file or a directory to disk (so a rename survives a power loss, not only a killed process)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. directories cannot be opened on Windows
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - some file systems cannot fsync a directory
+        pass
+    finally:
+        os.close(fd)
+
+
+def temporary_path(path: str | Path, pid: int | None = None) -> Path:
+    """The working copy of ``path`` that :func:`atomic_output` writes: ``.STEM.PID.tmpSUFFIX`` next to it (the
+    suffix is kept, because some writers, e.g. SB3's ``save``, add their own otherwise)."""
     p = Path(path)
-    tmp = p.with_suffix(p.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str) + "\n", encoding="utf-8")
-    tmp.replace(p)
+    return p.with_name(f".{p.stem}.{os.getpid() if pid is None else pid}.tmp{p.suffix}")
+
+
+def remove_temporaries(folder: str | Path) -> int:
+    """Delete the working copies that killed processes left in ``folder``; return how many."""
+    removed = 0
+    for tmp in Path(folder).glob(".*.*.tmp*"):
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+            removed += 1
+    return removed
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path) -> Iterator[Path]:
+    """Write ``path`` all at once: yields a temporary path next to it for the caller to write; when the block
+    exits normally the file is fsynced and renamed over ``path`` (then the folder is fsynced). A process killed at
+    any moment leaves the old ``path`` or the new one, never a part; if the block raises (a full disk), the
+    temporary file is removed and ``path`` is untouched."""
+    p = Path(path)
+    tmp = temporary_path(p)
+    try:
+        yield tmp
+        fsync_path(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    fsync_path(p.parent)
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    """Write JSON atomically (:func:`atomic_output`: a temporary file, fsynced, renamed over ``path``)."""
+    p = Path(path)
+    text = json.dumps(data, indent=1, default=str) + "\n"
+    with atomic_output(p) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return p

@@ -81,6 +81,23 @@ class CurriculumCallback(BaseCallback):
                     self.stalls.clear()
         return True
 
+    def window_state(self) -> dict[str, list[float]]:
+        """The recent episodes' outcomes behind :meth:`summary`, for a checkpoint."""
+        return {
+            "successes": list(self.successes),
+            "returns": list(self.returns),
+            "times": list(self.times),
+            "collisions": list(self.collisions),
+            "stalls": list(self.stalls),
+        }
+
+    def restore_window(self, state: dict[str, list[float]]) -> None:
+        """Restore what :meth:`window_state` saved (a resumed run's progress rows then continue unchanged)."""
+        for name, values in state.items():
+            window: deque[float] = getattr(self, name)
+            window.clear()
+            window.extend(float(v) for v in values)
+
     def summary(self) -> dict[str, float]:
         """Mean success, return, time, collisions and stalls over the recent episodes."""
 
@@ -181,8 +198,59 @@ def _csv_header(path: Path) -> tuple[str, ...]:
         return tuple(next(csv.reader(f), ()))
 
 
+LOG_FILES = ("progress.csv", "progress.jsonl", "eval.csv")
+"""The run's logs with a row per rollout or evaluation, each row starting with its ``steps``."""
+
+
+def truncate_logs(run_dir: Path, step: int) -> dict[str, int]:
+    """Cut the run's logs (:data:`LOG_FILES`) back to the rows of steps up to ``step`` (a checkpoint's), before a
+    resumed run appends its own: rows written after that checkpoint by the interrupted session would otherwise
+    appear twice, and a row the kill cut off would be malformed. Each file is rewritten atomically; returns the
+    rows dropped per file."""
+    from demo_rl.runinfo import atomic_output
+
+    dropped: dict[str, int] = {}
+    for name in LOG_FILES:
+        path = run_dir / name
+        if not path.exists():
+            continue
+        data = path.read_bytes()
+        lines = data.splitlines(keepends=True)
+        keep: list[bytes] = []
+        for i, line in enumerate(lines):
+            if not line.endswith(b"\n"):  # the last row, cut off by the kill
+                continue
+            if i == 0 and not name.endswith(".jsonl"):
+                keep.append(line)  # the CSV header
+                continue
+            row_step = _row_step(line, jsonl=name.endswith(".jsonl"))
+            if row_step is not None and row_step <= step:
+                keep.append(line)
+        if len(keep) == len(lines):
+            continue
+        dropped[name] = len(lines) - len(keep)
+        if not keep:  # not even a whole CSV header: the resumed run writes the file anew
+            path.unlink()
+            continue
+        with atomic_output(path) as tmp:
+            tmp.write_bytes(b"".join(keep))
+    return dropped
+
+
+def _row_step(line: bytes, *, jsonl: bool) -> int | None:
+    """The ``steps`` of a log row, or None for a row that cannot be read."""
+    try:
+        return int(json.loads(line)["steps"] if jsonl else line.split(b",", 1)[0])
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
 class CheckpointCallback(BaseCallback):
-    """Saves the model and the run state every ``every`` steps (at rollout boundaries)."""
+    """Saves the model and the run state every ``every`` steps, at the start of the rollout after the one that
+    reached them: SB3 calls ``on_rollout_end`` before it trains on the rollout, so a checkpoint taken there would
+    hold the weights from before that update and a resumed run would never make it. At the next rollout's start
+    the update is done, and the state (weights, optimiser, RNGs, episodes in progress) is exactly what the rest of
+    the run continues from. The run's last checkpoint is written by :func:`~demo_rl.finetune.train.finetune`."""
 
     def __init__(self, every: int, save: Any) -> None:
         super().__init__()
@@ -196,7 +264,7 @@ class CheckpointCallback(BaseCallback):
     def _on_step(self) -> bool:
         return True
 
-    def _on_rollout_end(self) -> None:
+    def _on_rollout_start(self) -> None:
         if self.num_timesteps >= self.next_at:
             self.save()
             self.next_at = (self.num_timesteps // self.every + 1) * self.every

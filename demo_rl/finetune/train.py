@@ -36,7 +36,15 @@ from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumT
 from demo_rl.policies.card import ModelCard, check_card_fits
 from demo_rl.policies.loader import load_policy, policy_file, save_model
 from demo_rl.policies.ppo import make_ppo, set_action_std
-from demo_rl.runinfo import file_sha256, git_sha, run_metadata, write_json
+from demo_rl.runinfo import (
+    file_sha256,
+    git_sha,
+    is_disk_full,
+    output_error,
+    remove_temporaries,
+    run_metadata,
+    write_json,
+)
 
 
 def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
@@ -183,12 +191,33 @@ def _resumed_config(
     return dataclasses.replace(started, steps=cfg.steps), cur, init if init is not None else saved.get("init")
 
 
+def _clear_run(run_dir: Path) -> None:
+    """Remove what a run stopped before its first checkpoint wrote (logs, TensorBoard files, partial checkpoints),
+    so that it starts again in the same folder."""
+    import shutil
+
+    from demo_rl.finetune.callbacks import LOG_FILES
+
+    for name in (*LOG_FILES, "curve.png", "curriculum_history.json"):
+        (run_dir / name).unlink(missing_ok=True)
+    for sub in ("tb", "checkpoints"):
+        shutil.rmtree(run_dir / sub, ignore_errors=True)
+    remove_temporaries(run_dir)
+
+
 def _rng_state(wrappers: list[Any]) -> dict[str, Any]:
+    """Every RNG of the run: Python's, numpy's and torch's global ones (whole: numpy's position in its key and
+    cached Gaussian too, which SB3's minibatch permutations depend on), each env's and each lesson draw's."""
     import torch as th
 
+    _, key, pos, has_gauss, gauss = np.random.get_state(legacy=True)  # noqa: NPY002 (SB3 uses it)
+    _, py_state, py_gauss = random.getstate()
     return {
-        "python": list(random.getstate()[1]),
-        "numpy": np.random.get_state(legacy=True)[1].tolist(),  # type: ignore[index]  # noqa: NPY002 (SB3 uses it)
+        "python": list(py_state),
+        "python_gauss": py_gauss,
+        "numpy": np.asarray(key).tolist(),
+        "numpy_pos": int(pos),
+        "numpy_gauss": [int(has_gauss), float(gauss)],
         "torch": th.get_rng_state().tolist(),
         "envs": [w.unwrapped.np_random.bit_generator.state for w in wrappers],
         "lesson_rngs": [w.rng.bit_generator.state for w in wrappers],
@@ -196,11 +225,15 @@ def _rng_state(wrappers: list[Any]) -> dict[str, Any]:
 
 
 def _restore_rng(state: dict[str, Any], wrappers: list[Any]) -> None:
+    """Restore what :func:`_rng_state` saved (checkpoints from before ``numpy_pos`` restart numpy's key at its
+    end, as they always did)."""
     import torch as th
 
     th.set_rng_state(th.tensor(state["torch"], dtype=th.uint8))
-    np.random.set_state(("MT19937", np.array(state["numpy"], dtype=np.uint32), 624, 0, 0.0))  # noqa: NPY002
-    random.setstate((3, tuple(state["python"]), None))
+    has_gauss, gauss = state.get("numpy_gauss", (0, 0.0))
+    key = np.array(state["numpy"], dtype=np.uint32)
+    np.random.set_state(("MT19937", key, int(state.get("numpy_pos", 624)), int(has_gauss), float(gauss)))  # noqa: NPY002
+    random.setstate((3, tuple(state["python"]), state.get("python_gauss")))
     for w, s, ls in zip(wrappers, state["envs"], state["lesson_rngs"], strict=True):
         gen = np.random.Generator(np.random.PCG64())
         gen.bit_generator.state = s
@@ -237,14 +270,30 @@ def resume_model(
         for p_ in model._reference_policy.parameters():
             p_.requires_grad_(False)
     tracker.state = CurriculumState.from_dict(state["curriculum"])
-    _restore_rng(state["rng"], envs.wrappers)
-    envs.venv._reset_seeds()
+    episodes = state.get("episodes")
+    if episodes is not None and len(episodes) == len(envs.wrappers) and all(e is not None for e in episodes):
+        # Rebuild every env's episode in progress (its reset, then its actions), then restore the RNGs the
+        # replay consumed: the run continues exactly where the checkpoint was taken.
+        venv = envs.venv
+        for i, (w, rec) in enumerate(zip(envs.wrappers, episodes, strict=True)):
+            venv._save_obs(i, w.replay(rec))
+        _restore_rng(state["rng"], envs.wrappers)
+        venv._reset_seeds()
+        model._last_obs = venv._obs_from_buf().copy()
+        model._last_episode_starts = np.asarray(state["episode_starts"], dtype=bool)
+        if envs.gail is not None:
+            envs.gail._old_obs = model._last_obs
+    else:  # a checkpoint of an older demo-rl: the envs start new episodes
+        _restore_rng(state["rng"], envs.wrappers)
+        envs.venv._reset_seeds()
+        model._last_obs = envs.train_env.reset()
+        model._last_episode_starts = np.ones((envs.venv.num_envs,), dtype=bool)
+    if "reg_gen" in state["rng"]:  # the BC regulariser's demo draws
+        model._reg_gen.set_state(th.tensor(state["rng"]["reg_gen"], dtype=th.uint8))
     if envs.gail is not None and "gail_rms" in state:
         from demo_rl.finetune.gail_reward import restore_rms
 
         restore_rms(envs.gail, state["gail_rms"])
-    model._last_obs = envs.train_env.reset()
-    model._last_episode_starts = np.ones((envs.venv.num_envs,), dtype=bool)
     return model, float(state.get("wall_s", 0.0))
 
 
@@ -332,13 +381,24 @@ def finetune(
     """
     import torch as th
 
+    from demo_rl.finetune.callbacks import CurriculumCallback, truncate_logs
+
     run_dir = Path(out)
     latest = _latest_checkpoint(run_dir) if resume else None
-    if resume and latest is None:
+    restart = resume and latest is None
+    if restart and not (run_dir / "config.json").exists():
         raise ConfigError(f"{run_dir}: nothing to resume (no checkpoints/step_*.zip with its .json)")
-    if latest is not None:
+    if resume:
         cfg, curriculum, init = _resumed_config(run_dir, cfg, curriculum, init)
     _check_start(cfg, run_dir, resume, init, _checkpoint_step(latest[0]) if latest else 0, demos)
+    if restart:
+        # Stopped before its first checkpoint: nothing to continue from, so the run starts over (its settings kept).
+        echo(f"{run_dir} has no checkpoint yet (it stopped before the first): starting it again from step 0")
+        _clear_run(run_dir)
+    elif latest is not None:
+        remove_temporaries(run_dir)
+        remove_temporaries(run_dir / "checkpoints")
+        truncate_logs(run_dir, _checkpoint_step(latest[0]))
     init_path = policy_file(init) if init is not None else None
     th.set_num_threads(cfg.ppo.torch_threads)
 
@@ -368,20 +428,36 @@ def finetune(
     t_start = time.perf_counter()
     from demo_rl.finetune.gail_reward import rms_state
 
+    saved = [None if latest is None else _checkpoint_step(latest[0])]  # the last checkpoint on disk
+
+    def kept() -> str:
+        if saved[0] is None:
+            return "no checkpoint was written yet: free some space and start again (finetune --resume)"
+        return f"the checkpoint of step {saved[0]} is kept: free some space and continue with finetune --resume"
+
     def save_checkpoint() -> None:
         ck = run_dir / "checkpoints"
         n = model.num_timesteps
-        save_model(model, ck / f"step_{n}.zip", model_card(cfg, model, init_path), keep_optimizer=True)
-        write_json(
-            ck / f"step_{n}.json",
-            {
-                "steps": n,
-                "curriculum": tracker.state.to_dict(),
-                "rng": _rng_state(envs.wrappers),
-                "wall_s": wall_offset + time.perf_counter() - t_start,
-                **({} if envs.gail is None else {"gail_rms": rms_state(envs.gail)}),
-            },
-        )
+        state = {
+            "steps": n,
+            "curriculum": tracker.state.to_dict(),
+            "rng": {**_rng_state(envs.wrappers), "reg_gen": model._reg_gen.get_state().tolist()},
+            "wall_s": wall_offset + time.perf_counter() - t_start,
+            "episodes": [w.episode_record() for w in envs.wrappers],
+            "episode_starts": np.asarray(model._last_episode_starts, dtype=bool).tolist(),
+            "window": cur_cb.window_state(),
+            **({} if envs.gail is None else {"gail_rms": rms_state(envs.gail)}),
+        }
+        # The zip first, then the .json that makes the pair a checkpoint (_latest_checkpoint needs both); each
+        # is written atomically, so a kill leaves the previous checkpoint the latest.
+        path = ck / f"step_{n}.zip"
+        try:
+            save_model(model, path, model_card(cfg, model, init_path), keep_optimizer=True)
+            path = ck / f"step_{n}.json"
+            write_json(path, state)
+        except OSError as exc:
+            raise output_error(path, exc, kept()) from None
+        saved[0] = n
 
     callbacks, clock = build_callbacks(
         cfg,
@@ -394,20 +470,29 @@ def finetune(
         max_minutes=max_minutes,
         echo=echo,
     )
+    cur_cb = next(c for c in callbacks.callbacks if isinstance(c, CurriculumCallback))
+    if latest is not None:
+        cur_cb.restore_window(json.loads(latest[1].read_text()).get("window", {}))
     remaining = cfg.steps - model.num_timesteps
-    if remaining > 0:
-        model.learn(
-            total_timesteps=remaining,
-            callback=callbacks,
-            reset_num_timesteps=latest is None,
-            tb_log_name="ppo",
-            progress_bar=False,
-        )
-    if clock is not None and clock.stopped:
-        echo(f"stopped at the {max_minutes:g}-minute limit after {model.num_timesteps} steps")
-    save_checkpoint()
-    final = save_model(model, run_dir / "model.zip", model_card(cfg, model, init_path))
-    write_json(run_dir / "curriculum_history.json", tracker.state.history)
+    try:
+        if remaining > 0:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callbacks,
+                reset_num_timesteps=latest is None,
+                tb_log_name="ppo",
+                progress_bar=False,
+            )
+        if clock is not None and clock.stopped:
+            echo(f"stopped at the {max_minutes:g}-minute limit after {model.num_timesteps} steps")
+        if saved[0] != model.num_timesteps:  # (it is when a run resumes from its final checkpoint)
+            save_checkpoint()
+        final = save_model(model, run_dir / "model.zip", model_card(cfg, model, init_path))
+        write_json(run_dir / "curriculum_history.json", tracker.state.history)
+    except OSError as exc:  # a full disk while logging or finishing; the checkpoints are whole
+        if not is_disk_full(exc):
+            raise
+        raise output_error(exc.filename or run_dir, exc, kept()) from None
     try:
         from demo_rl.finetune.curve import plot_progress
 

@@ -166,10 +166,15 @@ class ModelCard:
         return f"a {self.vehicle} model ({self.observation.describe()}; {kind})"
 
 
+def card_text(card: ModelCard) -> str:
+    """The ``card.json`` entry of a model zip."""
+    return json.dumps(card.to_json(), indent=2) + "\n"
+
+
 def write_card(path: str | Path, card: ModelCard) -> None:
     """Add (or replace) ``card.json`` in the zip at ``path``."""
     p = Path(path)
-    text = json.dumps(card.to_json(), indent=2) + "\n"
+    text = card_text(card)
     with zipfile.ZipFile(p) as zf:
         entries = [(info, zf.read(info.filename)) for info in zf.infolist() if info.filename != CARD_NAME]
     tmp = p.with_name(p.name + ".tmp")

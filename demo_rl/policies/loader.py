@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from demo_rl.errors import ModelError
-from demo_rl.policies.card import CARD_NAME, ModelCard, read_card, write_card
+from demo_rl.policies.card import CARD_NAME, ModelCard, card_text, read_card
 from demo_rl.policies.ppo import PPOConfig, policy_class, policy_kwargs
 
 WEIGHTS_NAME = "policy.pth"
@@ -165,29 +165,33 @@ def load_model(spec: str | Path) -> Any:
 
 def save_model(model: Any, path: str | Path, card: ModelCard, *, keep_optimizer: bool = False) -> Path:
     """Save the SB3 ``model`` as a model zip at ``path``: SB3's zip plus ``card``; the optimiser's moments only
-    with ``keep_optimizer`` (a fresh optimiser's state otherwise, so SB3 can still load the zip)."""
+    with ``keep_optimizer`` (a fresh optimiser's state otherwise, so SB3 can still load the zip).
+
+    The zip is built in memory and written atomically (:func:`demo_rl.runinfo.atomic_output`): a process killed
+    while saving, or a full disk, leaves the previous file at ``path`` (or none), never a partial zip."""
+    from demo_rl.runinfo import atomic_output
+
+    buf = io.BytesIO()
+    model.save(buf)
+    with zipfile.ZipFile(buf) as zf:
+        entries = [(info, zf.read(info.filename)) for info in zf.infolist() if info.filename != CARD_NAME]
+    fresh = None if keep_optimizer else _fresh_optimizer_state(model.policy.optimizer)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    model.save(p)
-    if not keep_optimizer:
-        _reset_optimizer_state(p, model.policy.optimizer)
-    write_card(p, card)
+    with atomic_output(p) as tmp, zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as out:
+        for info, blob in entries:
+            out.writestr(info, fresh if fresh is not None and info.filename == OPTIMIZER_NAME else blob)
+        out.writestr(CARD_NAME, card_text(card))
     return p
 
 
-def _reset_optimizer_state(path: Path, optimizer: Any) -> None:
+def _fresh_optimizer_state(optimizer: Any) -> bytes:
     import torch as th
 
     fresh = type(optimizer)(_params_of(optimizer), **optimizer.defaults).state_dict()
     buf = io.BytesIO()
     th.save(fresh, buf)
-    with zipfile.ZipFile(path) as zf:
-        entries = [(info, zf.read(info.filename)) for info in zf.infolist()]
-    tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as out:
-        for info, blob in entries:
-            out.writestr(info, buf.getvalue() if info.filename == OPTIMIZER_NAME else blob)
-    tmp.replace(path)
+    return buf.getvalue()
 
 
 def _params_of(optimizer: Any) -> list[Any]:
