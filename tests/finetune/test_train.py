@@ -1,4 +1,5 @@
 import json
+import shutil
 import zipfile
 from pathlib import Path
 
@@ -272,3 +273,92 @@ def test_the_progress_bar_says_when_no_episode_has_finished() -> None:
 
     assert success_text(float("nan")) == "no episode finished yet"
     assert success_text(0.5) == "success 0.50"
+
+
+def _short_episodes_cfg(**kw: object) -> FinetuneConfig:
+    """Tiny rollouts whose episodes end every 20 steps (1 s stall limit), so a checkpoint falls mid-episode and
+    between episodes; 16-unit networks."""
+    ppo = PPOConfig(n_envs=2, n_steps=32, batch_size=32, n_epochs=2, net_arch=(16, 16))
+    base: dict[str, object] = {"steps": 384, "seed": 4, "ppo": ppo, "checkpoint_every": 64, "stall_timeout_s": 1.0}
+    base.update(kw)
+    return FinetuneConfig(**base)  # type: ignore[arg-type]
+
+
+def _promoting_cur() -> Curriculum:
+    comp = Completion(measure="reward", threshold=-100.0, min_lesson_length=3)
+    return Curriculum(lessons=(Lesson("a", 0.0, completion=comp), Lesson("b", 0.2)), rehearsal=0.3)
+
+
+def _weights(path: Path) -> dict[str, th.Tensor]:
+    return dict(load_policy(path).policy.state_dict())
+
+
+def test_a_resumed_run_ends_with_the_uninterrupted_runs_weights(tmp_path: Path) -> None:
+    """Stopped at a checkpoint mid-episode and resumed, a run makes the same updates as an uninterrupted one: the
+    checkpoint is taken after the rollout's update, numpy's RNG keeps its position, the episodes in progress are
+    replayed and the progress window is kept (before, each of these made the resumed run diverge)."""
+    quiet = {"progress_bar": False, "echo": lambda s: None}
+    finetune(_short_episodes_cfg(), _promoting_cur(), tmp_path / "whole", **quiet)  # type: ignore[arg-type]
+    finetune(_short_episodes_cfg(steps=192), _promoting_cur(), tmp_path / "split", **quiet)  # type: ignore[arg-type]
+    state = json.loads((tmp_path / "split" / "checkpoints" / "step_192.json").read_text())
+    assert any(e["shape"][0] > 0 for e in state["episodes"])  # the checkpoint falls mid-episode
+    finetune(_short_episodes_cfg(), _promoting_cur(), tmp_path / "split", resume=True, **quiet)  # type: ignore[arg-type]
+    for name in ("model.zip", "checkpoints/step_256.zip", "checkpoints/step_384.zip"):
+        a, b = _weights(tmp_path / "whole" / name), _weights(tmp_path / "split" / name)
+        assert all(th.equal(a[k], b[k]) for k in a), name
+    rows = [(tmp_path / d / "progress.csv").read_text().splitlines() for d in ("whole", "split")]
+    strip = [[",".join(r.split(",")[:-2]) for r in rs] for rs in rows]  # without fps and wall_s
+    assert strip[0] == strip[1] and len(strip[0]) == 1 + 6
+
+
+def test_resume_cuts_the_logs_back_to_the_checkpoint(tmp_path: Path) -> None:
+    """Rows the interrupted session wrote after its last checkpoint, and a row the kill cut off, are dropped
+    before the resumed run appends its own: no duplicates, no malformed row."""
+    out = tmp_path / "run"
+    quiet = {"progress_bar": False, "echo": lambda s: None}
+    finetune(_short_episodes_cfg(steps=192), _cur(), out, **quiet)  # type: ignore[arg-type]
+    for name in ("step_192.zip", "step_192.json"):  # as if killed before the checkpoint of step 192
+        (out / "checkpoints" / name).unlink()
+    with open(out / "progress.csv", "a") as f:
+        f.write("256,3,0,a,0.5")  # a row cut off by the kill
+    with open(out / "progress.jsonl", "a") as f:
+        f.write('{"steps": 256, "epis')
+    finetune(_short_episodes_cfg(steps=256), _cur(), out, resume=True, **quiet)  # type: ignore[arg-type]
+    csv_steps = [int(r.split(",")[0]) for r in (out / "progress.csv").read_text().splitlines()[1:]]
+    jsonl_steps = [json.loads(r)["steps"] for r in (out / "progress.jsonl").read_text().splitlines()]
+    assert csv_steps == jsonl_steps == [64, 128, 192, 256]
+
+
+def test_truncate_logs_drops_later_and_cut_rows(tmp_path: Path) -> None:
+    from demo_rl.finetune.callbacks import truncate_logs
+
+    (tmp_path / "progress.csv").write_text("steps,x\n64,1\n128,2\n192,3\n256,4")
+    (tmp_path / "progress.jsonl").write_text('{"steps": 64}\n{"steps": 128}\n{"steps": 192}\n')
+    (tmp_path / "eval.csv").write_text("steps,succ")  # only a header, cut off
+    dropped = truncate_logs(tmp_path, 128)
+    assert (tmp_path / "progress.csv").read_text() == "steps,x\n64,1\n128,2\n"
+    assert (tmp_path / "progress.jsonl").read_text() == '{"steps": 64}\n{"steps": 128}\n'
+    assert not (tmp_path / "eval.csv").exists()  # the resumed run writes it with its header
+    assert dropped == {"progress.csv": 2, "progress.jsonl": 1, "eval.csv": 1}
+    assert truncate_logs(tmp_path, 128) == {}
+
+
+def test_resume_before_the_first_checkpoint_starts_again(tmp_path: Path) -> None:
+    """A run stopped before its first checkpoint cannot be started again without --resume (its folder holds a
+    run); --resume starts it over from step 0 with the settings it started with. A folder with no run at all
+    still has nothing to resume."""
+    out = tmp_path / "run"
+    msgs: list[str] = []
+    finetune(_short_episodes_cfg(steps=128, checkpoint_every=1000), _cur(), out, progress_bar=False, echo=msgs.append)
+    shutil.rmtree(out / "checkpoints")  # as if killed before the first checkpoint
+    (out / "model.zip").unlink()
+    with pytest.raises(ConfigError, match="already holds a run"):
+        finetune(_short_episodes_cfg(steps=128), _cur(), out, progress_bar=False, echo=msgs.append)
+    finetune(_short_episodes_cfg(steps=128), _cur(), out, resume=True, progress_bar=False, echo=msgs.append)
+    assert any("no checkpoint yet" in m and "from step 0" in m for m in msgs)
+    rows = [json.loads(r)["steps"] for r in (out / "progress.jsonl").read_text().splitlines()]
+    assert rows == [64, 128]
+    assert json.loads((out / "config.json").read_text())["finetune"]["checkpoint_every"] == 1000  # its settings
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ConfigError, match="nothing to resume"):
+        finetune(_short_episodes_cfg(), _cur(), tmp_path / "empty", resume=True, progress_bar=False, echo=msgs.append)
