@@ -7,6 +7,9 @@ each) because PPO's envs and updates are single-threaded Python.
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -67,7 +70,8 @@ def run_cells(
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        ctx, me = mp.get_context("spawn"), os.getpid()
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=exit_with_parent, initargs=(me,)) as pool:
             futures = {pool.submit(_run_one, *a): a for a in args}
             for fut in as_completed(futures):
                 results.append(fut.result())
@@ -98,6 +102,23 @@ def run_cells(
                 ray.shutdown()
         return _check(results)
     raise ConfigError(f"--backend must be local or ray, got {backend!r}")
+
+
+def exit_with_parent(parent_pid: int, interval_s: float = 0.5) -> None:
+    """Make this worker process exit as soon as ``parent_pid`` (the ``ablate`` process) is gone.
+
+    A process pool's workers outlive a parent killed with SIGKILL (no cleanup runs) and would go on training their
+    cells while the rerun that resumes the ablation trains the same cells: two processes writing one run folder.
+    A daemon thread checks the parent every ``interval_s`` and ends the worker at once; its cell resumes from its
+    last checkpoint like any interrupted cell.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(interval_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def start_local_ray(workers: int) -> None:
