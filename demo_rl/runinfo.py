@@ -73,22 +73,32 @@ def run_metadata(**extra: Any) -> dict[str, Any]:
     }
 
 
+def disk_full_errno(exc: BaseException) -> int | None:
+    """The :data:`DISK_FULL_ERRNOS` code of ``exc`` or of an exception it was raised from or while handling
+    (HDF5 reports the failed write, then a failure to close), or None if it is not a write that found no room."""
+    seen: list[BaseException] = []
+    e: BaseException | None = exc
+    while e is not None and not any(e is s for s in seen):
+        if isinstance(e, OSError) and e.errno in DISK_FULL_ERRNOS:
+            return int(e.errno)
+        seen.append(e)
+        e = e.__cause__ or e.__context__
+    return None
+
+
 def is_disk_full(exc: BaseException) -> bool:
-    """Whether ``exc`` (or an exception it was raised from) is a write that found no room (:data:`DISK_FULL_ERRNOS`)."""
-    seen: BaseException | None = exc
-    while seen is not None:
-        if isinstance(seen, OSError) and seen.errno in DISK_FULL_ERRNOS:
-            return True
-        seen = seen.__cause__ or seen.__context__
-    return False
+    """Whether ``exc`` is a write that found no room (:func:`disk_full_errno`): a full disk, a file-size limit."""
+    return disk_full_errno(exc) is not None
 
 
 def output_error(path: str | Path, exc: BaseException, kept: str) -> OutputError:
     """The one-line error of a failed write of ``path``: ``no space left writing PATH (reason); KEPT`` for a full
     disk or a file-size limit, ``cannot write PATH (reason); KEPT`` otherwise."""
-    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else " ".join(str(exc).split())
-    what = "no space left writing" if is_disk_full(exc) else "cannot write"
-    return OutputError(f"{what} {path} ({reason or type(exc).__name__}); {kept}")
+    code = disk_full_errno(exc)
+    if code is not None:
+        return OutputError(f"no space left writing {path} ({os.strerror(code)}); {kept}")
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else " ".join(str(exc).split())[:300]
+    return OutputError(f"cannot write {path} ({reason or type(exc).__name__}); {kept}")
 
 
 def fsync_path(path: str | Path) -> None:

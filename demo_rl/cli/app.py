@@ -56,7 +56,8 @@ _reflow_help(app)
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI and return its exit code.
 
-    A :class:`DemoRLError` becomes ``error: <message>`` on stderr and exit code 1; usage errors are typer's
+    A :class:`DemoRLError` becomes ``error: <message>`` on stderr and exit code 1, and so does a write that
+    found the disk full (or a file-size limit) where no command turned it into one; usage errors are typer's
     (a short message and exit code 2). Typer handles ``--help``, ``typer.Exit`` and Ctrl-C (standalone mode).
     """
     try:
@@ -67,6 +68,18 @@ def main(argv: list[str] | None = None) -> int:
     except DemoRLError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"error: {msg}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        import os
+
+        from demo_rl.runinfo import disk_full_errno
+
+        code = disk_full_errno(exc)
+        if code is None:
+            raise
+        # A write the commands do not handle themselves (e.g. numba's JIT cache, a library's temporary file).
+        where = f" writing {exc.filename}" if exc.filename else ""
+        print(f"error: no space left{where} ({os.strerror(code)}); the files written before are kept", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

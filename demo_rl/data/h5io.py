@@ -7,6 +7,7 @@ it, so an interrupted write never shows up as a half episode.
 
 from __future__ import annotations
 
+import io
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -52,6 +53,15 @@ def open_h5(path: str | Path, mode: str) -> h5py.File:
         if mode != "w" and not h5py.is_hdf5(p):
             raise DemoFileError(f"{p}: not an HDF5 file ({reason})") from None
         raise DemoFileError(f"{p}: cannot open HDF5 file, it is corrupt or truncated ({reason})") from None
+
+
+def open_h5_image(image: io.BytesIO, mode: str, where: str) -> h5py.File:
+    """Open an in-memory file image (``mode`` ``"a"``: the bytes of a file, ``"w"``: an empty buffer) with h5py;
+    a failure becomes a one-line :class:`DemoFileError` naming ``where``, as :func:`open_h5` does."""
+    try:
+        return h5py.File(image, mode, libver=LIBVER)
+    except OSError as exc:
+        raise DemoFileError(f"{where}: cannot open HDF5 file, it is corrupt or truncated ({_reason(exc)})") from None
 
 
 def _reason(exc: BaseException) -> str:

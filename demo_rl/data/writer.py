@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import types
 import warnings
 from collections.abc import Mapping
@@ -47,6 +48,7 @@ from demo_rl.data.episode import ACTION_TOLERANCE, Episode, episode_problem
 from demo_rl.data.h5io import episode_ids, open_h5, read_metadata, write_episode
 from demo_rl.data.schema import DemoMetadata, metadata_mismatch, utc_now
 from demo_rl.errors import DemoFileError
+from demo_rl.runinfo import disk_full_errno
 
 
 @dataclass
@@ -105,10 +107,13 @@ class DemoWriter:
         if atomic:
             remove_stale_partials(self._path)
         if overwrite or not self._path.exists():
-            with transaction(self._path, create=True, atomic=atomic) as f:
-                f.attrs.update(metadata.to_attrs())
-                f.attrs["total_episodes"] = 0
-                f.attrs["total_steps"] = 0
+            try:
+                with transaction(self._path, create=True, atomic=atomic) as f:
+                    f.attrs.update(metadata.to_attrs())
+                    f.attrs["total_episodes"] = 0
+                    f.attrs["total_steps"] = 0
+            except OSError as exc:  # e.g. disk full
+                raise DemoFileError(self._write_failure(exc, "create the file")) from None
             self._meta = metadata
             self._episodes, self._steps = 0, 0
             return
@@ -295,7 +300,7 @@ class DemoWriter:
         if problem is not None:  # the per-step checks make this unreachable; keep the file clean regardless
             raise DemoFileError(f"end_episode: {problem}")
         try:
-            with transaction(self._path, atomic=self._atomic) as f:
+            with transaction(self._path, atomic=self._atomic, reserve=_room_for(ep)) as f:
                 index, total_steps = int(f.attrs["total_episodes"]), int(f.attrs["total_steps"])
                 if f"episode_{index}" in f:  # a leftover of an interrupted in-place write, or stale counters
                     index, total_steps = _repair(f, str(self._path))
@@ -303,8 +308,7 @@ class DemoWriter:
                 f.attrs["total_episodes"] = index + 1
                 f.attrs["total_steps"] = total_steps + steps
         except (OSError, KeyError, RuntimeError) as exc:  # e.g. disk full, file moved away
-            reason = " ".join(str(exc).split()) or type(exc).__name__
-            raise DemoFileError(f"{self._path}: cannot write the episode, it is kept in memory ({reason})") from None
+            raise DemoFileError(self._write_failure(exc)) from None
         self._episodes, self._steps = index + 1, total_steps + steps
         self._buf = None
         return index
@@ -331,6 +335,18 @@ class DemoWriter:
         self._close(warn=exc_type is None)
 
     # ----------------------------------------------------------------------------------------- helpers
+    def _write_failure(self, exc: BaseException, action: str = "") -> str:
+        """The one-line message of a failed commit (or, with ``action``, of the file's creation): for a full disk
+        (or a file-size limit) just that, without HDF5's error stack; the file still holds every earlier episode
+        (the commit is atomic or, in place, fails before HDF5 writes)."""
+        code = disk_full_errno(exc)
+        reason = os.strerror(code) if code is not None else (" ".join(str(exc).split()) or type(exc).__name__)[:300]
+        what = "no space left to" if code is not None else "cannot"
+        if action:
+            return f"{self._path}: {what} {action} ({reason})"
+        kept = f"the file keeps its {self._episodes} earlier episode(s)"
+        return f"{self._path}: {what} write the episode, it is kept in memory ({reason}); {kept}"
+
     def _close(self, *, warn: bool) -> None:
         if warn and self._buf is not None and self._buf.actions:
             warnings.warn(
@@ -405,6 +421,18 @@ class DemoWriter:
                     raise DemoFileError(f"{where}: info[{key!r}] has shape {value.shape}, expected {first.shape}")
             out[key] = value
         return out
+
+
+def _room_for(ep: Episode) -> int:
+    """A bound on the bytes an episode adds to a file: its arrays and its map's JSON plus 4 kB of HDF5 structure
+    per dataset (measured: the growth is at most 1.04 times that, from 1 to 3,000 steps, with and without infos),
+    with a quarter and 16 kB to spare. An in-place commit allocates it before HDF5 writes, so that a full disk
+    never fails a write inside HDF5 (:mod:`demo_rl.data.commit`)."""
+    arrays = [ep.observations, ep.actions, ep.rewards, ep.terminations, ep.truncations, *ep.infos.values()]
+    if ep.key_states is not None:
+        arrays.append(ep.key_states)
+    raw = sum(np.asarray(a).nbytes for a in arrays) + len(ep.map_spec.encode()) + 4096 * len(arrays)
+    return raw + raw // 4 + 16384
 
 
 def _repair(f: h5py.File, where: str) -> tuple[int, int]:

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from demo_rl.errors import ConfigError
 from demo_rl.geometry import FloatArray
 from demo_rl.maps.model import MazeMap
+from demo_rl.runinfo import atomic_output, output_error
 
 ACCELERATING = "#2ca02c"
 BRAKING = "#d62728"
@@ -101,9 +101,10 @@ def plot_path(
         out = Path(path)
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(out)
+            with atomic_output(out) as tmp:  # a full disk leaves no half-written picture
+                fig.savefig(tmp)
         except OSError as exc:
-            raise ConfigError(f"{out}: cannot write the plot ({exc.strerror or exc})") from None
+            raise output_error(out, exc, "the plots before it are complete") from None
     finally:
         plt.close(fig)
     return out

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from demo_rl.errors import ConfigError
+from demo_rl.runinfo import atomic_output, output_error
 
 
 @dataclass(frozen=True)
@@ -143,12 +144,14 @@ def write_json(path: str | Path, records: Sequence[EpisodeRecord], meta: dict[st
         "summary": [s.to_dict() for s in summaries_by_map(records)],
         "random": [s.to_dict() for s in summaries_of_random(records)],
     }
+    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
     try:
         if p.parent and not p.parent.exists():
             p.parent.mkdir(parents=True)
-        p.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        with atomic_output(p) as tmp:  # a full disk leaves the previous file, never half a JSON document
+            tmp.write_text(text, encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot write the results ({exc.strerror or exc})") from None
+        raise output_error(p, exc, "the table above has the results") from None
     return p
 
 
