@@ -75,26 +75,66 @@ def find_self_intersection(poly: FloatArray) -> tuple[int, int] | None:
     """Return the indices ``(i, j)`` of two non-adjacent edges that intersect, or None if ``poly`` is simple.
 
     Edge ``i`` joins vertex ``i`` and ``i + 1``. Adjacent edges may only share their common vertex; a zero-area
-    spike (an edge folding back onto its neighbour) counts as a self-intersection.
+    spike (an edge folding back onto its neighbour) counts as a self-intersection. The pair returned is the first
+    in ``(i, j)`` order, as :func:`segments_intersect` decides each pair; edge ``i`` is tested against all later
+    edges at once (the pairwise loop took 3 s for 1,000 vertices and minutes for 10,000, found by the map fuzzer).
     """
     n = len(poly)
+    p = np.asarray(poly, dtype=np.float64)
+    q = np.roll(p, -1, axis=0)
+    # Edge bounding boxes, widened by more than the tests' tolerance: pairs whose boxes are apart cannot touch.
+    lo, hi = np.minimum(p, q) - 1e-9, np.maximum(p, q) + 1e-9
     for i in range(n):
-        a, b = poly[i], poly[(i + 1) % n]
-        for j in range(i + 1, n):
-            c, d = poly[j], poly[(j + 1) % n]
-            if j == i + 1 or (i == 0 and j == n - 1):
-                # Adjacent: they must not overlap beyond the shared vertex.
-                shared = b if j == i + 1 else a
-                other_i = a if j == i + 1 else b
-                other_j = d if j == i + 1 else c
-                u, v = other_i - shared, other_j - shared
-                cross = u[0] * v[1] - u[1] * v[0]
-                if abs(cross) <= 1e-12 * (np.linalg.norm(u) * np.linalg.norm(v) + _EPS) and np.dot(u, v) > 0:
-                    return (i, j)
-                continue
-            if segments_intersect(a, b, c, d):
-                return (i, j)
+        a, b = p[i], q[i]
+        if i + 1 < n and _adjacent_overlap(a, p[(i + 2) % n], shared=b):
+            return (i, i + 1)
+        stop = n - 1 if i == 0 else n  # edge n - 1 is adjacent to edge 0 (tested last, as j = n - 1)
+        if i + 2 < stop:
+            sl = slice(i + 2, stop)
+            near = np.flatnonzero(
+                (lo[sl, 0] <= hi[i, 0]) & (hi[sl, 0] >= lo[i, 0]) & (lo[sl, 1] <= hi[i, 1]) & (hi[sl, 1] >= lo[i, 1])
+            )
+            if len(near):
+                hits = _segments_intersect_many(a, b, p[i + 2 + near], q[i + 2 + near])
+                if hits.any():
+                    return (i, i + 2 + int(near[np.argmax(hits)]))
+        if i == 0 and n - 1 > 1 and _adjacent_overlap(b, p[n - 1], shared=a):
+            return (0, n - 1)
     return None
+
+
+def _adjacent_overlap(other_i: FloatArray, other_j: FloatArray, *, shared: FloatArray) -> bool:
+    """Whether two edges meeting at ``shared`` fold onto each other (their far ends ``other_i`` and ``other_j``
+    lie on the same ray from it)."""
+    u, v = other_i - shared, other_j - shared
+    cross = u[0] * v[1] - u[1] * v[0]
+    return bool(abs(cross) <= 1e-12 * (np.linalg.norm(u) * np.linalg.norm(v) + _EPS) and np.dot(u, v) > 0)
+
+
+def _segments_intersect_many(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray) -> NDArray[np.bool_]:
+    """:func:`segments_intersect` of segment p1p2 with each segment ``q1[k] q2[k]`` (the same arithmetic)."""
+    c0, c1, d0, d1_ = q1[:, 0], q1[:, 1], q2[:, 0], q2[:, 1]
+    a0, a1, b0, b1 = float(p1[0]), float(p1[1]), float(p2[0]), float(p2[1])
+    o1 = (d0 - c0) * (a1 - c1) - (d1_ - c1) * (a0 - c0)  # _orient(q1, q2, p1)
+    o2 = (d0 - c0) * (b1 - c1) - (d1_ - c1) * (b0 - c0)  # _orient(q1, q2, p2)
+    o3 = (b0 - a0) * (c1 - a1) - (b1 - a1) * (c0 - a0)  # _orient(p1, p2, q1)
+    o4 = (b0 - a0) * (d1_ - a1) - (b1 - a1) * (d0 - a0)  # _orient(p1, p2, q2)
+    proper = (((o1 > 0) & (o2 < 0)) | ((o1 < 0) & (o2 > 0))) & (((o3 > 0) & (o4 < 0)) | ((o3 < 0) & (o4 > 0)))
+    lo0, hi0 = np.minimum(c0, d0) - 1e-12, np.maximum(c0, d0) + 1e-12
+    lo1, hi1 = np.minimum(c1, d1_) - 1e-12, np.maximum(c1, d1_) + 1e-12
+    on_q_a = (lo0 <= a0) & (a0 <= hi0) & (lo1 <= a1) & (a1 <= hi1)
+    on_q_b = (lo0 <= b0) & (b0 <= hi0) & (lo1 <= b1) & (b1 <= hi1)
+    plo0, phi0 = min(a0, b0) - 1e-12, max(a0, b0) + 1e-12
+    plo1, phi1 = min(a1, b1) - 1e-12, max(a1, b1) + 1e-12
+    on_p_c = (plo0 <= c0) & (c0 <= phi0) & (plo1 <= c1) & (c1 <= phi1)
+    on_p_d = (plo0 <= d0) & (d0 <= phi0) & (plo1 <= d1_) & (d1_ <= phi1)
+    touch = (
+        ((np.abs(o1) <= _EPS) & on_q_a)
+        | ((np.abs(o2) <= _EPS) & on_q_b)
+        | ((np.abs(o3) <= _EPS) & on_p_c)
+        | ((np.abs(o4) <= _EPS) & on_p_d)
+    )
+    return np.asarray(proper | touch)
 
 
 def points_in_polygon(points: FloatArray, poly: FloatArray) -> NDArray[np.bool_]:

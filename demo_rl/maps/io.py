@@ -38,14 +38,28 @@ from demo_rl.maps.model import DEFAULT_GOAL_RADIUS, MazeMap, Pose
 REQUIRED_KEYS = ("name", "size", "start", "goal", "obstacles")
 OPTIONAL_KEYS = ("goal_radius", "description")
 MAX_FILE_BYTES = 50_000_000
+MAX_EXTENT = 100_000.0
+"""Sizes, coordinates and the goal radius are at most this many metres in magnitude: beyond, the planner's and
+the checkpoints' arithmetic overflows or the env would place millions of checkpoints (found by the map fuzzer:
+a 1e308 m arena passed ``maps check`` and made ``env.reset`` fail with an OverflowError)."""
+MAX_POLYGON_VERTICES = 10_000
+"""Vertices of one obstacle at most (checking a polygon for self-intersections grows with the square)."""
+MAX_MAP_VERTICES = 100_000
+"""Vertices of all obstacles at most (the env's lidar and collision tests grow with them)."""
 
 
-def _number(value: Any, where: str) -> float:
+def _number(value: Any, where: str, limit: float | None = MAX_EXTENT) -> float:
+    """A finite number of at most ``limit`` in magnitude (lengths and positions: :data:`MAX_EXTENT` metres)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise MapError(f"{where}: expected a number, got {json.dumps(value)[:40]}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond float's range
+        raise MapError(f"{where}: expected a finite number, got an integer of {len(str(value))} digits") from None
     if not math.isfinite(v):
         raise MapError(f"{where}: expected a finite number, got {value}")
+    if limit is not None and abs(v) > limit:
+        raise MapError(f"{where}: {v:g} m is beyond the ±{limit:,.0f} m a map may span")
     return v
 
 
@@ -85,7 +99,7 @@ def map_from_dict(data: Any, source: str = "map") -> MazeMap:
     start = Pose(
         _number(data["start"]["x"], f"{source}: start.x"),
         _number(data["start"]["y"], f"{source}: start.y"),
-        _number(data["start"]["heading"], f"{source}: start.heading"),
+        _number(data["start"]["heading"], f"{source}: start.heading", limit=None),
     )
     _keys(data["goal"], f"{source}: goal", ("x", "y"))
     goal = (_number(data["goal"]["x"], f"{source}: goal.x"), _number(data["goal"]["y"], f"{source}: goal.y"))
@@ -101,10 +115,16 @@ def map_from_dict(data: Any, source: str = "map") -> MazeMap:
     if not isinstance(raw_obstacles, list):
         raise MapError(f"{source}: 'obstacles' must be a list of polygons")
     obstacles = []
+    total = 0
     for i, poly in enumerate(raw_obstacles):
         where = f"{source}: obstacles[{i}]"
         if not isinstance(poly, list):
             raise MapError(f"{where}: expected a list of [x, y] vertices")
+        if len(poly) > MAX_POLYGON_VERTICES:
+            raise MapError(f"{where}: {len(poly)} vertices, more than the {MAX_POLYGON_VERTICES:,} a polygon may have")
+        total += len(poly)
+        if total > MAX_MAP_VERTICES:
+            raise MapError(f"{where}: the obstacles have more than the {MAX_MAP_VERTICES:,} vertices a map may have")
         pts = []
         for j, v in enumerate(poly):
             if not isinstance(v, list) or len(v) != 2:
@@ -150,20 +170,22 @@ def load_map(path: str | Path) -> MazeMap:
         raise MapError(f"{p}: no such map file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise MapError(f"{p}: cannot read map file ({exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MapError(f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
-    return map_from_dict(data, str(p))
+    return map_from_dict(_parse(text, str(p)), str(p))
 
 
 def map_from_json(text: str, source: str = "map") -> MazeMap:
     """Parse and validate map JSON text (e.g. stored with a recorded episode)."""
+    return map_from_dict(_parse(text, source), source)
+
+
+def _parse(text: str, source: str) -> Any:
+    """The JSON value of ``text``, or a one-line :class:`MapError`."""
     try:
-        data = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise MapError(f"{source}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
-    return map_from_dict(data, source)
+    except RecursionError:  # json's decoder recurses per nesting level (found by the map fuzzer)
+        raise MapError(f"{source}: invalid map JSON, arrays or objects nested too deeply") from None
 
 
 def save_map(m: MazeMap, path: str | Path) -> Path:

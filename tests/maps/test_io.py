@@ -115,3 +115,30 @@ def test_builtin_file_shape_is_exactly_the_documented_format() -> None:
     for name in BUILTIN_NAMES:
         data = json.loads(resources.files("demo_rl.maps").joinpath("builtin", f"{name}.json").read_text())
         assert set(data) <= {"name", "size", "start", "goal", "obstacles", "description", "goal_radius"}
+
+
+def test_inputs_the_fuzzer_found_are_one_line_errors(tmp_path: Path, map_dict: dict) -> None:
+    """Deep nesting was a RecursionError, a 1e308 m arena passed the checks and broke env.reset, and a
+    10,000-vertex polygon took minutes to check (tests/reliability/test_fuzz_maps.py)."""
+    import math
+    import time
+
+    p = tmp_path / "m.json"
+    p.write_text('{"name": "n", "size": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(MapError, match="nested too deeply"):
+        load_map(p)
+    p.write_text(json.dumps({**map_dict, "size": [1e308, 1e308]}))
+    with pytest.raises(MapError, match="beyond the ±100,000 m"):
+        load_map(p)
+    p.write_text(json.dumps({**map_dict, "goal": {"x": 10**400, "y": 3}}))
+    with pytest.raises(MapError, match="finite number"):
+        load_map(p)
+    n = 10_000
+    circle = [[30 + 3 * math.cos(2 * math.pi * i / n), 25 + 3 * math.sin(2 * math.pi * i / n)] for i in range(n)]
+    p.write_text(json.dumps({**map_dict, "size": [40, 30], "obstacles": [circle]}))
+    t0 = time.perf_counter()
+    assert len(load_map(p).obstacles[0]) == n
+    assert time.perf_counter() - t0 < 20  # was minutes
+    p.write_text(json.dumps({**map_dict, "obstacles": [[*circle, *circle[:5]]]}))
+    with pytest.raises(MapError, match="more than the 10,000 a polygon may have"):
+        load_map(p)
