@@ -1,0 +1,131 @@
+"""The tracking controllers that drive a reference line in the env: the heuristic drivers on another line.
+
+:class:`ReferenceCarDriver` and :class:`ReferenceDroneDriver` are the heuristic drivers of :mod:`demo_rl.drivers`
+(pure pursuit with speed control; the drone's velocity law) whose line and speed profile are a given reference
+instead of their own minimum-curvature line. Everything else (safety sweeps, re-planning when far off the line,
+the drone's slower profile after a crash) is theirs.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.drivers.car import HeuristicCarDriver
+from demo_rl.drivers.drone import HeuristicDroneDriver
+from demo_rl.drivers.path import ReferencePath, resample
+from demo_rl.geometry import FloatArray
+
+LINE_SPACING = 1.0
+"""Point spacing of the tracked line (m), as the heuristic drivers'."""
+LEAD = 3.0
+"""Where the planned speed rises, the tracker is asked for the speed this far (m) ahead."""
+
+
+def lead_rises(s: FloatArray, speed: FloatArray, lead: float) -> FloatArray:
+    """``speed`` where it rises replaced by the speed ``lead`` metres further on (at most the rise's peak).
+
+    Where the line accelerates it does so at the vehicle's limit; asking the tracker for a speed a little ahead
+    gives full throttle instead of a lagging speed loop (and at the start, where the planned speed is 0, any
+    motion at all), while the turn that limits the rise still caps it.
+    """
+    v = np.asarray(speed, dtype=np.float64)
+    out = v.copy()
+    if lead <= 0:
+        return out
+    peak = v[-1]
+    for i in range(len(v) - 2, -1, -1):
+        if v[i] < v[i + 1]:
+            j = min(int(np.searchsorted(s, s[i] + lead)), len(v) - 1)
+            out[i] = min(max(v[i], v[j]) if v[j] >= v[i] else peak, peak)
+        else:
+            peak = v[i]
+    return out
+
+
+def line_with_speed(
+    points: FloatArray, speed: FloatArray, spacing: float = LINE_SPACING, lead: float = LEAD
+) -> ReferencePath:
+    """``points`` resampled about ``spacing`` apart, with ``speed`` interpolated along the arc length and its
+    rising stretches led by ``lead`` m (:func:`lead_rises`; 0: as planned)."""
+    p = np.asarray(points, dtype=np.float64)
+    keep = np.concatenate([[True], np.hypot(*np.diff(p, axis=0).T) > 1e-6])
+    p, v = p[keep], np.asarray(speed, dtype=np.float64)[keep]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    q = resample(p, spacing)
+    sq = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(q, axis=0).T))])
+    return ReferencePath.from_points(q, lead_rises(sq, np.interp(sq * (s[-1] / max(sq[-1], 1e-9)), s, v), lead))
+
+
+class _Tracks:
+    """Mixin: after the driver's reset, swap its line for the reference line."""
+
+    line: ReferencePath | None = None
+    path: ReferencePath | None
+    index: int
+
+    def use_line(self, line: ReferencePath) -> None:
+        """Drive ``line`` (with its speeds) from the next reset on."""
+        self.line = line
+
+    def _swap(self) -> None:
+        if self.line is not None:
+            self.path = self.line
+            self.index = 0
+
+
+class ReferenceCarDriver(HeuristicCarDriver, _Tracks):
+    """The heuristic car driver on a given line (:meth:`use_line`)."""
+
+    vehicle: ClassVar[str] = "car"
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Reset the driver, then take the reference line."""
+        super().reset(env)
+        self._swap()
+        self._progress_path = self.path
+
+
+class ReferenceDroneDriver(HeuristicDroneDriver, _Tracks):
+    """The heuristic drone driver on a given line (:meth:`use_line`)."""
+
+    vehicle: ClassVar[str] = "drone"
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Reset the driver, then take the reference line."""
+        super().reset(env)
+        self._swap()
+
+
+def tracker_for(vehicle: str, line: ReferencePath) -> ReferenceCarDriver | ReferenceDroneDriver:
+    """The tracking controller of ``vehicle`` on ``line``."""
+    d: ReferenceCarDriver | ReferenceDroneDriver = ReferenceCarDriver() if vehicle == "car" else ReferenceDroneDriver()
+    d.use_line(line)
+    return d
+
+
+class ReferenceAgent:
+    """The agent ``reference``: drives each map's cached (or freshly built) reference line.
+
+    Args:
+        vehicle: "car" or "drone".
+    """
+
+    def __init__(self, vehicle: str) -> None:
+        self.vehicle = vehicle
+        self._driver: ReferenceCarDriver | ReferenceDroneDriver | None = None
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        """Look up the reference of the env's map and start tracking it."""
+        from demo_rl.reference.build import reference_for
+
+        ref = reference_for(env.unwrapped.maze_map, self.vehicle)  # type: ignore[attr-defined]
+        self._driver = tracker_for(self.vehicle, line_with_speed(ref.points, ref.speed, lead=ref.lead))
+        self._driver.reset(env)
+
+    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
+        """The tracker's action."""
+        assert self._driver is not None, "reset(env) first"
+        return self._driver.act(obs, env)
