@@ -45,3 +45,11 @@ def map_file(tmp_path: Path, map_dict: dict) -> Path:
     p = tmp_path / "tiny.json"
     p.write_text(json.dumps(map_dict))
     return p
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _reference_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """References (:mod:`demo_rl.reference`) are cached in a temporary folder, never in the user's cache."""
+    import os
+
+    os.environ["DEMO_RL_CACHE"] = str(tmp_path_factory.mktemp("cache"))

@@ -1,4 +1,5 @@
-"""``demo-rl evaluate``: completion times of agents on named and random maps, against the lower bound."""
+"""``demo-rl evaluate``: completion times of agents on named and random maps, against the lower bound and the
+reference."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ def evaluate_command(
         typer.Option(
             "--agent",
             metavar="NAME|ZIP|DIR",
-            help="heuristic, heuristic-quantised, an SB3 model .zip (PPO), an ensemble .zip or a run folder.",
+            help="heuristic, heuristic-quantised, reference (the map's near-time-optimal line, tracked), an SB3 model "
+            ".zip (PPO), an ensemble .zip or a run folder.",
         ),
     ] = "heuristic",
     vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
@@ -54,8 +56,16 @@ def evaluate_command(
         typer.Option("--video", help="Write one video (MP4) per episode here.", show_default=False),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
+    reference: Annotated[
+        bool,
+        typer.Option(
+            "--reference/--no-reference",
+            help="Report against each map's reference time (×REF; solved once per map, then cached).",
+        ),
+    ] = True,
 ) -> None:
-    """Run agents on maps and print completion times, success rates and the ratio to the lower bound."""
+    """Run agents on maps and print completion times, success rates and the ratios to the lower bound and to the
+    reference time."""
     from demo_rl.evaluate import (
         EVAL_SEED_OFFSET,
         EpisodeRecord,
@@ -84,6 +94,7 @@ def evaluate_command(
         unexpected_obstacles=unexpected,
         plot_dir=plot_dir,
         video_dir=video_dir,
+        references=reference,
     )
 
     def progress(rec: EpisodeRecord) -> None:
@@ -91,7 +102,7 @@ def evaluate_command(
             outcome = f"{rec.time_s:.2f} s" if rec.success else "DNF"
             typer.echo(f"{rec.agent} {rec.map} ep{rec.episode}: {outcome}, {rec.collisions} crashes", err=True)
 
-    result = evaluate(config, progress=progress)
+    result = evaluate(config, progress=progress, notice=lambda line: typer.echo(line, err=True))
     typer.echo(format_table(result.records, result.agents))
     if json_out is not None:
         meta = run_metadata(

@@ -54,3 +54,49 @@ def check(
     vehicles = VEHICLES if vehicle == "all" else (spec_for(vehicle.value) and vehicle.value,)
     m = check_map_file(file, tuple(str(v) for v in vehicles))
     typer.echo(f"OK: {m.name}, {m.width:g}×{m.height:g} m, {len(m.obstacles)} obstacles")
+
+
+@app.command("reference")
+def reference(
+    map_spec: Annotated[str, typer.Argument(metavar="NAME|FILE", help="Built-in map name (A–E) or map JSON file.")],
+    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="PNG file to draw the reference in.", show_default=False)
+    ] = None,
+    rebuild: Annotated[bool, typer.Option("--rebuild", help="Solve again even if a cached reference exists.")] = False,
+) -> None:
+    """Print (and draw) a map's reference: the near-time-optimal trajectory, tracked in the env, with the bounds."""
+    from demo_rl.maps.builtin import resolve_map
+    from demo_rl.maps.checks import check_map
+    from demo_rl.planning.lower_bound import bound_breakdown
+    from demo_rl.reference.build import reference_for
+
+    m = resolve_map(map_spec)
+    check_map(m, (vehicle.value,), source=map_spec)
+    ref = reference_for(m, vehicle.value, use_cache=not rebuild)
+    if rebuild:
+        from demo_rl.reference.cache import store
+
+        store(ref)
+    b = bound_breakdown(m, vehicle.value)
+    typer.echo(ref.summary())
+    typer.echo(
+        f"lower bound {b.bound_s:.2f} s (path {b.path_s:.2f} s, turnaround {b.turnaround_s:.2f} s; "
+        f"full throttle on the shortest path {b.straight_s:.2f} s)"
+    )
+    if plot is not None:
+        import numpy as np
+
+        from demo_rl.evaluate.plots import plot_path
+
+        pts = ref.tracked
+        t = "DNF" if ref.reference_s is None else f"{ref.reference_s:.2f} s"
+        p = plot_path(
+            plot,
+            m,
+            ref.points,
+            np.sign(np.diff(ref.speed)),
+            reference=pts,
+            title=f"map {m.name} · {vehicle.value} · reference {t} ({ref.method}); line planned, dashed tracked",
+        )
+        typer.echo(f"wrote {p}")

@@ -5,7 +5,8 @@ drivers of :mod:`demo_rl.drivers` are agents as they are. :func:`load_agent` tur
 line into one:
 
 * ``heuristic``: the scripted driver of the vehicle; ``heuristic-quantised``: the same with keyboard-like -1/0/+1
-  actions;
+  actions; ``reference``: the tracking controller on the map's reference trajectory (:mod:`demo_rl.reference`,
+  built and cached at its first episode on a map);
 * a model zip (``demo-rl pretrain`` / ``finetune``), an ensemble zip (``demo-rl ensemble``) or a run folder (its
   ``policy.zip`` or ``model.zip``), read by :func:`demo_rl.policies.loader.load_model` without unpickling. Its
   model card says what it needs: the vehicle (a car model refuses the drone), the observation (a model trained
@@ -32,6 +33,8 @@ from demo_rl.policies.residual import ResidualConfig, ResidualWrapper, combine, 
 
 HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
+REFERENCE_AGENT = "reference"
+"""The agent name of the reference tracker."""
 
 
 class ModelAgent:
@@ -105,15 +108,15 @@ class ResidualAgent:
 
 def agent_label(spec: str) -> str:
     """A short name for an agent spec: the heuristic names as they are, a model file by its stem."""
-    if spec in HEURISTIC_AGENTS:
+    if spec in HEURISTIC_AGENTS or spec == REFERENCE_AGENT:
         return spec
     p = Path(spec)
     return p.stem if p.suffix.lower() == ".zip" else p.name
 
 
 def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
-    """The agent for ``spec`` ("heuristic", "heuristic-quantised", a model or ensemble ``.zip``, or a run folder),
-    checked against ``env``.
+    """The agent for ``spec`` ("heuristic", "heuristic-quantised", "reference", a model or ensemble ``.zip``, or a
+    run folder), checked against ``env``.
 
     Raises:
         ConfigError: an unknown name that is not a file either.
@@ -121,9 +124,13 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     """
     if spec in HEURISTIC_AGENTS:
         return make_driver("heuristic", vehicle, env, quantise=HEURISTIC_AGENTS[spec])
+    if spec == REFERENCE_AGENT:
+        from demo_rl.reference.tracker import ReferenceAgent
+
+        return ReferenceAgent(vehicle)
     path = Path(spec)
     if path.suffix.lower() != ".zip" and not path.exists():
-        known = ", ".join(HEURISTIC_AGENTS)
+        known = ", ".join([*HEURISTIC_AGENTS, REFERENCE_AGENT])
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
     from demo_rl.policies.loader import load_model
 

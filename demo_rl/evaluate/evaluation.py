@@ -13,7 +13,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
@@ -27,6 +27,9 @@ from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.lower_bound import lower_bound_s
 from demo_rl.vehicles import VEHICLES
+
+if TYPE_CHECKING:
+    from demo_rl.reference.model import Reference
 
 EVAL_SEED_OFFSET = 10_000_000
 """Evaluation seeds start here (random maps ``seed + offset + i``), far from any training seed."""
@@ -58,6 +61,9 @@ class EvaluationConfig:
     """Write one path plot per (map, agent), of its first episode, here."""
     video_dir: Path | None = None
     """Write one video per episode here."""
+    references: bool = True
+    """Look up (or build and cache) each map's reference trajectory (:mod:`demo_rl.reference`) for ``reference_s``
+    and the ×REF column; plots draw its tracked run under the agent's."""
 
     def __post_init__(self) -> None:
         if self.vehicle not in VEHICLES:
@@ -88,6 +94,7 @@ class MapTask:
     lower_bound_s: float
     map_seed: int | None = None
     difficulty: float | None = None
+    reference: Reference | None = None
 
 
 @dataclass
@@ -125,6 +132,15 @@ def map_tasks(config: EvaluationConfig) -> list[MapTask]:
     return tasks
 
 
+def with_references(tasks: list[MapTask], vehicle: str) -> list[MapTask]:
+    """``tasks`` with each map's reference (from the cache, or built and cached)."""
+    import dataclasses
+
+    from demo_rl.reference.build import reference_for
+
+    return [dataclasses.replace(t, reference=reference_for(t.maze_map, vehicle)) for t in tasks]
+
+
 def _bound(m: MazeMap, vehicle: str) -> float:
     from demo_rl.envs.config import CONTROL_DT
 
@@ -154,11 +170,17 @@ def make_env(vehicle: str, maze_map: MazeMap, unexpected_obstacles: int, render:
     )
 
 
-def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], None] | None = None) -> EvaluationResult:
+def evaluate(
+    config: EvaluationConfig,
+    *,
+    progress: Callable[[EpisodeRecord], None] | None = None,
+    notice: Callable[[str], None] | None = None,
+) -> EvaluationResult:
     """Run every agent for ``config.episodes`` episodes on every map; write plots and videos if asked.
 
     Bad input fails before any episode runs: an unknown map (MapError), an unknown agent (ConfigError), a model
-    that cannot be loaded or does not fit the env (ModelError).
+    that cannot be loaded or does not fit the env (ModelError). ``notice`` gets one line per map whose reference
+    is not the optimiser's (a failed solve, or the car's profile line).
     """
     if config.video_dir is not None:
         from demo_rl.evaluate.video import require_ffmpeg
@@ -169,6 +191,11 @@ def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], No
     probe = make_env(config.vehicle, tasks[0].maze_map, 0, False)
     agents: list[Agent] = [load_agent(spec, config.vehicle, probe) for spec in config.agents]
     probe.close()
+    if config.references:
+        tasks = with_references(tasks, config.vehicle)
+        for t in tasks:
+            if notice is not None and t.reference is not None and t.reference.method != "ocp":
+                notice(f"reference {t.maze_map.name} ({config.vehicle}): {t.reference.status}")
     result = EvaluationResult(agents=labels)
     for task in tasks:
         env = make_env(config.vehicle, task.maze_map, config.unexpected_obstacles, False)
@@ -191,7 +218,7 @@ def evaluate(config: EvaluationConfig, *, progress: Callable[[EpisodeRecord], No
                 if progress is not None:
                     progress(record)
                 if config.plot_dir is not None and j == 0:
-                    result.plots.append(_plot(config.plot_dir / f"{stem}.png", env, roll, record))
+                    result.plots.append(_plot(config.plot_dir / f"{stem}.png", env, roll, record, task.reference))
         env.close()
     return result
 
@@ -202,6 +229,7 @@ def _record(
     info = roll.info
     success = bool(info["success"])
     time_s = round(float(info["time_s"]), 6) if success else time_limit
+    ref = task.reference.reference_s if task.reference is not None else None
     return EpisodeRecord(
         map=task.maze_map.name,
         vehicle=config.vehicle,
@@ -220,17 +248,22 @@ def _record(
         map_seed=task.map_seed,
         difficulty=task.difficulty,
         unexpected_obstacles=config.unexpected_obstacles,
+        reference_s=ref,
+        ratio_to_reference=round(ratio(time_s, ref), 6) if success and ref is not None else None,
     )
 
 
-def _plot(path: Path, env: gym.Env[Any, Any], roll: Rollout, record: EpisodeRecord) -> Path:
+def _plot(
+    path: Path, env: gym.Env[Any, Any], roll: Rollout, record: EpisodeRecord, reference: Reference | None = None
+) -> Path:
     from demo_rl.evaluate.plots import plot_path
 
     u: Any = env.unwrapped
     outcome = f"{record.time_s:.2f} s" if record.success else "did not finish"
+    ref = "" if record.reference_s is None else f", reference {record.reference_s:.2f} s"
     title = (
         f"map {record.map} · {record.vehicle} · {record.agent}: {outcome}, {record.collisions} crashes "
-        f"(lower bound {record.lower_bound_s:.2f} s)"
+        f"(lower bound {record.lower_bound_s:.2f} s{ref})"
     )
     return plot_path(
         path,
@@ -241,6 +274,7 @@ def _plot(path: Path, env: gym.Env[Any, Any], roll: Rollout, record: EpisodeReco
         checkpoint_radius=u.config.checkpoint_radius,
         unexpected=getattr(u, "unexpected", ()),
         title=title,
+        reference=reference.tracked if reference is not None else None,
     )
 
 

@@ -3,7 +3,8 @@
 The map's obstacles are dark grey (unexpected ones orange), the checkpoints pink circles, the start a blue
 triangle pointing along the start heading, the goal a green star inside its radius. The path is drawn segment by
 segment, green where the step accelerated (car: throttle > 0; drone: thrust along the motion > 0), red where it
-braked, grey where it coasted.
+braked, grey where it coasted. With a reference (:mod:`demo_rl.reference`) its tracked run is drawn under it as a
+thin blue dashed line.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ COASTING = "#9a9a9a"
 CHECKPOINT = "#ec70c8"
 OBSTACLE = "#46464f"
 UNEXPECTED = "#c87828"
+REFERENCE = "#3b6fd6"
 DRIVE_THRESHOLD = 0.05
 """``|drive|`` below this counts as coasting."""
 
@@ -38,8 +40,10 @@ def plot_path(
     checkpoint_radius: float = 3.0,
     unexpected: Sequence[FloatArray] = (),
     title: str = "",
+    reference: FloatArray | None = None,
 ) -> Path:
-    """Write a PNG of the driven path ``positions`` (``(T + 1, 2)``) coloured by ``drive`` (``(T,)``)."""
+    """Write a PNG of the driven path ``positions`` (``(T + 1, 2)``) coloured by ``drive`` (``(T,)``), over the
+    ``reference`` line (``(M, 2)``) if given."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -71,6 +75,9 @@ def plot_path(
             linestyle="none",
             label="start",
         )
+        if reference is not None and len(reference) >= 2:
+            ref = np.asarray(reference, dtype=np.float64)
+            ax.plot(ref[:, 0], ref[:, 1], color=REFERENCE, linewidth=1.2, linestyle="--", label="reference")
         pos = np.asarray(positions, dtype=np.float64)
         if len(pos) >= 2:
             d = np.asarray(drive, dtype=np.float64)[: len(pos) - 1]

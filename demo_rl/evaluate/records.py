@@ -38,7 +38,7 @@ class EpisodeRecord:
     path_length_m: float
     """Distance driven (m)."""
     lower_bound_s: float
-    """The time no controller can beat (:mod:`demo_rl.evaluate.lower_bound`)."""
+    """The time no controller can beat (:mod:`demo_rl.planning.lower_bound`)."""
     ratio_to_lower_bound: float | None
     """``time_s / lower_bound_s``; ``None`` when it did not finish (a DNF has no ratio)."""
     steps: int
@@ -49,6 +49,11 @@ class EpisodeRecord:
     """Difficulty of the random map (None for named maps)."""
     unexpected_obstacles: int = 0
     """Obstacles added after planning."""
+    reference_s: float | None = None
+    """The map's reference time (:mod:`demo_rl.reference`): the near-time-optimal line tracked in the env; None
+    when references were not asked for or the tracker did not finish."""
+    ratio_to_reference: float | None = None
+    """``time_s / reference_s``; ``None`` for a DNF or without a reference."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -84,6 +89,10 @@ class Summary:
     150 s would make a ratio of the time limit); ``None`` when no episode finished."""
     finished: int = 0
     """Episodes that reached the goal (those the ratio is the mean of)."""
+    reference_s: float | None = None
+    """Mean reference time of the maps that have one (s)."""
+    ratio_to_reference: float | None = None
+    """Mean of ``time_s / reference_s`` over the finished episodes on maps with a reference; ``None`` if none."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -96,6 +105,8 @@ def summarise(records: Sequence[EpisodeRecord], label: str | None = None) -> Sum
         raise ConfigError("no episodes to summarise")
     n = len(records)
     ratios = [r.ratio_to_lower_bound for r in records if r.success and r.ratio_to_lower_bound is not None]
+    refs = [r.reference_s for r in records if r.reference_s is not None]
+    ref_ratios = [r.ratio_to_reference for r in records if r.success and r.ratio_to_reference is not None]
     return Summary(
         map=label if label is not None else records[0].map,
         vehicle=records[0].vehicle,
@@ -109,6 +120,8 @@ def summarise(records: Sequence[EpisodeRecord], label: str | None = None) -> Sum
         lower_bound_s=sum(r.lower_bound_s for r in records) / n,
         ratio_to_lower_bound=sum(ratios) / len(ratios) if ratios else None,
         finished=sum(r.success for r in records),
+        reference_s=sum(refs) / len(refs) if refs else None,
+        ratio_to_reference=sum(ref_ratios) / len(ref_ratios) if ref_ratios else None,
     )
 
 

@@ -22,7 +22,8 @@ redirect velocity (it removes the normal component), so the chain needs a branch
 crash happens: the legs before are contact-free (rest-to-rest times); the drone's speed obeys
 ``d|v|/dt ≤ a − k|v|`` and contacts never add speed, so up to the crash it is below ``(a/k)(1 − e^{−kt})`` and
 after it, with at most ``a/2``, below ``a/2k + (s_c − a/2k)e^{−k(t − t_c)}``; the rest of the chain's travel
-takes at least what those envelopes allow (:func:`drone_envelope_time`), wherever in leg ``j`` the crash comes. The bound is the least of the
+takes at least what those envelopes allow (:func:`drone_envelope_time`), wherever in leg ``j`` the crash comes.
+The bound is the least of the
 contact-free chain and all crash branches; the crash branches use windows computed with ``r`` less the
 penetration a contact allows.
 
@@ -122,7 +123,7 @@ def forced_legs(y0: float, windows: list[tuple[float, float]], goal: tuple[float
             moves.append(hi - p)
             p = hi
     legs: list[float] = []
-    for sign, group in itertools.groupby(moves, key=lambda d: d > 0):
+    for _, group in itertools.groupby(moves, key=lambda d: d > 0):
         legs.append(abs(sum(group)))
     return legs
 

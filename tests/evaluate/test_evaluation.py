@@ -38,6 +38,8 @@ FIELDS = {
     "checkpoints_total",
     "path_length_m",
     "lower_bound_s",
+    "reference_s",
+    "ratio_to_reference",
 }
 
 
@@ -58,6 +60,8 @@ def test_heuristic_records_are_complete(vehicle: str, wall_file: Path, tmp_path:
         assert r.lower_bound_s == pytest.approx(lower_bound_s(load_map(wall_file), vehicle), abs=1e-6)
         assert r.lower_bound_s < r.time_s < 150.0
         assert r.ratio_to_lower_bound == pytest.approx(r.time_s / r.lower_bound_s, rel=1e-5)
+        assert r.reference_s is not None and r.lower_bound_s <= r.reference_s
+        assert r.ratio_to_reference == pytest.approx(r.time_s / r.reference_s, rel=1e-5)
         assert r.seed == EVAL_SEED_OFFSET + r.episode
     out = write_json(tmp_path / "out.json", result.records, {"vehicle": vehicle})
     doc = json.loads(out.read_text())
@@ -82,7 +86,7 @@ def test_did_not_finish_counts_as_the_time_limit(wall_file: Path, monkeypatch: p
     assert r.ratio_to_lower_bound is None  # a DNF has no ratio to the lower bound
     table = format_table([r], ["idle"])
     row = table.splitlines()[3]
-    assert row.split("|")[1].split() == ["DNF", "0%", "—"], row  # no ×LB figure made of the 150 s limit
+    assert row.split("|")[1].split() == ["DNF", "0%", "—", "—"], row  # no ×LB, ×REF made of the 150 s limit
     assert f"{150.0 / r.lower_bound_s:.2f}" not in table
     assert "mean over the finished episodes only" in table
 
