@@ -3,7 +3,7 @@
 1. **Warm start.** The heuristic driver's minimum-curvature line (:func:`demo_rl.drivers.path.optimise_path`) with
    its forward–backward speed profile (:mod:`demo_rl.drivers.speed`), started from rest.
 2. **Optimal control.** Drone: :mod:`demo_rl.reference.drone_ocp` in the cells of :mod:`demo_rl.reference.cells`.
-   The car has no optimal control problem yet: its reference is the profile line.
+   Car: :mod:`demo_rl.reference.car_ocp` in a corridor around the line.
 3. **Tracking.** Each line (the optimiser's, and the profile line) is driven in the real env by the tracking
    controller (:mod:`demo_rl.reference.tracker`); the reference is the faster finished run, so its time
    ``reference_s`` is one the simulator achieved. A failed solve is said in one line (``status``) and leaves the
@@ -28,11 +28,12 @@ from demo_rl.envs.rollout import run_episode
 from demo_rl.errors import ConfigError
 from demo_rl.geometry import FloatArray
 from demo_rl.reference.cache import load_cached, store
+from demo_rl.reference.car_ocp import CarOcpConfig, solve_car
 from demo_rl.reference.cells import route_cells
 from demo_rl.reference.drone_ocp import DroneOcpConfig, solve_drone
 from demo_rl.reference.model import Reference
 from demo_rl.reference.solution import OcpSolution
-from demo_rl.reference.tracker import LEAD, line_with_speed, tracker_for
+from demo_rl.reference.tracker import tracker_for, tracker_settings
 from demo_rl.vehicles import VEHICLES, CarSpec, DroneSpec
 
 if TYPE_CHECKING:
@@ -48,12 +49,12 @@ EPISODE_SEED = 0
 class ReferenceConfig:
     """Settings of the reference builder."""
 
-    drone_cell_clearance: float = 0.85
+    drone_cell_clearance: float = 1.0
     """Distance (m) the drone's cells keep from walls: its radius plus a margin for tracking."""
     drone: DroneOcpConfig = field(default_factory=DroneOcpConfig)
     """The drone's optimal control problem."""
-    lead: float = LEAD
-    """Where the optimiser's speed rises, the tracker reads it this far ahead (m)."""
+    car: CarOcpConfig = field(default_factory=CarOcpConfig)
+    """The car's optimal control problem."""
 
     @property
     def version(self) -> str:
@@ -88,21 +89,41 @@ def line_time(s: FloatArray, v: FloatArray) -> FloatArray:
     return np.concatenate([[0.0], np.cumsum(np.diff(s) * 2.0 / (w[1:] + w[:-1]))])
 
 
-def _track(
-    m: MazeMap, vehicle: str, points: FloatArray, speed: FloatArray, lead: float
-) -> tuple[float | None, int, FloatArray]:
+def with_tail(points: FloatArray, speed: FloatArray, goal: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``points`` (which end inside the goal radius) continued straight to the goal, so that the tracker has a line
+    to follow until the episode ends; the tail keeps the last speed."""
+    if float(np.hypot(*(points[-1] - goal))) < 0.5:
+        return points, speed
+    return np.concatenate([points, goal[None, :]]), np.concatenate([speed, speed[-1:]])
+
+
+@dataclass(frozen=True)
+class _Run:
+    method: str
+    settings: dict[str, float]
+    time_s: float | None
+    crashes: int
+    positions: FloatArray
+    points: FloatArray
+    speed: FloatArray
+
+
+def _track(m: MazeMap, vehicle: str, method: str, points: FloatArray, speed: FloatArray, optimised: bool) -> list[_Run]:
+    """Drive the line in the env once per tracker setting."""
     env = _env(m, vehicle)
-    roll = run_episode(tracker_for(vehicle, line_with_speed(points, speed, lead=lead)), env, EPISODE_SEED)
+    runs = []
+    for st in tracker_settings(vehicle, optimised):
+        roll = run_episode(tracker_for(vehicle, points, speed, st), env, EPISODE_SEED)
+        t = float(roll.info["time_s"]) if roll.info["success"] else None
+        runs.append(_Run(method, st, t, int(roll.info["collisions"]), roll.positions, points, speed))
     env.close()
-    t = float(roll.info["time_s"]) if roll.info["success"] else None
-    return t, int(roll.info["collisions"]), roll.positions
+    return runs
 
 
 def solve(m: MazeMap, vehicle: str, line: ReferencePath, config: ReferenceConfig) -> OcpSolution | None:
-    """The optimal control solve of ``vehicle`` on ``m``, warm-started from ``line`` (speeds from rest); None for
-    the car (no optimal control problem yet: its reference is the speed-profile line)."""
+    """The optimal control solve of ``vehicle`` on ``m``, warm-started from ``line`` (speeds from rest)."""
     if vehicle == "car":
-        return None
+        return solve_car(CarSpec(), m, line, config.car)
     spec = DroneSpec()
     t = line_time(line.s, line.speed)
     cells, owner = route_cells(DistanceField(m), line.points, config.drone_cell_clearance)
@@ -128,20 +149,21 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
     line = path.with_speed(from_rest(path, spec))
     profile_s = float(line_time(line.s, line.speed)[-1])
     sol = solve(m, vehicle, line, cfg)
-    runs: list[tuple[str, float | None, int, FloatArray, FloatArray, FloatArray, float]] = []
-    if sol is not None and sol.success:
-        runs.append(("ocp", *_track(m, vehicle, sol.points, sol.speed, cfg.lead), sol.points, sol.speed, cfg.lead))
+    runs: list[_Run] = []
+    if sol is not None and sol.usable:
+        pts, spd = with_tail(sol.points, sol.speed, m.goal_xy)
+        runs += _track(m, vehicle, "ocp", pts, spd, True)
     # The profile line is tracked with the driver's own profile (it starts at the cap, so the car sets off at once).
-    runs.append(("profile", *_track(m, vehicle, path.points, path.speed, 0.0), path.points, path.speed, 0.0))
-    finished = [r for r in runs if r[1] is not None]
-    best = min(finished, key=lambda r: r[1] or 0.0) if finished else runs[0]
-    method, tracked_s, crashes, tracked, points, speed, lead = best
+    runs += _track(m, vehicle, "profile", path.points, path.speed, False)
+    finished = [r for r in runs if r.time_s is not None]
+    best = min(finished, key=lambda r: r.time_s or 0.0) if finished else runs[-1]
+    ocp_runs = [r for r in runs if r.method == "ocp"]
+    ocp_t = min((r.time_s for r in ocp_runs if r.time_s is not None), default=None)
     if sol is None:
-        status = "no optimal control problem for the car yet: the speed-profile line is the reference"
-    elif not sol.success:
+        status = "no optimal control problem: the speed-profile line is the reference"
+    elif not sol.usable:
         status = f"IPOPT failed ({sol.status}); fell back to the speed-profile line"
-    elif method == "profile":
-        ocp_t = runs[0][1]
+    elif best.method == "profile":
         how = "did not finish" if ocp_t is None else f"took {ocp_t:.2f} s"
         status = f"solved ({sol.status}), but its tracked run {how}; the speed-profile line tracked faster"
     else:
@@ -151,19 +173,19 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
         map=m.name,
         vehicle=vehicle,
         version=cfg.version,
-        method=method,
+        method=best.method,
         status=status,
-        optimiser_s=round(sol.time_s, 4) if sol is not None and sol.success else None,
+        optimiser_s=round(sol.time_s, 4) if sol is not None and sol.usable else None,
         profile_s=round(profile_s, 4),
-        reference_s=tracked_s,
-        crashes=crashes,
+        reference_s=best.time_s,
+        crashes=best.crashes,
         solve_s=round(time.perf_counter() - started, 3),
         ocp_solve_s=round(sol.solve_s, 3) if sol is not None else 0.0,
         iterations=sol.iterations if sol is not None else -1,
-        points=points,
-        speed=speed,
-        tracked=tracked,
-        lead=lead,
+        points=best.points,
+        speed=best.speed,
+        tracked=best.positions,
+        tracker=best.settings,
     )
 
 

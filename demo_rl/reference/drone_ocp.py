@@ -22,7 +22,7 @@ import numpy as np
 
 from demo_rl.geometry import FloatArray
 from demo_rl.reference.cells import Cell
-from demo_rl.reference.solution import OcpSolution
+from demo_rl.reference.solution import OcpSolution, constraint_violation
 from demo_rl.vehicles import DroneSpec
 
 
@@ -74,7 +74,7 @@ def solve_drone(
     k, a_max = spec.drag, spec.max_accel * c.accel_fraction
     n_cells = len(cells)
     # Time spent in each cell by the warm start → knots per cell.
-    bounds = []
+    bounds: list[tuple[float, float]] = []
     for j in range(n_cells):
         idx = np.nonzero(cell_of_warm == j)[0]
         t0 = warm_t[idx[0]] if len(idx) else (bounds[-1][1] if bounds else 0.0)
@@ -125,6 +125,7 @@ def solve_drone(
         ok, stats = False, opti.stats()
         get = opti.debug.value
     elapsed = time.perf_counter() - t_start
+    violation = constraint_violation(opti)
     tcv = np.atleast_1d(np.asarray(get(tc), dtype=np.float64))
     hs = np.repeat(tcv / np.array(counts), counts)
     t_d, p_d, v_d = densify(k, np.asarray(get(p))[:, 0], np.asarray(get(u), dtype=np.float64).T, hs)
@@ -137,6 +138,7 @@ def solve_drone(
         t=t_d,
         points=p_d,
         velocity=v_d,
+        violation=violation,
     )
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,8 +32,7 @@ class Reference:
         iterations: IPOPT iterations (-1 when no solve ran).
         points: ``(N, 2)`` the chosen line (m).
         speed: ``(N,)`` its planned speed (m/s), as the tracker is given it.
-        lead: how far ahead (m) the tracker reads the speed where it rises
-            (:func:`~demo_rl.reference.tracker.lead_rises`).
+        tracker: the tracker settings of the tracked run (:func:`~demo_rl.reference.tracker.tracker_for`).
         tracked: ``(M, 2)`` the tracked run's positions, one per env step.
     """
 
@@ -53,7 +52,7 @@ class Reference:
     points: FloatArray
     speed: FloatArray
     tracked: FloatArray
-    lead: float = 0.0
+    tracker: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (arrays as nested lists, rounded to the millimetre)."""

@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.drivers.car import HeuristicCarDriver
+from demo_rl.drivers.car import CarDriverConfig, HeuristicCarDriver
 from demo_rl.drivers.drone import HeuristicDroneDriver
 from demo_rl.drivers.path import ReferencePath, resample
 from demo_rl.geometry import FloatArray
@@ -99,9 +99,38 @@ class ReferenceDroneDriver(HeuristicDroneDriver, _Tracks):
         self._swap()
 
 
-def tracker_for(vehicle: str, line: ReferencePath) -> ReferenceCarDriver | ReferenceDroneDriver:
-    """The tracking controller of ``vehicle`` on ``line``."""
-    d: ReferenceCarDriver | ReferenceDroneDriver = ReferenceCarDriver() if vehicle == "car" else ReferenceDroneDriver()
+CAR_LOOKAHEADS = ((0.25, 2.5), (0.18, 2.0), (0.12, 1.5))
+"""Pure-pursuit lookaheads ``(s per m/s, least m)`` the car tracker tries on an optimised line: the heuristic
+driver's, and two shorter ones (the optimised line's tighter turns at higher speed are cut with a long one)."""
+
+
+def tracker_settings(vehicle: str, optimised: bool) -> list[dict[str, float]]:
+    """The tracker settings tried on a line: on the optimiser's, rising speeds led by :data:`LEAD` and (car) each
+    of :data:`CAR_LOOKAHEADS`; on the profile line, the heuristic driver as it is."""
+    if not optimised:
+        return [{"lead": 0.0}]
+    if vehicle == "car":
+        return [{"lead": LEAD, "lookahead_time": t, "lookahead_min": d} for t, d in CAR_LOOKAHEADS]
+    return [{"lead": LEAD}]
+
+
+def tracker_for(
+    vehicle: str, points: FloatArray, speed: FloatArray, settings: dict[str, float] | None = None
+) -> ReferenceCarDriver | ReferenceDroneDriver:
+    """The tracking controller of ``vehicle`` on the line ``points`` with ``speed``, with ``settings`` (``lead``,
+    and for the car ``lookahead_time``, ``lookahead_min``; see :func:`tracker_settings`)."""
+    st = dict(settings or {})
+    line = line_with_speed(points, speed, lead=st.pop("lead", 0.0))
+    d: ReferenceCarDriver | ReferenceDroneDriver
+    if vehicle == "car":
+        base = CarDriverConfig()
+        cfg = CarDriverConfig(
+            lookahead_time=float(st.get("lookahead_time", base.lookahead_time)),
+            lookahead_min=float(st.get("lookahead_min", base.lookahead_min)),
+        )
+        d = ReferenceCarDriver(cfg)
+    else:
+        d = ReferenceDroneDriver()
     d.use_line(line)
     return d
 
@@ -122,7 +151,7 @@ class ReferenceAgent:
         from demo_rl.reference.build import reference_for
 
         ref = reference_for(env.unwrapped.maze_map, self.vehicle)  # type: ignore[attr-defined]
-        self._driver = tracker_for(self.vehicle, line_with_speed(ref.points, ref.speed, lead=ref.lead))
+        self._driver = tracker_for(self.vehicle, ref.points, ref.speed, ref.tracker)
         self._driver.reset(env)
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
