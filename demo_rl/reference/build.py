@@ -166,8 +166,10 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
     elif best.method == "profile":
         how = "did not finish" if ocp_t is None else f"took {ocp_t:.2f} s"
         status = f"solved ({sol.status}), but its tracked run {how}; the speed-profile line tracked faster"
-    else:
+    elif sol.success:
         status = f"solved ({sol.status})"
+    else:
+        status = f"stopped at a feasible point ({sol.status})"
     return Reference(
         fingerprint=m.fingerprint(),
         map=m.name,

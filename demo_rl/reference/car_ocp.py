@@ -106,8 +106,9 @@ def solve_car(spec: CarSpec, m: MazeMap, line: ReferencePath, config: CarOcpConf
         opti.subject_to(off[i + 1] == off[i] + ds[i] * (1 - off[i] * kr[i]) * ca.tan(chi[i]))
         opti.subject_to(chi[i + 1] == chi[i] + ds[i] * (kap[i] * sig - kr[i]))
         opti.subject_to(v[i + 1] ** 2 == v[i] ** 2 + 2 * acc[i] * ds[i] * sig)
-        opti.subject_to(acc[i] <= (spec.engine_force - drag * v[i] ** 2 - roll) / mass)
-        opti.subject_to(acc[i] >= -(brake + (drag * v[i] ** 2 + roll) / mass))
+        v2 = v[i + 1] ** 2  # drag at the end speed: the higher when accelerating, the lower when braking
+        opti.subject_to(acc[i] <= (spec.engine_force - drag * v2 - roll) / mass)
+        opti.subject_to(acc[i] >= -(brake + (drag * v2 + roll) / mass))
         opti.subject_to(acc[i] ** 2 + (v[i] ** 2 * kap[i]) ** 2 <= a_grip**2)
         opti.subject_to(v[i] + v[i + 1] >= 0.2)
         total = total + 2 * ds[i] * sig / (v[i] + v[i + 1])

@@ -5,11 +5,10 @@ interval ``h`` (``E = e^{−kh}``)::
 
     v⁺ = E·v + (1 − E)/k · u,    p⁺ = p + (1 − E)/k · v + (h − (1 − E)/k)/k · u.
 
-The knots are shared out over the free-space cells along the shortest path (:mod:`demo_rl.reference.cells`),
-in proportion to the warm start's time in each; every cell has its own interval length, the knot between two
-cells lies in both. Constraints: ``|u| ≤ a`` (a little under the env's 9 m/s² so the tracker keeps some
-authority), start at rest, end inside the goal radius. Cost: the total time plus a small penalty on control
-changes. IPOPT (bundled with CasADi) solves it.
+The knots are shared out over the free-space cells along the route (:mod:`demo_rl.reference.cells`), in
+proportion to the warm start's time in each; every cell has its own interval length, the knot between two cells
+lies in both. Constraints: ``|u| ≤ a`` (the env's limit), start at rest, end inside the goal radius. Cost: the
+total time plus a small penalty on control changes. IPOPT (bundled with CasADi) solves it.
 """
 
 from __future__ import annotations
@@ -32,8 +31,8 @@ class DroneOcpConfig:
 
     interval: float = 0.15
     """Target interval length of the warm start (s)."""
-    accel_fraction: float = 0.97
-    """Fraction of the maximum acceleration the trajectory may use."""
+    accel_fraction: float = 1.0
+    """Fraction of the maximum acceleration the trajectory may use (the tracker copes with none to spare)."""
     goal_margin: float = 0.4
     """The trajectory ends this far (m) inside the goal radius."""
     smoothness: float = 1e-5
