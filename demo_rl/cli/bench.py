@@ -1,4 +1,4 @@
-"""``demo-rl bench``: speed benchmarks (env steps/s; training throughput)."""
+"""``demo-rl bench``: speed benchmarks (env steps/s; training throughput) and the per-map reference figures."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from typing import Annotated
 
 import typer
 
-from demo_rl.cli.choices import Vehicle
+from demo_rl.cli.choices import Vehicle, VehicleOrAll
 
 app = typer.Typer(help="Speed benchmarks.", no_args_is_help=True)
 
@@ -59,5 +59,36 @@ def bench_train(
         seed=seed,
         learning_steps=learning_steps,
         learning_seeds=learning_seeds,
+        echo=typer.echo,
+    )
+
+
+@app.command("references")
+def bench_references(
+    vehicle: Annotated[VehicleOrAll, typer.Option(help="Vehicle, or both.")] = VehicleOrAll.all,
+    random_maps: Annotated[int, typer.Option("--random", help="Also K evaluation random maps.")] = 0,
+    difficulty: Annotated[float, typer.Option(help="Difficulty of the random maps.")] = 1.0,
+    builtin: Annotated[bool, typer.Option("--builtin/--no-builtin", help="Include the built-in maps A–E.")] = True,
+    seed: Annotated[int, typer.Option(help="Base seed of the random maps (as demo-rl evaluate).")] = 0,
+    agent: Annotated[
+        list[str] | None, typer.Option("--agent", help="Agents to time beside the reference (repeat).")
+    ] = None,
+) -> None:
+    """Per map: old and new lower bound, the optimiser's and the tracked reference time, agents' times, build time
+    and IPOPT iterations (references built afresh, not from the cache)."""
+    from demo_rl.bench.references import run_reference_benchmark
+    from demo_rl.cli.checks import at_least, fraction
+    from demo_rl.vehicles import VEHICLES
+
+    at_least("--random", random_maps, 0)
+    fraction("--difficulty", difficulty)
+    vehicles = VEHICLES if vehicle == "all" else (vehicle.value,)
+    run_reference_benchmark(
+        vehicles,
+        builtin=builtin,
+        random_maps=random_maps,
+        difficulty=difficulty,
+        seed=seed,
+        agents=tuple(agent or ("heuristic",)),
         echo=typer.echo,
     )

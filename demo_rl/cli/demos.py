@@ -103,6 +103,7 @@ class DriverChoice(enum.StrEnum):
     """Scripted drivers ``demos generate`` can use (:data:`demo_rl.drivers.DRIVER_NAMES`)."""
 
     heuristic = "heuristic"
+    reference = "reference"
 
 
 @app.command("generate")

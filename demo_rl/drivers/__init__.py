@@ -19,8 +19,9 @@ from demo_rl.drivers.quantise import QuantisedDriver
 from demo_rl.errors import ConfigError
 from demo_rl.vehicles import VEHICLES
 
-DRIVER_NAMES = ("heuristic",)
-"""Names :func:`make_driver` knows."""
+DRIVER_NAMES = ("heuristic", "reference")
+"""Names :func:`make_driver` knows: the heuristic driver, and the tracker of the map's reference trajectory
+(:mod:`demo_rl.reference`, built and cached at its first episode on a map)."""
 
 __all__ = [
     "DRIVER_NAMES",
@@ -45,7 +46,7 @@ def make_driver(
     """A scripted driver by name.
 
     Args:
-        name: "heuristic".
+        name: "heuristic" or "reference".
         vehicle: "car" or "drone".
         env: if given, checked to be an env of ``vehicle`` (the driver still needs ``reset(env)`` after every
             ``env.reset``).
@@ -64,7 +65,13 @@ def make_driver(
         if env_vehicle != vehicle:
             raise ConfigError(f"a {vehicle} driver cannot drive a {env_vehicle or type(env.unwrapped).__name__} env")
     driver: Driver
-    if vehicle == "car":
+    if name == "reference":
+        from demo_rl.reference.tracker import ReferenceAgent  # deferred: reference builds on the drivers
+
+        if config is not None:
+            raise ConfigError("the reference tracker takes no driver config")
+        driver = ReferenceAgent(vehicle)
+    elif vehicle == "car":
         if config is not None and not isinstance(config, CarDriverConfig):
             raise ConfigError("the car driver needs a CarDriverConfig")
         driver = HeuristicCarDriver(config)

@@ -80,7 +80,9 @@ class DAggerConfig:
     expert: str = "heuristic"
     """The labelling expert. ``heuristic``: the scripted driver of ``demo_rl.drivers`` with ``rejoin_route`` on (it
     reads the map and the vehicle's state, which the policy does not see; when it re-plans it heads back to the
-    observed checkpoints, so that its labels agree with the policy's observation). Or a trained agent: a model
+    observed checkpoints, so that its labels agree with the policy's observation). ``reference``: the tracker of
+    each map's near-time-optimal reference trajectory (:mod:`demo_rl.reference`, solved once per map and cached;
+    off its line it re-plans to the goal). Or a trained agent: a model
     zip, an ensemble zip (``demo-rl ensemble``) or a run folder, whose deterministic actions on the learner's own
     observations are the labels (policy distillation, e.g. of an ensemble into one network). A model expert must
     observe what the learner observes (or that less the standstill clock it is then given, as in ``evaluate``);
