@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -28,7 +29,7 @@ from demo_rl.envs.rollout import run_episode
 from demo_rl.errors import ConfigError
 from demo_rl.geometry import FloatArray
 from demo_rl.reference.cache import load_cached, store
-from demo_rl.reference.car_ocp import CarOcpConfig, solve_car
+from demo_rl.reference.car_ocp import CarOcpConfig, CarStart, solve_car, start_at_rest
 from demo_rl.reference.cells import route_cells
 from demo_rl.reference.drone_ocp import DroneOcpConfig, solve_drone
 from demo_rl.reference.model import Reference
@@ -39,8 +40,10 @@ from demo_rl.vehicles import VEHICLES, CarSpec, DroneSpec
 if TYPE_CHECKING:
     from demo_rl.maps.model import MazeMap
 
-SOLVER_VERSION = "1"
+SOLVER_VERSION = "2"
 """Bumped whenever the problem formulation changes (with the settings' hash, the cache key's version)."""
+MAX_START_ANGLE = math.radians(30.0)
+"""A car starting further than this off its line's direction turns in first (the heuristic driver's manoeuvre)."""
 EPISODE_SEED = 0
 """The ``env.reset`` seed of the tracking runs (the maps have no random part without unexpected obstacles)."""
 
@@ -58,8 +61,11 @@ class ReferenceConfig:
 
     @property
     def version(self) -> str:
-        """:data:`SOLVER_VERSION` and a short hash of the settings (part of the cache key)."""
-        return SOLVER_VERSION + "-" + hashlib.sha256(repr(self).encode()).hexdigest()[:8]
+        """:data:`SOLVER_VERSION` and a short hash of the settings and the tracker's (part of the cache key)."""
+        from demo_rl.reference import tracker
+
+        settings = (self, tracker.CAR_LOOKAHEADS, tracker.DRONE_STIFF, tracker.LEAD, MAX_START_ANGLE, TURNED_IN)
+        return SOLVER_VERSION + "-" + hashlib.sha256(repr(settings).encode()).hexdigest()[:8]
 
 
 def _env(m: MazeMap, vehicle: str) -> Any:
@@ -69,11 +75,12 @@ def _env(m: MazeMap, vehicle: str) -> Any:
     return CarMazeEnv(map=m) if vehicle == "car" else DroneMazeEnv(map=m)
 
 
-def from_rest(path: ReferencePath, spec: CarSpec | DroneSpec) -> FloatArray:
-    """``path.speed`` limited by what full throttle reaches from standstill (a forward pass)."""
+def from_rest(path: ReferencePath, spec: CarSpec | DroneSpec, start: int = 0, v0: float = 0.0) -> FloatArray:
+    """``path.speed`` limited by what full throttle reaches from speed ``v0`` at point ``start`` (a forward pass;
+    the points before ``start`` keep their speeds)."""
     v = np.asarray(path.speed, dtype=np.float64).copy()
-    v[0] = 0.0
-    for i in range(1, len(v)):
+    v[start] = min(v[start], v0)
+    for i in range(start + 1, len(v)):
         u = v[i - 1]
         if isinstance(spec, DroneSpec):
             a = spec.max_accel - spec.drag * u
@@ -120,10 +127,66 @@ def _track(m: MazeMap, vehicle: str, method: str, points: FloatArray, speed: Flo
     return runs
 
 
-def solve(m: MazeMap, vehicle: str, line: ReferencePath, config: ReferenceConfig) -> OcpSolution | None:
-    """The optimal control solve of ``vehicle`` on ``m``, warm-started from ``line`` (speeds from rest)."""
+TURNED_IN = math.radians(15.0)
+"""The car counts as turned in once its heading is this close to its line's (and it is on the line, moving)."""
+
+
+def turn_in(m: MazeMap, max_s: float = 30.0) -> CarStart | None:
+    """Drive the heuristic car from the start until it is aligned with its line (see :mod:`car_ocp`); None if it
+    re-planned, finished or took longer than ``max_s`` first."""
+    env = _env(m, "car")
+    obs, _ = env.reset(seed=EPISODE_SEED)
+    driver: Any = make_driver("heuristic", "car", env)
+    driver.reset(env)
+    line = driver.path
+    hint = 0
+    for _ in range(round(max_s / env.control_dt)):
+        st = env.vehicle_state()
+        pos = np.array([st["x"], st["y"]])
+        if driver.path is not line:
+            break
+        if driver.mode == "drive" and st["v_forward"] > 1.0:
+            j, dist = line.closest(pos, hint)
+            hint = j
+            t = line.tangents[j]
+            err = math.atan2(
+                math.sin(st["heading"] - math.atan2(t[1], t[0])), math.cos(st["heading"] - math.atan2(t[1], t[0]))
+            )
+            if abs(err) < TURNED_IN and dist < 1.0 and j > 0:
+                off = float((pos - line.points[j]) @ np.array([-t[1], t[0]]))
+                env.close()
+                return CarStart(j, off, err, float(st["v_forward"]), float(env.sim_time))
+        obs, _, terminated, truncated, _ = env.step(driver.act(obs, env))
+        if terminated or truncated:
+            break
+    env.close()
+    return None
+
+
+def car_start(m: MazeMap, line: ReferencePath) -> CarStart | None:
+    """Where the car's problem starts: at rest at the start when the car faces along its line, else after the
+    heuristic driver's turn-in (None if that fails)."""
+    st = start_at_rest(m, line)
+    return st if abs(st.heading_error) <= MAX_START_ANGLE else turn_in(m)
+
+
+def solve(
+    m: MazeMap, vehicle: str, line: ReferencePath, config: ReferenceConfig, start: CarStart | None = None
+) -> OcpSolution | None:
+    """The optimal control solve of ``vehicle`` on ``m``, warm-started from ``line`` (speeds from rest; the car
+    from ``start``)."""
     if vehicle == "car":
-        return solve_car(CarSpec(), m, line, config.car)
+        sol = solve_car(CarSpec(), m, line, config.car, start)
+        if not sol.usable:  # e.g. a line tighter than 85 % of the steering limit, or a corridor too narrow
+            relaxed = dataclasses.replace(config.car, steer_fraction=1.0, clearance=min(config.car.clearance, 1.2))
+            again = solve_car(CarSpec(), m, line, relaxed, start)
+            if again.usable:
+                return dataclasses.replace(
+                    again,
+                    status=again.status + ", relaxed: full steering, 1.2 m corridor",
+                    solve_s=sol.solve_s + again.solve_s,
+                )
+        return sol
     spec = DroneSpec()
     t = line_time(line.s, line.speed)
     cells, owner = route_cells(DistanceField(m), line.points, config.drone_cell_clearance)
@@ -148,10 +211,20 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
     env.close()
     line = path.with_speed(from_rest(path, spec))
     profile_s = float(line_time(line.s, line.speed)[-1])
-    sol = solve(m, vehicle, line, cfg)
+    start = car_start(m, path) if vehicle == "car" else None
+    sol: OcpSolution | None
+    if vehicle == "car" and start is None:
+        sol, note = None, "the car must turn round at the start and the heuristic's turn-in did not settle"
+    else:
+        if start is not None and start.index > 0:
+            line = path.with_speed(from_rest(path, spec, start.index, start.speed))
+        sol, note = solve(m, vehicle, line, cfg, start), ""
     runs: list[_Run] = []
     if sol is not None and sol.usable:
         pts, spd = with_tail(sol.points, sol.speed, m.goal_xy)
+        if start is not None and start.index > 0:  # the turn-in as the heuristic drives it, then the optimum
+            pts = np.concatenate([path.points[: start.index], pts])
+            spd = np.concatenate([path.speed[: start.index], spd])
         runs += _track(m, vehicle, "ocp", pts, spd, True)
     # The profile line is tracked with the driver's own profile (it starts at the cap, so the car sets off at once).
     runs += _track(m, vehicle, "profile", path.points, path.speed, False)
@@ -159,17 +232,18 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
     best = min(finished, key=lambda r: r.time_s or 0.0) if finished else runs[-1]
     ocp_runs = [r for r in runs if r.method == "ocp"]
     ocp_t = min((r.time_s for r in ocp_runs if r.time_s is not None), default=None)
+    turned = f"; after a {start.time_s:.2f} s turn-in" if start is not None and start.index > 0 else ""
     if sol is None:
-        status = "no optimal control problem: the speed-profile line is the reference"
+        status = f"no optimal control solve ({note}): the speed-profile line is the reference"
     elif not sol.usable:
         status = f"IPOPT failed ({sol.status}); fell back to the speed-profile line"
     elif best.method == "profile":
         how = "did not finish" if ocp_t is None else f"took {ocp_t:.2f} s"
-        status = f"solved ({sol.status}), but its tracked run {how}; the speed-profile line tracked faster"
+        status = f"solved ({sol.status}){turned}, but its tracked run {how}; the speed-profile line tracked faster"
     elif sol.success:
-        status = f"solved ({sol.status})"
+        status = f"solved ({sol.status}){turned}"
     else:
-        status = f"stopped at a feasible point ({sol.status})"
+        status = f"stopped at a feasible point ({sol.status}){turned}"
     return Reference(
         fingerprint=m.fingerprint(),
         map=m.name,

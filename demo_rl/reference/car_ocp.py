@@ -14,6 +14,10 @@ rolling resistance) and at least the brakes' deceleration plus drag; ``|κ|`` at
 corridor that keeps ``clearance`` from walls (:func:`demo_rl.drivers.path.corridor`). Start at rest on the line,
 end where the line enters the goal radius; minimise the time plus a little steering and throttle change. The warm
 start is the line itself with its forward–backward speed profile.
+
+A car that starts facing well away from its line (random maps turn the start up to 180°) has to turn on the spot
+first, which these coordinates cannot describe: the heuristic driver's turn-in is then simulated in the env, and
+the problem starts where the car is aligned with the line (:class:`CarStart`); its time is counted in.
 """
 
 from __future__ import annotations
@@ -62,15 +66,45 @@ class CarOcpConfig:
     """IPOPT iteration cap."""
 
 
-def solve_car(spec: CarSpec, m: MazeMap, line: ReferencePath, config: CarOcpConfig | None = None) -> OcpSolution:
-    """Solve the car's OCP along ``line`` (its ``speed`` is the warm start, from rest)."""
+@dataclass(frozen=True)
+class CarStart:
+    """Where on the line the car's problem starts (after a turn-in by the heuristic driver, or at the start).
+
+    Attributes:
+        index: the line point.
+        offset: the car's offset (m, left positive) from it.
+        heading_error: the car's heading minus the line's (rad).
+        speed: the car's forward speed (m/s).
+        time_s: seconds already spent getting there.
+    """
+
+    index: int
+    offset: float
+    heading_error: float
+    speed: float
+    time_s: float
+
+
+def start_at_rest(m: MazeMap, line: ReferencePath) -> CarStart:
+    """The car at the map's start pose, at rest, on the line's first point."""
+    t0 = math.atan2(line.tangents[0, 1], line.tangents[0, 0])
+    err = m.start.heading - t0
+    return CarStart(0, 0.0, math.atan2(math.sin(err), math.cos(err)), 0.0, 0.0)
+
+
+def solve_car(
+    spec: CarSpec, m: MazeMap, line: ReferencePath, config: CarOcpConfig | None = None, start: CarStart | None = None
+) -> OcpSolution:
+    """Solve the car's OCP along ``line`` (its ``speed`` is the warm start) from ``start`` (default: at rest at the
+    line's start); the solution's times include ``start.time_s``."""
     import casadi as ca
 
     c = config or CarOcpConfig()
+    st = start or start_at_rest(m, line)
     goal, radius = m.goal_xy, float(m.goal_radius)
-    inside = np.nonzero(np.hypot(*(line.points - goal).T) <= radius - c.goal_margin)[0]
-    last = int(inside[0]) if len(inside) else len(line.points) - 1
-    idx = np.unique(np.concatenate([np.arange(0, last + 1, max(1, c.stride)), [last]]))
+    inside = np.nonzero(np.hypot(*(line.points[st.index :] - goal).T) <= radius - c.goal_margin)[0]
+    last = st.index + int(inside[0]) if len(inside) else len(line.points) - 1
+    idx = np.unique(np.concatenate([np.arange(st.index, last + 1, max(1, c.stride)), [last]]))
     pts, tan = line.points[idx], line.tangents[idx]
     nrm = np.stack([-tan[:, 1], tan[:, 0]], axis=1)
     kr = line.curvature[idx]
@@ -89,11 +123,10 @@ def solve_car(spec: CarSpec, m: MazeMap, line: ReferencePath, config: CarOcpConf
     v = opti.variable(n + 1)
     acc = opti.variable(n)
     kap = opti.variable(n)
-    opti.subject_to(off[0] == 0)
-    opti.subject_to(v[0] == 0)
-    h0 = math.atan2(math.sin(m.start.heading), math.cos(m.start.heading))
-    t0 = math.atan2(tan[0, 1], tan[0, 0])
-    opti.subject_to(chi[0] == math.atan2(math.sin(h0 - t0), math.cos(h0 - t0)))
+    opti.subject_to(off[0] == st.offset)
+    opti.subject_to(v[0] == st.speed)
+    opti.subject_to(chi[0] == st.heading_error)
+    lo, hi = np.minimum(lo, st.offset), np.maximum(hi, st.offset)
     opti.subject_to(opti.bounded(lo, off, hi))
     end = ca.DM(pts[-1]) + off[n] * ca.DM(nrm[-1])
     opti.subject_to(ca.sumsqr(end - ca.DM(goal)) <= (radius - c.goal_margin) ** 2)
@@ -146,7 +179,7 @@ def solve_car(spec: CarSpec, m: MazeMap, line: ReferencePath, config: CarOcpConf
     pos = pts + offv[:, None] * nrm
     sig = (1 - offv[:-1] * kr[:-1]) / np.cos(chiv[:-1])
     dt = 2 * ds * sig / np.maximum(vv[:-1] + vv[1:], 1e-6)
-    t = np.concatenate([[0.0], np.cumsum(dt)])
+    t = st.time_s + np.concatenate([[0.0], np.cumsum(dt)])
     heading = np.arctan2(tan[:, 1], tan[:, 0]) + chiv
     vel = vv[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
     return OcpSolution(

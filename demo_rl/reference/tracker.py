@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.drivers.car import CarDriverConfig, HeuristicCarDriver
-from demo_rl.drivers.drone import HeuristicDroneDriver
+from demo_rl.drivers.drone import DroneDriverConfig, HeuristicDroneDriver
 from demo_rl.drivers.path import ReferencePath, resample
 from demo_rl.geometry import FloatArray
 
@@ -104,21 +104,27 @@ CAR_LOOKAHEADS = ((0.25, 2.5), (0.18, 2.0), (0.12, 1.5))
 driver's, and two shorter ones (the optimised line's tighter turns at higher speed are cut with a long one)."""
 
 
+DRONE_STIFF = {"lateral_gain": 3.0, "lateral_speed": 5.0, "velocity_gain": 5.0}
+"""Stiffer drone tracking gains (the optimised line runs closer to the walls than the driver's own)."""
+
+
 def tracker_settings(vehicle: str, optimised: bool) -> list[dict[str, float]]:
     """The tracker settings tried on a line: on the optimiser's, rising speeds led by :data:`LEAD` and (car) each
-    of :data:`CAR_LOOKAHEADS`; on the profile line, the heuristic driver as it is."""
+    of :data:`CAR_LOOKAHEADS`, (drone) the driver's gains and :data:`DRONE_STIFF`; on the profile line, the
+    heuristic driver as it is."""
     if not optimised:
         return [{"lead": 0.0}]
     if vehicle == "car":
         return [{"lead": LEAD, "lookahead_time": t, "lookahead_min": d} for t, d in CAR_LOOKAHEADS]
-    return [{"lead": LEAD}]
+    return [{"lead": LEAD}, {"lead": LEAD, **DRONE_STIFF}]
 
 
 def tracker_for(
     vehicle: str, points: FloatArray, speed: FloatArray, settings: dict[str, float] | None = None
 ) -> ReferenceCarDriver | ReferenceDroneDriver:
-    """The tracking controller of ``vehicle`` on the line ``points`` with ``speed``, with ``settings`` (``lead``,
-    and for the car ``lookahead_time``, ``lookahead_min``; see :func:`tracker_settings`)."""
+    """The tracking controller of ``vehicle`` on the line ``points`` with ``speed``, with ``settings`` (``lead``;
+    for the car ``lookahead_time``, ``lookahead_min``; for the drone ``lateral_gain``, ``lateral_speed``,
+    ``velocity_gain``; see :func:`tracker_settings`)."""
     st = dict(settings or {})
     line = line_with_speed(points, speed, lead=st.pop("lead", 0.0))
     d: ReferenceCarDriver | ReferenceDroneDriver
@@ -130,7 +136,14 @@ def tracker_for(
         )
         d = ReferenceCarDriver(cfg)
     else:
-        d = ReferenceDroneDriver()
+        drone = DroneDriverConfig()
+        d = ReferenceDroneDriver(
+            DroneDriverConfig(
+                lateral_gain=float(st.get("lateral_gain", drone.lateral_gain)),
+                lateral_speed=float(st.get("lateral_speed", drone.lateral_speed)),
+                velocity_gain=float(st.get("velocity_gain", drone.velocity_gain)),
+            )
+        )
     d.use_line(line)
     return d
 
