@@ -40,7 +40,7 @@ from demo_rl.vehicles import VEHICLES, CarSpec, DroneSpec
 if TYPE_CHECKING:
     from demo_rl.maps.model import MazeMap
 
-SOLVER_VERSION = "2"
+SOLVER_VERSION = "3"
 """Bumped whenever the problem formulation changes (with the settings' hash, the cache key's version)."""
 MAX_START_ANGLE = math.radians(30.0)
 """A car starting further than this off its line's direction turns in first (the heuristic driver's manoeuvre)."""

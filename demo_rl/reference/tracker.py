@@ -111,9 +111,9 @@ DRONE_STIFF = {"lateral_gain": 3.0, "lateral_speed": 5.0, "velocity_gain": 5.0}
 def tracker_settings(vehicle: str, optimised: bool) -> list[dict[str, float]]:
     """The tracker settings tried on a line: on the optimiser's, rising speeds led by :data:`LEAD` and (car) each
     of :data:`CAR_LOOKAHEADS`, (drone) the driver's gains and :data:`DRONE_STIFF`; on the profile line, the
-    heuristic driver as it is."""
+    heuristic driver itself (``driver``: its own line and profile)."""
     if not optimised:
-        return [{"lead": 0.0}]
+        return [{"driver": 1.0}]
     if vehicle == "car":
         return [{"lead": LEAD, "lookahead_time": t, "lookahead_min": d} for t, d in CAR_LOOKAHEADS]
     return [{"lead": LEAD}, {"lead": LEAD, **DRONE_STIFF}]
@@ -124,10 +124,13 @@ def tracker_for(
 ) -> ReferenceCarDriver | ReferenceDroneDriver:
     """The tracking controller of ``vehicle`` on the line ``points`` with ``speed``, with ``settings`` (``lead``;
     for the car ``lookahead_time``, ``lookahead_min``; for the drone ``lateral_gain``, ``lateral_speed``,
-    ``velocity_gain``; see :func:`tracker_settings`)."""
+    ``velocity_gain``; see :func:`tracker_settings`). ``driver`` (true): the heuristic driver on its own line, which
+    is the profile line (``points`` and ``speed`` are then not used)."""
     st = dict(settings or {})
-    line = line_with_speed(points, speed, lead=st.pop("lead", 0.0))
     d: ReferenceCarDriver | ReferenceDroneDriver
+    if st.get("driver"):  # the heuristic driver on its own line (the profile line)
+        return ReferenceCarDriver() if vehicle == "car" else ReferenceDroneDriver()
+    line = line_with_speed(points, speed, lead=st.pop("lead", 0.0))
     if vehicle == "car":
         base = CarDriverConfig()
         cfg = CarDriverConfig(
