@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from demo_rl.drivers import make_driver
+from demo_rl.drivers.base import wrap
 from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath
 from demo_rl.envs.rollout import run_episode
@@ -149,9 +150,7 @@ def turn_in(m: MazeMap, max_s: float = 30.0) -> CarStart | None:
             j, dist = line.closest(pos, hint)
             hint = j
             t = line.tangents[j]
-            err = math.atan2(
-                math.sin(st["heading"] - math.atan2(t[1], t[0])), math.cos(st["heading"] - math.atan2(t[1], t[0]))
-            )
+            err = wrap(st["heading"] - math.atan2(t[1], t[0]))
             if abs(err) < TURNED_IN and dist < 1.0 and j > 0:
                 off = float((pos - line.points[j]) @ np.array([-t[1], t[0]]))
                 env.close()
@@ -226,7 +225,7 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
             pts = np.concatenate([path.points[: start.index], pts])
             spd = np.concatenate([path.speed[: start.index], spd])
         runs += _track(m, vehicle, "ocp", pts, spd, True)
-    # The profile line is tracked with the driver's own profile (it starts at the cap, so the car sets off at once).
+    # The profile line: the heuristic driver itself, on its own line with its own profile.
     runs += _track(m, vehicle, "profile", path.points, path.speed, False)
     finished = [r for r in runs if r.time_s is not None]
     best = min(finished, key=lambda r: r.time_s or 0.0) if finished else runs[-1]
