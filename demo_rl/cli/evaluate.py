@@ -56,13 +56,13 @@ def evaluate_command(
         typer.Option("--video", help="Write one video (MP4) per episode here.", show_default=False),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
-    reference: Annotated[
+    no_reference: Annotated[
         bool,
         typer.Option(
-            "--reference/--no-reference",
-            help="Report against each map's reference time (×REF; solved once per map, then cached).",
+            "--no-reference",
+            help="Leave out each map's reference time (×REF; otherwise solved once per map, then cached).",
         ),
-    ] = True,
+    ] = False,
 ) -> None:
     """Run agents on maps and print completion times, success rates and the ratios to the lower bound and to the
     reference time."""
@@ -94,7 +94,7 @@ def evaluate_command(
         unexpected_obstacles=unexpected,
         plot_dir=plot_dir,
         video_dir=video_dir,
-        references=reference,
+        references=not no_reference,
     )
 
     def progress(rec: EpisodeRecord) -> None:
