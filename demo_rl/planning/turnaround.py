@@ -23,9 +23,8 @@ crash happens: the legs before are contact-free (rest-to-rest times); the drone'
 ``d|v|/dt ≤ a − k|v|`` and contacts never add speed, so up to the crash it is below ``(a/k)(1 − e^{−kt})`` and
 after it, with at most ``a/2``, below ``a/2k + (s_c − a/2k)e^{−k(t − t_c)}``; the rest of the chain's travel
 takes at least what those envelopes allow (:func:`drone_envelope_time`), wherever in leg ``j`` the crash comes.
-The bound is the least of the
-contact-free chain and all crash branches; the crash branches use windows computed with ``r`` less the
-penetration a contact allows.
+The bound is the least of the contact-free chain and all crash branches; the crash branches use windows computed
+with ``r`` less the penetration a contact allows.
 
 The car's contacts cost it nothing in its dynamics (only reward), so its crash branch at the first leg covers
 the chain's travel at top speed: that never beats the path bound, and the car's bound is its path bound. The
