@@ -1,4 +1,5 @@
-"""``demo-rl evaluate``: completion times of agents on named and random maps, against the lower bound."""
+"""``demo-rl evaluate``: completion times of agents on named and random maps, against the lower bound and the
+reference."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ def evaluate_command(
         typer.Option(
             "--agent",
             metavar="NAME|ZIP|DIR",
-            help="heuristic, heuristic-quantised, an SB3 model .zip (PPO), an ensemble .zip or a run folder.",
+            help="heuristic, heuristic-quantised, reference (the map's near-time-optimal line, tracked), an SB3 model "
+            ".zip (PPO), an ensemble .zip or a run folder.",
         ),
     ] = "heuristic",
     vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
@@ -56,8 +58,16 @@ def evaluate_command(
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No per-episode progress lines on stderr.")] = False,
     trust_model: TrustModel = False,
+    no_reference: Annotated[
+        bool,
+        typer.Option(
+            "--no-reference",
+            help="Leave out each map's reference time (×REF; otherwise solved once per map, then cached).",
+        ),
+    ] = False,
 ) -> None:
-    """Run agents on maps and print completion times, success rates and the ratio to the lower bound."""
+    """Run agents on maps and print completion times, success rates and the ratios to the lower bound and to the
+    reference time."""
     apply_trust_model(trust_model)
     from demo_rl.evaluate import (
         EVAL_SEED_OFFSET,
@@ -87,6 +97,7 @@ def evaluate_command(
         unexpected_obstacles=unexpected,
         plot_dir=plot_dir,
         video_dir=video_dir,
+        references=not no_reference,
     )
 
     def progress(rec: EpisodeRecord) -> None:
@@ -94,7 +105,7 @@ def evaluate_command(
             outcome = f"{rec.time_s:.2f} s" if rec.success else "DNF"
             typer.echo(f"{rec.agent} {rec.map} ep{rec.episode}: {outcome}, {rec.collisions} crashes", err=True)
 
-    result = evaluate(config, progress=progress)
+    result = evaluate(config, progress=progress, notice=lambda line: typer.echo(line, err=True))
     typer.echo(format_table(result.records, result.agents))
     if json_out is not None:
         meta = run_metadata(
