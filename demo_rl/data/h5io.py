@@ -8,6 +8,7 @@ it, so an interrupted write never shows up as a half episode.
 from __future__ import annotations
 
 import io
+import mmap
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -46,6 +47,12 @@ def open_h5(path: str | Path, mode: str) -> h5py.File:
     if p.is_dir():
         raise DemoFileError(f"{p}: is a directory, expected an HDF5 demo file")
     kwargs: dict[str, Any] = {"libver": LIBVER} if mode != "r" else {}
+    if mode != "w":
+        try:
+            with open(p, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+                check_global_heaps(data, str(p))
+        except (OSError, ValueError):  # an empty file cannot be mapped; h5py says what is wrong with it
+            pass
     try:
         return h5py.File(p, mode, **kwargs)
     except OSError as exc:
@@ -58,10 +65,48 @@ def open_h5(path: str | Path, mode: str) -> h5py.File:
 def open_h5_image(image: io.BytesIO, mode: str, where: str) -> h5py.File:
     """Open an in-memory file image (``mode`` ``"a"``: the bytes of a file, ``"w"``: an empty buffer) with h5py;
     a failure becomes a one-line :class:`DemoFileError` naming ``where``, as :func:`open_h5` does."""
+    check_global_heaps(image.getvalue(), where)
     try:
         return h5py.File(image, mode, libver=LIBVER)
     except OSError as exc:
         raise DemoFileError(f"{where}: cannot open HDF5 file, it is corrupt or truncated ({_reason(exc)})") from None
+
+
+GCOL_HEADER = 16
+"""Bytes of a global heap collection's header ("GCOL", version 1, 3 reserved, the 8-byte size) and of an object's
+header in it (2-byte index, 2-byte reference count, 4 reserved, the 8-byte size)."""
+
+
+def check_global_heaps(data: Any, where: str) -> None:
+    """Refuse a file whose global heap (where HDF5 keeps variable-length strings, e.g. the metadata's JSON) has
+    a free-space entry of size 0.
+
+    HDF5 (2.0) walks a collection's objects by their sizes and, on that entry, steps by 0 forever: ``demos
+    validate`` hung inside the C library, where no signal reaches it (found by the demo-file fuzzer: 9 zeroed bytes
+    of an object header). The global heap has no checksum, unlike the object headers and B-trees of the format
+    demo-rl writes, so this walk, the library's own, runs before h5py opens a file. A "GCOL" found by chance in
+    other data is skipped unless its header is a collection's (version 1, at least 4 kB, inside the file).
+
+    Raises:
+        DemoFileError: naming the damaged collection.
+    """
+    size = len(data)
+    at = data.find(b"GCOL")
+    while at != -1:
+        end = at + int.from_bytes(data[at + 8 : at + 16], "little")
+        if data[at + 4 : at + 8] == b"\x01\x00\x00\x00" and at + 4096 <= end <= size:
+            p = at + GCOL_HEADER
+            while p + GCOL_HEADER <= end:
+                index = int.from_bytes(data[p : p + 2], "little")
+                length = int.from_bytes(data[p + 8 : p + 16], "little")
+                step = GCOL_HEADER + (length + 7) // 8 * 8 if index else length
+                if step == 0:
+                    raise DemoFileError(
+                        f"{where}: the file is damaged (global heap at byte {at}: an empty free-space entry at "
+                        f"byte {p}); it cannot be read"
+                    )
+                p += step
+        at = data.find(b"GCOL", at + 4)
 
 
 def _reason(exc: BaseException) -> str:

@@ -291,10 +291,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         """Advance the simulation by :data:`CONTROL_DT` seconds."""
         if self.world is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        try:
-            a0, a1 = (float(v) for v in np.asarray(action, dtype=np.float64).reshape(2))
-        except (ValueError, TypeError):
-            raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got {action!r}") from None
+        a0, a1 = _action_pair(action)
         if not (math.isfinite(a0) and math.isfinite(a1)):
             raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got [{a0}, {a1}]")
         a = (min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1)))
@@ -473,6 +470,32 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
     def close(self) -> None:
         """Release the physics world."""
         self.world = None
+
+
+def _action_pair(action: Any) -> tuple[float, float]:
+    """The two numbers of an action: an array or sequence of 2 reals (bools, ints, floats of any width).
+
+    Raises:
+        InvalidAction: for anything else (a wrong shape; strings, complex numbers, ``None``, dates, which numpy
+            would convert or reject by a ValueError; an integer beyond float's range, an OverflowError found by
+            the action fuzzer; ragged sequences).
+    """
+    try:
+        arr = np.asarray(action)
+        kind = arr.dtype.kind
+        if kind == "O" and all(isinstance(v, (int, float, np.integer, np.floating)) for v in arr.flat):
+            arr, kind = np.array([float(v) for v in arr.flat]), "f"
+        if kind in "biuf" and arr.size == 2:
+            a0, a1 = arr.reshape(2).astype(np.float64)
+            return float(a0), float(a1)
+    except (ValueError, TypeError, OverflowError):
+        pass
+    raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got {_short_repr(action)}")
+
+
+def _short_repr(value: Any) -> str:
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 def _replace(cfg: MazeEnvConfig, **kw: Any) -> MazeEnvConfig:

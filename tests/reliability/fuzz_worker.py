@@ -32,7 +32,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-PRETRAIN_CONFIG = "bc: {epochs: 1, batch_size: 64}\neval_maps: []\n"
+PRETRAIN_CONFIG = "bc: {epochs: 1, batch_size: 16}\neval_maps: []\n"
 
 
 def _cli(args: list[str]) -> dict[str, Any]:
