@@ -20,7 +20,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-from demo_rl.errors import RecordError
+from demo_rl.errors import DemoRLError, RecordError
 from demo_rl.record import commands as cmd
 from demo_rl.record.commands import Command
 from demo_rl.record.config import RecorderConfig
@@ -288,7 +288,10 @@ class Recorder:
         try:
             self._session.run(self._stop)
         except BaseException as exc:  # re-raised by run_recorder; the session still ended cleanly
-            logger.exception("recorder loop failed")
+            if isinstance(exc, DemoRLError):  # e.g. a full disk: the CLI prints its one line, no traceback
+                logger.info("recorder loop stopped: %s", exc)
+            else:
+                logger.exception("recorder loop failed")
             self._error = exc
         finally:
             self._done.set()

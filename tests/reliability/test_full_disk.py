@@ -235,3 +235,67 @@ def test_a_full_disk_anywhere_else_is_one_line(tmp_path: Path) -> None:
         preexec_fn=file_size_limit(20_000),
     )  # fmt: skip
     assert_one_error_line(r, "no space left", "File too large")
+
+
+RECORDER_CHILD = textwrap.dedent(
+    """
+    import json, resource, signal, sys, threading, time
+    from pathlib import Path
+    from demo_rl.errors import DemoRLError
+    from demo_rl.record.config import RecorderConfig
+    from demo_rl.record.recorder import run_recorder
+    from tests.record.conftest import TINY_MAP
+    from tests.record.test_keybridge import FakePage
+
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    out, limit, episodes = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+    (out.parent / "tiny.json").write_text(json.dumps(TINY_MAP))
+    pages = []
+
+    def ready(rec):
+        def drive():  # a page that holds W: every episode reaches the goal and is written
+            bridge = rec.session.bridge
+            page = FakePage(bridge, bridge.new_token("full-disk test"), heartbeat_s=0.1)
+            pages.append(page)
+            while bridge.driver != page.token:
+                time.sleep(0.01)
+            page.send("keys", ["KeyW"])
+        threading.Thread(target=drive, daemon=True).start()
+
+    if limit:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, resource.RLIM_INFINITY))
+    cfg = RecorderConfig(out=out, port=0, seed=3, participant="t", time_limit_s=60.0, map=str(out.parent / "tiny.json"),
+                         max_episodes=episodes, start_recording=True)
+    try:
+        summary = run_recorder(cfg, on_ready=ready)
+    except DemoRLError as exc:  # what demo_rl.cli.app.main prints
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(1)
+    print(summary.episodes_written)
+    """
+)
+
+
+@pytest.mark.slow
+def test_recorder_on_a_full_disk(tmp_path: Path) -> None:
+    """The recording loop itself (viser server, key bridge, a page holding W) with a file that has room for no
+    more episode: the session ends with one error line and a non-zero exit; the earlier episode is intact."""
+    out = tmp_path / "rec.h5"
+
+    def record(limit: int, episodes: int) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-c", RECORDER_CHILD, str(out), str(limit), str(episodes)],
+            capture_output=True,
+            text=True,
+            timeout=180,
+            env=cli_env(),
+            cwd=REPO,
+        )
+
+    first = record(0, 1)
+    assert first.returncode == 0 and first.stdout.strip() == "1", first.stderr[-3000:]
+    before = [_arrays(ep) for ep in load_demos(out).episodes]
+    r = record(out.stat().st_size + 4096, 3)
+    line = assert_one_error_line(r, "no space left to write the episode", "keeps its 1 earlier episode(s)")
+    assert _lost_bytes(out, before, 1) == 0 and validate(out).num_episodes == 1, line
+    record_figures("full_disk_recorder", episodes_kept=1, bytes_lost=0)
