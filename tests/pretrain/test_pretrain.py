@@ -90,11 +90,11 @@ def test_gail_runs_a_few_rounds_and_saves(car_demos: Path, tmp_path: Path, rewar
 
 def test_gail_reports_the_env_return_of_finished_episodes(car_demos: Path) -> None:
     """With 2 s episodes, episodes end in every round: the mean is Monitor's, the env's return, not GAIL's."""
-    from demo_rl.envs.car import CarMazeEnv
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from demo_rl.data import load_demos
+    from demo_rl.envs.car import CarMazeEnv
     from demo_rl.pretrain.gail import build_gail, train_gail
     from demo_rl.pretrain.run import make_model
 
