@@ -126,7 +126,9 @@ def test_watch_an_agent_with_a_ghost(new_context: Any) -> None:
 
         # The ghost: shown in lockstep, hidden by its checkbox.
         ghost = rec.session.ghost
-        assert ghost is not None and ghost.visible and abs(ghost.u._steps - rec.session.u._steps) <= 1
+        assert ghost is not None and ghost.visible
+        # in lockstep until the ghost (the faster heuristic) reaches the goal and waits there
+        assert ghost.done or abs(ghost.u._steps - rec.session.u._steps) <= 1
         tab.wait_for_function("!document.getElementById('demo-rl-loading')", timeout=PAGE_WAIT * 1e3)
         assert wait_until(lambda: rec.status().time_s >= 16.0, timeout=60)  # the ghost pulls ahead on A
         notice = tab.locator(".mantine-Notification-closeButton")

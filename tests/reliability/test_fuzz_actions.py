@@ -39,11 +39,22 @@ shapes = st.one_of(
     st.just((2, 2)),
     hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=3),
 )
+
+
+def _cast(values: np.ndarray, dtype: Any) -> np.ndarray:
+    """``values`` in a narrower float type: what does not fit becomes ±inf, as a caller's cast would."""
+    with np.errstate(over="ignore"):
+        return values.astype(dtype)
+
+
 numeric_dtypes = st.sampled_from(
     [np.float16, np.float32, np.float64, np.longdouble, np.int8, np.int64, np.uint8, np.uint64, np.bool_]
 )
 numeric_arrays = st.one_of(
-    hnp.arrays(st.sampled_from([np.float16, np.float32, np.float64]), shapes, elements=floats),
+    st.tuples(hnp.arrays(np.float64, shapes, elements=floats), st.sampled_from([np.float16, np.float32])).map(
+        lambda pair: _cast(*pair)
+    ),
+    hnp.arrays(np.float64, shapes, elements=floats),
     hnp.arrays(numeric_dtypes, shapes),
 )
 odd_arrays = st.one_of(
