@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from demo_rl.cli.trust import TrustModel, apply_trust_model
+from demo_rl.cli.options import TrustModel, apply_trust_model
 
 
 def ensemble_command(

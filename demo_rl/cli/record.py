@@ -17,6 +17,8 @@ from typing import Annotated, Any
 
 import typer
 
+from demo_rl.cli.options import Difficulty, MapSpec
+
 
 class VehicleChoice(enum.StrEnum):
     """Vehicles ``record`` can drive."""
@@ -47,17 +49,8 @@ def register(app: typer.Typer) -> None:
     @app.command("record")
     def record(
         vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
-        map_spec: Annotated[
-            str,
-            typer.Option(
-                "--map",
-                metavar="NAME|PATH|random",
-                help="Built-in map (A–E), a map JSON file, or 'random' for a new random map every episode.",
-            ),
-        ] = "random",
-        difficulty: Annotated[
-            float, typer.Option(min=0.0, max=1.0, help="Difficulty of random maps, 0 (easy) to 1 (hard).")
-        ] = 0.5,
+        map_spec: MapSpec = "random",
+        difficulty: Difficulty = 0.5,
         out: Annotated[
             Path | None,
             typer.Option(

@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Vehicle
+from demo_rl.cli.options import Difficulty, MapSpec
 
 
 def register(app: typer.Typer) -> None:
@@ -31,17 +32,8 @@ def register(app: typer.Typer) -> None:
             ),
         ],
         vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
-        map_spec: Annotated[
-            str,
-            typer.Option(
-                "--map",
-                metavar="NAME|PATH|random",
-                help="Built-in map (A–E), a map JSON file, or 'random' for a new random map every episode.",
-            ),
-        ] = "random",
-        difficulty: Annotated[
-            float, typer.Option(min=0.0, max=1.0, help="Difficulty of random maps, 0 (easy) to 1 (hard).")
-        ] = 0.5,
+        map_spec: MapSpec = "random",
+        difficulty: Difficulty = 0.5,
         speed: Annotated[
             float, typer.Option(metavar="X", help="Playback speed: 0.25, 0.5, 1, 2 or 4 × real time.")
         ] = 1.0,

@@ -1,4 +1,4 @@
-"""``--trust-model``: the one option that lets a command load model zips without a model card (with pickle)."""
+"""Options that several commands share, declared once: ``--trust-model``, ``--map`` and ``--difficulty``."""
 
 from __future__ import annotations
 
@@ -14,6 +14,20 @@ TrustModel = Annotated[
     ),
 ]
 """The option's type for a command's signature (``trust_model: TrustModel = False``)."""
+
+
+MapSpec = Annotated[
+    str,
+    typer.Option(
+        "--map",
+        metavar="NAME|PATH|random",
+        help="Built-in map (A–E), a map JSON file, or 'random' for a new random map every episode.",
+    ),
+]
+"""``--map`` of the record and watch pages (``map_spec: MapSpec = "random"``)."""
+
+Difficulty = Annotated[float, typer.Option(min=0.0, max=1.0, help="Difficulty of random maps, 0 (easy) to 1 (hard).")]
+"""``--difficulty`` of the random maps of the record and watch pages."""
 
 
 def apply_trust_model(trust_model: bool) -> None:
