@@ -43,6 +43,20 @@ def _install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
     return previous
 
 
+def serve_page(config: Any, ready: Any) -> None:
+    """Run the page's loop (``record`` and ``watch``) until Ctrl-C or SIGTERM, then print its summary."""
+    from demo_rl.record.recorder import run_recorder
+
+    stop = threading.Event()
+    previous = _install_stop_handlers(stop)
+    try:
+        summary = run_recorder(config, stop, on_ready=ready, on_event=typer.echo)
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+    typer.echo(summary.describe())
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``record`` command to the top-level app."""
 
@@ -117,7 +131,7 @@ def register(app: typer.Typer) -> None:
         """
         from demo_rl.maps.builtin import TEST_MAPS
         from demo_rl.record.config import RecorderConfig, default_out_path
-        from demo_rl.record.recorder import Recorder, run_recorder
+        from demo_rl.record.recorder import Recorder
 
         config = RecorderConfig(
             out=out if out is not None else default_out_path(participant, vehicle.value),
@@ -151,14 +165,7 @@ def register(app: typer.Typer) -> None:
                 "and keeps the episode, E ends & keeps it, X discards it), Ctrl-C to quit"
             )
 
-        stop = threading.Event()
-        previous = _install_stop_handlers(stop)
-        try:
-            summary = run_recorder(config, stop, on_ready=ready, on_event=typer.echo)
-        finally:
-            for sig, old in previous.items():
-                signal.signal(sig, old)
-        typer.echo(summary.describe())
+        serve_page(config, ready)
 
 
 __all__ = ["register"]

@@ -7,8 +7,6 @@ The command body only parses options and calls :func:`demo_rl.record.recorder.ru
 
 from __future__ import annotations
 
-import signal
-import threading
 from typing import Annotated
 
 import typer
@@ -63,9 +61,9 @@ def register(app: typer.Typer) -> None:
         episode; the speed and the ghost are in the panel. Several tabs may watch; the first one controls.
         Ctrl-C here ends it.
         """
-        from demo_rl.cli.record import _install_stop_handlers
+        from demo_rl.cli.record import serve_page
         from demo_rl.record.config import RecorderConfig
-        from demo_rl.record.recorder import Recorder, run_recorder
+        from demo_rl.record.recorder import Recorder
 
         config = RecorderConfig(
             out=None,
@@ -86,14 +84,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"watch page: {rec.url}")
             typer.echo("open it to start the agent; Space pauses, N next map, X restarts; Ctrl-C to quit")
 
-        stop = threading.Event()
-        previous = _install_stop_handlers(stop)
-        try:
-            summary = run_recorder(config, stop, on_ready=ready, on_event=typer.echo)
-        finally:
-            for sig, old in previous.items():
-                signal.signal(sig, old)
-        typer.echo(summary.describe())
+        serve_page(config, ready)
 
 
 __all__ = ["register"]
