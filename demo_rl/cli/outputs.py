@@ -8,7 +8,8 @@ from pathlib import Path
 FINETUNE_OUTPUTS: tuple[tuple[str, str, str], ...] = (
     ("training curve", "curve.png", ""),
     ("progress", "progress.csv", "one row per rollout; progress.jsonl has every column"),
-    ("learning curve", "eval.csv", "held-out maps"),
+    ("learning curve", "eval.csv", "held-out maps, deterministic and sampled policy"),
+    ("diagnostics", "diagnostics.json", "critic, action std, KL to the start policy, deterministic vs sampled"),
     ("TensorBoard logs", "tb", "tensorboard --logdir {path}"),
     ("checkpoints", "checkpoints", "step_N.zip; finetune --resume continues from the last"),
     ("settings", "config.json", ""),

@@ -6,6 +6,7 @@ import csv
 import json
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.finetune.curriculum import CurriculumTracker
+from demo_rl.finetune.diagnostics import DIAG_FIELDS, EVAL_FIELDS
 
 PROGRESS_FIELDS = (
     "steps",
@@ -25,6 +27,7 @@ PROGRESS_FIELDS = (
     "episode_time_s",
     "episode_collisions",
     "stall_rate",
+    *DIAG_FIELDS,
     "fps",
     "wall_s",
 )
@@ -114,7 +117,10 @@ class CurriculumCallback(BaseCallback):
 
 
 class ProgressCallback(BaseCallback):
-    """Appends a row per rollout to progress.csv and progress.jsonl; TensorBoard scalars; a tqdm bar."""
+    """Appends a row per rollout to progress.csv and progress.jsonl; TensorBoard scalars; a tqdm bar.
+
+    ``diagnostics`` gives the rollout's :data:`~demo_rl.finetune.diagnostics.DIAG_FIELDS` for the row (the
+    :class:`~demo_rl.finetune.diagnostics.DiagnosticsCallback` before this one computes them)."""
 
     def __init__(
         self,
@@ -123,8 +129,10 @@ class ProgressCallback(BaseCallback):
         total_steps: int,
         progress_bar: bool = True,
         wall_offset: float = 0.0,
+        diagnostics: Callable[[], dict[str, float]] | None = None,
     ) -> None:
         super().__init__()
+        self.diagnostics = diagnostics
         self.run_dir = run_dir
         self.cur = curriculum_cb
         self.total = total_steps
@@ -161,6 +169,7 @@ class ProgressCallback(BaseCallback):
             "lesson": tr.state.lesson,
             "lesson_name": tr.lesson.name,
             **s,
+            **(self.diagnostics() if self.diagnostics is not None else {}),
             "fps": (self.num_timesteps - self.last_steps) / max(1e-9, now - self.last_t),
             "wall_s": self.wall_offset + now - self.t0,
         }
@@ -292,7 +301,8 @@ class WallClockCallback(BaseCallback):
 
 
 class EvalCallback(BaseCallback):
-    """Every ``every`` steps, deterministic episodes on fixed held-out random maps → ``eval.csv``."""
+    """Every ``every`` steps, the deterministic and the sampled policy on fixed held-out random maps → ``eval.csv``
+    (:func:`~demo_rl.finetune.diagnostics.evaluate_held_out`)."""
 
     def __init__(self, run_dir: Path, cfg: FinetuneConfig) -> None:
         super().__init__()
@@ -316,30 +326,17 @@ class EvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         """Run the evaluation now and append a row."""
-        from demo_rl.envs.registration import env_class
-        from demo_rl.envs.rollout import run_episode
-        from demo_rl.evaluate.agents import model_agent
+        from demo_rl.finetune.diagnostics import evaluate_held_out
 
-        c = self.cfg
-        env = env_class(c.vehicle)(
-            map=None, difficulty=c.eval_difficulty, time_limit_s=c.eval_time_limit_s, observation=c.observation
-        )
-        agent = model_agent(self.model, c.residual)
-        wins, times = 0, []
-        for k in range(c.eval_episodes):
-            info = run_episode(agent, env, c.eval_seed + k).info
-            wins += int(info["success"])
-            times.append(float(info["time_s"]) if info["success"] else c.eval_time_limit_s)
-        row = {
-            "steps": self.num_timesteps,
-            "success_rate": wins / c.eval_episodes,
-            "mean_time_s": float(np.mean(times)),
-        }
-        new = not self.path.exists()
+        row = {"steps": self.num_timesteps, **evaluate_held_out(self.model, self.cfg)}
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        # A resumed run keeps its file's columns (runs from before the sampled columns lack them).
+        fields = EVAL_FIELDS if new else (_csv_header(self.path) or EVAL_FIELDS)
         with open(self.path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(row))
+            w = csv.DictWriter(f, fieldnames=list(fields), extrasaction="ignore")
             if new:
                 w.writeheader()
             w.writerow(row)
-        self.logger.record("eval/success_rate", row["success_rate"])
+        for key in ("success_rate", "mean_time_s", "sampled_success_rate", "sampled_mean_time_s", "success_gap"):
+            self.logger.record(f"eval/{key}", row[key])
         return row

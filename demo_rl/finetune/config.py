@@ -104,7 +104,8 @@ class FinetuneConfig:
     stall_penalty: float = 5.0
     """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
     eval_every: int = 0
-    """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
+    """Env steps between evaluations on held-out random maps, of the deterministic and the sampled policy (learning
+    curves and their gap in eval.csv, :mod:`demo_rl.finetune.diagnostics`); 0 disables."""
     eval_episodes: int = 10
     """Held-out maps per evaluation."""
     eval_difficulty: float = 1.0

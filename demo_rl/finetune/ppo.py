@@ -55,7 +55,8 @@ class DemoPPO(PPO):
             self.snapshot_reference_policy()
 
     def snapshot_reference_policy(self) -> None:
-        """Freeze a copy of the current policy as the KL regulariser's reference."""
+        """Freeze a copy of the current policy: the KL regulariser's reference, and the start policy that
+        ``diag/kl_to_start`` measures from (:mod:`demo_rl.finetune.diagnostics`)."""
         import copy
 
         self._reference_policy = copy.deepcopy(self.policy)

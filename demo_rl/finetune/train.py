@@ -9,8 +9,9 @@ Run folder::
 
     RUN_DIR/config.json        resolved FinetuneConfig + curriculum + init, written at start
     RUN_DIR/meta.json          versions, git SHA, command, seeds, init policy hash
-    RUN_DIR/progress.csv|jsonl one row per rollout: steps, lesson, success rate, return, time per episode, fps
-    RUN_DIR/eval.csv           the held-out evaluations (``eval_every``)
+    RUN_DIR/progress.csv|jsonl one row per rollout: steps, lesson, success rate, return, time per episode, diag/, fps
+    RUN_DIR/eval.csv           the held-out evaluations (``eval_every``): deterministic and sampled policy
+    RUN_DIR/diagnostics.json   why PPO does (not) improve: critic, action std, KL to the start, det/sampled gap
     RUN_DIR/tb/                TensorBoard logs
     RUN_DIR/checkpoints/       step_<N>.zip (model + optimiser + card) and step_<N>.json (curriculum, RNG, counters)
     RUN_DIR/model.zip          the final model: a model zip with its card (no optimiser state)
@@ -133,7 +134,7 @@ def build_model(
         if cfg.init_std is not None:
             set_action_std(model.policy, cfg.init_std)
     model.regulariser = reg.kind
-    if reg.kind == "kl":
+    if reg.kind == "kl" or init_path is not None:  # the KL term's reference, and diag/kl_to_start's start policy
         model.snapshot_reference_policy()
     return model
 
@@ -198,7 +199,7 @@ def _clear_run(run_dir: Path) -> None:
 
     from demo_rl.finetune.callbacks import LOG_FILES
 
-    for name in (*LOG_FILES, "curve.png", "curriculum_history.json"):
+    for name in (*LOG_FILES, "curve.png", "curriculum_history.json", "diagnostics.json"):
         (run_dir / name).unlink(missing_ok=True)
     for sub in ("tb", "checkpoints"):
         shutil.rmtree(run_dir / sub, ignore_errors=True)
@@ -264,7 +265,7 @@ def resume_model(
     if demos is not None:
         model._demo_obs = th.as_tensor(demos[0], dtype=th.float32)
         model._demo_acts = th.as_tensor(demos[1], dtype=th.float32)
-    if model.regulariser == "kl":  # the reference again: the --init policy, or the seed's fresh policy
+    if model.regulariser == "kl" or init_path is not None:  # the reference again: --init, or the seed's fresh policy
         ref = build_model(cfg, envs.venv, run_dir, init_path, None)
         model._reference_policy = ref.policy
         for p_ in model._reference_policy.parameters():
@@ -319,11 +320,17 @@ def build_callbacks(
         ProgressCallback,
         WallClockCallback,
     )
+    from demo_rl.finetune.diagnostics import DiagnosticsCallback
 
     cur_cb = CurriculumCallback(tracker, echo=echo)
+    diag_cb = DiagnosticsCallback(echo=echo)
+    progress = ProgressCallback(
+        run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset, diagnostics=diag_cb.row
+    )
     cbs: list[Any] = [
         cur_cb,
-        ProgressCallback(run_dir, cur_cb, cfg.steps, progress_bar=progress_bar, wall_offset=wall_offset),
+        diag_cb,
+        progress,
         CheckpointCallback(cfg.checkpoint_every, save_checkpoint),
     ]
     if cfg.eval_every > 0:
@@ -489,6 +496,12 @@ def finetune(
             save_checkpoint()
         final = save_model(model, run_dir / "model.zip", model_card(cfg, model, init_path))
         write_json(run_dir / "curriculum_history.json", tracker.state.history)
+        from demo_rl.finetune.diagnostics import summarise, summary_lines
+
+        summary = summarise(run_dir, cfg)
+        write_json(run_dir / "diagnostics.json", summary)
+        for line in summary_lines(summary):
+            echo(line)
     except OSError as exc:  # a full disk while logging or finishing; the checkpoints are whole
         if not is_disk_full(exc):
             raise

@@ -98,6 +98,18 @@ class GaussianMixtureDistribution(DiagGaussianDistribution):
         index = best[..., None, None].expand(*best.shape, 1, self.action_dim)
         return means.gather(-2, index).squeeze(-2)
 
+    def spread_around_mode(self) -> th.Tensor:
+        """The RMS distance of a sampled action from the deterministic one (:meth:`mode`) per action dimension,
+        shape (..., action_dim): √(Σ_k w_k (σ_k² + (μ_k − μ_mode)²)), the components' own noise plus the chance of
+        drawing another component. For one component it is the Gaussian's std."""
+        mixture = self._mixture()
+        components = mixture.component_distribution
+        assert isinstance(components, Independent) and isinstance(components.base_dist, Normal)
+        normal = components.base_dist
+        weights = mixture.mixture_distribution.probs[..., None]  # (..., K, 1)
+        offset = normal.loc - self.mode()[..., None, :]
+        return (weights * (normal.scale**2 + offset**2)).sum(-2).sqrt()
+
     def actions_from_params(
         self, mean_actions: th.Tensor, log_std: th.Tensor, deterministic: bool = False
     ) -> th.Tensor:

@@ -32,6 +32,7 @@ def test_finetune_lists_its_outputs_and_the_bar_says_no_episode_finished(
     assert listed == {
         "training curve": str(run / "curve.png"),
         "progress": str(run / "progress.csv"),
+        "diagnostics": str(run / "diagnostics.json"),
         "TensorBoard logs": f"{run / 'tb'}/",
         "checkpoints": f"{run / 'checkpoints'}/",
         "settings": str(run / "config.json"),
