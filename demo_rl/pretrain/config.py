@@ -21,7 +21,8 @@ class BCConfig:
     epochs: int = 100
     """Most passes over the training episodes (early stopping usually ends sooner)."""
     batch_size: int = 256
-    """Transitions per gradient step."""
+    """Transitions per gradient step. Training episodes that hold fewer transitions get the largest power of two that
+    fits, and the run says so (:func:`~demo_rl.pretrain.dataset.fit_batch`; metrics.json's ``bc.batch_size``)."""
     learning_rate: float = 1e-3
     """Adam step size."""
     l2_weight: float = 0.0
@@ -43,7 +44,9 @@ class GAILConfig:
     total_timesteps: int = 200_000
     """Generator env steps."""
     demo_batch_size: int = 1024
-    """Expert transitions per discriminator update."""
+    """Expert transitions per discriminator update (and generator transitions beside them). Training episodes that
+    hold fewer transitions get the largest power of two that fits, and the run says so (a person's 6 episodes of
+    557 transitions: 512; metrics.json's ``gail.demo_batch_size``)."""
     n_disc_updates_per_round: int = 4
     """Discriminator updates per generator rollout."""
     disc_learning_rate: float = 3e-4

@@ -11,7 +11,7 @@ import numpy as np
 
 from demo_rl.data.reader import DemoFile
 from demo_rl.envs.config import STANDSTILL_SCALE, ObservationConfig
-from demo_rl.errors import DemoFileError
+from demo_rl.errors import ConfigError, DemoFileError
 
 
 def load_checked(paths: Sequence[str | Path], vehicle: str) -> DemoFile:
@@ -39,6 +39,35 @@ def split_episodes(n: int, fraction: float, rng: np.random.Generator) -> tuple[l
     order = rng.permutation(n).tolist()
     k = 0 if n < 2 else max(1, round(fraction * n))
     return sorted(order[k:]), sorted(order[:k])
+
+
+MIN_BATCH_TRANSITIONS = 32
+"""Fewest training transitions BC or GAIL trains on (1.6 s of driving at 20 Hz): below it a batch is refused."""
+
+
+def fit_batch(n_transitions: int, batch_size: int, method: str) -> int:
+    """The batch a method can draw from ``n_transitions`` demo transitions: ``batch_size``, or, when the demos
+    hold fewer (a person records 5–10 episodes, not 40), the largest power of two that fits.
+
+    imitation's data loaders drop the last incomplete batch, so a batch larger than the demos never yields one;
+    a power of two ≤ the transitions draws a fresh shuffle of most of them each time.
+
+    Args:
+        n_transitions: transitions in the training episodes.
+        batch_size: the configured batch (``bc.batch_size``, ``gail.demo_batch_size``).
+        method: ``BC`` or ``GAIL``, for the error.
+
+    Raises:
+        ConfigError: fewer than :data:`MIN_BATCH_TRANSITIONS` transitions.
+    """
+    if n_transitions >= batch_size:
+        return batch_size
+    if n_transitions < MIN_BATCH_TRANSITIONS:
+        raise ConfigError(
+            f"{method} needs at least {MIN_BATCH_TRANSITIONS} demo transitions in the training episodes, they hold "
+            f"{n_transitions}; record more or longer episodes"
+        )
+    return 1 << (n_transitions.bit_length() - 1)
 
 
 def zero_lidar(obs: np.ndarray, layout: Sequence[Any]) -> np.ndarray:

@@ -23,8 +23,8 @@ import numpy as np
 from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-from demo_rl.errors import ConfigError
 from demo_rl.pretrain.config import GAILConfig
+from demo_rl.pretrain.dataset import fit_batch
 
 
 class MixedRewardVecEnvWrapper(RewardVecEnvWrapper):
@@ -51,20 +51,31 @@ def build_gail(
     demonstrations: Sequence[Any],
     cfg: GAILConfig,
     logger: Any = None,
+    echo: Callable[[str], None] = print,
 ) -> Any:
-    """An imitation ``GAIL`` trainer around ``gen_algo`` (whose policy may already be BC-initialised)."""
+    """An imitation ``GAIL`` trainer around ``gen_algo`` (whose policy may already be BC-initialised).
+
+    Its discriminator batch (``trainer.demo_batch_size``) is ``cfg.demo_batch_size``, or, when the demos hold fewer
+    transitions, the largest power of two that fits (:func:`~demo_rl.pretrain.dataset.fit_batch`; ``echo`` says
+    so). imitation needs no other relation between it, the generator's rollout and its replay buffer: the
+    generator's samples are drawn from the buffer with replacement.
+
+    Raises:
+        ConfigError: fewer demo transitions than :data:`~demo_rl.pretrain.dataset.MIN_BATCH_TRANSITIONS`.
+    """
     from imitation.algorithms.adversarial.gail import GAIL
 
     n_transitions = sum(len(t.acts) for t in demonstrations)
-    if n_transitions < cfg.demo_batch_size:
-        raise ConfigError(
-            f"GAIL needs at least demo_batch_size = {cfg.demo_batch_size} demo transitions, the demos hold "
-            f"{n_transitions}; record more or lower gail.demo_batch_size"
+    batch = fit_batch(n_transitions, cfg.demo_batch_size, "GAIL")
+    if batch != cfg.demo_batch_size:
+        echo(
+            f"GAIL: the training demos hold {n_transitions} transitions, fewer than gail.demo_batch_size "
+            f"{cfg.demo_batch_size}: using {batch}"
         )
     reward_net = make_reward_net(venv.observation_space, venv.action_space)
     trainer = GAIL(
         demonstrations=list(demonstrations),
-        demo_batch_size=cfg.demo_batch_size,
+        demo_batch_size=batch,
         gen_replay_buffer_capacity=gen_algo.n_steps * venv.num_envs * 2,
         n_disc_updates_per_round=cfg.n_disc_updates_per_round,
         venv=venv,

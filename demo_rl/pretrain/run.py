@@ -10,12 +10,13 @@ Run folder::
     RUN_DIR/rounds/round_R.zip  the policy after DAgger round R, learned std kept (policy.zip: the best round)
     RUN_DIR/config.json    the resolved PretrainConfig
     RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment, DAgger's model expert
-    RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, success on the validation maps
+    RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, the batches used, success on the validation maps
     RUN_DIR/tb/            TensorBoard logs (imitation's logger)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -122,7 +123,7 @@ def pretrain(
 
     from demo_rl.envs.registration import env_class
     from demo_rl.pretrain.bc import train_bc
-    from demo_rl.pretrain.dataset import load_checked, split_episodes, with_clock, without_lidar
+    from demo_rl.pretrain.dataset import fit_batch, load_checked, split_episodes, with_clock, without_lidar
     from demo_rl.pretrain.gail import build_gail, train_gail
 
     if cfg.method == "hg-dagger":
@@ -156,7 +157,6 @@ def pretrain(
             trajs = [without_lidar(t, layout) for t in trajs]
         trajs = [with_clock(t, layout, cfg.observation) for t in trajs]
     model_expert = _load_model_expert(cfg) if cfg.method == "dagger" else None
-    run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(cfg.ppo.torch_threads)
     th.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -164,11 +164,21 @@ def pretrain(
     train_trajs = [trajs[i] for i in train_idx]
     val_trajs = [trajs[i] for i in val_idx]
     n_train = sum(len(t.acts) for t in train_trajs)
-    if cfg.method in ("bc", "bc+gail") and n_train < cfg.bc.batch_size:
-        raise ConfigError(
-            f"BC needs at least batch_size = {cfg.bc.batch_size} training transitions, the training episodes "
-            f"hold {n_train}; record more demos or lower bc.batch_size"
-        )
+    bc_cfg = cfg.bc
+    if cfg.method in ("bc", "bc+gail"):
+        batch = fit_batch(n_train, cfg.bc.batch_size, "BC")
+        if batch != cfg.bc.batch_size:
+            echo(
+                f"BC: the training episodes hold {n_train} transitions, fewer than bc.batch_size "
+                f"{cfg.bc.batch_size}: using {batch}"
+            )
+            bc_cfg = dataclasses.replace(cfg.bc, batch_size=batch)
+        if not val_trajs:
+            echo("BC: only 1 demo episode, none to hold out for validation: early stopping watches the training loss")
+    if "gail" in cfg.method:  # refused before the run folder exists; build_gail fits the batch and says so
+        fit_batch(n_train, cfg.gail.demo_batch_size, "GAIL")
+    # The folder is made once the demos are known to be enough, so that a refused run leaves none.
+    run_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_dir / "config.json", to_dict(cfg))
     meta = run_metadata(
         seed=cfg.seed,
@@ -203,13 +213,14 @@ def pretrain(
             venv.action_space,
             train_trajs,
             val_trajs,
-            cfg.bc,
+            bc_cfg,
             rng,
             logger=logger,
             echo=echo,
             progress_bar=progress_bar,
         )
         b = metrics["bc"]
+        b["batch_size"] = bc_cfg.batch_size
         iv, fv = b["initial"]["validation"], b["trained"]["validation"]
         echo(
             f"BC: validation NLL {iv['neglogp']:.3f} → {fv['neglogp']:.3f}, action MSE {iv['action_mse']:.3f} → "
@@ -245,8 +256,13 @@ def pretrain(
             expert=None if model_expert is None else model_expert[1],
         )
     if cfg.method in ("gail", "bc+gail"):
-        trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger)
-        metrics["gail"] = train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar)
+        trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger, echo=echo)
+        metrics["gail"] = {
+            "demo_transitions": n_train,
+            "demo_batch_size": int(trainer.demo_batch_size),
+            "demo_batch_size_configured": cfg.gail.demo_batch_size,
+            **train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar),
+        }
         from demo_rl.pretrain.gail import save_reward_net
 
         save_reward_net(trainer.reward_train, run_dir / "reward_net.pt")

@@ -144,14 +144,6 @@ def test_bc_warns_once_with_counts_when_demos_did_not_reach_the_goal(car_demos: 
 def test_input_errors(car_demos: Path, tmp_path: Path) -> None:
     with pytest.raises(DemoFileError, match="env id mismatch"):
         _quiet(PretrainConfig(vehicle="drone", ppo=SMALL), [car_demos], tmp_path / "x")
-    with pytest.raises(ConfigError, match="batch_size"):
-        _quiet(PretrainConfig(ppo=SMALL, bc=BCConfig(batch_size=100_000)), [car_demos], tmp_path / "y")
-    with pytest.raises(ConfigError, match="demo_batch_size"):
-        _quiet(
-            PretrainConfig(method="gail", ppo=SMALL, gail=GAILConfig(demo_batch_size=100_000)),
-            [car_demos],
-            tmp_path / "z",
-        )
     bad = tmp_path / "bad.h5"
     bad.write_bytes(b"not an hdf5 file at all")
     with pytest.raises(DemoFileError):
