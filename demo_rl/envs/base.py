@@ -32,12 +32,14 @@ from demo_rl.envs.config import (
 from demo_rl.envs.kernels import advance_checkpoints, write_obs
 from demo_rl.envs.lidar import cast_rays
 from demo_rl.envs.physics import CarDynamics, DroneDynamics, World, arena_polygon
+from demo_rl.envs.reward import RewardTerms
 from demo_rl.errors import ConfigError, InvalidAction, PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.layout import ObsField
 from demo_rl.maps.builtin import resolve_map
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
+from demo_rl.planning.geodesic import GeodesicField
 from demo_rl.planning.planner import ObstacleArrays, Plan, densify, plan_between, plan_path
 from demo_rl.vehicles import CarSpec, DroneSpec
 
@@ -74,6 +76,10 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._map_spec: str | Path | MazeMap | None = map
         self._fixed_map: MazeMap | None = resolve_map(map) if map is not None else None
         self._plan_cache: dict[str, tuple[Plan, FloatArray]] = {}
+        self._field_cache: dict[str, GeodesicField] = {}
+        self._field: GeodesicField | None = None
+        self.reward_terms = RewardTerms()
+        """The last step's reward by term."""
         self.control_dt = CONTROL_DT
         self.crash_penalty = CRASH_PENALTY[self.vehicle]
         self.observation_layout = self._layout()
@@ -212,6 +218,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         plan, checkpoints = self._plan(m)
         self.plan = plan
         self.checkpoints = checkpoints
+        self._field = self._geodesic(m) if self.config.reward.progress_potential == "geodesic" else None
         self.unexpected = self._place_unexpected(m, plan, rng) if self.config.unexpected_obstacles else ()
         self.world = World(m, self.unexpected)
         border = arena_polygon(m)
@@ -233,7 +240,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._goal_r2 = float(m.goal_radius) ** 2
         seg = np.hypot(*np.diff(self.checkpoints, axis=0).T)
         self._tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]).tolist()
-        self._remaining = self._remaining_path(self._pos)
+        self._remaining = self._to_go(self._pos)
         self._clock.reset()
         obs = self._observe()
         return obs, self._info()
@@ -247,6 +254,17 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             if len(self._plan_cache) > 64:
                 self._plan_cache.clear()
             self._plan_cache[key] = hit
+        return hit
+
+    def _geodesic(self, m: MazeMap) -> GeodesicField:
+        """The map's geodesic distance field (``reward.progress_potential: geodesic``), cached like the plan."""
+        key = m.fingerprint()
+        hit = self._field_cache.get(key)
+        if hit is None:
+            hit = GeodesicField.for_map(m, self.vehicle_spec.planning_clearance)
+            if len(self._field_cache) > 64:
+                self._field_cache.clear()
+            self._field_cache[key] = hit
         return hit
 
     def _place_unexpected(self, m: MazeMap, plan: Plan, rng: np.random.Generator) -> tuple[FloatArray, ...]:
@@ -295,12 +313,13 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         if not (math.isfinite(a0) and math.isfinite(a1)):
             raise InvalidAction(f"action must be 2 finite numbers in [-1, 1], got [{a0}, {a1}]")
         a = (min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1)))
-        crashes_before = self.world.contacts.crashes
+        contacts = self.world.contacts
+        crashes_before = contacts.crashes
         dt = self.control_dt / SUBSTEPS
         for _ in range(SUBSTEPS):
             self.dynamics.apply(a, dt)
             self.world.step(dt)
-        new_crashes = self.world.contacts.crashes - crashes_before
+        new_crashes = contacts.crashes - crashes_before
         self._on_crashes(new_crashes)
         self._crashes += new_crashes
         self._steps += 1
@@ -310,26 +329,35 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._pos = pos
         self._path_length += math.hypot(px - prev[0], py - prev[1])
 
-        reward = -self.config.time_penalty * self.control_dt - self.crash_penalty * new_crashes
+        rc = self.config.reward
+        crash = rc.crash_cost(self.crash_penalty, new_crashes, contacts.impact_speeds[crashes_before:])
+        terms = RewardTerms(time=-self.config.time_penalty * self.control_dt, crash=-crash)
+        reward = terms.time - crash
         passed = self._advance_checkpoints(prev, pos)
         reward += passed
+        terms.checkpoints = passed
         if passed:
             self._progress_step = self._steps
         terminated = False
         gx, gy = self._goal
         if (px - gx) ** 2 + (py - gy) ** 2 <= self._goal_r2:
             reward += len(self.checkpoints) - self._next_cp
+            terms.checkpoints += len(self.checkpoints) - self._next_cp
             self._next_cp = len(self.checkpoints)
             self._success = True
             terminated = True
         if self.config.progress_reward:
-            remaining = 0.0 if terminated else self._remaining_path(pos)
-            reward += self.config.progress_reward * (self._remaining - remaining)
+            remaining = 0.0 if terminated else self._to_go(pos)
+            later = remaining if rc.progress_discount is None else rc.progress_discount * remaining
+            terms.shaping = self.config.progress_reward * (self._remaining - later)
+            reward += terms.shaping
             self._remaining = remaining
         if self._stall_steps and not terminated and self._steps - self._progress_step >= self._stall_steps:
             reward -= self.config.stall_penalty
+            terms.stall = -self.config.stall_penalty
             self._stalled = True
             terminated = True
+        self.reward_terms = terms
         truncated = (not terminated) and self.sim_time >= self.config.time_limit_s - 1e-9
         obs = self._observe(advance_clock=True)
         return obs, float(reward), terminated, truncated, self._info()
@@ -341,6 +369,12 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _on_crashes(self, n: int) -> None:
         pass
+
+    def _to_go(self, pos: tuple[float, float]) -> float:
+        """Metres still to go from ``pos`` as the progress potential measures them (``reward.progress_potential``)."""
+        if self._field is not None:
+            return self._field.distance(pos[0], pos[1])
+        return self._remaining_path(pos)
 
     def _remaining_path(self, pos: tuple[float, float]) -> float:
         """Metres from ``pos`` to the next checkpoint, then along the checkpoints to the goal."""

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from demo_rl.envs.reward import RewardConfig
 from demo_rl.errors import ConfigError
 from demo_rl.maps.generator import GeneratorConfig
 
@@ -138,7 +139,7 @@ class MazeEnvConfig:
     """Reward per metre by which the remaining planned path (vehicle → next checkpoint → … → goal) got shorter
     in a step; negative when it grew. Potential-based shaping (Ng et al., 1999): over an episode it sums to
     ``progress_reward × (path length at the start − at the end)``, so it cannot pay for loops. 0: the paper's
-    reward."""
+    reward. ``reward`` can measure the distance through free space instead, and discount the shaping."""
     stall_timeout_s: float = 0.0
     """End the episode (``terminated``, ``info["stalled"]``) once this many simulated seconds pass without a
     checkpoint being passed; 0: never (the paper's task). A training device: a policy that stands still or
@@ -151,6 +152,9 @@ class MazeEnvConfig:
     """Obstacles added after planning (seen by the lidar and the physics, not by the planner)."""
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     """What the observation holds (:class:`ObservationConfig`)."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """The progress potential, its discount and the crash penalty mode (:class:`~demo_rl.envs.reward.RewardConfig`;
+    the defaults are the paper's reward with ``progress_reward`` as above)."""
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     """Random map settings."""
 
@@ -167,3 +171,4 @@ class MazeEnvConfig:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
+        self.reward.check_progress_reward(self.progress_reward)
