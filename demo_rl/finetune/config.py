@@ -7,11 +7,24 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.reward import RewardConfig
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.residual import ResidualConfig
 
-__all__ = ["FinetuneConfig", "GAILRewardConfig", "PPOConfig", "RegulariserConfig", "ResidualConfig", "WarmupConfig"]
+__all__ = [
+    "FinetuneConfig",
+    "GAILRewardConfig",
+    "JSRLConfig",
+    "PPOConfig",
+    "RegulariserConfig",
+    "ResidualConfig",
+    "RewardConfig",
+    "WarmupConfig",
+]
+
+QUANTISED = "-quantised"
+"""A guide name ending in this drives the named driver with keyboard-like actions (``make_driver(quantise=True)``)."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +67,61 @@ class GAILRewardConfig:
     reward_net: str | None = None
     """A ``reward_net.pt`` written by ``demo-rl pretrain --method gail|bc+gail`` (None: the one in the
     ``--init`` run folder)."""
+
+
+@dataclass(frozen=True)
+class JSRLConfig:
+    """Jump-Start RL (Uchendu et al. 2023): a share of the training episodes starts with a scripted guide driving,
+    and the policy takes over at a random time, so that PPO practises from states along the guide's routes (the
+    hairpin entries and tight spots a policy that crashes early never reaches) as well as from the start.
+
+    The guide's steps happen inside ``reset`` (:class:`~demo_rl.finetune.jsrl.JumpStartWrapper`): PPO never sees
+    them, and the first observation of the episode is the one at the handover. The simulated time the guide drove
+    counts toward the time limit and the stall limit as usual.
+    """
+
+    guide: str = "heuristic"
+    """The guide: a name of :data:`demo_rl.drivers.DRIVER_NAMES` (``heuristic``, ``reference``), optionally with
+    ``-quantised`` (keyboard-like -1/0/+1 actions, as a human demonstrator drives), e.g. ``heuristic-quantised``.
+    ``reference`` builds a reference trajectory at its first episode on every map, which is slow on random maps."""
+    probability: float = 0.0
+    """Share of the training episodes that start with the guide, in [0, 1]; 0 disables Jump-Start RL."""
+    max_guide_s: float = 20.0
+    """The handover time is drawn uniformly from 0, 0.05, …, ``max_guide_s`` simulated seconds (whole control
+    steps; 0 is an unguided start). If the guide's episode ends before the handover (at the goal, the stall limit or
+    the time limit), the episode is restarted on the same map, unguided."""
+    fade_steps: int = 0
+    """Env steps (PPO's, not counting the guide's) over which ``fade`` shrinks linearly to 0; 0: no fade."""
+    fade: Literal["probability", "max_guide_s"] = "max_guide_s"
+    """What fades: ``max_guide_s``, the guide's horizon, as in the JSRL paper's curriculum (handovers come
+    earlier and earlier until the policy starts every episode), or the ``probability``."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.probability) and 0.0 <= self.probability <= 1.0):
+            raise ConfigError(f"jsrl.probability must be in [0, 1], got {self.probability}")
+        if not (math.isfinite(self.max_guide_s) and self.max_guide_s > 0):
+            raise ConfigError(f"jsrl.max_guide_s must be a positive number of seconds, got {self.max_guide_s}")
+        if self.fade_steps < 0:
+            raise ConfigError(f"jsrl.fade_steps must be ≥ 0, got {self.fade_steps}")
+        name = self.guide.removesuffix(QUANTISED)
+        if name != "heuristic":  # (the default driver needs no import of the drivers to be known)
+            from demo_rl.drivers import DRIVER_NAMES
+
+            if name not in DRIVER_NAMES:
+                names = ", ".join(f"{n}, {n}{QUANTISED}" for n in DRIVER_NAMES)
+                raise ConfigError(f"jsrl.guide: unknown driver {self.guide!r} (known: {names})")
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any episode starts with the guide."""
+        return self.probability > 0
+
+    def at(self, steps: int) -> tuple[float, float]:
+        """``(probability, max_guide_s)`` after ``steps`` env steps of training (``fade`` applied)."""
+        w = 1.0 if self.fade_steps == 0 else max(0.0, 1.0 - steps / self.fade_steps)
+        if self.fade == "probability":
+            return self.probability * w, self.max_guide_s
+        return self.probability, self.max_guide_s * w
 
 
 @dataclass(frozen=True)
@@ -103,6 +171,14 @@ class FinetuneConfig:
     while backing out is not. Evaluation never stops for stalling."""
     stall_penalty: float = 5.0
     """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """The training envs' reward options (:class:`~demo_rl.envs.reward.RewardConfig`): what ``progress_reward``
+    measures (``progress_potential``: ``path`` or ``geodesic``), its discount (``progress_discount``, which must then
+    be ``ppo.gamma``) and the crash penalty (``crash_penalty_mode``, ``crash_speed_penalty``). The defaults are the
+    reward above; a run that started before this block trained with them."""
+    jsrl: JSRLConfig = field(default_factory=JSRLConfig)
+    """Jump-Start RL: episodes that start with a scripted guide driving (:class:`JSRLConfig`; off by default). Not
+    with ``residual`` (its driver would be reset at the handover, mid-route)."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps (learning curves in eval.csv); 0 disables."""
     eval_episodes: int = 10
@@ -130,6 +206,15 @@ class FinetuneConfig:
             raise ConfigError(
                 "residual.base and regulariser.kind = bc cannot be combined (the demos hold whole actions)"
             )
+        self.reward.check_progress_reward(self.progress_reward)
+        g = self.reward.progress_discount
+        if g is not None and g != self.ppo.gamma:
+            raise ConfigError(
+                f"reward.progress_discount ({g:g}) must be ppo.gamma ({self.ppo.gamma:g}): the discounted shaping "
+                "leaves the optimal policy unchanged only under the discount PPO optimises"
+            )
+        if self.residual.enabled and self.jsrl.enabled:
+            raise ConfigError("residual.base and jsrl cannot be combined (the base driver would start mid-route)")
 
     def train_env_options(self) -> dict[str, Any]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""
@@ -138,4 +223,5 @@ class FinetuneConfig:
             "progress_reward": self.progress_reward,
             "stall_timeout_s": self.stall_timeout_s,
             "stall_penalty": self.stall_penalty,
+            "reward": self.reward,
         }

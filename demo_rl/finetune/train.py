@@ -66,12 +66,14 @@ class TrainingEnvs:
         wrappers: ``venv``'s envs (the lesson wrappers), whose RNG states checkpoints keep.
         train_env: what PPO steps: ``venv``, or its GAIL-reward wrapper.
         gail: the GAIL-reward wrapper, if the run keeps GAIL's reward.
+        jsrl_schedule: the step count the envs' Jump-Start RL wrappers fade by, if the run has them.
     """
 
     venv: Any
     wrappers: list[Any]
     train_env: Any
     gail: Any = None
+    jsrl_schedule: Any = None
 
 
 def build_envs(
@@ -81,9 +83,15 @@ def build_envs(
     and GAIL's frozen discriminator reward if ``cfg.gail_reward`` asks for it."""
     from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
 
-    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, cfg.train_env_options(), cfg.residual)
+    schedule = None
+    if cfg.jsrl.enabled:
+        from demo_rl.finetune.jsrl import JumpStartSchedule
+
+        schedule = JumpStartSchedule()
+    options = cfg.train_env_options()
+    fns = make_env_fns(cfg.vehicle, cfg.ppo.n_envs, tracker, cfg.seed, options, cfg.residual, cfg.jsrl, schedule)
     venv = LeanDummyVecEnv(fns)
-    envs = TrainingEnvs(venv=venv, wrappers=list(venv.envs), train_env=venv)
+    envs = TrainingEnvs(venv=venv, wrappers=list(venv.envs), train_env=venv, jsrl_schedule=schedule)
     if cfg.gail_reward.strength > 0:
         from demo_rl.finetune.gail_reward import find_reward_net, load_reward_net, wrap_with_gail_reward
 
@@ -207,7 +215,8 @@ def _clear_run(run_dir: Path) -> None:
 
 def _rng_state(wrappers: list[Any]) -> dict[str, Any]:
     """Every RNG of the run: Python's, numpy's and torch's global ones (whole: numpy's position in its key and
-    cached Gaussian too, which SB3's minibatch permutations depend on), each env's and each lesson draw's."""
+    cached Gaussian too, which SB3's minibatch permutations depend on), each env's, each lesson draw's and each
+    Jump-Start RL wrapper's."""
     import torch as th
 
     _, key, pos, has_gauss, gauss = np.random.get_state(legacy=True)  # noqa: NPY002 (SB3 uses it)
@@ -221,6 +230,7 @@ def _rng_state(wrappers: list[Any]) -> dict[str, Any]:
         "torch": th.get_rng_state().tolist(),
         "envs": [w.unwrapped.np_random.bit_generator.state for w in wrappers],
         "lesson_rngs": [w.rng.bit_generator.state for w in wrappers],
+        "jsrl_rngs": [None if w.jump_start is None else w.jump_start.rng.bit_generator.state for w in wrappers],
     }
 
 
@@ -241,6 +251,11 @@ def _restore_rng(state: dict[str, Any], wrappers: list[Any]) -> None:
         lr = np.random.Generator(np.random.PCG64())
         lr.bit_generator.state = ls
         w.rng = lr
+    for w, js in zip(wrappers, state.get("jsrl_rngs", [None] * len(wrappers)), strict=True):
+        if js is not None and w.jump_start is not None:
+            gen = np.random.Generator(np.random.PCG64())
+            gen.bit_generator.state = js
+            w.jump_start.rng = gen
 
 
 def resume_model(
@@ -332,6 +347,10 @@ def build_callbacks(
         from demo_rl.finetune.gail_reward import GAILRewardCallback
 
         cbs.append(GAILRewardCallback(envs.gail, cfg.gail_reward))
+    if envs.jsrl_schedule is not None:
+        from demo_rl.finetune.jsrl import JumpStartCallback
+
+        cbs.append(JumpStartCallback(envs.jsrl_schedule))
     clock = None
     if max_minutes is not None:
         clock = WallClockCallback(60.0 * max_minutes, wall_offset)
