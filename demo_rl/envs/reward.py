@@ -29,12 +29,12 @@ class RewardConfig:
 
     progress_potential: Literal["path", "geodesic"] = "path"
     """The distance ``d`` whose shrinkage ``progress_reward`` pays (the potential is ``Φ = −progress_reward · d``).
-    ``path``: the remaining planned path, vehicle → next checkpoint → … → goal (it drops by up to a checkpoint
-    spacing when a checkpoint is passed off its centre, and rises when the vehicle leaves the route sideways);
-    ``geodesic``: the distance to the goal through free space from a grid field computed once per map
-    (:mod:`demo_rl.planning.geodesic`, with the vehicle's planning clearance; obstacles added after planning,
-    ``unexpected_obstacles``, are not in it), the same at every point whatever checkpoint comes next. Both are 0
-    once the goal is reached."""
+    ``path``: the remaining planned path, vehicle → next checkpoint → … → goal (measured to the next checkpoint,
+    it drops by up to twice the checkpoint radius when a checkpoint is passed off its centre, and a line that cuts
+    a corner gains less than it really does); ``geodesic``: the distance to the goal through free space, from a
+    grid field computed once per map (:mod:`demo_rl.planning.geodesic`, with the vehicle's planning clearance;
+    obstacles added after planning, ``unexpected_obstacles``, are not in it), whatever checkpoint comes next.
+    Both are 0 once the goal is reached."""
     progress_discount: float | None = None
     """``None``: the shaping of a step is ``Φ(s') − Φ(s)``; a number γ in (0, 1]: ``γ·Φ(s') − Φ(s)``, which leaves
     the optimal policy of the γ-discounted return unchanged whatever ``Φ`` is (Ng et al. 1999) and should be the

@@ -26,7 +26,9 @@ def _clearances(m: MazeMap, f: GeodesicField) -> np.ndarray:
 @pytest.mark.parametrize("vehicle", ["car", "drone"])
 def test_the_field_falls_along_the_planned_path_to_zero_at_the_goal(vehicle: str) -> None:
     spec = spec_for(vehicle)
-    for m in _maps(vehicle) if vehicle == "car" else [resolve_map(n) for n in "ABCDE"]:
+    # (Not on every map: where a gap up to 0.7 m narrower than the planner's opens a shorter way, the field follows
+    # that, and along the planned path it can rise, e.g. by 0.16 m on the drone's random map of seed 5.)
+    for m in _maps(vehicle):
         f = GeodesicField.for_map(m, spec.planning_clearance)
         plan = plan_path(m, spec.planning_clearance)
         pts = np.concatenate([plan.waypoints[:1], densify(plan.waypoints, 1.0)])
