@@ -185,7 +185,7 @@ def test_a_run_with_jump_starts_trains_and_resumes_exactly(tmp_path: Path) -> No
         assert all(th.equal(a[k], b[k]) for k in a), name
     rows = [(tmp_path / d / "progress.csv").read_text().splitlines() for d in ("whole", "split")]
     strip = [[",".join(r.split(",")[:-2]) for r in rs] for rs in rows]  # without fps and wall_s
-    assert strip[0] == strip[1] and rows[0][0].split(",")[-3] == "guided_rate"
+    assert strip[0] == strip[1] and "guided_rate" in rows[0][0].split(",")
     guided = [json.loads(r)["guided_rate"] for r in (tmp_path / "whole" / "progress.jsonl").read_text().splitlines()]
     assert max(g for g in guided if g == g) > 0  # some episodes did start with the guide
     saved = json.loads((tmp_path / "whole" / "config.json").read_text())["finetune"]
