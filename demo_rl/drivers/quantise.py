@@ -46,6 +46,17 @@ GRIP_ACCEL = 8.5
 """Lateral acceleration (m/s²) at which the tyres stop adding yaw rate (measured)."""
 
 
+Allowed = tuple[tuple[float, ...] | None, tuple[float, ...] | None]
+"""Per action axis, the levels (of -1, 0 and +1) it may take this step, or None: any."""
+
+
+def _mask(allowed: tuple[float, ...] | None) -> np.ndarray:
+    """Per entry of ``_LEVELS``, 0 if allowed, else infinity (a cost to add)."""
+    if allowed is None:
+        return np.zeros(len(_LEVELS))
+    return np.where(np.isin(_LEVELS, allowed), 0.0, math.inf)
+
+
 class QuantisedDriver:
     """Wraps ``inner`` and returns actions whose components are -1, 0 or +1.
 
@@ -74,28 +85,43 @@ class QuantisedDriver:
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """The keyboard action closest to the inner action plus the accumulated error."""
-        a = np.clip(np.asarray(self.inner.act(obs, env), dtype=np.float64), -1.0, 1.0)
+        return self.quantise(np.asarray(self.inner.act(obs, env)), env)
+
+    def quantise(self, action: np.ndarray, env: gym.Env[Any, Any], allowed: Allowed = (None, None)) -> np.ndarray:
+        """The keyboard action for the continuous ``action`` (the inner driver's) on ``env`` now.
+
+        Args:
+            action: the continuous action.
+            env: the env, in the state the action is for.
+            allowed: per axis, the levels the key may take this step (one level: a held key), or None for any;
+                each must allow at least one level. The key is the best allowed one and is accounted like any
+                other: the error carries what it did not deliver (:class:`demo_rl.drivers.human.HumanModelDriver`
+                holds keys this way).
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         if self.vehicle == "drone":
-            out = self._drone(a)
+            out = self._drone(a, allowed)
         else:
             u = env.unwrapped
             state = u.vehicle_state()  # type: ignore[attr-defined]
             self._omega = float(state["angular_velocity"])
-            out = self._car(a, u.vehicle_spec, float(state["v_forward"]))  # type: ignore[attr-defined]
+            out = self._car(a, u.vehicle_spec, float(state["v_forward"]), allowed)  # type: ignore[attr-defined]
         return out.astype(np.float32)
 
-    def _car(self, a: FloatArray, spec: CarSpec, v_forward: float) -> FloatArray:
+    def _car(self, a: FloatArray, spec: CarSpec, v_forward: float, allowed: Allowed) -> FloatArray:
         # Throttle in units of the engine force, as the env applies it at this speed.
         down = spec.brake_force if v_forward > 0.3 else spec.reverse_force
         forces = np.array([-down, 0.0, spec.engine_force]) / spec.engine_force
         want = a[0] * (spec.engine_force if a[0] >= 0 else down) / spec.engine_force
-        i = int(np.argmin(np.abs(want + self._error[0] - forces)))
+        i = int(np.argmin(np.abs(want + self._error[0] - forces) + _mask(allowed[0])))
         self._error[0] = float(np.clip(self._error[0] + want - forces[i], -MAX_ERROR, MAX_ERROR))
-        j = self._steer_key(a[1], spec, v_forward)
+        j = self._steer_key(a[1], spec, v_forward, allowed[1])
         return np.array([_LEVELS[i], _LEVELS[j]])
 
-    def _steer_key(self, steer: float, spec: CarSpec, v_forward: float) -> int:
-        """Index into ``_LEVELS`` of the steering key (see the module docstring)."""
+    def _steer_key(
+        self, steer: float, spec: CarSpec, v_forward: float, allowed: tuple[float, ...] | None = None
+    ) -> int:
+        """Index into ``_LEVELS`` of the steering key (see the module docstring), one of the ``allowed`` levels."""
         omega = self._omega
         self._heading_error = float(
             np.clip(
@@ -104,7 +130,7 @@ class QuantisedDriver:
         )
         if abs(v_forward) < 0.3:
             self._omega_wanted = 0.0
-            j = int(np.argmin(np.abs(steer + self._error[1] - _LEVELS)))
+            j = int(np.argmin(np.abs(steer + self._error[1] - _LEVELS) + _mask(allowed)))
             self._error[1] = float(np.clip(self._error[1] + steer - _LEVELS[j], -MAX_ERROR, MAX_ERROR))
             return j
 
@@ -116,6 +142,8 @@ class QuantisedDriver:
         wanted = rate(steer)
         best, best_err = 1, math.inf
         for j, q in enumerate(_LEVELS):
+            if allowed is not None and q not in allowed:
+                continue
             target = rate(q)
             step = YAW_RISE if abs(target) > abs(omega) and target * omega >= 0 else YAW_DECAY
             nxt = omega + float(np.clip(target - omega, -step, step))
@@ -125,10 +153,14 @@ class QuantisedDriver:
         self._omega_wanted = wanted
         return best
 
-    def _drone(self, a: FloatArray) -> FloatArray:
+    def _drone(self, a: FloatArray, allowed: Allowed) -> FloatArray:
         n = math.hypot(a[0], a[1])
         want = a / n if n > 1.0 else a
-        k = int(np.argmin(np.linalg.norm(want + self._error - _EFFECT, axis=1)))
+        cost = np.linalg.norm(want + self._error - _EFFECT, axis=1)
+        for axis, levels in enumerate(allowed):
+            if levels is not None:
+                cost = cost + np.where(np.isin(_COMBOS[:, axis], levels), 0.0, math.inf)
+        k = int(np.argmin(cost))
         err = self._error + want - _EFFECT[k]
         norm = float(np.hypot(*err))
         self._error = err * (MAX_ERROR / norm) if norm > MAX_ERROR else err
