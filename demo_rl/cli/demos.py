@@ -104,6 +104,7 @@ class DriverChoice(enum.StrEnum):
 
     heuristic = "heuristic"
     reference = "reference"
+    human_model = "human-model"
 
 
 @app.command("generate")
@@ -117,7 +118,20 @@ def generate_command(
             show_default=False,
         ),
     ],
-    driver: Annotated[DriverChoice, typer.Option(help="Scripted driver.")] = DriverChoice.heuristic,
+    driver: Annotated[
+        DriverChoice,
+        typer.Option(help="Scripted driver; human-model is the keyboard driver with a person's imperfections."),
+    ] = DriverChoice.heuristic,
+    driver_config: Annotated[
+        Path | None,
+        typer.Option(
+            "--driver-config",
+            metavar="FILE.yaml",
+            help="The human model's settings (HumanModelConfig keys: reaction_delay_s, cruise_factor, min_hold_s, "
+            "throttle_hold_s, late_brake_prob, late_brake_s, seed); only with --driver human-model.",
+            show_default=False,
+        ),
+    ] = None,
     vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
     episodes: Annotated[int, typer.Option(min=1, metavar="N", help="Episodes to write.")] = 10,
     difficulty: Annotated[
@@ -143,12 +157,14 @@ def generate_command(
         int, typer.Option(min=0, metavar="S", help="First seed: attempt j uses map and reset seed S+j (< 10,000,000).")
     ] = 0,
     quantise: Annotated[
-        bool,
+        bool | None,
         typer.Option(
             "--quantise/--no-quantise",
-            help="Keyboard-like -1/0/+1 actions per axis, with the key states a keyboard would have held.",
+            help="Keyboard-like -1/0/+1 actions per axis, with the key states a keyboard would have held "
+            "(default: no, except for human-model, which is always quantised).",
+            show_default=False,
         ),
-    ] = False,
+    ] = None,
     only_success: Annotated[
         bool,
         typer.Option(
@@ -159,7 +175,13 @@ def generate_command(
     max_retries: Annotated[
         int, typer.Option(min=1, help="With --only-success: give up after this many failed attempts in a row.")
     ] = 20,
-    participant: Annotated[str, typer.Option(help="The participant stored with every episode.")] = "heuristic",
+    participant: Annotated[
+        str | None,
+        typer.Option(
+            help="The participant stored with every episode (default: heuristic; human-model for that driver).",
+            show_default=False,
+        ),
+    ] = None,
     infos: Annotated[
         bool,
         typer.Option("--infos/--no-infos", help="Also store the recorder's per-step infos (about doubles the size)."),
@@ -177,10 +199,19 @@ def generate_command(
     ] = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
 ) -> None:
-    """Drive scripted episodes (heuristic driver) and write them as a demo file in the recorder's format."""
+    """Drive scripted episodes (heuristic driver or human model) and write them as a demo file in the recorder's
+    format."""
     from demo_rl.drivers.demos import generate_demos
-    from demo_rl.errors import DemoRLError
+    from demo_rl.errors import ConfigError, DemoRLError
 
+    human_config = None
+    if driver_config is not None:
+        from demo_rl.config import from_dict, load_yaml
+        from demo_rl.drivers.human import HumanModelConfig
+
+        if driver is not DriverChoice.human_model:
+            raise ConfigError(f"--driver-config sets the human model; use it with --driver {DriverChoice.human_model}")
+        human_config = from_dict(HumanModelConfig, load_yaml(driver_config), where=str(driver_config))
     summary = generate_demos(
         out,
         vehicle=vehicle.value,
@@ -192,6 +223,7 @@ def generate_command(
         only_success=only_success,
         max_retries=max_retries,
         driver=driver.value,
+        driver_config=human_config,
         participant=participant,
         infos=infos,
         append=append,

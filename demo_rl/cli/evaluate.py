@@ -18,8 +18,9 @@ def evaluate_command(
         typer.Option(
             "--agent",
             metavar="NAME|ZIP|DIR",
-            help="heuristic, heuristic-quantised, reference (the map's near-time-optimal line, tracked), an SB3 model "
-            ".zip (PPO), an ensemble .zip or a run folder.",
+            help="heuristic, heuristic-quantised, human-model (keyboard driving with a person's imperfections), "
+            "reference (the map's near-time-optimal line, tracked), an SB3 model .zip (PPO), an ensemble .zip or a "
+            "run folder.",
         ),
     ] = "heuristic",
     vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,

@@ -24,8 +24,7 @@ def register(app: typer.Typer) -> None:
             str,
             typer.Option(
                 metavar="AGENT",
-                help="The agent that drives: a model zip or run folder, heuristic or heuristic-quantised "
-                "(human-model is not available yet).",
+                help="The agent that drives: a model zip or run folder, heuristic, heuristic-quantised or human-model.",
                 show_default=False,
             ),
         ],

@@ -2,7 +2,8 @@
 
 ``make_driver("heuristic", vehicle, env)`` returns a driver with ``reset(env)`` (after every ``env.reset``) and
 ``act(obs, env) -> np.float32 (2,)``; ``quantise=True`` wraps it so that every action component is -1, 0 or +1,
-like a keyboard (:mod:`demo_rl.drivers.quantise`). See :mod:`demo_rl.drivers.car` and
+like a keyboard (:mod:`demo_rl.drivers.quantise`); ``make_driver("human-model", vehicle, env)`` is the quantised
+heuristic with a person's imperfections (:mod:`demo_rl.drivers.human`). See :mod:`demo_rl.drivers.car` and
 :mod:`demo_rl.drivers.drone` for how they drive and :mod:`demo_rl.drivers.base` for what they read from the env.
 """
 
@@ -15,13 +16,15 @@ import gymnasium as gym
 from demo_rl.drivers.base import Driver
 from demo_rl.drivers.car import CarDriverConfig, HeuristicCarDriver
 from demo_rl.drivers.drone import DroneDriverConfig, HeuristicDroneDriver
+from demo_rl.drivers.human import HumanModelConfig, HumanModelDriver
 from demo_rl.drivers.quantise import QuantisedDriver
 from demo_rl.errors import ConfigError
 from demo_rl.vehicles import VEHICLES
 
-DRIVER_NAMES = ("heuristic", "reference")
-"""Names :func:`make_driver` knows: the heuristic driver, and the tracker of the map's reference trajectory
-(:mod:`demo_rl.reference`, built and cached at its first episode on a map)."""
+DRIVER_NAMES = ("heuristic", "reference", "human-model")
+"""Names :func:`make_driver` knows: the heuristic driver, the tracker of the map's reference trajectory
+(:mod:`demo_rl.reference`, built and cached at its first episode on a map), and the human model (the quantised
+heuristic with a person's reaction delay, cruise speed, key holds and late braking: :mod:`demo_rl.drivers.human`)."""
 
 __all__ = [
     "DRIVER_NAMES",
@@ -30,6 +33,8 @@ __all__ = [
     "DroneDriverConfig",
     "HeuristicCarDriver",
     "HeuristicDroneDriver",
+    "HumanModelConfig",
+    "HumanModelDriver",
     "QuantisedDriver",
     "make_driver",
 ]
@@ -41,20 +46,23 @@ def make_driver(
     env: gym.Env[Any, Any] | None = None,
     *,
     quantise: bool = False,
-    config: CarDriverConfig | DroneDriverConfig | None = None,
+    config: CarDriverConfig | DroneDriverConfig | HumanModelConfig | None = None,
 ) -> Driver:
     """A scripted driver by name.
 
     Args:
-        name: "heuristic" or "reference".
+        name: "heuristic", "reference" or "human-model".
         vehicle: "car" or "drone".
         env: if given, checked to be an env of ``vehicle`` (the driver still needs ``reset(env)`` after every
             ``env.reset``).
-        quantise: return -1/0/+1 actions per axis (keyboard-like), dithered so that the average is right.
-        config: driver settings (:class:`CarDriverConfig` or :class:`DroneDriverConfig`).
+        quantise: return -1/0/+1 actions per axis (keyboard-like), dithered so that the average is right. The
+            human model is always quantised and ignores it.
+        config: driver settings (:class:`CarDriverConfig` or :class:`DroneDriverConfig`; for the human model a
+            :class:`HumanModelConfig`).
 
     Raises:
-        ConfigError: unknown name or vehicle, a config for the other vehicle, or an env of another vehicle.
+        ConfigError: unknown name or vehicle, a config for the other vehicle or driver, or an env of another
+            vehicle.
     """
     if name not in DRIVER_NAMES:
         raise ConfigError(f"unknown driver {name!r} (known: {', '.join(DRIVER_NAMES)})")
@@ -71,12 +79,16 @@ def make_driver(
         if config is not None:
             raise ConfigError("the reference tracker takes no driver config")
         driver = ReferenceAgent(vehicle)
+    elif name == "human-model":
+        if config is not None and not isinstance(config, HumanModelConfig):
+            raise ConfigError("the human model needs a HumanModelConfig")
+        return HumanModelDriver(vehicle, config)
     elif vehicle == "car":
         if config is not None and not isinstance(config, CarDriverConfig):
-            raise ConfigError("the car driver needs a CarDriverConfig")
+            raise ConfigError("the heuristic car driver needs a CarDriverConfig")
         driver = HeuristicCarDriver(config)
     else:
         if config is not None and not isinstance(config, DroneDriverConfig):
-            raise ConfigError("the drone driver needs a DroneDriverConfig")
+            raise ConfigError("the heuristic drone driver needs a DroneDriverConfig")
         driver = HeuristicDroneDriver(config)
     return QuantisedDriver(driver, vehicle) if quantise else driver

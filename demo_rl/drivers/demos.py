@@ -19,6 +19,11 @@ keyboard would have held to produce the action, in the recorder's :data:`~demo_r
 columns. The table is the inverse of :func:`~demo_rl.record.keymap.keys_to_action`, built from it, so
 ``keys_to_action(keys_from_state_vector(key_states[t]), vehicle) == actions[t]`` holds by construction.
 
+The human model. ``driver="human-model"`` (:mod:`demo_rl.drivers.human`) is always quantised; its episodes'
+``driver`` and (by default) ``participant`` are ``"human-model"``, and its settings (``driver_config``, a
+:class:`~demo_rl.drivers.human.HumanModelConfig`) are written as JSON into the file's description, so the file
+says how it was driven, and appending needs the same settings.
+
 Format. The metadata is the recorder's where it can be: ``env_config = {}`` (map, difficulty and seed are
 per episode, so runs at several difficulties can be appended to one file) and, with quantisation, the
 recorder's key names. Per-step infos are off by default: the HDF5 format (``LIBVER`` v1.8) costs about 3 kB
@@ -47,6 +52,7 @@ per episode) can then damage the file, which is regenerated with the same comman
 from __future__ import annotations
 
 import itertools
+import json
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -56,10 +62,12 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
+from demo_rl.config import to_dict
 from demo_rl.data.h5io import episode_ids, open_h5
 from demo_rl.data.h5io import read_metadata as _read_metadata
 from demo_rl.data.schema import DemoMetadata
 from demo_rl.data.writer import DemoWriter
+from demo_rl.drivers.human import HumanModelConfig
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.maps.builtin import BUILTIN_NAMES, TEST_MAPS, builtin_map, resolve_map
 from demo_rl.maps.generator import generate_map
@@ -76,7 +84,9 @@ DEFAULT_DIFFICULTY = 0.5
 DEFAULT_MAX_RETRIES = 20
 """Failed attempts in a row (with ``only_success``) before the generator gives up."""
 DEFAULT_PARTICIPANT = "heuristic"
-"""The ``participant`` attribute of generated episodes."""
+"""The ``participant`` attribute of generated episodes (the human model's: ``"human-model"``)."""
+HUMAN_MODEL = "human-model"
+"""The driver name of the human model: its episodes' ``driver`` and, by default, ``participant``."""
 
 ENV_INFO_KEYS = ("time_s", "checkpoints_passed", "checkpoints_total", "collisions", "success", "path_length_m")
 """Env info keys recorded per step (as :data:`demo_rl.record.session.ENV_INFO_KEYS`)."""
@@ -97,7 +107,8 @@ class GenerationSummary:
     Attributes:
         path: the demo file.
         vehicle: "car" or "drone".
-        driver: the ``driver`` attribute of the written episodes ("heuristic" or "heuristic-quantised").
+        driver: the ``driver`` attribute of the written episodes ("heuristic", "heuristic-quantised",
+            "human-model", ...).
         requested: episodes asked for.
         episodes: episodes written by this call.
         successes: successful episodes among them.
@@ -141,12 +152,24 @@ class GenerationSummary:
 
 
 def driver_label(driver: str, quantise: bool) -> str:
-    """The ``driver`` attribute of generated episodes: ``"heuristic"`` or ``"heuristic-quantised"``."""
-    return f"{driver}-quantised" if quantise else driver
+    """The ``driver`` attribute of generated episodes: ``"heuristic"``, ``"heuristic-quantised"`` or
+    ``"human-model"`` (a keyboard driver by nature, never labelled quantised)."""
+    return f"{driver}-quantised" if quantise and driver != HUMAN_MODEL else driver
 
 
-def file_description(vehicle: str, driver: str, *, quantise: bool, only_success: bool, infos: bool) -> str:
-    """The description of a generated file; appending requires the same one (the same settings)."""
+def file_description(
+    vehicle: str,
+    driver: str,
+    *,
+    quantise: bool,
+    only_success: bool,
+    infos: bool,
+    driver_config: HumanModelConfig | None = None,
+) -> str:
+    """The description of a generated file; appending requires the same one (the same settings).
+
+    For the human model it holds its settings (``driver_config``, default :class:`HumanModelConfig`) as JSON.
+    """
     label = driver_label(driver, quantise)
     parts = [
         f"Scripted demonstrations ({vehicle}) from the {driver} driver (demo_rl.drivers, episode driver "
@@ -158,6 +181,7 @@ def file_description(vehicle: str, driver: str, *, quantise: bool, only_success:
         "Only successful episodes: a failed attempt was discarded and retried with the next seed."
         if only_success
         else "Successful and failed episodes (see each episode's success attribute).",
+        *_human_model_description(driver, driver_config),
         "Every episode stores its map (built-in name or full JSON), difficulty and seed; a random map is "
         "generate_map(seed, difficulty, vehicle), and the episode starts with env.reset(seed=seed).",
         "Infos as the recorder's, except that wall_time_s is the simulated time."
@@ -165,6 +189,17 @@ def file_description(vehicle: str, driver: str, *, quantise: bool, only_success:
         else "No per-step infos (replay an episode from its map and seed to get them).",
     ]
     return " ".join(parts)
+
+
+def _human_model_description(driver: str, config: HumanModelConfig | None) -> list[str]:
+    if driver != HUMAN_MODEL:
+        return []
+    settings = json.dumps(to_dict(config or HumanModelConfig()))
+    return [
+        "The human model (demo_rl.drivers.human) is the keyboard-quantised heuristic driver with a person's "
+        "imperfections (reaction delay, cruise speed, key holds, late braking); no person drove.",
+        f"Human-model parameters (HumanModelConfig): {settings}.",
+    ]
 
 
 def action_key_table(vehicle: str) -> dict[tuple[float, float], np.ndarray]:
@@ -214,12 +249,13 @@ def generate_demos(
     episodes: int,
     difficulty: float | None = None,
     seed: int = 0,
-    quantise: bool = False,
+    quantise: bool | None = None,
     map_spec: str | Path | None = None,
     only_success: bool = True,
     max_retries: int = DEFAULT_MAX_RETRIES,
     driver: str = "heuristic",
-    participant: str = DEFAULT_PARTICIPANT,
+    driver_config: HumanModelConfig | None = None,
+    participant: str | None = None,
     infos: bool = False,
     append: bool = False,
     atomic: bool = True,
@@ -234,12 +270,15 @@ def generate_demos(
         difficulty: difficulty of the random maps, in [0, 1]; default :data:`DEFAULT_DIFFICULTY`. Not with
             ``map_spec``.
         seed: first seed; attempt ``j`` uses seed ``seed + j`` (skipping seeds the file already has).
-        quantise: keyboard-like -1/0/+1 actions, with ``key_states``.
+        quantise: keyboard-like -1/0/+1 actions, with ``key_states``; None: the driver's way (the human model
+            is quantised, the other drivers are not). The human model cannot be unquantised.
         map_spec: a fixed map (built-in name other than D/E, or a JSON file) instead of random maps.
         only_success: write only successful episodes, retrying failures with the next seed.
         max_retries: with ``only_success``, give up after this many failed attempts in a row.
         driver: the driver name for :func:`~demo_rl.drivers.make_driver`.
-        participant: the ``participant`` attribute of the episodes.
+        driver_config: the human model's settings (only with ``driver="human-model"``; None: the defaults).
+        participant: the ``participant`` attribute of the episodes; None: :data:`DEFAULT_PARTICIPANT`, or
+            ``"human-model"`` for the human model.
         infos: also record the recorder's per-step infos (:data:`INFO_KEYS`); about doubles the file size.
         append: add to an existing file (which must have been generated with the same settings).
         atomic: commit every episode through a renamed copy of the file (see the module docstring); false
@@ -262,10 +301,15 @@ def generate_demos(
     started = time.perf_counter()
     path = Path(out)
     fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
+    quantised = _check_driver(driver, driver_config, quantise)
+    if participant is None:
+        participant = HUMAN_MODEL if driver == HUMAN_MODEL else DEFAULT_PARTICIPANT
     fixed_name = _builtin_name(map_spec) if fixed is not None else None  # stored by name; other maps as JSON
     level = DEFAULT_DIFFICULTY if difficulty is None else float(difficulty)
-    label = driver_label(driver, quantise)
-    description = file_description(vehicle, driver, quantise=quantise, only_success=only_success, infos=infos)
+    label = driver_label(driver, quantised)
+    description = file_description(
+        vehicle, driver, quantise=quantised, only_success=only_success, infos=infos, driver_config=driver_config
+    )
     used: set[int] = set()
     if path.exists():
         used = _check_appendable(path, description)
@@ -273,11 +317,12 @@ def generate_demos(
     register_envs()
     env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
     try:
-        episode = _EpisodeDriver(env, make_driver(driver, vehicle, env, quantise=quantise), vehicle, quantise, infos)
+        pilot = make_driver(driver, vehicle, env, quantise=quantised, config=driver_config)
+        episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos)
         meta = DemoMetadata.for_env(
             env,
             env_config={},
-            key_names=KEY_NAMES if quantise else (),
+            key_names=KEY_NAMES if quantised else (),
             info_keys=INFO_KEYS if infos else (),
             description=description,
         )
@@ -432,6 +477,21 @@ def _check_arguments(
     return resolve_demo_map(map_spec)
 
 
+def _check_driver(driver: str, config: HumanModelConfig | None, quantise: bool | None) -> bool:
+    """Check the driver's settings; return whether its actions are quantised."""
+    from demo_rl.drivers import DRIVER_NAMES
+
+    if driver not in DRIVER_NAMES:
+        raise ConfigError(f"unknown driver {driver!r} (known: {', '.join(DRIVER_NAMES)})")
+    if driver != HUMAN_MODEL:
+        if config is not None:
+            raise ConfigError(f"a driver config applies to the {HUMAN_MODEL} driver only, not to {driver!r}")
+        return bool(quantise)
+    if quantise is False:
+        raise ConfigError(f"the {HUMAN_MODEL} driver is a keyboard driver: its actions are always quantised")
+    return True
+
+
 def _count(n: int, noun: str) -> str:
     return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
@@ -492,6 +552,7 @@ __all__ = [
     "DEFAULT_DIFFICULTY",
     "DEFAULT_MAX_RETRIES",
     "DEFAULT_PARTICIPANT",
+    "HUMAN_MODEL",
     "INFO_KEYS",
     "MAX_DEMO_SEED",
     "GenerationSummary",

@@ -5,8 +5,9 @@ drivers of :mod:`demo_rl.drivers` are agents as they are. :func:`load_agent` tur
 line into one:
 
 * ``heuristic``: the scripted driver of the vehicle; ``heuristic-quantised``: the same with keyboard-like -1/0/+1
-  actions; ``reference``: the tracking controller on the map's reference trajectory (:mod:`demo_rl.reference`,
-  built and cached at its first episode on a map);
+  actions; ``human-model``: the quantised driver with a person's imperfections, at its default settings
+  (:mod:`demo_rl.drivers.human`); ``reference``: the tracking controller on the map's reference trajectory
+  (:mod:`demo_rl.reference`, built and cached at its first episode on a map);
 * a model zip (``demo-rl pretrain`` / ``finetune``), an ensemble zip (``demo-rl ensemble``) or a run folder (its
   ``policy.zip`` or ``model.zip``), read by :func:`demo_rl.policies.loader.load_model` without unpickling. Its
   model card says what it needs: the vehicle (a car model refuses the drone), the observation (a model trained
@@ -35,6 +36,10 @@ HEURISTIC_AGENTS = {"heuristic": False, "heuristic-quantised": True}
 """Agent names of the scripted drivers → whether their actions are quantised."""
 REFERENCE_AGENT = "reference"
 """The agent name of the reference tracker."""
+HUMAN_MODEL_AGENT = "human-model"
+"""The agent name of the human model (:class:`demo_rl.drivers.human.HumanModelDriver`, default settings)."""
+NAMED_AGENTS = (*HEURISTIC_AGENTS, HUMAN_MODEL_AGENT, REFERENCE_AGENT)
+"""The agent specs that are names, not model files."""
 
 
 class ModelAgent:
@@ -108,15 +113,15 @@ class ResidualAgent:
 
 def agent_label(spec: str) -> str:
     """A short name for an agent spec: the heuristic names as they are, a model file by its stem."""
-    if spec in HEURISTIC_AGENTS or spec == REFERENCE_AGENT:
+    if spec in NAMED_AGENTS:
         return spec
     p = Path(spec)
     return p.stem if p.suffix.lower() == ".zip" else p.name
 
 
 def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
-    """The agent for ``spec`` ("heuristic", "heuristic-quantised", "reference", a model or ensemble ``.zip``, or a
-    run folder), checked against ``env``.
+    """The agent for ``spec`` ("heuristic", "heuristic-quantised", "human-model", "reference", a model or ensemble
+    ``.zip``, or a run folder), checked against ``env``.
 
     Raises:
         ConfigError: an unknown name that is not a file either.
@@ -124,13 +129,15 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     """
     if spec in HEURISTIC_AGENTS:
         return make_driver("heuristic", vehicle, env, quantise=HEURISTIC_AGENTS[spec])
+    if spec == HUMAN_MODEL_AGENT:
+        return make_driver(HUMAN_MODEL_AGENT, vehicle, env)
     if spec == REFERENCE_AGENT:
         from demo_rl.reference.tracker import ReferenceAgent
 
         return ReferenceAgent(vehicle)
     path = Path(spec)
     if path.suffix.lower() != ".zip" and not path.exists():
-        known = ", ".join([*HEURISTIC_AGENTS, REFERENCE_AGENT])
+        known = ", ".join(NAMED_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
     from demo_rl.policies.loader import load_model
 

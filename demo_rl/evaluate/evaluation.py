@@ -42,7 +42,8 @@ class EvaluationConfig:
     vehicle: str = "car"
     """"car" or "drone"."""
     agents: tuple[str, ...] = ("heuristic",)
-    """Agent specs ("heuristic", "heuristic-quantised" or model ``.zip`` paths), side by side."""
+    """Agent specs ("heuristic", "heuristic-quantised", "human-model", "reference" or model ``.zip`` paths), side by
+    side."""
     maps: tuple[str, ...] = ()
     """Named maps: built-in letters or map JSON files."""
     random_maps: int = 0

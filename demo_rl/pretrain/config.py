@@ -122,8 +122,10 @@ class DAggerConfig:
     def __post_init__(self) -> None:
         if not self.expert.strip():
             raise ConfigError("dagger.expert must be 'heuristic' or a model file, got an empty string")
-        if self.expert == "heuristic-quantised":
-            raise ConfigError("dagger.expert: use 'heuristic' (DAgger's labels are never quantised)")
+        if self.expert in ("heuristic-quantised", "human-model"):
+            raise ConfigError(
+                f"dagger.expert: use 'heuristic', not {self.expert!r} (DAgger's labels are never quantised)"
+            )
         if self.expert != "heuristic" and self.expert_margin != 0.0:
             raise ConfigError(f"dagger.expert_margin is a setting of the heuristic expert, not of {self.expert!r}")
         for name in ("expert_episodes", "episodes_per_round", "beta_rampdown_rounds", "epochs_per_round"):

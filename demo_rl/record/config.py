@@ -117,8 +117,8 @@ class RecorderConfig:
     tablet when serving on ``0.0.0.0``, or a reverse proxy's ``https://`` origin. Connections from any other
     origin are refused."""
     agent: str | None = None
-    """The agent that drives (``heuristic``, ``heuristic-quantised``, a model zip or run folder); ``None``: the
-    keyboard drives."""
+    """The agent that drives (``heuristic``, ``heuristic-quantised``, ``human-model``, a model zip or run folder);
+    ``None``: the keyboard drives."""
     speed: float = 1.0
     """``watch``: simulated seconds per wall second, one of :data:`SPEEDS` (changeable in the page)."""
     ghost: str | None = None
