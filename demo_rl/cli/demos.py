@@ -127,8 +127,8 @@ def generate_command(
         typer.Option(
             "--driver-config",
             metavar="FILE.yaml",
-            help="The human model's settings (HumanModelConfig keys: reaction_delay_s, cruise_factor, min_hold_s, "
-            "throttle_hold_s, late_brake_prob, late_brake_s, seed); only with --driver human-model.",
+            help="Settings of the human-model driver (only): a YAML file of HumanModelConfig keys, i.e. "
+            "reaction_delay_s, cruise_factor, min_hold_s, throttle_hold_s, late_brake_prob, late_brake_s, seed.",
             show_default=False,
         ),
     ] = None,
