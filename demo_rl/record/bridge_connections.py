@@ -24,6 +24,7 @@ from demo_rl.record.guard import Bucket, RefusalLog, peer_address, quoted
 from demo_rl.record.keyproto import (
     CLOSE_MALFORMED,
     CLOSE_REPLACED,
+    CLOSE_SILENT,
     CLOSE_UNKNOWN_TOKEN,
     KeyBridgeConfig,
     ProtocolError,
@@ -106,7 +107,7 @@ class BridgeConnections:
             first = await asyncio.wait_for(ws.recv(), timeout=cfg.hello_timeout_s)
         except TimeoutError:
             self._refuse(peer, "missing token", f"no first frame within {cfg.hello_timeout_s:g} s")
-            await ws.close(CLOSE_UNKNOWN_TOKEN, "missing token")
+            await ws.close(CLOSE_SILENT, "no first frame")
             return
         except ConnectionClosed as exc:
             self._closed_by_error(exc, peer)

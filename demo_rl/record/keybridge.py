@@ -48,6 +48,7 @@ from demo_rl.record.guard import RefusalLog, origin_refusal
 from demo_rl.record.keyproto import (
     CLOSE_MALFORMED,
     CLOSE_REPLACED,
+    CLOSE_SILENT,
     CLOSE_UNKNOWN_TOKEN,
     CLOSE_UNREGISTERED,
     BridgeStats,
@@ -60,6 +61,7 @@ from demo_rl.record.keyproto import (
 __all__ = [
     "CLOSE_MALFORMED",
     "CLOSE_REPLACED",
+    "CLOSE_SILENT",
     "CLOSE_UNKNOWN_TOKEN",
     "CLOSE_UNREGISTERED",
     "BridgeStats",

@@ -37,6 +37,9 @@ CLOSE_UNKNOWN_TOKEN = 4001
 CLOSE_REPLACED = 4002
 CLOSE_UNREGISTERED = 4003
 CLOSE_MALFORMED = 4004
+CLOSE_SILENT = 4005
+"""No first frame within ``hello_timeout_s``: unlike the other 400x codes the page reconnects (a tab starved by a
+busy machine sends its token late; a wrong token is refused with :data:`CLOSE_UNKNOWN_TOKEN` for good)."""
 
 LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 """Host names of the loopback interface; a page on one of them is also reached under the others."""

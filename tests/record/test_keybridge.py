@@ -10,6 +10,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -21,6 +22,7 @@ from demo_rl.errors import RecordError
 from demo_rl.record.keybridge import (
     CLOSE_MALFORMED,
     CLOSE_REPLACED,
+    CLOSE_SILENT,
     CLOSE_UNKNOWN_TOKEN,
     CLOSE_UNREGISTERED,
     KeyBridge,
@@ -187,6 +189,18 @@ def test_unknown_token_is_rejected(bridge: KeyBridge) -> None:
     assert bridge.driver_keys() == frozenset()
 
 
+def test_a_silent_connection_is_closed_with_a_code_the_page_retries() -> None:
+    """No first frame within hello_timeout_s: closed with CLOSE_SILENT, which keys.js does not list among the codes
+    it never reconnects after (a tab starved by a busy machine sends its token late, and must get back in)."""
+    with KeyBridge(KeyBridgeConfig(hello_timeout_s=0.2, allowed_origins=(TEST_ORIGIN,))) as b, open_ws(b) as ws:
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=WAIT)
+    assert info.value.rcvd is not None and info.value.rcvd.code == CLOSE_SILENT
+    keys_js = (Path(__file__).parents[2] / "demo_rl" / "record" / "web" / "keys.js").read_text()
+    no_reconnect = keys_js.split("NO_RECONNECT = new Set([", 1)[1].split("]", 1)[0]
+    assert str(CLOSE_SILENT) not in no_reconnect and str(CLOSE_UNKNOWN_TOKEN) in no_reconnect
+
+
 def test_keys_roles_and_arbitration(bridge: KeyBridge) -> None:
     t1, t2 = bridge.new_token("one"), bridge.new_token("two")
     assert bridge.role(t1) == "offline"
@@ -305,7 +319,7 @@ def test_a_malformed_frame_closes_only_its_connection(bridge: KeyBridge, frame: 
     watcher.ws.send(frame.replace("TOKEN", other))
     assert wait_for(lambda: not watcher._threads[0].is_alive())  # its reader saw the close
     assert watcher.ws.close_code == CLOSE_MALFORMED
-    assert bridge.role(other) == "offline"
+    assert wait_for(lambda: bridge.role(other) == "offline")  # the server detaches it just after closing
     assert bridge.stats().refused == {"malformed frame": 1}
     page.send("keys", ["KeyW"])  # the other connection is untouched
     assert bridge.wait_until(lambda: bridge.driver_keys() == {"KeyW"}, WAIT)
