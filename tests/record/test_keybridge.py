@@ -192,9 +192,9 @@ def test_unknown_token_is_rejected(bridge: KeyBridge) -> None:
 def test_a_silent_connection_is_closed_with_a_code_the_page_retries() -> None:
     """No first frame within hello_timeout_s: closed with CLOSE_SILENT, which keys.js does not list among the codes
     it never reconnects after (a tab starved by a busy machine sends its token late, and must get back in)."""
-    with KeyBridge(KeyBridgeConfig(hello_timeout_s=0.2, allowed_origins=(TEST_ORIGIN,))) as b, open_ws(b) as ws:
-        with pytest.raises(ConnectionClosed) as info:
-            ws.recv(timeout=WAIT)
+    config = KeyBridgeConfig(hello_timeout_s=0.2, allowed_origins=(TEST_ORIGIN,))
+    with KeyBridge(config) as b, open_ws(b) as ws, pytest.raises(ConnectionClosed) as info:
+        ws.recv(timeout=WAIT)
     assert info.value.rcvd is not None and info.value.rcvd.code == CLOSE_SILENT
     keys_js = (Path(__file__).parents[2] / "demo_rl" / "record" / "web" / "keys.js").read_text()
     no_reconnect = keys_js.split("NO_RECONNECT = new Set([", 1)[1].split("]", 1)[0]
