@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from demo_rl.envs.config import CONTROL_DT
 from tests.record.browser import CHROMIUM, launch_chromium
 from tests.record.test_recorder_browser import KEYDOWN_LOG_JS, PAGE_WAIT, WAIT, click_scene, open_tab, wait_until
 from tests.record.test_watch_assist import CAR_MODEL, check_interventions
@@ -107,10 +108,13 @@ def test_watch_an_agent_with_a_ghost(new_context: Any) -> None:
         assert wait_until(lambda: rec.status().time_s < 2.0)
         choose(tab, "Speed", "4×")
         assert wait_until(lambda: rec.session.speed == 4.0)
-        t0, w0 = hud_time(tab), time.monotonic()
+        # Four env steps per loop tick: measured against the ticks the loop achieved, so that a machine too busy to
+        # keep 20 Hz (a loaded CI runner) still checks the setting and not the machine's speed.
+        t0, w0, c0 = hud_time(tab), time.monotonic(), rec.session.clock.now()
         time.sleep(2.5)
         t1, w1 = hud_time(tab), time.monotonic()
-        assert t1 > t0 and (t1 - t0) / (w1 - w0) == pytest.approx(4.0, rel=0.3), (t0, t1, w1 - w0)
+        hz = rec.timing(since=c0).achieved_hz
+        assert t1 > t0 and (t1 - t0) / ((w1 - w0) * hz * CONTROL_DT) == pytest.approx(4.0, rel=0.3), (t0, t1, hz)
         choose(tab, "Speed", "1×")
         assert wait_until(lambda: rec.session.speed == 1.0)
 
