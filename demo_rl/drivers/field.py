@@ -12,55 +12,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from demo_rl.geometry import FloatArray
 from demo_rl.maps.model import MazeMap
-from demo_rl.planning.kernels import _point_segment_dist2
+from demo_rl.planning.kernels import signed_distances
 from demo_rl.planning.planner import ObstacleArrays
-
-
-@numba.njit(cache=True, nogil=True)
-def signed_distances(
-    points: np.ndarray,
-    width: float,
-    height: float,
-    edge_a: np.ndarray,
-    edge_b: np.ndarray,
-    poly_start: np.ndarray,
-    poly_box: np.ndarray,
-    walls: bool,
-) -> np.ndarray:  # pragma: no cover - compiled
-    """Signed distance of each point to the polygons and (if ``walls``) the arena border (negative inside them)."""
-    n = points.shape[0]
-    out = np.empty(n)
-    for i in range(n):
-        px, py = points[i, 0], points[i, 1]
-        best = min(px, py, width - px, height - py) if walls else np.inf
-        if best <= 0.0:
-            out[i] = best
-            continue
-        sign = 1.0
-        for p in range(poly_box.shape[0]):
-            bx = max(poly_box[p, 0] - px, 0.0, px - poly_box[p, 2])
-            by = max(poly_box[p, 1] - py, 0.0, py - poly_box[p, 3])
-            if bx * bx + by * by >= best * best:
-                continue
-            d2 = np.inf
-            inside = False
-            for e in range(poly_start[p], poly_start[p + 1]):
-                ax, ay = edge_a[e, 0], edge_a[e, 1]
-                cx, cy = edge_b[e, 0], edge_b[e, 1]
-                d2 = min(d2, _point_segment_dist2(px, py, ax, ay, cx, cy))
-                if (ay > py) != (cy > py) and px < (cx - ax) * (py - ay) / (cy - ay) + ax:
-                    inside = not inside
-            if inside:
-                best, sign = math.sqrt(d2), -1.0
-                break
-            best = min(best, math.sqrt(d2))
-        out[i] = sign * best
-    return out
 
 
 class DistanceField:

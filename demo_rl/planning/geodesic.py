@@ -42,7 +42,7 @@ import numpy as np
 from demo_rl.errors import PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.planning import kernels
-from demo_rl.planning.kernels import _point_segment_dist2
+from demo_rl.planning.kernels import signed_distances
 from demo_rl.planning.planner import ObstacleArrays
 
 if TYPE_CHECKING:  # planning reads maps duck-typed
@@ -58,7 +58,6 @@ SEED_CELLS = 2.0
 """Cells whose centre is within this many cell sizes of the goal start at their straight-line distance."""
 
 
-@numba.njit(cache=True, nogil=True)
 def cell_clearances(
     nx: int,
     ny: int,
@@ -70,40 +69,13 @@ def cell_clearances(
     edge_b: np.ndarray,
     poly_start: np.ndarray,
     poly_box: np.ndarray,
-) -> np.ndarray:  # pragma: no cover - compiled
+) -> np.ndarray:
     """Signed clearance of every cell centre, capped at ``cap``: the distance to the nearest obstacle edge or
-    border wall, negative inside an obstacle; ``(nx, ny)``."""
-    out = np.empty((nx, ny))
-    for i in range(nx):
-        px = (i + 0.5) * cell
-        for j in range(ny):
-            py = (j + 0.5) * cell
-            best = min(px, py, width - px, height - py, cap)
-            if best <= 0.0:
-                out[i, j] = best
-                continue
-            b2 = best * best
-            for p in range(poly_box.shape[0]):
-                bx = max(poly_box[p, 0] - px, 0.0, px - poly_box[p, 2])
-                by = max(poly_box[p, 1] - py, 0.0, py - poly_box[p, 3])
-                if bx * bx + by * by >= b2:
-                    continue  # further than the best so far, and its box does not hold the point
-                d2 = np.inf
-                inside = False
-                for e in range(poly_start[p], poly_start[p + 1]):
-                    ax, ay = edge_a[e, 0], edge_a[e, 1]
-                    cx, cy = edge_b[e, 0], edge_b[e, 1]
-                    d2 = min(d2, _point_segment_dist2(px, py, ax, ay, cx, cy))
-                    if (ay > py) != (cy > py) and px < (cx - ax) * (py - ay) / (cy - ay) + ax:
-                        inside = not inside
-                if inside:
-                    best = -math.sqrt(d2)
-                    break
-                if d2 < b2:
-                    b2 = d2
-                    best = math.sqrt(d2)
-            out[i, j] = best
-    return out
+    border wall, negative inside an obstacle; ``(nx, ny)`` (:func:`~demo_rl.planning.kernels.signed_distances`)."""
+    xs, ys = (np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell
+    centres = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    d = signed_distances(centres, width, height, edge_a, edge_b, poly_start, poly_box, True, cap)
+    return d.reshape(nx, ny)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -212,3 +212,48 @@ def corner_nodes_kernel(
                 dout[k_out, 0], dout[k_out, 1] = -math.sin(t_out), math.cos(t_out)
                 k_out += 1
     return nodes[:k_out].copy(), din[:k_out].copy(), dout[:k_out].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def signed_distances(
+    points: np.ndarray,
+    width: float,
+    height: float,
+    edge_a: np.ndarray,
+    edge_b: np.ndarray,
+    poly_start: np.ndarray,
+    poly_box: np.ndarray,
+    walls: bool,
+    cap: float = np.inf,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Signed distance of each point to the polygons and (if ``walls``) the arena border (negative inside them),
+    capped at ``cap``: polygons further than the cap are not looked at (the geodesic field needs only the clearance
+    band)."""
+    n = points.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        px, py = points[i, 0], points[i, 1]
+        best = min(min(px, py, width - px, height - py) if walls else np.inf, cap)
+        if best <= 0.0:
+            out[i] = best
+            continue
+        sign = 1.0
+        for p in range(poly_box.shape[0]):
+            bx = max(poly_box[p, 0] - px, 0.0, px - poly_box[p, 2])
+            by = max(poly_box[p, 1] - py, 0.0, py - poly_box[p, 3])
+            if bx * bx + by * by >= best * best:
+                continue
+            d2 = np.inf
+            inside = False
+            for e in range(poly_start[p], poly_start[p + 1]):
+                ax, ay = edge_a[e, 0], edge_a[e, 1]
+                cx, cy = edge_b[e, 0], edge_b[e, 1]
+                d2 = min(d2, _point_segment_dist2(px, py, ax, ay, cx, cy))
+                if (ay > py) != (cy > py) and px < (cx - ax) * (py - ay) / (cy - ay) + ax:
+                    inside = not inside
+            if inside:
+                best, sign = math.sqrt(d2), -1.0
+                break
+            best = min(best, math.sqrt(d2))
+        out[i] = sign * best
+    return out
