@@ -32,6 +32,7 @@ from pathlib import Path
 import h5py
 
 from demo_rl.data.h5io import open_h5, open_h5_image
+from demo_rl.runinfo import fsync_path
 
 try:
     import fcntl
@@ -75,10 +76,10 @@ def transaction(path: Path, *, create: bool = False, atomic: bool = True, reserv
                 yield f
             with open(tmp, "wb") as out:  # the only write to the disk, by Python: a full disk is an OSError
                 out.write(image.getbuffer())
-            _fsync(tmp)
+            fsync_path(tmp)
             if atomic:
                 os.replace(tmp, path)
-                _fsync(path.parent)
+                fsync_path(path.parent)
         except BaseException:
             if atomic or create:  # a working copy, or a file whose creation failed
                 tmp.unlink(missing_ok=True)
@@ -130,20 +131,6 @@ def _directory_lock(directory: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)  # closing the descriptor releases the lock
-
-
-def _fsync(path: Path) -> None:
-    """Flush a file or directory to disk (so the rename survives a power loss, not only a kill)."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. directories cannot be opened on Windows
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover - some file systems do not support fsync on directories
-        pass
-    finally:
-        os.close(fd)
 
 
 __all__ = ["partial_path", "remove_stale_partials", "transaction"]
