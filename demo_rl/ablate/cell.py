@@ -38,9 +38,11 @@ class Cell:
 
 
 def cells(pipe: Pipeline, arms: list[Arm], runs_dir: str | Path) -> list[Cell]:
-    """Every (arm, seed) cell, arms in order, seeds in order."""
+    """Every (arm, seed) cell, arms in order, seeds in order (an arm's own ``seeds`` if it lists them)."""
     root = Path(runs_dir)
-    return [Cell(a, s, root / a.name / f"seed_{s}") for a in arms for s in pipe.seeds]
+    return [
+        Cell(a, s, root / a.name / f"seed_{s}") for a in arms for s in pipe.seeds if a.seeds is None or s in a.seeds
+    ]
 
 
 def evaluate_model(
@@ -131,6 +133,20 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
                 max_episodes=cell.arm.demo_episodes,
             )
         init = pre_dir / "policy.zip"
+        if ev.evaluate_start and not (cell.dir / "start_eval.json").exists():
+            from demo_rl.policies.loader import load_policy
+
+            start = evaluate_model(
+                load_policy(init),
+                pipe.vehicle,
+                ev.maps,
+                ev.random_maps,
+                ev.difficulty,
+                ev.seed,
+                observation=ft_cfg.observation,
+                time_limit_s=ev.time_limit_s,
+            )
+            write_json(cell.dir / "start_eval.json", start)
     if cell.arm.curriculum is None:
         cur = Curriculum.single(cell.arm.difficulty)
     else:
@@ -168,5 +184,10 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
         "wall_s": time.perf_counter() - t0,
         "pretrain": None if pre_cfg is None else pre_cfg.method,
     }
+    if (cell.dir / "start_eval.json").exists():
+        import json
+
+        start = json.loads((cell.dir / "start_eval.json").read_text())
+        summary["start_random_success_rate"] = start["random_success_rate"]
     write_json(cell.dir / "cell.json", summary)
     return summary

@@ -55,6 +55,9 @@ class Evaluation:
     """Env steps between evaluations during training (learning curves); 0 disables."""
     curve_episodes: int = 10
     """Held-out maps per learning-curve point."""
+    evaluate_start: bool = True
+    """Also evaluate every pretrained policy (the clone, before fine-tuning) on the same maps, so that the report
+    can say whether fine-tuning improved on its start, seed by seed."""
     time_limit_s: float = 150.0
     """Episode limit of evaluation episodes (150 s, the competition's "did not finish"; lower it only for smoke
     tests — a shorter limit changes what "did not finish" means)."""
@@ -85,10 +88,15 @@ class Arm:
     """Fixed training difficulty when ``curriculum`` is None."""
     demo_episodes: int | None = None
     """Use only the first N demo episodes (None: all)."""
+    seeds: tuple[int, ...] | None = None
+    """This arm's seeds, a subset of the pipeline's (None: all of them): a fractional design runs the main arms
+    at every seed and the others at fewer. Seed s of every arm shares its training maps, so the arms stay paired."""
 
     def __post_init__(self) -> None:
         if not re.fullmatch(r"[A-Za-z0-9_+-]{1,64}", self.name):
             raise ConfigError(f"arm name {self.name!r} must be 1–64 letters, digits, '-', '_' or '+'")
+        if self.seeds is not None and (not self.seeds or len(set(self.seeds)) != len(self.seeds)):
+            raise ConfigError(f"arm {self.name}: seeds must be a non-empty list of distinct integers")
 
 
 @dataclass(frozen=True)
@@ -140,6 +148,10 @@ class Pipeline:
             raise ConfigError(f"steps must be at least 1, got {self.steps}")
         if min(self.seeds) < 0:
             raise ConfigError(f"seeds must be ≥ 0, got {min(self.seeds)}")
+        for arm in self.arms:
+            extra = sorted(set(arm.seeds or ()) - set(self.seeds))
+            if extra:
+                raise ConfigError(f"arm {arm.name}: seeds {extra} are not among the pipeline's {list(self.seeds)}")
 
 
 def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:

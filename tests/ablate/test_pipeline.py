@@ -182,3 +182,27 @@ def test_dagger_arms_need_no_demos(pipeline: Path, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="pretrains by bc but the pipeline lists no demos"):
         pipe = load_pipeline(p)
         resolve_configs(pipe, expand_arms(pipe)[1], 0)
+
+
+def test_arms_run_their_own_seeds_and_clones_are_scored_before_finetuning(pipeline: Path, tmp_path: Path) -> None:
+    from demo_rl.ablate.pipeline import ablate
+
+    text = pipeline.read_text().replace("  - {name: ppo}", "  - {name: ppo, seeds: [1]}")
+    p = tmp_path / "fractional.yaml"
+    p.write_text(text)
+    runs = tmp_path / "runs"
+    ablate(p, runs, echo=lambda s: None)
+    assert not (runs / "ppo" / "seed_0").exists() and (runs / "ppo" / "seed_1" / "cell.json").exists()
+    for s in (0, 1):
+        cell = runs / "bc-ppo" / f"seed_{s}"
+        start = json.loads((cell / "start_eval.json").read_text())
+        end = json.loads((cell / "eval.json").read_text())
+        # The clone and the fine-tuned policy drove the same held-out maps.
+        assert [r["seed"] for r in start["random"]] == [r["seed"] for r in end["random"]]
+        summary = json.loads((cell / "cell.json").read_text())
+        assert summary["start_random_success_rate"] == start["random_success_rate"]
+    assert not (runs / "ppo" / "seed_1" / "start_eval.json").exists()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(pipeline.read_text().replace("  - {name: ppo}", "  - {name: ppo, seeds: [7]}"))
+    with pytest.raises(ConfigError, match=r"arm ppo: seeds \[7\] are not among"):
+        load_pipeline(bad)
