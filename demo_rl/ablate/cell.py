@@ -57,16 +57,31 @@ def evaluate_model(
 ) -> dict[str, Any]:
     """Deterministic episodes of a loaded ``model`` on named maps and on held-out random maps (envs built with
     ``observation``)."""
+    from demo_rl.evaluate.agents import model_agent
+
+    agent = model_agent(model)
+    return evaluate_agent(lambda env: agent, vehicle, maps, random_maps, difficulty, seed, observation, time_limit_s)
+
+
+def evaluate_agent(
+    make_agent: Callable[[Any], Any],
+    vehicle: str,
+    maps: tuple[str, ...],
+    random_maps: int,
+    difficulty: float,
+    seed: int,
+    observation: ObservationConfig | None = None,
+    time_limit_s: float = 150.0,
+) -> dict[str, Any]:
+    """Deterministic episodes of the agent ``make_agent(env)`` builds for each env, on named maps and on held-out
+    random maps: the same episodes :func:`evaluate_model` runs, for any agent (a scripted driver too)."""
     from demo_rl.envs.registration import env_class
     from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import model_agent
     from demo_rl.planning.lower_bound import lower_bound_s
 
     cls = env_class(vehicle)
 
-    agent = model_agent(model)
-
-    def run(env: Any, s: int) -> dict[str, Any]:
+    def run(env: Any, agent: Any, s: int) -> dict[str, Any]:
         info = run_episode(agent, env, s).info
         lb = lower_bound_s(env.maze_map, vehicle)
         t = float(info["time_s"]) if info["success"] else time_limit_s
@@ -81,9 +96,13 @@ def evaluate_model(
         }
 
     obs = observation or ObservationConfig()
-    named = [run(cls(map=m, time_limit_s=time_limit_s, observation=obs), seed) for m in maps]
+    named = []
+    for m in maps:
+        env = cls(map=m, time_limit_s=time_limit_s, observation=obs)
+        named.append(run(env, make_agent(env), seed))
     env = cls(map=None, difficulty=difficulty, time_limit_s=time_limit_s, observation=obs)
-    rand = [run(env, seed + k) for k in range(random_maps)]
+    agent = make_agent(env)
+    rand = [run(env, agent, seed + k) for k in range(random_maps)]
     return {
         "maps": named,
         "random": rand,

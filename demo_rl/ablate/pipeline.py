@@ -66,7 +66,7 @@ def ablate(
     if not previous.exists():
         write_json(previous, spec)
     echo(
-        f"{len(all_cells)} cells ({len(arms)} arms × {len(pipe.seeds)} seeds), {len(todo)} to run, "
+        f"{len(all_cells)} cells ({len(arms)} arms, seeds {list(pipe.seeds)}), {len(todo)} to run, "
         f"backend {backend}, {workers} worker(s)"
     )
     run_cells(pipe, todo, backend=backend, workers=workers, address=address, echo=echo)

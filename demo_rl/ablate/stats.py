@@ -113,3 +113,33 @@ def probability_of_improvement(
     alpha = (1.0 - confidence) / 2.0
     lo, hi = np.quantile(stats, [alpha, 1.0 - alpha])
     return Interval(_poi(a, b), float(lo), float(hi))
+
+
+def paired_improvement(
+    improved: Array | list[float],
+    *,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    rng: np.random.Generator | None = None,
+) -> Interval:
+    """P(a run improved on its own start): the mean of per-run outcomes (1 improved, ½ tied, 0 worse), with a
+    percentile bootstrap interval over runs. For paired comparisons (a fine-tuned policy against the clone it
+    started from, seed by seed), where :func:`probability_of_improvement`'s all-pairs count would ignore the
+    pairing."""
+    a = np.asarray(improved, dtype=np.float64).reshape(-1)
+    if a.size == 0:
+        raise ValueError("paired_improvement needs at least one run")
+    if np.any((a != 0.0) & (a != 0.5) & (a != 1.0)):
+        raise ValueError("paired outcomes must be 0, 0.5 or 1")
+    gen = rng if rng is not None else np.random.default_rng(0)
+    stats = a[gen.integers(0, a.size, size=(reps, a.size))].mean(axis=1)
+    alpha = (1.0 - confidence) / 2.0
+    lo, hi = np.quantile(stats, [alpha, 1.0 - alpha])
+    return Interval(float(a.mean()), float(lo), float(hi))
+
+
+def outcome(after: float, before: float, higher_is_better: bool = True) -> float:
+    """1 if ``after`` is better than ``before``, ½ if equal, 0 if worse."""
+    if after == before:
+        return 0.5
+    return 1.0 if (after > before) == higher_is_better else 0.0

@@ -96,6 +96,13 @@ def test_tiny_ablation_end_to_end_and_resume(pipeline: Path, tmp_path: Path) -> 
     assert (runs / "curves.png").stat().st_size > 1000 and (runs / "intervals.png").exists()
     summary = json.loads((runs / "summary.json").read_text())
     assert "poi_success" in summary["bc-ppo"] and summary["ppo"]["n"] == 2
+    # The scripted drivers drove the same maps once (cached), every pretrained arm is set against its clone.
+    drivers = json.loads((runs / "drivers.json").read_text())["drivers"]
+    assert set(drivers) == {"heuristic", "human-model"}
+    assert [r["seed"] for r in drivers["heuristic"]["random"]] == [20000000, 20000001]
+    assert "## Fine-tuning against its start" in text and "| bc-ppo | 2 |" in text.split("against its start")[1]
+    assert "start" in summary["bc-ppo"] and "start" not in summary["ppo"]
+    assert 0.0 <= summary["bc-ppo"]["start"]["p_success"]["estimate"] <= 1.0
     # A second run skips every finished cell.
     msgs.clear()
     ablate(pipeline, runs, echo=msgs.append)

@@ -48,3 +48,28 @@ def test_probability_of_improvement_hand_computed() -> None:
     assert ci.low == ci.high == 1.0
     with pytest.raises(ValueError, match="same tasks"):
         probability_of_improvement([[1, 2]], [[1]])
+
+
+def test_paired_improvement_hand_computed() -> None:
+    from demo_rl.ablate.stats import outcome, paired_improvement
+
+    runs = [outcome(0.6, 0.4), outcome(0.5, 0.5), outcome(0.3, 0.4), outcome(9.0, 10.0, higher_is_better=False)]
+    assert runs == [1.0, 0.5, 0.0, 1.0]
+    iv = paired_improvement(runs, reps=4000)
+    assert iv.estimate == 0.625 and 0.0 <= iv.low < 0.625 < iv.high <= 1.0
+    # Every run improved: the interval is degenerate at 1.
+    assert paired_improvement([1.0] * 5).low == 1.0
+    with pytest.raises(ValueError, match=r"0, 0\.5 or 1"):
+        paired_improvement([0.3])
+
+
+def test_time_ratio_counts_only_maps_both_finished() -> None:
+    from demo_rl.ablate.report import time_ratio
+
+    def ev(times: list[float | None]) -> dict[str, list[dict[str, object]]]:
+        rows = [{"success": t is not None, "time_s": 150.0 if t is None else t} for t in times]
+        return {"maps": rows[:1], "random": rows[1:]}
+
+    ratio, n = time_ratio(ev([10.0, 20.0, None, 5.0]), ev([20.0, 10.0, 8.0, None]))
+    assert n == 2 and ratio == pytest.approx(1.0)  # 0.5 and 2.0: geometric mean 1
+    assert time_ratio(ev([None]), ev([3.0])) == (pytest.approx(float("nan"), nan_ok=True), 0)
