@@ -21,6 +21,11 @@ def test_recipe_loads(path: Path) -> None:
     if "curriculum" in path.name:
         assert Curriculum.from_yaml(path).lessons
         return
+    if path.parent.name == "recipes":  # a whole recipe for demo-rl train
+        from demo_rl.ablate.recipe import load_recipe
+
+        assert load_recipe(path).steps > 0
+        return
     raw = load_yaml(path)
     cls = PretrainConfig if "method" in raw or "dagger" in raw else FinetuneConfig
     assert from_dict(cls, raw, where=str(path))  # type: ignore[type-var]

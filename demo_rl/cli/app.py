@@ -23,7 +23,7 @@ def _register_commands() -> None:
 
     app.add_typer(maps.app, name="maps")
     app.add_typer(bench.app, name="bench")
-    for optional in ("evaluate", "demos", "record", "watch", "pretrain", "finetune", "ensemble", "ablate"):
+    for optional in ("evaluate", "demos", "record", "watch", "pretrain", "finetune", "ensemble", "ablate", "train"):
         try:
             module = __import__(f"demo_rl.cli.{optional}", fromlist=["register"])
         except ModuleNotFoundError as exc:
