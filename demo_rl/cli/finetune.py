@@ -106,6 +106,13 @@ def register(app: typer.Typer) -> None:
             changes["ppo"] = dataclasses.replace(cfg.ppo, n_envs=n_envs)
         if init is not None and "warmup" not in raw:
             changes["warmup"] = WarmupConfig(rollouts=5)
+        if init is not None and "observation" not in raw and not resume:
+            from demo_rl.policies.loader import policy_card
+
+            card = policy_card(init)
+            if card is not None and card.observation != cfg.observation:
+                changes["observation"] = card.observation
+                typer.echo(f"observation from the --init policy's card: {card.observation.describe()}")
         cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
         if difficulty is not None:
             cur = Curriculum.single(difficulty)

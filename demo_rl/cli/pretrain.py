@@ -101,6 +101,13 @@ def register(app: typer.Typer) -> None:
                 raise ConfigError(f"{config}: hg_dagger must be a mapping of HG-DAgger settings")
             raw = {**raw, "hg_dagger": {**section, "init": init}}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
+        if init is not None and "observation" not in raw:  # HG-DAgger's student observes what --init does
+            from demo_rl.policies.loader import policy_card
+
+            card = policy_card(init)
+            if card is not None and card.observation != cfg.observation:
+                cfg = dataclasses.replace(cfg, observation=card.observation)
+                typer.echo(f"observation from the --init policy's card: {card.observation.describe()}")
         if gail_steps is not None:
             cfg = dataclasses.replace(cfg, gail=dataclasses.replace(cfg.gail, total_timesteps=gail_steps))
         path = pretrain(

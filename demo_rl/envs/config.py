@@ -81,6 +81,19 @@ class ObservationConfig:
         return ", ".join(parts)
 
 
+TRAINING_OBSERVATION = ObservationConfig(standstill_time=True, standstill_hold=0.5, standstill_scale=8.0)
+"""What ``pretrain``, ``finetune``, ``train`` and ablation cells observe unless their config gives an
+``observation`` block: the paper's observation plus the standstill clock (hold 0.5 s, scale 8 s). Measured
+(``docs/experiments.md``, issue 23): every failed training episode of a fine-tuned clone ended standing against a
+wall, and with the clock the same BC clone finished 55 % of 20 validation maps instead of 35 % and its PPO run 80 %
+instead of 55 %. The env's own default stays the paper's observation (:class:`ObservationConfig`)."""
+
+
+def training_observation() -> ObservationConfig:
+    """:data:`TRAINING_OBSERVATION` (a ``default_factory``)."""
+    return TRAINING_OBSERVATION
+
+
 class StandstillClock:
     """The standstill count of ``ObservationConfig.standstill_time``, advanced on the observation's own float32
     velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.evaluate.agents.ModelAgent`,

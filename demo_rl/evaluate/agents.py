@@ -42,6 +42,35 @@ NAMED_AGENTS = (*HEURISTIC_AGENTS, HUMAN_MODEL_AGENT, REFERENCE_AGENT)
 """The agent specs that are names, not model files."""
 
 
+class _ClockKeeper:
+    """Appends the standstill clock to observations of an env that does not give it, counted from the
+    observations' velocities as the env counts it (``clock``: ``(standstill_hold, standstill_scale)``; None: the
+    observations pass unchanged)."""
+
+    def __init__(self, clock: tuple[float, float] | None) -> None:
+        self.settings = clock
+        self._clock: StandstillClock | None = None
+        self._started = False
+        self._velocity = slice(0, 0)
+
+    def reset(self, env: gym.Env[Any, Any]) -> None:
+        self._started = False
+        if self.settings is not None:
+            u: Any = env.unwrapped
+            field = next(f for f in u.observation_layout if f.name == "velocity")
+            self._velocity = slice(field.start, field.stop)
+            self._clock = StandstillClock(float(u.control_dt), *self.settings)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self._clock is not None:
+            obs = np.asarray(obs, dtype=np.float32)
+            if self._started:  # the first observation after a reset starts the count at 0, as the env's
+                self._clock.advance(obs[self._velocity])
+            obs = np.concatenate([obs, np.array([self._clock.value], dtype=np.float32)])
+        self._started = True
+        return obs
+
+
 class ModelAgent:
     """A trained policy acting deterministically.
 
@@ -56,28 +85,15 @@ class ModelAgent:
     def __init__(self, model: Any, clock: tuple[float, float] | None = None) -> None:
         self.model = model
         self.clock_settings = clock
-        self._clock: StandstillClock | None = None
-        self._started = False
-        self._velocity = slice(0, 0)
+        self._clock = _ClockKeeper(clock)
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
         """Restart the standstill count (the policies are otherwise feed-forward)."""
-        self._started = False
-        if self.clock_settings is not None:
-            u: Any = env.unwrapped
-            field = next(f for f in u.observation_layout if f.name == "velocity")
-            self._velocity = slice(field.start, field.stop)
-            self._clock = StandstillClock(float(u.control_dt), *self.clock_settings)
+        self._clock.reset(env)
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """The model's deterministic action for ``obs``."""
-        if self._clock is not None:
-            obs = np.asarray(obs, dtype=np.float32)
-            if self._started:  # the first observation after a reset starts the count at 0, as the env's
-                self._clock.advance(obs[self._velocity])
-            obs = np.concatenate([obs, np.array([self._clock.value], dtype=np.float32)])
-        self._started = True
-        action, _ = self.model.predict(obs, deterministic=True)
+        action, _ = self.model.predict(self._clock(obs), deterministic=True)
         return np.asarray(action, dtype=np.float32).reshape(-1)
 
 
@@ -88,12 +104,15 @@ class ResidualAgent:
     Args:
         model: a model trained on ``ResidualWrapper`` envs (``predict(obs, deterministic=True)``).
         cfg: its residual setting (its card's ``residual``).
+        clock: as :class:`ModelAgent`'s, for a model trained with the clock on an env without it (the clock goes
+            before the driver's action, where ``ResidualWrapper`` puts the env's).
     """
 
-    def __init__(self, model: Any, cfg: ResidualConfig) -> None:
+    def __init__(self, model: Any, cfg: ResidualConfig, clock: tuple[float, float] | None = None) -> None:
         self.model = model
         self.cfg = cfg
         self._policy = ModelAgent(model)
+        self._clock = _ClockKeeper(clock)
         self._driver: Agent | None = None
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
@@ -102,12 +121,13 @@ class ResidualAgent:
             self._driver = driver_for(env, self.cfg.base)
         self._driver.reset(env)
         self._policy.reset(env)
+        self._clock.reset(env)
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """The base action plus the model's deterministic correction."""
         assert self._driver is not None, "reset(env) first"
         base = np.asarray(self._driver.act(obs, env), dtype=np.float32).reshape(-1)
-        residual = self._policy.act(np.concatenate([np.asarray(obs, dtype=np.float32), base]), env)
+        residual = self._policy.act(np.concatenate([self._clock(np.asarray(obs, dtype=np.float32)), base]), env)
         return combine(base, residual, self.cfg.scale)
 
 
@@ -163,10 +183,9 @@ def agent_for(model: Any, vehicle: str, env: gym.Env[Any, Any], where: str) -> A
         else:
             check_card_fits(card, where, vehicle=vehicle, observation=env_obs)  # raises, naming the difference
     if card.residual.enabled:
-        if clock is not None:
-            raise ModelError(f"{where}: a residual model needs an env that gives its standstill clock itself")
-        check_spaces(model, ResidualWrapper(env, card.residual), vehicle, f"{where} ({card.describe()})")
-        return ResidualAgent(model, card.residual)
+        if clock is None:
+            check_spaces(model, ResidualWrapper(env, card.residual), vehicle, f"{where} ({card.describe()})")
+        return ResidualAgent(model, card.residual, clock)
     if clock is None:
         check_spaces(model, env, vehicle, where)
     return ModelAgent(model, clock)

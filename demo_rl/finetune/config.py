@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.config import ObservationConfig, training_observation
 from demo_rl.envs.reward import RewardConfig
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
@@ -155,9 +155,13 @@ class FinetuneConfig:
     ``--init``."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (and at the end)."""
-    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    observation: ObservationConfig = field(default_factory=training_observation)
     """What the policy observes (:class:`~demo_rl.envs.config.ObservationConfig`): the training and evaluation
-    envs are built with it, and it must be the ``--init`` policy's (its model card says)."""
+    envs are built with it, and it must be the ``--init`` policy's (its model card says;
+    ``demo-rl finetune --init`` takes the card's when the config file has no ``observation`` block). Default:
+    :data:`~demo_rl.envs.config.TRAINING_OBSERVATION`, the paper's observation plus the standstill clock. A block
+    gives the whole observation: fields it leaves out take :class:`~demo_rl.envs.config.ObservationConfig`'s
+    defaults (the paper's; write ``standstill_time: false`` for the paper's observation)."""
     progress_reward: float = 0.3
     """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
     on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of

@@ -210,6 +210,20 @@ def policy_file(spec: str | Path) -> Path:
     return p
 
 
+def policy_card(spec: str | Path) -> ModelCard | None:
+    """The model card of a model zip or run folder, read without loading the weights (None for an ensemble zip or
+    a zip without a card; :func:`load_model` then says what is wrong with it)."""
+    from demo_rl.policies.ensemble import is_ensemble_file
+
+    path = policy_file(spec)
+    if not zipfile.is_zipfile(path) or is_ensemble_file(path):
+        return None
+    with zipfile.ZipFile(path) as zf:
+        if CARD_NAME not in zf.namelist():
+            return None
+        return read_card(zf, str(path))
+
+
 def load_model(spec: str | Path) -> Any:
     """A model zip, an ensemble zip or a run folder, loaded: a :class:`LoadedPolicy` or a
     :class:`~demo_rl.policies.ensemble.PolicyEnsemble` (both have ``predict``, ``card`` and the spaces).

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.config import ObservationConfig, training_observation
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 
@@ -192,10 +192,13 @@ class PretrainConfig:
     """HG-DAgger on a person's corrections."""
     eval_maps: tuple[str, ...] = ("A", "B", "C")
     """Validation maps for the success rate reported after training (never D or E)."""
-    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    observation: ObservationConfig = field(default_factory=training_observation)
     """What the policy observes (:class:`~demo_rl.envs.config.ObservationConfig`). The envs observe it; the demos'
     observations get the standstill clock computed from their own velocities, as the env would, and with
-    ``lidar: false`` their lidar slots are zeroed, as the env's are (ablations)."""
+    ``lidar: false`` their lidar slots are zeroed, as the env's are (ablations). Default:
+    :data:`~demo_rl.envs.config.TRAINING_OBSERVATION`, the paper's observation plus the standstill clock; a block
+    gives the whole observation (fields it leaves out take :class:`~demo_rl.envs.config.ObservationConfig`'s
+    defaults, the paper's)."""
 
     def __post_init__(self) -> None:
         if self.seed < 0:

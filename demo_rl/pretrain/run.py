@@ -82,7 +82,7 @@ def evaluate_on_maps(
     from demo_rl.evaluate.agents import ModelAgent
 
     cls = env_class(vehicle)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in maps:
         info = run_episode(ModelAgent(model), cls(map=name, observation=observation or ObservationConfig()), seed).info
         rows.append(

@@ -103,7 +103,8 @@ def test_progress_has_the_diag_columns_and_the_kl_to_the_start_grows_from_zero(t
     kl = [r["diag/kl_to_start"] for r in rows]
     # Rollout 1 is collected by the start policy, rollout 2 after the warm-up update (actor frozen), rollout 3
     # after an actor update.
-    assert abs(kl[0]) < 1e-6 and abs(kl[1]) < 1e-6 and kl[2] > 1e-6, kl
+    # (The mixture head's KL is a one-sample estimate, which can fall below 0 when the policies are close.)
+    assert abs(kl[0]) < 1e-6 and abs(kl[1]) < 1e-6 and (kl[2] if head == "gaussian" else abs(kl[2])) > 1e-6, kl
     assert [r["diag/critic_warmup"] for r in rows] == [1.0, 0.0, 0.0]
     assert all(math.isfinite(r["diag/explained_variance"]) for r in rows)
     if head == "gaussian":

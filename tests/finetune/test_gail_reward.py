@@ -40,9 +40,10 @@ def test_wrapper_adds_the_scaled_normalised_discriminator_reward(gail_run: Path)
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from demo_rl.envs.car import CarMazeEnv
+    from demo_rl.envs.config import TRAINING_OBSERVATION
 
-    def venv() -> DummyVecEnv:
-        v = DummyVecEnv([lambda: CarMazeEnv(map="C")])
+    def venv() -> DummyVecEnv:  # the observation pretraining observed
+        v = DummyVecEnv([lambda: CarMazeEnv(map="C", observation=TRAINING_OBSERVATION)])
         v.seed(5)
         return v
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.config import TRAINING_OBSERVATION, ObservationConfig
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig, WarmupConfig
 from demo_rl.finetune.curriculum import Completion, Curriculum, Lesson
@@ -42,8 +42,9 @@ def test_from_scratch_writes_the_run_folder(tmp_path: Path) -> None:
 
     assert PPO.load(final).num_timesteps == 512  # the final model is still a plain SB3 PPO zip
     card = load_policy(final).card
-    assert (card.vehicle, card.observation, card.residual.enabled) == ("car", ObservationConfig(), False)
-    assert card.policy.net_arch == (32, 32) and card.observation_space.shape == (22,)
+    # Fine-tuning observes the paper's observation plus the standstill clock unless told otherwise.
+    assert (card.vehicle, card.observation, card.residual.enabled) == ("car", TRAINING_OBSERVATION, False)
+    assert card.policy.net_arch == (32, 32) and card.observation_space.shape == (23,)
     assert (card.recipe["stage"], card.recipe["steps"], card.recipe["init"]) == ("finetune", 512, None)
     # The checkpoints keep the optimiser's moments (a resume needs them); the final model has a fresh optimiser.
     assert _optimiser_state(out / "checkpoints" / "step_512.zip")["state"]
@@ -142,7 +143,8 @@ def test_init_std_sets_the_pretrained_policys_std_and_the_kl_reference_has_it(tm
     from demo_rl.finetune.train import build_model
     from demo_rl.finetune.vec import LeanDummyVecEnv, make_env_fns
 
-    venv = LeanDummyVecEnv(make_env_fns("car", 2, CurriculumTracker(_cur()), 0))
+    fns = make_env_fns("car", 2, CurriculumTracker(_cur()), 0, env_kwargs={"observation": cfg.observation})
+    venv = LeanDummyVecEnv(fns)
     model = build_model(cfg, venv, tmp_path / "probe", init, None)
     assert np.allclose(np.exp(model._reference_policy.log_std.detach().numpy()), 0.05)
     with pytest.raises(ConfigError, match="needs --init"):
@@ -175,7 +177,8 @@ def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
             (_cfg(vehicle="drone"), r"model\.zip: a car model cannot drive the drone$"),
             (
                 _cfg(observation=ObservationConfig(lidar=False)),
-                r"model\.zip: the model observes lidar, this run gives no lidar \(set observation",
+                r"model\.zip: the model observes lidar, standstill clock \(hold 0\.5 s, scale 8 s\), this run gives "
+                r"no lidar \(set observation",
             ),
             (
                 _cfg(residual=ResidualConfig(base="heuristic")),
@@ -201,7 +204,7 @@ def test_kl_regulariser_and_mismatched_init(tmp_path: Path) -> None:
 
 def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
-    demos = (rng.normal(size=(300, 22)).astype(np.float32), rng.uniform(-1, 1, size=(300, 2)).astype(np.float32))
+    demos = (rng.normal(size=(300, 23)).astype(np.float32), rng.uniform(-1, 1, size=(300, 2)).astype(np.float32))
     finetune(
         _cfg(steps=256, regulariser=RegulariserConfig(kind="bc", strength=1.0, fade_steps=10_000, batch_size=32)),
         _cur(),

@@ -10,6 +10,7 @@ import torch as th
 
 from demo_rl.drivers import make_driver
 from demo_rl.envs.car import CarMazeEnv
+from demo_rl.envs.config import TRAINING_OBSERVATION
 from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.envs.rollout import run_episode
 from demo_rl.errors import ConfigError, InvalidAction, ModelError
@@ -115,11 +116,17 @@ def test_finetune_cards_the_model_and_evaluation_drives_it_with_the_driver(resid
     assert model.card.residual == ON
     with zipfile.ZipFile(residual_zip) as zf:
         assert json.loads(zf.read("card.json"))["residual"] == {"base": "heuristic", "scale": 0.5}
-    assert model.observation_space.shape == (24,)  # 22 car observations + the base action
-    env = CarMazeEnv(map="D")
+    # 22 car observations + the standstill clock (fine-tuning's default) + the base action
+    assert model.observation_space.shape == (25,)
+    env = CarMazeEnv(map="D")  # the paper's observation: the agent keeps the clock, before the base action
     agent = load_agent(str(residual_zip), "car", env)
     assert isinstance(agent, ResidualAgent) and isinstance(model_agent(model), ResidualAgent)
-    assert run_episode(agent, env, seed=0).info["success"]
+    driven = run_episode(agent, env, seed=0)
+    assert driven.info["success"]
+    # The clock the agent keeps is the one an env with the clock gives: the same episode, step for step.
+    env_clock = CarMazeEnv(map="D", observation=TRAINING_OBSERVATION)
+    with_clock = run_episode(load_agent(str(residual_zip), "car", env_clock), env_clock, seed=0)
+    assert with_clock.steps == driven.steps and np.array_equal(with_clock.positions, driven.positions)
     heuristic = run_episode(make_driver("heuristic", "car", env), env, seed=0)
     zero = run_episode(load_agent(str(_zero_correction(residual_zip, tmp_path)), "car", env), env, seed=0)
     assert zero.steps == heuristic.steps and np.array_equal(zero.positions, heuristic.positions)
@@ -131,7 +138,7 @@ def test_finetune_cards_the_model_and_evaluation_drives_it_with_the_driver(resid
 
 
 def test_init_must_match_the_residual_setting(residual_zip: Path, tmp_path: Path) -> None:
-    plain = tiny_model(tmp_path / "plain.zip", "car", ppo=TINY)
+    plain = tiny_model(tmp_path / "plain.zip", "car", ppo=TINY, observation=TRAINING_OBSERVATION)
     with pytest.raises(ModelError, match="the model is an ordinary policy, this run trains a residual"):
         _train(tmp_path / "a", init=plain)
     cfg = FinetuneConfig(steps=128, ppo=TINY, checkpoint_every=128)

@@ -33,12 +33,15 @@ def test_beta_ramps_down_like_imitations_linear_schedule() -> None:
     assert [beta(r, 0) for r in range(3)] == [1.0, 0.0, 0.0]
 
 
-def _policy():
+def _policy(observation: object = None):
+    """An untrained policy for the car with ``observation`` (default: pretraining's, with the standstill clock)."""
     from stable_baselines3 import PPO
 
     from demo_rl.envs.car import CarMazeEnv
+    from demo_rl.envs.config import TRAINING_OBSERVATION
 
-    return PPO("MlpPolicy", CarMazeEnv(map=None), n_steps=64, batch_size=64, seed=0).policy
+    env = CarMazeEnv(map=None, observation=observation or TRAINING_OBSERVATION)
+    return PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0).policy
 
 
 def test_collection_labels_learner_states_with_the_expert() -> None:
@@ -48,7 +51,7 @@ def test_collection_labels_learner_states_with_the_expert() -> None:
 
     env = CarMazeEnv(map=None, stall_timeout_s=4.0)
     expert = make_driver("heuristic", "car", env)
-    policy = _policy()
+    policy = _policy(env.config.observation)
     maps = [(123, 0.3)]
     rng = np.random.default_rng(0)
     by_expert = collect_round(policy, env, expert, maps, 1.0, rng)
@@ -81,14 +84,14 @@ def test_dagger_pretrains_without_demos_and_is_deterministic(tmp_path: Path) -> 
     assert m["best_round"] in (0, 1, 2)
     assert sorted(p.name for p in (tmp_path / "a" / "rounds").iterdir()) == [f"round_{r}.zip" for r in range(3)]
     data = np.load(tmp_path / "a" / "dagger_data.npz")
-    assert data["obs"].shape == (m["aggregated_steps"], 22) and data["acts"].shape == (m["aggregated_steps"], 2)
-    from demo_rl.envs.config import ObservationConfig
+    assert data["obs"].shape == (m["aggregated_steps"], 23) and data["acts"].shape == (m["aggregated_steps"], 2)
+    from demo_rl.envs.config import TRAINING_OBSERVATION
     from demo_rl.policies.loader import load_policy
 
     model = load_policy(path)
     assert (model.card.vehicle, model.card.observation, model.card.residual.enabled) == (
         "car",
-        ObservationConfig(),
+        TRAINING_OBSERVATION,
         False,
     )
     assert (model.card.recipe["stage"], model.card.recipe["method"]) == ("pretrain", "dagger")
@@ -191,6 +194,7 @@ def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
         "ppo: {n_envs: 1, n_steps: 64, batch_size: 64, n_epochs: 2, net_arch: [64, 64]}\nbc: {batch_size: 64}\n"
         "dagger: {rounds: 1, expert_episodes: 2, episodes_per_round: 2, epochs_per_round: 3, validation_maps: 1,"
         " difficulty_min: 0.2, difficulty_max: 0.4, beta_rampdown_rounds: 1}\neval_maps: []\n"
+        "observation: {lidar: true}\n"  # the teacher's (the paper's); without it the student adds the clock
     )
     out = tmp_path / "student"
     args = ["--method", "dagger", "--expert", str(teacher_path), "--config", str(cfg), "--out", str(out)]
@@ -215,7 +219,7 @@ def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
     assert student.policy.net_arch == {"pi": [64, 64], "vf": [64, 64]}
     assert student.card.observation == teacher.card.observation
     pred = student.predict(data["obs"], deterministic=True)[0]
-    untrained = _policy().predict(data["obs"], deterministic=True)[0]
+    untrained = _policy(teacher.card.observation).predict(data["obs"], deterministic=True)[0]
     assert ((pred - labels) ** 2).mean() < 0.5 * ((untrained - labels) ** 2).mean()
 
 

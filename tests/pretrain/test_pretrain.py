@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.config import TRAINING_OBSERVATION, ObservationConfig
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.finetune.config import PPOConfig
 from demo_rl.pretrain.config import BCConfig, GAILConfig, PretrainConfig
@@ -38,11 +38,12 @@ def test_bc_lowers_the_loss_and_matches_the_demonstrator(car_demos: Path, tmp_pa
     from demo_rl.policies.loader import load_policy
 
     model = load_policy(policy)
-    assert (model.card.vehicle, model.card.observation) == ("car", ObservationConfig())
+    # Pretraining observes the paper's observation plus the standstill clock unless told otherwise.
+    assert (model.card.vehicle, model.card.observation) == ("car", TRAINING_OBSERVATION)
     assert (model.card.recipe["stage"], model.card.recipe["method"]) == ("pretrain", "bc")
     assert np.allclose(np.exp(model.policy.log_std.detach().numpy()), 0.15)
     # The clone acts like the demonstrator on fresh observations.
-    env = CarMazeEnv(map="C")
+    env = CarMazeEnv(map="C", observation=TRAINING_OBSERVATION)
     obs, _ = env.reset(seed=99)
     errs = []
     for _ in range(100):
@@ -271,7 +272,9 @@ def _bc_then_finetune(
     )
     pretrained = load_policy(_quiet(cfg, [car_demos], tmp_path / "bc"))
     assert pretrained.card.observation == observation and pretrained.observation_space.shape == (dim,)
-    ft = FinetuneConfig(steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128)
+    ft = FinetuneConfig(
+        steps=256, ppo=SMALL, warmup=WarmupConfig(rollouts=1), checkpoint_every=128, observation=ObservationConfig()
+    )
     run = dict(progress_bar=False, echo=lambda s: None)
     message = f"the model observes {re.escape(observation.describe())}, this run gives lidar \\("
     with pytest.raises(ModelError, match=message):
