@@ -91,6 +91,9 @@ class HeuristicDroneDriver(PathFollower):
     def prepare(self, env: Any) -> None:
         """Start the episode at the full maximum acceleration (the speed profile depends on it)."""
         self.max_accel = float(self.drone.max_accel)
+        # Where the observation holds it: not always last, the standstill clock may come after it.
+        layout = env.unwrapped.observation_layout
+        self._accel_slot = next(f.start for f in layout if f.name == "max_accel")
 
     def profile(self, path: ReferencePath) -> ReferencePath:
         """The speed profile for the current maximum acceleration."""
@@ -117,7 +120,7 @@ class HeuristicDroneDriver(PathFollower):
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """``[accel_x, accel_y]`` (``np.float32``) for the current state of ``env``."""
         c, spec = self.config, self.drone
-        max_accel = float(obs[-1]) * spec.max_accel
+        max_accel = float(obs[self._accel_slot]) * spec.max_accel
         if max_accel < self.max_accel * 0.999:  # a crash halved it: slower profile
             self.max_accel = max_accel
             assert self.path is not None

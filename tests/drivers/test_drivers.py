@@ -111,3 +111,20 @@ def test_car_expert_decides_afresh_when_pushed_off_its_manoeuvre() -> None:
         outcome[research] = driver.manoeuvres
     # The default re-searches the same manoeuvre in place; DAgger's setting leaves it and decides again.
     assert outcome[True] == 1 and outcome[False] > 1
+
+
+@pytest.mark.parametrize("driver", ["heuristic", "human-model"])
+def test_the_drone_drivers_ignore_the_standstill_clock(driver: str) -> None:
+    """The drone drivers read the maximum acceleration from its own observation slot: with the standstill clock
+    after it (what pretraining and fine-tuning observe) they fly the same episode."""
+    from demo_rl.drivers import make_driver
+    from demo_rl.envs.config import TRAINING_OBSERVATION
+    from demo_rl.envs.drone import DroneMazeEnv
+    from demo_rl.envs.rollout import run_episode
+
+    runs = []
+    for observation in (None, TRAINING_OBSERVATION):
+        env = DroneMazeEnv(map="C", **({} if observation is None else {"observation": observation}))
+        runs.append(run_episode(make_driver(driver, "drone", env), env, 0))
+    assert runs[0].info["success"] and runs[0].info["collisions"] >= 0
+    assert runs[0].steps == runs[1].steps and np.array_equal(runs[0].positions, runs[1].positions)
