@@ -12,10 +12,12 @@ the two effects.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import Any
 
+from demo_rl.envs.config import ObservationConfig
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.policies.ppo import PPOConfig
 
@@ -34,8 +36,10 @@ def _make(config: str, vehicle: str, difficulty: float, seed: int) -> Any:
     from demo_rl.policies.ppo import make_ppo
 
     cls = env_class(vehicle)
-    # the paper's task for SB3's defaults; the fine-tuning envs' shaping and stall limit for the others
-    options: dict[str, Any] = {} if config == "sb3-default" else FinetuneConfig().train_env_options()
+    # the paper's task for SB3's defaults; the fine-tuning envs' shaping and stall limit for the others, all on the
+    # paper's observation (the recorded figures predate the standstill clock; it costs one float per step)
+    paper = dataclasses.replace(FinetuneConfig(), observation=ObservationConfig())
+    options: dict[str, Any] = {} if config == "sb3-default" else paper.train_env_options()
 
     def make() -> gym.Env:
         return cls(map=None, difficulty=difficulty, **options)

@@ -297,7 +297,7 @@ def record(out: Path, map_file: Path, episodes: int, *, flood: bool, connect_rat
         flooder_token = bridge.new_token("flooding tab")
         if flood:
             flooder = start_flooder(
-                url, "--origin", page_origin(rec), "--token", flooder_token, "--rate", str(FLOOD_RATE)
+                url, "--origin", page_origin(rec), f"--token={flooder_token}", "--rate", str(FLOOD_RATE)
             )
             assert wait_until(lambda: bridge.role(flooder_token) == "watcher")
         if connect_rate:

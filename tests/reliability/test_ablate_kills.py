@@ -117,7 +117,7 @@ def test_ablate_killed_mid_cell_keeps_finished_cells_and_resumes(tmp_path: Path)
     kept = {s: _pair(z) for s, z in committed_checkpoints(second / "finetune").items()}
     r = run_cli("ablate", str(pipeline), "--out", str(runs))
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "2 cells (1 arms × 2 seeds), 1 to run" in r.stdout
+    assert "2 cells (1 arms, seeds [0, 1]), 1 to run" in r.stdout
     assert _snapshot(first) == finished  # the finished cell was skipped: not one byte or mtime changed
     now = committed_checkpoints(second / "finetune")
     assert {s: _pair(now[s]) for s in kept} == kept  # resumed, not restarted
