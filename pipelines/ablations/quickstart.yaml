@@ -1,6 +1,6 @@
 # A small ablation a newcomer can afford (minutes on 2 cores): pure PPO against BC -> PPO, 2 seeds, 200k steps.
 #   demo-rl ablate pipelines/ablations/quickstart.yaml --out runs/ablation --workers 2
-# Swap `demos` for your own recording. Two seeds and 200k steps say little: seeding.yaml is the full design.
+# Swap `demos` for your own recording. Two seeds and 200k steps say little: car.yaml and drone.yaml are the full designs.
 name: quickstart
 vehicle: car
 seeds: [0, 1]

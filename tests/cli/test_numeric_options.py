@@ -80,7 +80,7 @@ def test_pretrain_config_file_gail_budget(tmp_path: Path, capsys: pytest.Capture
 
 
 def test_ablate_workers_and_pipeline_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["ablate", "pipelines/ablations/seeding.yaml", "--workers", "0", "--out", str(tmp_path / "a")]) == 1
+    assert main(["ablate", "pipelines/ablations/car.yaml", "--workers", "0", "--out", str(tmp_path / "a")]) == 1
     assert _one_line_error(capsys) == "error: --workers must be at least 1, got 0"
     assert not (tmp_path / "a").exists()
     for body, message in (
