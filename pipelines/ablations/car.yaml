@@ -5,7 +5,7 @@
 # Every arm: today's fine-tuning defaults with the standstill clock, the same budget, the same held-out
 # evaluation (100 random maps at difficulty 1.0 from seed 20,000,000 and A-E; training seeds are < 10,000,000).
 # A fractional design sized to one 3-hour session on 2 cores: BC -> PPO (the recipe) at 5 seeds, pure PPO at 3,
-# the other arms at 1-2, the demo scaling (5 / 20 / 80 episodes) at one seed. Every pretrained arm's clone is
+# the demo scaling (5 / 20 / 80 episodes) and the other arms at one seed. Every pretrained arm's clone is
 # evaluated on the same maps before fine-tuning (the report's "fine-tuning against its start").
 name: car
 vehicle: car
@@ -33,9 +33,9 @@ evaluation:
 arms:
   - {name: bc-ppo, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20}
   - {name: ppo, seeds: [0, 1, 2]}
-  - {name: dagger-ppo, pretrain: {method: dagger}, finetune: {warmup: {rollouts: 5}}, seeds: [0, 1]}
-  - {name: bc+gail-ppo, pretrain: {method: bc+gail}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20,
-     seeds: [0, 1]}
-  - {name: gail-ppo, pretrain: {method: gail}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20, seeds: [0]}
   - {name: bc-ppo-5ep, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 5, seeds: [0]}
   - {name: bc-ppo-80ep, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 80, seeds: [0]}
+  - {name: dagger-ppo, pretrain: {method: dagger}, finetune: {warmup: {rollouts: 5}}, seeds: [0]}
+  - {name: bc+gail-ppo, pretrain: {method: bc+gail}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20,
+     seeds: [0]}
+  - {name: gail-ppo, pretrain: {method: gail}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20, seeds: [0]}
