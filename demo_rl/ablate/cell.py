@@ -110,6 +110,23 @@ def evaluate_agent(
     }
 
 
+def _evaluate_file(pipe: Pipeline, path: Path, observation: ObservationConfig) -> dict[str, Any]:
+    """The pipeline's evaluation of the model zip at ``path``."""
+    from demo_rl.policies.loader import load_policy
+
+    ev = pipe.evaluation
+    return evaluate_model(
+        load_policy(path),
+        pipe.vehicle,
+        ev.maps,
+        ev.random_maps,
+        ev.difficulty,
+        ev.seed,
+        observation=observation,
+        time_limit_s=ev.time_limit_s,
+    )
+
+
 def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run (or finish) one cell and return its summary (also written to ``cell.json``)."""
     import torch as th
@@ -153,19 +170,7 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
             )
         init = pre_dir / "policy.zip"
         if ev.evaluate_start and not (cell.dir / "start_eval.json").exists():
-            from demo_rl.policies.loader import load_policy
-
-            start = evaluate_model(
-                load_policy(init),
-                pipe.vehicle,
-                ev.maps,
-                ev.random_maps,
-                ev.difficulty,
-                ev.seed,
-                observation=ft_cfg.observation,
-                time_limit_s=ev.time_limit_s,
-            )
-            write_json(cell.dir / "start_eval.json", start)
+            write_json(cell.dir / "start_eval.json", _evaluate_file(pipe, init, ft_cfg.observation))
     if cell.arm.curriculum is None:
         cur = Curriculum.single(cell.arm.difficulty)
     else:
@@ -179,19 +184,7 @@ def run_cell(pipe: Pipeline, cell: Cell, *, echo: Callable[[str], None] = print)
 
             shutil.rmtree(ft_dir)
         finetune(ft_cfg, cur, ft_dir, init=init, resume=resume, progress_bar=False, echo=echo)
-    from demo_rl.policies.loader import load_policy
-
-    model = load_policy(ft_dir / "model.zip")
-    result = evaluate_model(
-        model,
-        pipe.vehicle,
-        ev.maps,
-        ev.random_maps,
-        ev.difficulty,
-        ev.seed,
-        observation=ft_cfg.observation,
-        time_limit_s=ev.time_limit_s,
-    )
+    result = _evaluate_file(pipe, ft_dir / "model.zip", ft_cfg.observation)
     write_json(cell.dir / "eval.json", result)
     summary = {
         "arm": cell.arm.name,
