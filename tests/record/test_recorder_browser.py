@@ -230,8 +230,10 @@ def test_keys_keep_and_discard_episodes_and_the_page_says_so(new_context: Any, t
         tab.wait_for_function("window.__demoRlLoading && window.__demoRlLoading.removedAt !== null")
         tab.wait_for_function("!document.getElementById('demo-rl-loading')")
         log = [tuple(x) for x in tab.evaluate("window.__loadingLog")]
-        assert log[0] == (False, False) and (True, False) in log and log[-1] == (False, True), log
-        assert log.index((True, False)) < log.index((False, True))
+        assert log[0] == (False, False) and log[-1] == (False, True), log
+        # The notice was up by the time keys.js arrived (on a busy machine both can land in one mutation batch).
+        first_keys = next(i for i, (_, keys) in enumerate(log) if keys)
+        assert any(shown for shown, _ in log[: first_keys + 1]), log
         badge = tab.locator("#demo-rl-keys-badge").bounding_box()
         assert badge is not None and badge["x"] >= 64  # right of viser's axis gizmo (bottom left)
         click_scene(tab)
