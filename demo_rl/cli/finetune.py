@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import TrustModel, apply_trust_model
+from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
 
 
 def register(app: typer.Typer) -> None:
@@ -106,13 +106,9 @@ def register(app: typer.Typer) -> None:
             changes["ppo"] = dataclasses.replace(cfg.ppo, n_envs=n_envs)
         if init is not None and "warmup" not in raw:
             changes["warmup"] = WarmupConfig(rollouts=5)
-        if init is not None and "observation" not in raw and not resume:
-            from demo_rl.policies.loader import policy_card
-
-            card = policy_card(init)
-            if card is not None and card.observation != cfg.observation:
-                changes["observation"] = card.observation
-                typer.echo(f"observation from the --init policy's card: {card.observation.describe()}")
+        observation = None if resume else init_observation(init, raw, cfg.observation)
+        if observation is not None:
+            changes["observation"] = observation
         cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
         if difficulty is not None:
             cur = Curriculum.single(difficulty)

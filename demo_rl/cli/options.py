@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -36,3 +36,17 @@ def apply_trust_model(trust_model: bool) -> None:
         from demo_rl.policies.loader import trust_pickles
 
         trust_pickles()
+
+
+def init_observation(init: str | None, raw: dict[str, Any], current: Any) -> Any:
+    """The observation a run starting from ``init`` should use when its config file (``raw``) has no
+    ``observation`` block: the model card's, if it differs from ``current`` (one line says so); else None."""
+    if init is None or "observation" in raw:
+        return None
+    from demo_rl.policies.loader import policy_card
+
+    card = policy_card(init)
+    if card is None or card.observation == current:
+        return None
+    typer.echo(f"observation from the --init policy's card: {card.observation.describe()}")
+    return card.observation

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Method, Vehicle
-from demo_rl.cli.options import TrustModel, apply_trust_model
+from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
 
 
 def register(app: typer.Typer) -> None:
@@ -101,13 +101,9 @@ def register(app: typer.Typer) -> None:
                 raise ConfigError(f"{config}: hg_dagger must be a mapping of HG-DAgger settings")
             raw = {**raw, "hg_dagger": {**section, "init": init}}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
-        if init is not None and "observation" not in raw:  # HG-DAgger's student observes what --init does
-            from demo_rl.policies.loader import policy_card
-
-            card = policy_card(init)
-            if card is not None and card.observation != cfg.observation:
-                cfg = dataclasses.replace(cfg, observation=card.observation)
-                typer.echo(f"observation from the --init policy's card: {card.observation.describe()}")
+        observation = init_observation(init, raw, cfg.observation)  # HG-DAgger's student observes what --init does
+        if observation is not None:
+            cfg = dataclasses.replace(cfg, observation=observation)
         if gail_steps is not None:
             cfg = dataclasses.replace(cfg, gail=dataclasses.replace(cfg.gail, total_timesteps=gail_steps))
         path = pretrain(

@@ -365,3 +365,23 @@ def test_resume_before_the_first_checkpoint_starts_again(tmp_path: Path) -> None
     (tmp_path / "empty").mkdir()
     with pytest.raises(ConfigError, match="nothing to resume"):
         finetune(_short_episodes_cfg(), _cur(), tmp_path / "empty", resume=True, progress_bar=False, echo=msgs.append)
+
+
+def test_cli_init_takes_the_cards_observation_without_an_observation_block(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from demo_rl.cli.app import main
+    from demo_rl.policies.testing import tiny_model
+
+    plain = tiny_model(tmp_path / "plain.zip", "car", ppo=TINY, observation=ObservationConfig())
+    cfg = tmp_path / "ft.yaml"
+    cfg.write_text("ppo: {n_envs: 2, n_steps: 64, batch_size: 64, n_epochs: 2, net_arch: [32, 32]}\n")
+    args = ["finetune", "--init", str(plain), "--steps", "128", "--config", str(cfg), "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert "observation from the --init policy's card: lidar" in capsys.readouterr().out
+    assert load_policy(tmp_path / "a" / "model.zip").card.observation == ObservationConfig()
+    # With an observation block the file decides, and a mismatch is one line.
+    cfg.write_text(cfg.read_text() + "observation: {standstill_time: true}\n")
+    assert main([*args, "--out", str(tmp_path / "b")]) == 1
+    err = capsys.readouterr().err
+    assert "the model observes lidar, this run gives lidar, standstill clock" in err and "\n" not in err.strip()
