@@ -28,6 +28,7 @@ from typing import Any
 from demo_rl.ablate.spec import DEFAULT_CURRICULUM, EVAL_SEED_MIN, Arm, Evaluation, Pipeline, resolve_configs
 from demo_rl.config import from_dict, load_yaml, to_dict
 from demo_rl.errors import ConfigError
+from demo_rl.pretrain.methods import method_names
 from demo_rl.runinfo import run_metadata, write_json
 
 
@@ -64,7 +65,7 @@ class Recipe:
         """The one-arm, one-seed ablation this recipe is."""
         method = None if self.pretrain is None else self.pretrain.get("method")
         if self.pretrain is not None and method is None:
-            raise ConfigError("pretrain needs a method (bc, gail, bc+gail, dagger), or pretrain: null for pure PPO")
+            raise ConfigError(f"pretrain needs a method ({', '.join(method_names())}), or pretrain: null for pure PPO")
         curriculum = self.curriculum
         pipe_curriculum = f"pipelines/curricula/{self.vehicle}.yaml"
         if curriculum not in (None, DEFAULT_CURRICULUM):

@@ -33,6 +33,7 @@ from demo_rl.config import from_dict, load_yaml, to_dict
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.pretrain.config import PretrainConfig
+from demo_rl.pretrain.methods import get_method
 
 DEFAULT_CURRICULUM = "default"
 EVAL_SEED_MIN = 10_000_000
@@ -209,6 +210,10 @@ def resolve_configs(pipe: Pipeline, arm: Arm, seed: int) -> tuple[PretrainConfig
         pr_raw.setdefault("ppo", ft_raw.get("ppo", {}))
         pr_raw.setdefault("observation", to_dict(ft.observation))
         pre = from_dict(PretrainConfig, pr_raw, where=f"arm {arm.name}: pretrain")
-        if not pipe.demos and pre.method != "dagger":
+        try:
+            method = get_method(pre.method)
+        except ConfigError as exc:
+            raise ConfigError(f"arm {arm.name}: pretrain: {exc}") from None
+        if not pipe.demos and method.needs_demos:
             raise ConfigError(f"arm {arm.name} pretrains by {pre.method} but the pipeline lists no demos")
     return pre, ft

@@ -20,16 +20,6 @@ class VehicleOrAll(enum.StrEnum):
     all = "all"
 
 
-class Method(enum.StrEnum):
-    """``pretrain --method``: the pretraining methods (``demo_rl.pretrain.config.METHODS``)."""
-
-    bc = "bc"
-    gail = "gail"
-    bc_gail = "bc+gail"
-    dagger = "dagger"
-    hg_dagger = "hg-dagger"
-
-
 class Backend(enum.StrEnum):
     """``ablate --backend``: where the cells run."""
 
@@ -37,4 +27,4 @@ class Backend(enum.StrEnum):
     ray = "ray"
 
 
-__all__ = ["Backend", "Method", "Vehicle", "VehicleOrAll"]
+__all__ = ["Backend", "Vehicle", "VehicleOrAll"]

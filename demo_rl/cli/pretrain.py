@@ -2,13 +2,32 @@
 
 from __future__ import annotations
 
+import enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, cast
 
 import typer
 
-from demo_rl.cli.choices import Method, Vehicle
+from demo_rl.cli.choices import Vehicle
 from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
+
+
+def method_enum() -> type[enum.StrEnum]:
+    """``--method``'s choices: the methods registered when the CLI is built (:mod:`demo_rl.pretrain.methods`)."""
+    from demo_rl.pretrain.methods import method_names
+
+    members = {n.replace("+", "_").replace("-", "_"): n for n in method_names()}
+    return cast("type[enum.StrEnum]", enum.StrEnum("Method", members))
+
+
+Method = method_enum()
+
+
+def method_help() -> str:
+    """``--method``'s help: each registered method's summary."""
+    from demo_rl.pretrain.methods import get_method, method_names
+
+    return "; ".join(f"{n}: {get_method(n).summary}" for n in method_names()) + "."
 
 
 def register(app: typer.Typer) -> None:
@@ -24,9 +43,9 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         method_choice: Annotated[
-            Method,
-            typer.Option("--method", metavar="METHOD", help="bc, gail, bc+gail (BC, then GAIL), dagger or hg-dagger."),
-        ] = Method.bc,
+            Method,  # type: ignore[valid-type]
+            typer.Option("--method", metavar="METHOD", help=method_help()),
+        ] = Method("bc"),  # noqa: B008 (an enum member, not a call at each use)
         vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
         config: Annotated[
             Path | None,
@@ -76,30 +95,29 @@ def register(app: typer.Typer) -> None:
         from demo_rl.config import from_dict, load_yaml
         from demo_rl.errors import ConfigError
         from demo_rl.pretrain.config import PretrainConfig
+        from demo_rl.pretrain.methods import get_method, methods_with
         from demo_rl.pretrain.run import pretrain
         from demo_rl.vehicles import spec_for
 
         at_least("--gail-steps", gail_steps, 1)
         at_least("--seed", seed, 0)
-        method, vehicle = method_choice.value, vehicle_choice.value
+        method, vehicle = str(method_choice), vehicle_choice.value
         spec_for(vehicle)
+        chosen = get_method(method)
         raw = load_yaml(config) if config is not None else {}
         # The options join the file's settings before the config is built, so that its checks see the vehicle.
         raw = {**raw, "method": method, "vehicle": vehicle, **({"seed": seed} if seed is not None else {})}
-        if expert is not None:
-            if method != "dagger":
-                raise ConfigError("--expert is DAgger's labelling expert; use it with --method dagger")
-            dagger = raw.get("dagger") or {}
-            if not isinstance(dagger, dict):
-                raise ConfigError(f"{config}: dagger must be a mapping of DAgger settings")
-            raw = {**raw, "dagger": {**dagger, "expert": expert}}
-        if init is not None:
-            if method != "hg-dagger":
-                raise ConfigError("--init is the policy HG-DAgger corrects; use it with --method hg-dagger")
-            section = raw.get("hg_dagger") or {}
+        for option, value, used_by in (("expert", expert, "the labelling expert of"), ("init", init, "the policy")):
+            if value is None:
+                continue
+            if option not in chosen.options or chosen.section is None:
+                names = " or ".join(methods_with(option))
+                what = f"{used_by} --method {names}" + (" starts from" if option == "init" else "")
+                raise ConfigError(f"--{option} is {what}")
+            section = raw.get(chosen.section) or {}
             if not isinstance(section, dict):
-                raise ConfigError(f"{config}: hg_dagger must be a mapping of HG-DAgger settings")
-            raw = {**raw, "hg_dagger": {**section, "init": init}}
+                raise ConfigError(f"{config}: {chosen.section} must be a mapping of {chosen.name} settings")
+            raw = {**raw, chosen.section: {**section, option: value}}
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
         observation = init_observation(init, raw, cfg.observation)  # HG-DAgger's student observes what --init does
         if observation is not None:

@@ -9,10 +9,6 @@ from demo_rl.envs.config import ObservationConfig, training_observation
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 
-Method = Literal["bc", "gail", "bc+gail", "dagger", "hg-dagger"]
-METHODS: tuple[str, ...] = ("bc", "gail", "bc+gail", "dagger", "hg-dagger")
-"""The pretraining methods ``demo-rl pretrain --method`` knows."""
-
 
 @dataclass(frozen=True)
 class BCConfig:
@@ -173,9 +169,10 @@ class HGDAggerConfig:
 class PretrainConfig:
     """A pretraining run."""
 
-    method: Method = "bc"
-    """bc, gail, bc+gail (BC warm start, then GAIL), dagger (a scripted expert labels the learner's states) or
-    hg-dagger (a person's corrections of a policy, from ``record --assist``)."""
+    method: str = "bc"
+    """A registered pretraining method (:mod:`demo_rl.pretrain.methods`): bc, gail, bc+gail (BC warm start, then
+    GAIL), dagger (an expert labels the learner's states) or hg-dagger (a person's corrections of a policy, from
+    ``record --assist``); checked against the registry where a run or an ablation is set up."""
     vehicle: Literal["car", "drone"] = "car"
     """Which vehicle the demos and the policy are for."""
     seed: int = 0
@@ -201,6 +198,8 @@ class PretrainConfig:
     defaults, the paper's)."""
 
     def __post_init__(self) -> None:
+        if not self.method.strip():
+            raise ConfigError("method must name a pretraining method, got an empty string")
         if self.seed < 0:
             raise ConfigError(f"seed must be at least 0, got {self.seed}")
         if self.ppo.n_envs < 1:

@@ -201,6 +201,86 @@ def training_maps(cfg: DAggerConfig, n: int, rng: np.random.Generator) -> list[t
     return [(int(s), round(float(d), 3)) for s, d in zip(seeds, levels, strict=True)]
 
 
+def _round_row(
+    r: int,
+    b: float,
+    data: RoundData,
+    aggregated: int,
+    loss: float,
+    val: dict[str, float],
+    policy: Any,
+    times: tuple[float, float, float],
+) -> dict[str, Any]:
+    """``metrics.json``'s row of round ``r`` (``times``: collection and training seconds, the round's start)."""
+    collect_s, train_s, started = times
+    fit = evaluate_clone(policy, th.as_tensor(data.obs), th.as_tensor(data.acts))
+    return {
+        "round": r,
+        "beta": b,
+        "episodes": data.episodes,
+        "round_success_rate": data.successes / max(1, data.episodes),
+        "round_steps": len(data.obs),
+        "learner_steps": data.steps_by_learner,
+        "aggregated_steps": aggregated,
+        "bc_loss": loss,
+        "round_action_mse": fit["action_mse"],
+        "validation_success_rate": val["success_rate"],
+        "validation_mean_time_s": None if math.isnan(val["mean_time_s"]) else val["mean_time_s"],
+        "collect_s": round(collect_s, 2),
+        "train_s": round(train_s, 2),
+        "validate_s": round(time.perf_counter() - started - collect_s - train_s, 2),
+    }
+
+
+def _log_round(
+    row: dict[str, Any], data: RoundData, val: dict[str, float], echo: Callable[[str], None], logger: Any
+) -> None:
+    """Say how round ``row`` went, and log its row to TensorBoard."""
+    echo(
+        f"DAgger round {row['round']}: β {row['beta']:.2f}, {data.episodes} episodes ({row['round_success_rate']:.0%} "
+        f"reached the goal), {row['aggregated_steps']:,} labelled steps; validation success {val['success_rate']:.0%}"
+        + (f", mean time {val['mean_time_s']:.1f} s" if not math.isnan(val["mean_time_s"]) else "")
+    )
+    if logger is not None:
+        for k, v in row.items():
+            if v is not None:
+                logger.record(f"dagger/{k}", v)
+        logger.dump(row["round"])
+
+
+def _finish(
+    policy: Any,
+    cfg: DAggerConfig,
+    bc_cfg: BCConfig,
+    history: list[dict[str, Any]],
+    best: tuple[int, float],
+    aggregated: int,
+    echo: Callable[[str], None],
+) -> dict[str, Any]:
+    """Set the kept round's std to ``bc_cfg.post_bc_std``, say so; returns DAgger's metrics."""
+    best_round, best_success = best
+    learned_std = th.exp(policy.log_std.detach()).flatten().tolist()
+    set_action_std(policy, bc_cfg.post_bc_std)
+    echo(
+        f"DAgger: kept round {best_round} (validation success {best_success:.0%}); the learned std "
+        f"{', '.join(f'{x:.2f}' for x in learned_std)} is then set to {bc_cfg.post_bc_std}"
+    )
+    return {
+        "history": history,
+        "best_round": best_round,
+        "best_validation_success_rate": best_success,
+        "validation_maps": {
+            "count": cfg.validation_maps,
+            "difficulty": cfg.validation_difficulty,
+            "first_seed": cfg.validation_seed,
+            "stall_s": cfg.validation_stall_s,
+        },
+        "aggregated_steps": aggregated,
+        "learned_std": learned_std,
+        "post_bc_std": bc_cfg.post_bc_std,
+    }
+
+
 def train_dagger(
     policy: Any,
     vehicle: str,
@@ -268,34 +348,9 @@ def train_dagger(
             )
             train_s = time.perf_counter() - started - collect_s
             val = validation_success(policy, val_env, val_maps)
-            fit = evaluate_clone(policy, th.as_tensor(data.obs), th.as_tensor(data.acts))
-            row = {
-                "round": r,
-                "beta": b,
-                "episodes": data.episodes,
-                "round_success_rate": data.successes / max(1, data.episodes),
-                "round_steps": len(data.obs),
-                "learner_steps": data.steps_by_learner,
-                "aggregated_steps": len(all_obs),
-                "bc_loss": loss,
-                "round_action_mse": fit["action_mse"],
-                "validation_success_rate": val["success_rate"],
-                "validation_mean_time_s": None if math.isnan(val["mean_time_s"]) else val["mean_time_s"],
-                "collect_s": round(collect_s, 2),
-                "train_s": round(train_s, 2),
-                "validate_s": round(time.perf_counter() - started - collect_s - train_s, 2),
-            }
+            row = _round_row(r, b, data, len(all_obs), loss, val, policy, (collect_s, train_s, started))
             history.append(row)
-            echo(
-                f"DAgger round {r}: β {b:.2f}, {data.episodes} episodes ({row['round_success_rate']:.0%} reached "
-                f"the goal), {len(all_obs):,} labelled steps; validation success {val['success_rate']:.0%}"
-                + (f", mean time {val['mean_time_s']:.1f} s" if not math.isnan(val["mean_time_s"]) else "")
-            )
-            if logger is not None:
-                for k, v in row.items():
-                    if v is not None:
-                        logger.record(f"dagger/{k}", v)
-                logger.dump(r)
+            _log_round(row, data, val, echo, logger)
             score = (val["success_rate"], -val["mean_time_s"] if not math.isnan(val["mean_time_s"]) else -math.inf)
             if on_round is not None:
                 on_round(r, all_obs, all_acts)
@@ -311,24 +366,5 @@ def train_dagger(
         env.close()
         val_env.close()
     policy.load_state_dict(best_state)
-    learned_std = th.exp(policy.log_std.detach()).flatten().tolist()
-    set_action_std(policy, bc_cfg.post_bc_std)
-    echo(
-        f"DAgger: kept round {best_round} (validation success {best[0]:.0%}); the learned std "
-        f"{', '.join(f'{x:.2f}' for x in learned_std)} is then set to {bc_cfg.post_bc_std}"
-    )
-    metrics = {
-        "history": history,
-        "best_round": best_round,
-        "best_validation_success_rate": best[0],
-        "validation_maps": {
-            "count": cfg.validation_maps,
-            "difficulty": cfg.validation_difficulty,
-            "first_seed": cfg.validation_seed,
-            "stall_s": cfg.validation_stall_s,
-        },
-        "aggregated_steps": int(sum(len(o) for o in obs_parts)),
-        "learned_std": learned_std,
-        "post_bc_std": bc_cfg.post_bc_std,
-    }
-    return metrics
+    aggregated = int(sum(len(o) for o in obs_parts))
+    return _finish(policy, cfg, bc_cfg, history, (best_round, best[0]), aggregated, echo)

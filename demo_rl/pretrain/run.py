@@ -1,5 +1,6 @@
-"""``pretrain()``: BC, GAIL or BC+GAIL from demo files, DAgger with an expert, or HG-DAgger on a person's
-corrections, into a run folder.
+"""``pretrain()``: a registered method (:mod:`demo_rl.pretrain.methods`: BC, GAIL or BC+GAIL from demo files,
+DAgger with an expert, HG-DAgger on a person's corrections) into a run folder, validated on the validation maps
+beside its ``--init`` policy if it has one.
 
 Run folder::
 
@@ -9,15 +10,15 @@ Run folder::
     RUN_DIR/hg_dagger_data.npz  HG-DAgger's labels: the person's corrections (and original demos), ``obs`` and ``acts``
     RUN_DIR/rounds/round_R.zip  the policy after DAgger round R, learned std kept (policy.zip: the best round)
     RUN_DIR/config.json    the resolved PretrainConfig
-    RUN_DIR/meta.json      seeds, demo file hashes, versions, GAIL's horizon treatment, DAgger's model expert
-    RUN_DIR/metrics.json   BC losses per epoch, GAIL rounds, the batches used, success on the validation maps
+    RUN_DIR/meta.json      the method (from the registry), seeds, demo file hashes, versions, the method's own entries
+    RUN_DIR/metrics.json   the method's sections (BC losses, GAIL rounds, DAgger rounds, ...), the validation maps
+                           (and the --init policy's, and how the result compares with it)
     RUN_DIR/tb/            TensorBoard logs (imitation's logger)
 """
 
 from __future__ import annotations
 
-import dataclasses
-import warnings
+import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -27,50 +28,15 @@ import numpy as np
 from demo_rl.config import to_dict
 from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError
+from demo_rl.pretrain.base import InitPolicy, Prepared, PretrainMethod, RunContext, make_model, save_policy
 from demo_rl.pretrain.config import PretrainConfig
-from demo_rl.runinfo import file_sha256, run_metadata, write_json
+from demo_rl.pretrain.methods import get_method, methods_with
+from demo_rl.runinfo import run_metadata, write_json
 
-
-def make_model(cfg: PretrainConfig, venv: Any) -> Any:
-    """The SB3 PPO model (the architecture fine-tuning continues) whose policy pretraining trains.
-
-    BC and DAgger never fill PPO's rollout buffer, so for them SB3's warning that the mini-batch size does not
-    divide ``n_steps * n_envs`` (true of their one-env venv) is silenced. GAIL's generator does roll out, and
-    keeps the warning.
-    """
-    from demo_rl.policies.ppo import make_ppo
-
-    with warnings.catch_warnings():
-        if "gail" not in cfg.method:
-            warnings.filterwarnings("ignore", message="You have specified a mini-batch size", category=UserWarning)
-        return make_ppo(cfg.ppo, venv, cfg.seed)
-
-
-def save_policy(model: Any, cfg: PretrainConfig, path: Path) -> None:
-    """Write ``model``'s policy as a model zip with the card of this pretraining run."""
-    from demo_rl.policies.card import ModelCard
-    from demo_rl.policies.loader import save_model
-    from demo_rl.runinfo import git_sha
-
-    recipe = {"stage": "pretrain", "method": cfg.method, "config": to_dict(cfg), "git_sha": git_sha()}
-    save_model(model, path, ModelCard.for_model(model, cfg.vehicle, cfg.observation, cfg.ppo, recipe=recipe))
-
-
-def _load_model_expert(cfg: PretrainConfig) -> tuple[Path, Any] | None:
-    """DAgger's model expert (None for the heuristic): its file and the agent, loaded against the learner's
-    observation so that a bad one fails before the run folder exists."""
-    if cfg.dagger.expert == "heuristic":
-        return None
-    from demo_rl.envs.registration import env_class
-    from demo_rl.policies.loader import policy_file
-    from demo_rl.pretrain.dagger import make_expert
-
-    env = env_class(cfg.vehicle)(map=None, observation=cfg.observation)
-    try:
-        agent = make_expert(cfg.dagger, cfg.vehicle, env)
-    finally:
-        env.close()
-    return policy_file(cfg.dagger.expert), agent
+SLOWER_MARGIN = 0.05
+"""The result counts as slower than its ``--init`` policy when its total time on the validation maps both
+finished exceeds the init's by more than this share (5 %): a smaller difference is within what a retrained
+policy's timing varies by."""
 
 
 def evaluate_on_maps(
@@ -98,6 +64,105 @@ def evaluate_on_maps(
     return {"episodes": rows, "success_rate": float(np.mean([r["success"] for r in rows])) if rows else 0.0}
 
 
+def validate(model: Any, cfg: PretrainConfig, observation: ObservationConfig) -> dict[str, Any]:
+    """The validation maps' rollouts of ``model`` (the one place pretraining validates a policy)."""
+    return evaluate_on_maps(model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, observation=observation)
+
+
+def compare_with_init(result: dict[str, Any], init: dict[str, Any]) -> dict[str, Any]:
+    """How the result did against its ``--init`` policy on the same maps: maps finished by each, the time ratio
+    on the maps both finished, and whether it regressed (fewer maps finished, or more than
+    :data:`SLOWER_MARGIN` slower on the maps both finished), with the reason."""
+    pairs = list(zip(result["episodes"], init["episodes"], strict=True))
+    finished = sum(r["success"] for r, _ in pairs), sum(i["success"] for _, i in pairs)
+    both = [(r["time_s"], i["time_s"]) for r, i in pairs if r["success"] and i["success"]]
+    ratio = sum(t for t, _ in both) / sum(t for _, t in both) if both else None
+    reason = None
+    if finished[0] < finished[1]:
+        reason = f"it finishes {finished[0]} of {len(pairs)} validation maps, the --init policy {finished[1]}"
+    elif ratio is not None and ratio > 1.0 + SLOWER_MARGIN:
+        reason = (
+            f"it is {ratio:.2f}× the --init policy's time on the {len(both)} validation maps both finish "
+            f"(more than {1 + SLOWER_MARGIN:.2f}×)"
+        )
+    return {
+        "maps_finished": {"result": finished[0], "init": finished[1]},
+        "time_ratio_both_finished": ratio,
+        "maps_both_finished": len(both),
+        "slower_margin": SLOWER_MARGIN,
+        "regressed": reason is not None,
+        "reason": reason,
+    }
+
+
+def _cell(row: dict[str, Any]) -> str:
+    return f"{row['time_s']:.1f} s" if row["success"] else "DNF"
+
+
+def report_validation(metrics: dict[str, Any], init: InitPolicy | None, echo: Callable[[str], None]) -> None:
+    """Print the validation maps (beside the ``--init`` policy's) and a one-line warning on a regression."""
+    v = metrics["validation_maps"]
+    if init is None:
+        echo("validation maps: " + ", ".join(f"{r['map']} {_cell(r)}" for r in v["episodes"]))
+        return
+    pairs = zip(v["episodes"], metrics["init_validation_maps"]["episodes"], strict=True)
+    echo(
+        "validation maps (this policy | --init): " + ", ".join(f"{r['map']} {_cell(r)} | {_cell(i)}" for r, i in pairs)
+    )
+    against = metrics["against_init"]
+    if against["regressed"]:
+        echo(
+            f"warning: the trained policy is worse than --init {init.spec} on the validation maps: "
+            f"{against['reason']} (metrics.json: validation_maps, init_validation_maps)"
+        )
+
+
+def check_out(run_dir: Path, cfg: PretrainConfig | None) -> None:
+    """Refuse a run folder that holds a policy, or that is not empty and holds no pretraining run of ``cfg``
+    (a folder left by an interrupted run of the same config is written over; None: only the policy check)."""
+    if (run_dir / "policy.zip").exists():
+        raise ConfigError(f"{run_dir} already holds a pretrained policy; choose another --out")
+    if cfg is None or not run_dir.is_dir() or not any(run_dir.iterdir()):
+        return
+    config = run_dir / "config.json"
+    try:
+        same = json.loads(config.read_text(encoding="utf-8")) == json.loads(json.dumps(to_dict(cfg)))
+    except (OSError, ValueError):
+        same = False
+    if not same:
+        raise ConfigError(f"{run_dir} is not empty and holds no pretraining run of this config; choose another --out")
+
+
+def _train(
+    method: PretrainMethod, prep: Prepared, run_dir: Path, rng: np.random.Generator, *, progress_bar: bool, echo: Any
+) -> tuple[Any, dict[str, Any]]:
+    """Build the model and train it by ``method``; returns the model and the method's metrics sections."""
+    import torch as th
+    from imitation.util import logger as imit_logger
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.envs.registration import env_class
+
+    cfg = prep.cfg
+    th.set_num_threads(cfg.ppo.torch_threads)
+    th.manual_seed(cfg.seed)
+    logger = imit_logger.configure(str(run_dir / "tb"), ["tensorboard", "csv"])
+    cls = env_class(cfg.vehicle)
+
+    def make() -> Any:
+        return Monitor(cls(map=None, difficulty=cfg.gail.difficulty, observation=cfg.observation))
+
+    venv = DummyVecEnv([make] * (cfg.ppo.n_envs if method.rolls_out else 1))
+    venv.seed(cfg.seed)
+    try:
+        model = make_model(cfg, venv, method.rolls_out)
+        ctx = RunContext(cfg=cfg, run_dir=run_dir, rng=rng, logger=logger, echo=echo, progress_bar=progress_bar)
+        return model, method.train(model, venv, prep, ctx)
+    finally:
+        venv.close()
+
+
 def pretrain(
     cfg: PretrainConfig,
     demo_paths: Sequence[str | Path],
@@ -108,174 +173,39 @@ def pretrain(
     max_episodes: int | None = None,
     original_demos: Sequence[str | Path] = (),
 ) -> Path:
-    """Pretrain a policy from ``demo_paths``; returns the path of ``policy.zip``.
+    """Pretrain a policy by ``cfg.method`` (a registered :class:`~demo_rl.pretrain.base.PretrainMethod`) from
+    ``demo_paths``; returns the path of ``policy.zip``.
 
     DAgger needs no demos (its expert drives and labels); demo files given to it join its data from round 0.
-    HG-DAgger (:mod:`demo_rl.pretrain.hg_dagger`) trains ``cfg.hg_dagger.init`` on the interventions of the
-    assisted ``demo_paths``, with ``original_demos`` (only for it) if given.
-
-    ``max_episodes`` keeps only the first N episodes of the (concatenated) demo files, for data-size ablations.
+    HG-DAgger trains ``cfg.hg_dagger.init`` on the interventions of the assisted ``demo_paths``, with
+    ``original_demos`` (only for it) if given. ``max_episodes`` keeps only the first N episodes of the
+    (concatenated) demo files, for data-size ablations. A method with an ``--init`` policy has it validated on
+    the same maps, and a result that got worse says so (:func:`compare_with_init`).
     """
-    import torch as th
-    from imitation.util import logger as imit_logger
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from demo_rl.envs.registration import env_class
-    from demo_rl.pretrain.bc import train_bc
-    from demo_rl.pretrain.dataset import fit_batch, load_checked, split_episodes, with_clock, without_lidar
-    from demo_rl.pretrain.gail import build_gail, train_gail
-
-    if cfg.method == "hg-dagger":
-        from demo_rl.pretrain.hg_dagger import pretrain_hg_dagger
-
-        return pretrain_hg_dagger(cfg, demo_paths, out, original_demos=original_demos, echo=echo)
-    if original_demos:
-        raise ConfigError("--original-demos are the demos HG-DAgger adds to the corrections (--method hg-dagger)")
+    method = get_method(cfg.method)
     run_dir = Path(out)
-    if (run_dir / "policy.zip").exists():
-        raise ConfigError(f"{run_dir} already holds a pretrained policy; choose another --out")
-    if not demo_paths and cfg.method != "dagger":
-        raise ConfigError(f"--method {cfg.method} needs demo files (--demos)")
-    trajs: list[Any] = []
-    if demo_paths:
-        demos = load_checked(demo_paths, cfg.vehicle)
-        trajs = demos.to_trajectories()
-        if max_episodes is not None:
-            if max_episodes < 1:
-                raise ConfigError(f"max_episodes must be at least 1, got {max_episodes}")
-            trajs = trajs[:max_episodes]
-        used = demos.episodes[: len(trajs)]
-        failed = sum(not ep.success for ep in used)
-        if failed:
-            echo(
-                f"warning: {failed} of {len(used)} demo episodes did not reach the goal (success false); "
-                f"{cfg.method} imitates them as well (drop them from the demo files to train on finished ones)"
-            )
-        layout = demos.metadata.observation_layout
-        if not cfg.observation.lidar:
-            trajs = [without_lidar(t, layout) for t in trajs]
-        trajs = [with_clock(t, layout, cfg.observation) for t in trajs]
-    model_expert = _load_model_expert(cfg) if cfg.method == "dagger" else None
-    th.set_num_threads(cfg.ppo.torch_threads)
-    th.manual_seed(cfg.seed)
+    check_out(run_dir, None)
+    if original_demos and "original_demos" not in method.options:
+        raise ConfigError(
+            f"--original-demos are the demos {' or '.join(methods_with('original_demos'))} adds to the corrections"
+        )
     rng = np.random.default_rng(cfg.seed)
-    train_idx, val_idx = split_episodes(len(trajs), cfg.bc.validation_fraction, rng)
-    train_trajs = [trajs[i] for i in train_idx]
-    val_trajs = [trajs[i] for i in val_idx]
-    n_train = sum(len(t.acts) for t in train_trajs)
-    bc_cfg = cfg.bc
-    if cfg.method in ("bc", "bc+gail"):
-        batch = fit_batch(n_train, cfg.bc.batch_size, "BC")
-        if batch != cfg.bc.batch_size:
-            echo(
-                f"BC: the training episodes hold {n_train} transitions, fewer than bc.batch_size "
-                f"{cfg.bc.batch_size}: using {batch}"
-            )
-            bc_cfg = dataclasses.replace(cfg.bc, batch_size=batch)
-        if not val_trajs:
-            echo("BC: only 1 demo episode, none to hold out for validation: early stopping watches the training loss")
-    if "gail" in cfg.method:  # refused before the run folder exists; build_gail fits the batch and says so
-        fit_batch(n_train, cfg.gail.demo_batch_size, "GAIL")
-    # The folder is made once the demos are known to be enough, so that a refused run leaves none.
+    prep = method.prepare(cfg, demo_paths, rng, echo=echo, max_episodes=max_episodes, original_demos=original_demos)
+    check_out(run_dir, prep.cfg)
+    # The folder is made once the inputs are known to be enough, so that a refused run leaves none.
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_json(run_dir / "config.json", to_dict(cfg))
-    meta = run_metadata(
-        seed=cfg.seed,
-        method=cfg.method,
-        demo_files=[{"path": str(p), "sha256": file_sha256(p)} for p in demo_paths],
-        episodes={"train": train_idx, "validation": val_idx, "used": len(trajs)},
-        gail_horizon=("variable (allow_variable_horizon=True)" if cfg.gail.allow_variable_horizon else "fixed")
-        if "gail" in cfg.method
-        else None,
-        gail_reward=cfg.gail.reward if "gail" in cfg.method else None,
-        dagger_expert=None
-        if model_expert is None
-        else {"spec": cfg.dagger.expert, "path": str(model_expert[0]), "sha256": file_sha256(model_expert[0])},
-    )
+    write_json(run_dir / "config.json", to_dict(prep.cfg))
+    meta = run_metadata(seed=cfg.seed, method=method.name, method_summary=method.summary, **prep.meta)
     write_json(run_dir / "meta.json", meta)
-    logger = imit_logger.configure(str(run_dir / "tb"), ["tensorboard", "csv"])
-
-    cls = env_class(cfg.vehicle)
-    n_envs = cfg.ppo.n_envs if "gail" in cfg.method else 1
-
-    def make(i: int) -> Callable[[], Any]:
-        return lambda: Monitor(cls(map=None, difficulty=cfg.gail.difficulty, observation=cfg.observation))
-
-    venv = DummyVecEnv([make(i) for i in range(n_envs)])
-    venv.seed(cfg.seed)
-    model = make_model(cfg, venv)
-    metrics: dict[str, Any] = {"method": cfg.method}
-    if cfg.method in ("bc", "bc+gail"):
-        metrics["bc"] = train_bc(
-            model.policy,
-            venv.observation_space,
-            venv.action_space,
-            train_trajs,
-            val_trajs,
-            bc_cfg,
-            rng,
-            logger=logger,
-            echo=echo,
-            progress_bar=progress_bar,
-        )
-        b = metrics["bc"]
-        b["batch_size"] = bc_cfg.batch_size
-        iv, fv = b["initial"]["validation"], b["trained"]["validation"]
-        echo(
-            f"BC: validation NLL {iv['neglogp']:.3f} → {fv['neglogp']:.3f}, action MSE {iv['action_mse']:.3f} → "
-            f"{fv['action_mse']:.3f} (best epoch {b['best_epoch']} of {b['epochs_run']}; the learned std "
-            f"{', '.join(f'{x:.2f}' for x in b['learned_std'])} is then set to {cfg.bc.post_bc_std})"
-        )
-    if cfg.method == "dagger":
-        from demo_rl.pretrain.bc import flatten_trajectories
-        from demo_rl.pretrain.dagger import train_dagger
-
-        (run_dir / "rounds").mkdir(exist_ok=True)
-
-        def keep_round(r: int, obs: np.ndarray, acts: np.ndarray) -> None:
-            np.savez_compressed(run_dir / "dagger_data.npz", obs=obs, acts=acts)
-            save_policy(model, cfg, run_dir / "rounds" / f"round_{r}.zip")
-
-        seed_data = None
-        if trajs:
-            o, a = flatten_trajectories(trajs)
-            seed_data = (o.numpy(), a.numpy())
-        metrics["dagger"] = train_dagger(
-            model.policy,
-            cfg.vehicle,
-            cfg.dagger,
-            cfg.bc,
-            rng,
-            observation=cfg.observation,
-            seed_data=seed_data,
-            logger=logger,
-            echo=echo,
-            progress_bar=progress_bar,
-            on_round=keep_round,
-            expert=None if model_expert is None else model_expert[1],
-        )
-    if cfg.method in ("gail", "bc+gail"):
-        trainer = build_gail(model, venv, train_trajs, cfg.gail, logger=logger, echo=echo)
-        metrics["gail"] = {
-            "demo_transitions": n_train,
-            "demo_batch_size": int(trainer.demo_batch_size),
-            "demo_batch_size_configured": cfg.gail.demo_batch_size,
-            **train_gail(trainer, cfg.gail.total_timesteps, echo=echo, progress_bar=progress_bar),
-        }
-        from demo_rl.pretrain.gail import save_reward_net
-
-        save_reward_net(trainer.reward_train, run_dir / "reward_net.pt")
+    model, sections = _train(method, prep, run_dir, rng, progress_bar=progress_bar, echo=echo)
     policy_path = run_dir / "policy.zip"
-    save_policy(model, cfg, policy_path)
-    metrics["validation_maps"] = evaluate_on_maps(
-        model, cfg.vehicle, cfg.eval_maps, seed=cfg.seed, observation=cfg.observation
-    )
+    save_policy(model, prep.cfg, policy_path)
+    metrics: dict[str, Any] = {"method": method.name, **sections}
+    metrics["validation_maps"] = validate(model, prep.cfg, prep.cfg.observation)
+    if prep.init is not None and prep.cfg.eval_maps:
+        init_obs = prep.init.loaded.card.observation
+        metrics["init_validation_maps"] = validate(prep.init.loaded, prep.cfg, init_obs)
+        metrics["against_init"] = compare_with_init(metrics["validation_maps"], metrics["init_validation_maps"])
     write_json(run_dir / "metrics.json", metrics)
-    v = metrics["validation_maps"]
-    echo(
-        "validation maps: "
-        + ", ".join(f"{r['map']} {format(r['time_s'], '.1f') + ' s' if r['success'] else 'DNF'}" for r in v["episodes"])
-    )
-    venv.close()
+    report_validation(metrics, prep.init if "against_init" in metrics else None, echo)
     return policy_path

@@ -273,7 +273,7 @@ def test_a_model_expert_that_does_not_fit_is_a_one_line_error_before_any_file(
         (["--expert", str(blind)], "the model observes no lidar, this run gives lidar"),
         (["--expert", str(_without_card(blind, tmp_path / "uncarded.zip"))], "no card.json model card"),
         (["--expert", str(tmp_path / "missing.zip")], "no such model file"),
-        (["--expert", str(TEACHER), "--method", "bc"], "--expert is DAgger's"),
+        (["--expert", str(TEACHER), "--method", "bc"], "--expert is the labelling expert of --method dagger"),
         (["--expert", "heuristc"], "unknown agent 'heuristc'"),
     ]
     for extra, message in cases:

@@ -121,4 +121,4 @@ def test_bad_input_is_one_line(corrections: Path, tmp_path: Path, capsys: pytest
         assert len(err) == 1 and err[0].startswith("error: ") and needle in err[0], (args, err)
         assert not (tmp_path / f"run{i}" / "policy.zip").exists()
     assert main(["pretrain", "--method", "bc", "--init", str(CAR), "--demos", str(plain), "--out", str(tmp_path)]) == 1
-    assert "use it with --method hg-dagger" in capsys.readouterr().err
+    assert "--init is the policy --method hg-dagger starts from" in capsys.readouterr().err

@@ -96,13 +96,13 @@ def test_gail_reports_the_env_return_of_finished_episodes(car_demos: Path) -> No
 
     from demo_rl.data import load_demos
     from demo_rl.envs.car import CarMazeEnv
+    from demo_rl.pretrain.base import make_model
     from demo_rl.pretrain.gail import build_gail, train_gail
-    from demo_rl.pretrain.run import make_model
 
     cfg = PretrainConfig(method="gail", ppo=SMALL)
     venv = DummyVecEnv([lambda: Monitor(CarMazeEnv(map="C", time_limit_s=2.0)) for _ in range(2)])
     trainer = build_gail(
-        make_model(cfg, venv), venv, load_demos(car_demos).to_trajectories(), GAILConfig(demo_batch_size=64)
+        make_model(cfg, venv, True), venv, load_demos(car_demos).to_trajectories(), GAILConfig(demo_batch_size=64)
     )
     rounds = train_gail(trainer, 256, progress_bar=False)["rounds"]
     returns = [r for m in venv.envs for r in m.get_episode_rewards()]
@@ -202,13 +202,14 @@ def test_batch_size_warning_only_where_ppo_rolls_out(method: str, warns: bool) -
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from demo_rl.envs.car import CarMazeEnv
-    from demo_rl.pretrain.run import make_model
+    from demo_rl.pretrain.base import make_model
+    from demo_rl.pretrain.methods import get_method
 
     cfg = PretrainConfig(method=method, ppo=dataclasses.replace(SMALL, n_envs=1, batch_size=256))  # type: ignore[arg-type]
     venv = DummyVecEnv([lambda: CarMazeEnv(map="C")])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        make_model(cfg, venv)
+        make_model(cfg, venv, get_method(method).rolls_out)
     assert any("mini-batch size" in str(w.message) for w in caught) is warns
 
 
