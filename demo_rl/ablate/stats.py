@@ -1,5 +1,8 @@
 """Aggregate statistics for few-run RL comparisons (Agarwal et al., 2021, "Deep RL at the edge of the
-statistical precipice"), implemented here and tested against hand-computed values.
+statistical precipice"), implemented here and tested against hand-computed values. rliable 1.2.0 cannot be used
+on this stack (its bootstrap needs arch < 8, which does not import under pandas 3; ``docs/ablations.md``); its
+``aggregate_iqm`` and ``probability_of_improvement`` gave exactly these functions' estimates on 200 random
+arrays.
 
 Scores are ``(runs, tasks)`` arrays: one row per seed, one column per task (a map, or "held-out random maps").
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium
@@ -122,3 +123,62 @@ def test_bad_input_is_one_line(corrections: Path, tmp_path: Path, capsys: pytest
         assert not (tmp_path / f"run{i}" / "policy.zip").exists()
     assert main(["pretrain", "--method", "bc", "--init", str(CAR), "--demos", str(plain), "--out", str(tmp_path)]) == 1
     assert "--init is the policy --method hg-dagger starts from" in capsys.readouterr().err
+
+
+def write_takeover(path: Path, person: Callable[[np.ndarray], np.ndarray], steps: tuple[int, int] = (10, 90)) -> Path:
+    """One episode on map C: models/car.zip drives, the person holds W and D over ``steps`` and applies
+    ``person(proposal)``."""
+    env = gymnasium.make(ENV_IDS["car"], map="C")
+    agent = load_agent(str(CAR), "car", env)
+    meta = DemoMetadata.for_env(env, key_names=KEY_NAMES, assisted=True)
+    obs, _ = env.reset(seed=0)
+    agent.reset(env)
+    with DemoWriter(path, meta) as w:
+        w.begin_episode(obs, map_spec="C", driver="assist:car", seed=0)
+        for t in range(steps[1] + 20):
+            proposal = np.clip(agent.act(obs, env), -1, 1).astype(np.float32)
+            drives = steps[0] <= t < steps[1]
+            action = person(proposal) if drives else proposal
+            obs, reward, terminated, truncated, _ = env.step(action)
+            keys = key_state_vector({"KeyW", "KeyD"} if drives else set())
+            w.add_step(
+                action, obs, reward, terminated, truncated, keys=keys, intervention=drives, agent_action=proposal
+            )
+            if terminated or truncated:
+                break
+        w.end_episode(success=False, truncate=True)
+    env.close()
+    return path
+
+
+@pytest.mark.parametrize("good", [False, True])
+def test_hg_dagger_validates_beside_its_init_and_warns_when_worse(
+    good: bool, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Bad corrections: full throttle and full lock, into the wall; good ones: what the policy proposed anyway.
+    into_the_wall = np.array([1.0, 1.0], np.float32)
+    demos = write_takeover(tmp_path / "fix.h5", (lambda p: p) if good else (lambda p: into_the_wall))
+    config = tmp_path / "hg.yaml"
+    config.write_text("eval_maps: [C]\nhg_dagger: {epochs: 30}\n", encoding="utf-8")
+    out = tmp_path / "run"
+    args = ["pretrain", "--method", "hg-dagger", "--init", str(CAR), "--demos", str(demos), "--out", str(out)]
+    assert main([*args, "--config", str(config), "--no-progress"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    metrics = json.loads((out / "metrics.json").read_text())
+    init_row = metrics["init_validation_maps"]["episodes"][0]
+    assert init_row["map"] == "C" and init_row["success"]  # the shipped car finishes C
+    side = next(line for line in lines if line.startswith("validation maps (this policy | --init): "))
+    result_row = metrics["validation_maps"]["episodes"][0]
+    shown = f"{result_row['time_s']:.1f} s" if result_row["success"] else "DNF"
+    assert side.endswith(f"C {shown} | {init_row['time_s']:.1f} s"), side
+    warnings = [line for line in lines if line.startswith("warning: the trained policy is worse than --init")]
+    assert metrics["against_init"]["regressed"] is (not good)
+    if good:
+        assert warnings == [] and result_row["success"]
+        assert metrics["against_init"]["time_ratio_both_finished"] <= 1.05
+    else:
+        assert not result_row["success"]
+        assert warnings == [
+            f"warning: the trained policy is worse than --init {CAR} on the validation maps: it finishes 0 of 1 "
+            "validation maps, the --init policy 1 (metrics.json: validation_maps, init_validation_maps)"
+        ]

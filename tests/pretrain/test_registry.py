@@ -15,7 +15,7 @@ from demo_rl.cli.app import main
 from demo_rl.config import to_dict
 from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import PPOConfig
-from demo_rl.pretrain.base import PretrainMethod, Prepared, RunContext
+from demo_rl.pretrain.base import Prepared, PretrainMethod, RunContext
 from demo_rl.pretrain.config import PretrainConfig
 from demo_rl.pretrain.methods import get_method, method_names, register, unregister
 from demo_rl.pretrain.run import pretrain
