@@ -112,6 +112,26 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
     return value
 
 
+def _is_old_default(value: Any, default: Any) -> bool:
+    """Whether ``value`` says no more than ``default`` (a mapping: each of its keys with the default's value)."""
+    if isinstance(value, Mapping) and isinstance(default, Mapping):
+        return all(k in default and _is_old_default(v, default[k]) for k, v in value.items())
+    return bool(value == default)
+
+
+def _without_removed(cls: type, data: Mapping[str, Any], where: str) -> Mapping[str, Any]:
+    """``data`` less the keys ``cls.REMOVED_KEYS`` lists (``{key: (old default, message)}``) that hold their old
+    default (a stored config from before the removal loads as it ran); a removed key set to anything else is a
+    :class:`ConfigError` with the message."""
+    removed: dict[str, tuple[Any, str]] = getattr(cls, "REMOVED_KEYS", {})
+    if not removed or not any(k in removed for k in data):
+        return data
+    for k, v in data.items():
+        if k in removed and not _is_old_default(v, removed[k][0]):
+            raise ConfigError(f"{where}.{k}: {removed[k][1]}")
+    return {k: v for k, v in data.items() if k not in removed}
+
+
 def from_dict(cls: type[T], data: Mapping[str, Any], *, where: str = "config") -> T:
     """Build the dataclass ``cls`` from ``data``, converting nested dataclasses and rejecting unknown keys.
 
@@ -128,6 +148,7 @@ def from_dict(cls: type[T], data: Mapping[str, Any], *, where: str = "config") -
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    data = _without_removed(cls, data, where)
     unknown = [k for k in data if k not in fields]
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(fields))})")

@@ -39,7 +39,6 @@ from demo_rl.layout import ObsField
 from demo_rl.maps.builtin import resolve_map
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
-from demo_rl.planning.geodesic import GeodesicField
 from demo_rl.planning.planner import ObstacleArrays, Plan, densify, plan_between, plan_path
 from demo_rl.vehicles import CarSpec, DroneSpec
 
@@ -76,8 +75,6 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._map_spec: str | Path | MazeMap | None = map
         self._fixed_map: MazeMap | None = resolve_map(map) if map is not None else None
         self._plan_cache: dict[str, tuple[Plan, FloatArray]] = {}
-        self._field_cache: dict[str, GeodesicField] = {}
-        self._field: GeodesicField | None = None
         self.reward_terms = RewardTerms()
         """The last step's reward by term."""
         self.control_dt = CONTROL_DT
@@ -218,7 +215,6 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         plan, checkpoints = self._plan(m)
         self.plan = plan
         self.checkpoints = checkpoints
-        self._field = self._geodesic(m) if self.config.reward.progress_potential == "geodesic" else None
         self.unexpected = self._place_unexpected(m, plan, rng) if self.config.unexpected_obstacles else ()
         self.world = World(m, self.unexpected)
         border = arena_polygon(m)
@@ -240,7 +236,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._goal_r2 = float(m.goal_radius) ** 2
         seg = np.hypot(*np.diff(self.checkpoints, axis=0).T)
         self._tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]).tolist()
-        self._remaining = self._to_go(self._pos)
+        self._remaining = self._remaining_path(self._pos)
         self._clock.reset()
         obs = self._observe()
         return obs, self._info()
@@ -254,17 +250,6 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             if len(self._plan_cache) > 64:
                 self._plan_cache.clear()
             self._plan_cache[key] = hit
-        return hit
-
-    def _geodesic(self, m: MazeMap) -> GeodesicField:
-        """The map's geodesic distance field (``reward.progress_potential: geodesic``), cached like the plan."""
-        key = m.fingerprint()
-        hit = self._field_cache.get(key)
-        if hit is None:
-            hit = GeodesicField.for_map(m, self.vehicle_spec.planning_clearance)
-            if len(self._field_cache) > 64:
-                self._field_cache.clear()
-            self._field_cache[key] = hit
         return hit
 
     def _place_unexpected(self, m: MazeMap, plan: Plan, rng: np.random.Generator) -> tuple[FloatArray, ...]:
@@ -329,8 +314,7 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._pos = pos
         self._path_length += math.hypot(px - prev[0], py - prev[1])
 
-        rc = self.config.reward
-        crash = rc.crash_cost(self.crash_penalty, new_crashes, contacts.impact_speeds[crashes_before:])
+        crash = self.crash_penalty * new_crashes
         terms = RewardTerms(time=-self.config.time_penalty * self.control_dt, crash=-crash)
         reward = terms.time - crash
         passed = self._advance_checkpoints(prev, pos)
@@ -347,9 +331,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._success = True
             terminated = True
         if self.config.progress_reward:
-            remaining = 0.0 if terminated else self._to_go(pos)
-            later = remaining if rc.progress_discount is None else rc.progress_discount * remaining
-            terms.shaping = self.config.progress_reward * (self._remaining - later)
+            remaining = 0.0 if terminated else self._remaining_path(pos)
+            terms.shaping = self.config.progress_reward * (self._remaining - remaining)
             reward += terms.shaping
             self._remaining = remaining
         if self._stall_steps and not terminated and self._steps - self._progress_step >= self._stall_steps:
@@ -369,12 +352,6 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _on_crashes(self, n: int) -> None:
         pass
-
-    def _to_go(self, pos: tuple[float, float]) -> float:
-        """Metres still to go from ``pos`` as the progress potential measures them (``reward.progress_potential``)."""
-        if self._field is not None:
-            return self._field.distance(pos[0], pos[1])
-        return self._remaining_path(pos)
 
     def _remaining_path(self, pos: tuple[float, float]) -> float:
         """Metres from ``pos`` to the next checkpoint, then along the checkpoints to the goal."""

@@ -49,10 +49,7 @@ class CarMazeEnv(MazeEnv):
     radius, which pays the remaining ones; -0.1 per simulated second (-0.005 per step); -3 per crash (a crash is
     the car starting to touch a wall or obstacle). With ``progress_reward`` k > 0, also k per metre by which the
     remaining planned path got shorter (potential-based shaping; off by default, the paper's reward). With
-    ``stall_timeout_s`` > 0, -``stall_penalty`` when the episode ends for stalling. ``reward`` (off by default,
-    :class:`~demo_rl.envs.reward.RewardConfig`) can measure the progress as the distance to the goal through free
-    space (``progress_potential="geodesic"``), discount the shaping (``progress_discount``) and scale the crash
-    penalty with the impact speed (``crash_penalty_mode``, ``crash_speed_penalty``). ``env.reward_terms`` holds
+    ``stall_timeout_s`` > 0, -``stall_penalty`` when the episode ends for stalling. ``env.reward_terms`` holds
     the last step's reward by term.
 
     ## Starting State
@@ -71,9 +68,7 @@ class CarMazeEnv(MazeEnv):
     :class:`~demo_rl.errors.ConfigError`): ``n_checkpoints``, ``checkpoint_spacing``, ``checkpoint_radius``,
     ``time_penalty``, ``progress_reward``, ``stall_timeout_s``, ``stall_penalty``, ``time_limit_s``,
     ``unexpected_obstacles``, ``observation`` (a mapping of :class:`~demo_rl.envs.config.ObservationConfig`
-    fields: ``lidar``, ``standstill_time``, ``standstill_hold``, ``standstill_scale``), ``reward`` (a mapping of
-    :class:`~demo_rl.envs.reward.RewardConfig` fields: ``progress_potential``, ``progress_discount``,
-    ``crash_penalty_mode``, ``crash_speed_penalty``), ``generator``.
+    fields: ``lidar``, ``standstill_time``, ``standstill_hold``, ``standstill_scale``), ``generator``.
     ``reset(options={"difficulty": .., "map": .., "unexpected_obstacles": ..})`` changes the task.
 
     ## Info

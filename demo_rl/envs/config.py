@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
-from demo_rl.envs.reward import RewardConfig
+from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.maps.generator import GeneratorConfig
 
@@ -136,7 +137,11 @@ class StandstillClock:
 
 @dataclass(frozen=True)
 class MazeEnvConfig:
-    """Task settings shared by both vehicles (env keyword arguments)."""
+    """Task settings shared by both vehicles (env keyword arguments), the reward's among them: ``time_penalty``,
+    ``progress_reward`` and ``stall_penalty`` here, the crash penalty per vehicle (:data:`CRASH_PENALTY`)."""
+
+    REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {"reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE)}
+    """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
 
     difficulty: float = 0.5
     """Difficulty of random maps, in [0, 1] (ignored for a fixed map)."""
@@ -152,7 +157,7 @@ class MazeEnvConfig:
     """Reward per metre by which the remaining planned path (vehicle → next checkpoint → … → goal) got shorter
     in a step; negative when it grew. Potential-based shaping (Ng et al., 1999): over an episode it sums to
     ``progress_reward × (path length at the start − at the end)``, so it cannot pay for loops. 0: the paper's
-    reward. ``reward`` can measure the distance through free space instead, and discount the shaping."""
+    reward."""
     stall_timeout_s: float = 0.0
     """End the episode (``terminated``, ``info["stalled"]``) once this many simulated seconds pass without a
     checkpoint being passed; 0: never (the paper's task). A training device: a policy that stands still or
@@ -165,9 +170,6 @@ class MazeEnvConfig:
     """Obstacles added after planning (seen by the lidar and the physics, not by the planner)."""
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     """What the observation holds (:class:`ObservationConfig`)."""
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    """The progress potential, its discount and the crash penalty mode (:class:`~demo_rl.envs.reward.RewardConfig`;
-    the defaults are the paper's reward with ``progress_reward`` as above)."""
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     """Random map settings."""
 
@@ -184,4 +186,3 @@ class MazeEnvConfig:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
-        self.reward.check_progress_reward(self.progress_reward)

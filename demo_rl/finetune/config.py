@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from demo_rl.envs.config import ObservationConfig, training_observation
-from demo_rl.envs.reward import RewardConfig
+from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.residual import ResidualConfig
@@ -19,7 +19,6 @@ __all__ = [
     "PPOConfig",
     "RegulariserConfig",
     "ResidualConfig",
-    "RewardConfig",
     "WarmupConfig",
 ]
 
@@ -128,6 +127,9 @@ class JSRLConfig:
 class FinetuneConfig:
     """Everything a ``demo-rl finetune`` run needs besides the curriculum."""
 
+    REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {"reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE)}
+    """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
+
     vehicle: Literal["car", "drone"] = "car"
     """Which vehicle."""
     steps: int = 1_000_000
@@ -175,11 +177,6 @@ class FinetuneConfig:
     while backing out is not. Evaluation never stops for stalling."""
     stall_penalty: float = 5.0
     """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    """The training envs' reward options (:class:`~demo_rl.envs.reward.RewardConfig`): what ``progress_reward``
-    measures (``progress_potential``: ``path`` or ``geodesic``), its discount (``progress_discount``, which must then
-    be ``ppo.gamma``) and the crash penalty (``crash_penalty_mode``, ``crash_speed_penalty``). The defaults are the
-    reward above; a run that started before this block trained with them."""
     jsrl: JSRLConfig = field(default_factory=JSRLConfig)
     """Jump-Start RL: episodes that start with a scripted guide driving (:class:`JSRLConfig`; off by default). Not
     with ``residual`` (its driver would be reset at the handover, mid-route)."""
@@ -211,13 +208,6 @@ class FinetuneConfig:
             raise ConfigError(
                 "residual.base and regulariser.kind = bc cannot be combined (the demos hold whole actions)"
             )
-        self.reward.check_progress_reward(self.progress_reward)
-        g = self.reward.progress_discount
-        if g is not None and g != self.ppo.gamma:
-            raise ConfigError(
-                f"reward.progress_discount ({g:g}) must be ppo.gamma ({self.ppo.gamma:g}): the discounted shaping "
-                "leaves the optimal policy unchanged only under the discount PPO optimises"
-            )
         if self.residual.enabled and self.jsrl.enabled:
             raise ConfigError("residual.base and jsrl cannot be combined (the base driver would start mid-route)")
 
@@ -228,5 +218,4 @@ class FinetuneConfig:
             "progress_reward": self.progress_reward,
             "stall_timeout_s": self.stall_timeout_s,
             "stall_penalty": self.stall_penalty,
-            "reward": self.reward,
         }

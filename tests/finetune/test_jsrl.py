@@ -12,7 +12,7 @@ from demo_rl.drivers import make_driver
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.errors import ConfigError
-from demo_rl.finetune.config import FinetuneConfig, JSRLConfig, PPOConfig, ResidualConfig, RewardConfig
+from demo_rl.finetune.config import FinetuneConfig, JSRLConfig, PPOConfig, ResidualConfig
 from demo_rl.finetune.curriculum import Completion, Curriculum, CurriculumTracker, Lesson
 from demo_rl.finetune.jsrl import JumpStartSchedule, JumpStartWrapper
 from demo_rl.finetune.train import finetune
@@ -139,16 +139,11 @@ def test_the_settings_are_checked() -> None:
             JSRLConfig(**bad)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match=r"residual\.base and jsrl"):
         FinetuneConfig(jsrl=JSRLConfig(probability=0.5), residual=ResidualConfig(base="heuristic"))
-    with pytest.raises(ConfigError, match=r"must be ppo.gamma \(0.99\)"):
-        FinetuneConfig(reward=RewardConfig(progress_discount=0.997))
-    assert FinetuneConfig(reward=RewardConfig(progress_discount=0.997), ppo=PPOConfig(gamma=0.997))
-    with pytest.raises(ConfigError, match="shape progress_reward"):
-        FinetuneConfig(progress_reward=0.0, reward=RewardConfig(progress_potential="geodesic"))
 
 
 def _cfg(**kw: object) -> FinetuneConfig:
     """Tiny rollouts, episodes that end every few seconds (stall limit 3 s), guided starts of up to 2 s that fade
-    out by the end, and the new reward options."""
+    out by the end."""
     ppo = PPOConfig(n_envs=2, n_steps=32, batch_size=32, n_epochs=2, net_arch=(16, 16), gamma=0.995)
     base: dict[str, object] = {
         "steps": 384,
@@ -157,9 +152,6 @@ def _cfg(**kw: object) -> FinetuneConfig:
         "checkpoint_every": 64,
         "stall_timeout_s": 3.0,
         "jsrl": JSRLConfig(probability=0.7, max_guide_s=2.0, fade_steps=600),
-        "reward": RewardConfig(
-            progress_potential="geodesic", progress_discount=0.995, crash_penalty_mode="speed", crash_speed_penalty=0.3
-        ),
         "observation": {"standstill_time": True},
     }
     base.update(kw)
@@ -189,4 +181,4 @@ def test_a_run_with_jump_starts_trains_and_resumes_exactly(tmp_path: Path) -> No
     guided = [json.loads(r)["guided_rate"] for r in (tmp_path / "whole" / "progress.jsonl").read_text().splitlines()]
     assert max(g for g in guided if g == g) > 0  # some episodes did start with the guide
     saved = json.loads((tmp_path / "whole" / "config.json").read_text())["finetune"]
-    assert saved["jsrl"]["probability"] == 0.7 and saved["reward"]["progress_potential"] == "geodesic"
+    assert saved["jsrl"]["probability"] == 0.7
