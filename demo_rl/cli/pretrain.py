@@ -24,10 +24,10 @@ Method = method_enum()
 
 
 def method_help() -> str:
-    """``--method``'s help: each registered method's summary."""
-    from demo_rl.pretrain.methods import get_method, method_names
+    """``--method``'s help: the registered methods' names."""
+    from demo_rl.pretrain.methods import method_names
 
-    return "; ".join(f"{n}: {get_method(n).summary}" for n in method_names()) + "."
+    return f"{', '.join(method_names())} (the registered methods: docs/pretraining.md)."
 
 
 def register(app: typer.Typer) -> None:
