@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import enum
 from pathlib import Path
-from typing import Annotated, cast
+from typing import TYPE_CHECKING, Annotated, Any, cast
 
 import typer
 
 from demo_rl.cli.choices import Vehicle
 from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
+
+if TYPE_CHECKING:
+    from demo_rl.pretrain.base import PretrainMethod
 
 
 def method_enum() -> type[enum.StrEnum]:
@@ -28,6 +31,32 @@ def method_help() -> str:
     from demo_rl.pretrain.methods import method_names
 
     return f"{', '.join(method_names())} (the registered methods: docs/pretraining.md)."
+
+
+def with_method_options(
+    raw: dict[str, Any], method: PretrainMethod, values: dict[str, str | None], config: Path | None
+) -> dict[str, Any]:
+    """``raw`` with ``--expert`` / ``--init`` (those given) in ``method``'s config section; a ConfigError if the
+    method does not take one of them."""
+    from demo_rl.errors import ConfigError
+    from demo_rl.pretrain.methods import methods_with
+
+    for option, value in values.items():
+        if value is None:
+            continue
+        if option not in method.options or method.section is None:
+            names = " or ".join(methods_with(option))
+            what = (
+                f"the labelling expert of --method {names}"
+                if option == "expert"
+                else f"the policy --method {names} starts from"
+            )
+            raise ConfigError(f"--{option} is {what}")
+        section = raw.get(method.section) or {}
+        if not isinstance(section, dict):
+            raise ConfigError(f"{config}: {method.section} must be a mapping of {method.name} settings")
+        raw = {**raw, method.section: {**section, option: value}}
+    return raw
 
 
 def register(app: typer.Typer) -> None:
@@ -93,9 +122,8 @@ def register(app: typer.Typer) -> None:
 
         from demo_rl.cli.checks import at_least
         from demo_rl.config import from_dict, load_yaml
-        from demo_rl.errors import ConfigError
         from demo_rl.pretrain.config import PretrainConfig
-        from demo_rl.pretrain.methods import get_method, methods_with
+        from demo_rl.pretrain.methods import get_method
         from demo_rl.pretrain.run import pretrain
         from demo_rl.vehicles import spec_for
 
@@ -107,17 +135,7 @@ def register(app: typer.Typer) -> None:
         raw = load_yaml(config) if config is not None else {}
         # The options join the file's settings before the config is built, so that its checks see the vehicle.
         raw = {**raw, "method": method, "vehicle": vehicle, **({"seed": seed} if seed is not None else {})}
-        for option, value, used_by in (("expert", expert, "the labelling expert of"), ("init", init, "the policy")):
-            if value is None:
-                continue
-            if option not in chosen.options or chosen.section is None:
-                names = " or ".join(methods_with(option))
-                what = f"{used_by} --method {names}" + (" starts from" if option == "init" else "")
-                raise ConfigError(f"--{option} is {what}")
-            section = raw.get(chosen.section) or {}
-            if not isinstance(section, dict):
-                raise ConfigError(f"{config}: {chosen.section} must be a mapping of {chosen.name} settings")
-            raw = {**raw, chosen.section: {**section, option: value}}
+        raw = with_method_options(raw, chosen, {"expert": expert, "init": init}, config)
         cfg = from_dict(PretrainConfig, raw, where=str(config or "pretrain config"))
         observation = init_observation(init, raw, cfg.observation)  # HG-DAgger's student observes what --init does
         if observation is not None:
