@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
+from demo_rl.cli.options import TrustModel, apply_trust_model
 
 
 def register(app: typer.Typer) -> None:
@@ -78,54 +78,33 @@ def register(app: typer.Typer) -> None:
         the file.
         """
         apply_trust_model(trust_model)
-        import dataclasses
-
         from demo_rl.cli.checks import at_least, fraction, positive
-        from demo_rl.config import from_dict, load_yaml, project_file
-        from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
-        from demo_rl.finetune.curriculum import Curriculum
-        from demo_rl.finetune.train import finetune
-        from demo_rl.vehicles import spec_for
+        from demo_rl.finetune.train import finetune, plan_resume
 
         at_least("--steps", steps, 1)
         at_least("--n-envs", n_envs, 1)
+        at_most("--n-envs", n_envs)
         at_least("--seed", seed, 0)
         fraction("--difficulty", difficulty)
         positive("--max-minutes", max_minutes)
-        vehicle = vehicle_choice.value
-        spec_for(vehicle)
-        raw = load_yaml(config) if config is not None else {}
-        raw.setdefault("vehicle", vehicle)
-        cfg = from_dict(FinetuneConfig, raw, where=str(config or "finetune config"))
-        changes: dict[str, object] = {"vehicle": vehicle}
-        if steps is not None:
-            changes["steps"] = steps
-        if seed is not None:
-            changes["seed"] = seed
-        if n_envs is not None:
-            changes["ppo"] = dataclasses.replace(cfg.ppo, n_envs=n_envs)
-        if init is not None and "warmup" not in raw:
-            changes["warmup"] = WarmupConfig(rollouts=5)
-        observation = None if resume else init_observation(init, raw, cfg.observation)
-        if observation is not None:
-            changes["observation"] = observation
-        cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
-        if difficulty is not None:
-            cur = Curriculum.single(difficulty)
-        else:
-            path = curriculum or project_file(Path("pipelines/curricula") / f"{vehicle}.yaml")
-            cur = Curriculum.from_yaml(path)
+        if resume:
+            plan = plan_resume(out, steps)
+            if plan.finished:
+                typer.echo(plan.line(out))
+                return
+        cfg, cur = _settings(vehicle_choice.value, config, init, steps, n_envs, seed, resume, curriculum, difficulty)
         demo_arrays = None
         if demos:
             from demo_rl.pretrain.dataset import load_demo_arrays
 
-            demo_arrays = load_demo_arrays(demos, vehicle, cfg.observation)
+            demo_arrays = load_demo_arrays(demos, cfg.vehicle, cfg.observation)
         final = finetune(
             cfg,
             cur,
             out,
             init=init,
             resume=resume,
+            steps=steps if resume else None,
             demos=demo_arrays,
             progress_bar=progress,
             echo=typer.echo,
@@ -136,3 +115,53 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"wrote {final} (the final model)")
         for line in describe_outputs(final.parent, FINETUNE_OUTPUTS):
             typer.echo(line)
+
+
+def at_most(option: str, value: int | None) -> None:
+    """``--n-envs`` within :data:`~demo_rl.finetune.config.MAX_N_ENVS` (one line, exit 1)."""
+    from demo_rl.errors import ConfigError
+    from demo_rl.finetune.config import MAX_N_ENVS
+
+    if value is not None and value > MAX_N_ENVS:
+        raise ConfigError(f"{option} must be at most {MAX_N_ENVS} (the envs step in one process), got {value}")
+
+
+def _settings(
+    vehicle: str,
+    config: Path | None,
+    init: str | None,
+    steps: int | None,
+    n_envs: int | None,
+    seed: int | None,
+    resume: bool,
+    curriculum: Path | None,
+    difficulty: float | None,
+) -> tuple[Any, Any]:
+    """The run's :class:`FinetuneConfig` (the file's, then the options) and its curriculum."""
+    import dataclasses
+
+    from demo_rl.cli.options import init_observation
+    from demo_rl.config import from_dict, load_yaml, project_file
+    from demo_rl.finetune.config import FinetuneConfig
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.vehicles import spec_for
+
+    spec_for(vehicle)
+    raw = load_yaml(config) if config is not None else {}
+    raw.setdefault("vehicle", vehicle)
+    cfg = from_dict(FinetuneConfig, raw, where=str(config or "finetune config"))
+    changes: dict[str, object] = {"vehicle": vehicle}
+    if steps is not None:
+        changes["steps"] = steps
+    if seed is not None:
+        changes["seed"] = seed
+    if n_envs is not None:
+        changes["ppo"] = dataclasses.replace(cfg.ppo, n_envs=n_envs)
+    observation = None if resume else init_observation(init, raw, cfg.observation)
+    if observation is not None:
+        changes["observation"] = observation
+    cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
+    if difficulty is not None:
+        return cfg, Curriculum.single(difficulty)
+    path = curriculum or project_file(Path("pipelines/curricula") / f"{vehicle}.yaml")
+    return cfg, Curriculum.from_yaml(path)

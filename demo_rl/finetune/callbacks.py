@@ -165,11 +165,11 @@ class ProgressCallback(BaseCallback):
         if self.progress_bar:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True)
+            self.bar = tqdm(total=self.total, initial=min(self.num_timesteps, self.total), unit="step", dynamic_ncols=True)
 
     def _on_step(self) -> bool:
-        if self.bar is not None:
-            self.bar.update(self.model.n_envs)
+        if self.bar is not None:  # the last rollout may go past the total: the bar stops at it
+            self.bar.update(max(0, min(self.model.n_envs, self.total - self.bar.n)))
         return True
 
     def _on_rollout_end(self) -> None:
@@ -207,6 +207,7 @@ class ProgressCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
 
 
 def success_text(rate: float) -> str:
@@ -292,25 +293,84 @@ class CheckpointCallback(BaseCallback):
             self.next_at = (self.num_timesteps // self.every + 1) * self.every
 
 
-class WallClockCallback(BaseCallback):
-    """Stops ``learn()`` once the run's total training time (``offset_s`` from earlier sessions plus this one)
-    reaches ``limit_s``; the run then ends as usual (checkpoint, model, curve) and stays resumable."""
+class StopCallback(BaseCallback):
+    """Ends ``learn()`` early, leaving a state a checkpoint can hold: on Ctrl-C (:meth:`interrupt`) and once the
+    run's total training time (``offset_s`` from earlier sessions plus this one) reaches ``limit_s``.
 
-    def __init__(self, limit_s: float, offset_s: float = 0.0) -> None:
+    It must come first in the run's callbacks. While the envs step, a stop request ends the rollout at the next
+    env step (SB3 then skips the update of the partial rollout; :meth:`settle` completes that last step's
+    bookkeeping). During an update (from the rollout's end to the next one's start) Ctrl-C raises
+    KeyboardInterrupt at once, and :meth:`undo_update` puts back the weights, optimiser and counters this callback
+    copied at the rollout's end, so that the state is again that of the rollout's end. Either way the interrupt
+    takes effect within an env step or at once, not after an update of many seconds."""
+
+    def __init__(self, limit_s: float | None = None, offset_s: float = 0.0) -> None:
         super().__init__()
         self.limit_s = limit_s
         self.offset_s = offset_s
         self.t0 = time.perf_counter()
-        self.stopped = False
+        self.interrupted = False
+        self.reason: str | None = None
+        self.updating = False
+        self._halted: dict[str, Any] | None = None
+        self._snapshot: dict[str, Any] | None = None
+
+    def interrupt(self) -> None:
+        """Ctrl-C (the SIGINT handler): stop at the next env step, or now if an update is under way."""
+        self.interrupted = True
+        if self.updating:
+            self.updating = False
+            raise KeyboardInterrupt
 
     def _on_training_start(self) -> None:
         self.t0 = time.perf_counter()
 
+    def _on_rollout_start(self) -> None:
+        self.updating = False
+
     def _on_step(self) -> bool:
-        if self.offset_s + time.perf_counter() - self.t0 >= self.limit_s:
-            self.stopped = True
-            return False
-        return True
+        if self.interrupted:
+            self.reason = "interrupt"
+        elif self.limit_s is not None and self.offset_s + time.perf_counter() - self.t0 >= self.limit_s:
+            self.reason = "time"
+        if self.reason is None:
+            return True
+        self._halted = {k: self.locals[k] for k in ("new_obs", "dones", "infos")}
+        return False
+
+    def _on_rollout_end(self) -> None:
+        import copy
+
+        model = self.model
+        self._snapshot = {
+            "policy": {k: v.clone() for k, v in model.policy.state_dict().items()},
+            "optimizer": copy.deepcopy(model.policy.optimizer.state_dict()),
+            "n_updates": model._n_updates,
+            "rollouts_trained": model._rollouts_trained,
+        }
+        self.updating = True
+
+    def undo_update(self, model: Any) -> None:
+        """Put back what :meth:`_on_rollout_end` copied (an update that Ctrl-C cut short)."""
+        self.updating = False
+        snap = self._snapshot
+        if snap is None:
+            return
+        model.policy.load_state_dict(snap["policy"])
+        model.policy.optimizer.load_state_dict(snap["optimizer"])
+        model._n_updates = snap["n_updates"]
+        model._rollouts_trained = snap["rollouts_trained"]
+
+    def settle(self, model: Any) -> None:
+        """After ``learn()``: no more interrupts at once; if a stop ended a rollout, do for its last env step what
+        SB3's ``collect_rollouts`` skips when a callback stops it (the episode-info buffers, the last observation
+        and episode starts), so that a checkpoint holds the state after that step."""
+        self.updating = False
+        if self._halted is not None:
+            h, self._halted = self._halted, None
+            model._update_info_buffer(h["infos"], h["dones"])
+            model._last_obs = h["new_obs"]
+            model._last_episode_starts = h["dones"]
 
 
 class EvalCallback(BaseCallback):

@@ -30,8 +30,23 @@ QUANTISED = "-quantised"
 class WarmupConfig:
     """Critic warm-up for a pretrained actor: value-only updates with the actor frozen."""
 
-    rollouts: int = 0
-    """Rollouts of value-only updates before the actor learns (0 disables; ``finetune --init`` defaults to 5)."""
+    rollouts: int | None = None
+    """Rollouts of value-only updates before the actor learns (0 disables; None: :data:`INIT_WARMUP_ROLLOUTS` for a
+    run from a pretrained policy, ``--init``, and 0 from scratch; a run's ``config.json`` holds the number)."""
+
+    def resolved(self, pretrained: bool) -> WarmupConfig:
+        """This block with ``rollouts`` a number (None's meaning applied)."""
+        if self.rollouts is not None:
+            return self
+        return WarmupConfig(rollouts=INIT_WARMUP_ROLLOUTS if pretrained else 0)
+
+
+INIT_WARMUP_ROLLOUTS = 5
+"""Critic warm-up rollouts of a run from a pretrained policy unless its config says otherwise."""
+
+MAX_N_ENVS = 256
+"""The most training envs a run may step (``ppo.n_envs``, ``--n-envs``): they step in one process, one after the
+other, so more only costs memory and start-up time (16, the default, already keeps 2 cores busy)."""
 
 
 @dataclass(frozen=True)
@@ -196,8 +211,8 @@ class FinetuneConfig:
         for name, low in (("steps", 1), ("checkpoint_every", 1), ("seed", 0)):
             if getattr(self, name) < low:
                 raise ConfigError(f"{name} must be at least {low}, got {getattr(self, name)}")
-        if self.ppo.n_envs < 1:
-            raise ConfigError(f"ppo.n_envs must be at least 1, got {self.ppo.n_envs}")
+        if not 1 <= self.ppo.n_envs <= MAX_N_ENVS:
+            raise ConfigError(f"ppo.n_envs must be in [1, {MAX_N_ENVS}] (the envs step in one process), got {self.ppo.n_envs}")
         if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
             raise ConfigError(f"init_std must be a positive number, got {self.init_std}")
         if self.residual.enabled and self.gail_reward.strength > 0:

@@ -77,8 +77,9 @@ def test_resume_restores_lesson_and_step_count(tmp_path: Path) -> None:
     (out / "checkpoints" / "step_256.json").write_text(json.dumps(state))
     (out / "checkpoints" / "step_256.zip").rename(out / "checkpoints" / "step_256.zip")
     msgs: list[str] = []
-    finetune(_cfg(steps=512), _cur(), out, resume=True, progress_bar=False, echo=msgs.append)
-    assert any("resuming" in m and "step 256" in m and "lesson b" in m for m in msgs)
+    finetune(_cfg(), _cur(), out, resume=True, steps=512, progress_bar=False, echo=msgs.append)
+    assert any(m.startswith(f"extending {out} from 256 to 512 steps") and "lesson b" in m for m in msgs), msgs
+    assert json.loads((out / "config.json").read_text())["finetune"]["steps"] == 512  # its new total
     rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
     steps = [r["steps"] for r in rows]
     assert steps == sorted(steps) and steps[-1] == 512 and steps[0] == 128
@@ -94,7 +95,7 @@ def test_time_limit_stops_and_finalises_a_resumable_run(tmp_path: Path) -> None:
     (stopped,) = [int(p.stem.split("_")[1]) for p in (out / "checkpoints").glob("step_*.json")]
     assert 0 < stopped < 10**7  # it stopped long before --steps
     (out / "model.zip").unlink()
-    finetune(_cfg(steps=stopped + 256), _cur(), out, resume=True, progress_bar=False, echo=msgs.append)
+    finetune(_cfg(), _cur(), out, resume=True, steps=stopped + 256, progress_bar=False, echo=msgs.append)
     assert (out / "checkpoints" / f"step_{stopped + 256}.json").exists() and (out / "model.zip").exists()
 
 
@@ -224,10 +225,10 @@ def test_bc_regulariser_uses_the_demos(tmp_path: Path) -> None:
     # Once the term has faded to zero a resume needs no demos; before that it does.
     faded = _cfg(steps=256, regulariser=RegulariserConfig(kind="bc", strength=1.0, fade_steps=128, batch_size=32))
     finetune(faded, _cur(), tmp_path / "faded", demos=demos, progress_bar=False, echo=lambda s: None)
-    finetune(_cfg(steps=384), _cur(), tmp_path / "faded", resume=True, progress_bar=False, echo=lambda s: None)
+    finetune(_cfg(), _cur(), tmp_path / "faded", resume=True, steps=384, progress_bar=False, echo=lambda s: None)
     assert json.loads((tmp_path / "faded" / "progress.jsonl").read_text().splitlines()[-1])["steps"] == 384
     with pytest.raises(ConfigError, match="needs demonstrations"):
-        finetune(_cfg(steps=512), _cur(), tmp_path / "bc", resume=True, progress_bar=False, echo=lambda s: None)
+        finetune(_cfg(), _cur(), tmp_path / "bc", resume=True, steps=512, progress_bar=False, echo=lambda s: None)
 
 
 def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path: Path) -> None:
@@ -251,8 +252,8 @@ def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path
 
     resumed, _, _ = _resumed_config(out, FinetuneConfig(steps=2048), _cur(), None)
     assert (resumed.progress_reward, resumed.stall_timeout_s, resumed.stall_penalty) == (0.0, 0.0, 0.0)
-    assert resumed.steps == 2048
-    finetune(_cfg(steps=1280), _cur(), out, resume=True, progress_bar=False, echo=lambda s: None)
+    assert resumed.steps == 1024  # its own
+    finetune(_cfg(), _cur(), out, resume=True, steps=1280, progress_bar=False, echo=lambda s: None)
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0] == header and len(lines) > 1 and all(len(x.split(",")) == 5 for x in lines)
 
@@ -305,7 +306,7 @@ def test_a_resumed_run_ends_with_the_uninterrupted_runs_weights(tmp_path: Path) 
     finetune(_short_episodes_cfg(steps=192), _promoting_cur(), tmp_path / "split", **quiet)  # type: ignore[arg-type]
     state = json.loads((tmp_path / "split" / "checkpoints" / "step_192.json").read_text())
     assert any(e["shape"][0] > 0 for e in state["episodes"])  # the checkpoint falls mid-episode
-    finetune(_short_episodes_cfg(), _promoting_cur(), tmp_path / "split", resume=True, **quiet)  # type: ignore[arg-type]
+    finetune(_short_episodes_cfg(), _promoting_cur(), tmp_path / "split", resume=True, steps=384, **quiet)  # type: ignore[arg-type]
     for name in ("model.zip", "checkpoints/step_256.zip", "checkpoints/step_384.zip"):
         a, b = _weights(tmp_path / "whole" / name), _weights(tmp_path / "split" / name)
         assert all(th.equal(a[k], b[k]) for k in a), name
@@ -326,7 +327,7 @@ def test_resume_cuts_the_logs_back_to_the_checkpoint(tmp_path: Path) -> None:
         f.write("256,3,0,a,0.5")  # a row cut off by the kill
     with open(out / "progress.jsonl", "a") as f:
         f.write('{"steps": 256, "epis')
-    finetune(_short_episodes_cfg(steps=256), _cur(), out, resume=True, **quiet)  # type: ignore[arg-type]
+    finetune(_short_episodes_cfg(), _cur(), out, resume=True, steps=256, **quiet)  # type: ignore[arg-type]
     csv_steps = [int(r.split(",")[0]) for r in (out / "progress.csv").read_text().splitlines()[1:]]
     jsonl_steps = [json.loads(r)["steps"] for r in (out / "progress.jsonl").read_text().splitlines()]
     assert csv_steps == jsonl_steps == [64, 128, 192, 256]
