@@ -199,7 +199,7 @@ class ResumePlan:
         if self.target > self.saved:
             return f"extending {run_dir} from {self.saved} to {self.target} steps (--steps), from step {self.done}"
         if self.target < self.saved:
-            return f"{run_dir}: training to {self.target} steps (--steps) instead of its {self.saved}"
+            return f"resuming {run_dir} from step {self.done} to {self.target} steps (--steps; its own: {self.saved})"
         return f"resuming {run_dir} from step {self.done} to its {self.target} steps"
 
 
@@ -448,7 +448,7 @@ def _learn(s: Session, callbacks: Any, stop: Any, fresh: bool, echo: Callable[[s
                 for cb in callbacks.callbacks:
                     cb.on_training_end()
         stop.settle(s.model)
-        if stop.interrupted and stop.reason == "interrupt":
+        if stop.interrupted:
             if s.saved != s.model.num_timesteps:
                 s.save_checkpoint()
             echo(f"stopped at step {s.model.num_timesteps}; `demo-rl finetune --out {s.run_dir} --resume` continues")
