@@ -59,7 +59,8 @@ def register(app: typer.Typer) -> None:
             bool,
             typer.Option(
                 "--resume",
-                help="Continue the run in --out from its last checkpoint with its own settings (only --steps applies).",
+                help="Continue the run in --out from its last checkpoint, with its own settings, to its own total "
+                "steps (--steps N: a new total, not below the steps done; a finished run is left as it is).",
             ),
         ] = False,
         max_minutes: Annotated[
@@ -79,7 +80,7 @@ def register(app: typer.Typer) -> None:
         """
         apply_trust_model(trust_model)
         from demo_rl.cli.checks import at_least, fraction, positive
-        from demo_rl.finetune.train import finetune, plan_resume
+        from demo_rl.finetune.train import plan_resume
 
         at_least("--steps", steps, 1)
         at_least("--n-envs", n_envs, 1)
@@ -87,17 +88,34 @@ def register(app: typer.Typer) -> None:
         at_least("--seed", seed, 0)
         fraction("--difficulty", difficulty)
         positive("--max-minutes", max_minutes)
-        if resume:
-            plan = plan_resume(out, steps)
-            if plan.finished:
-                typer.echo(plan.line(out))
-                return
+        if resume and (plan := plan_resume(out, steps)).finished:
+            typer.echo(plan.line(out))
+            return
         cfg, cur = _settings(vehicle_choice.value, config, init, steps, n_envs, seed, resume, curriculum, difficulty)
         demo_arrays = None
         if demos:
             from demo_rl.pretrain.dataset import load_demo_arrays
 
             demo_arrays = load_demo_arrays(demos, cfg.vehicle, cfg.observation)
+        _train(cfg, cur, out, init, resume, steps, demo_arrays, progress, max_minutes)
+
+
+def _train(
+    cfg: Any,
+    cur: Any,
+    out: Path,
+    init: str | None,
+    resume: bool,
+    steps: int | None,
+    demos: Any,
+    progress: bool,
+    max_minutes: float | None,
+) -> None:
+    """Run :func:`~demo_rl.finetune.train.finetune` and say what it wrote."""
+    from demo_rl.cli.outputs import FINETUNE_OUTPUTS, describe_outputs
+    from demo_rl.finetune.train import finetune
+
+    try:
         final = finetune(
             cfg,
             cur,
@@ -105,16 +123,20 @@ def register(app: typer.Typer) -> None:
             init=init,
             resume=resume,
             steps=steps if resume else None,
-            demos=demo_arrays,
+            demos=demos,
             progress_bar=progress,
             echo=typer.echo,
             max_minutes=max_minutes,
         )
-        from demo_rl.cli.outputs import FINETUNE_OUTPUTS, describe_outputs
+    except KeyboardInterrupt:  # (the run said where it stopped) the process ends with typer's exit code 130:
+        import gc
 
-        typer.echo(f"wrote {final} (the final model)")
-        for line in describe_outputs(final.parent, FINETUNE_OUTPUTS):
-            typer.echo(line)
+        gc.freeze()  # the collector need not walk the run's objects at exit (6.4 s -> 0.8 s here)
+        raise
+
+    typer.echo(f"wrote {final} (the final model)")
+    for line in describe_outputs(final.parent, FINETUNE_OUTPUTS):
+        typer.echo(line)
 
 
 def at_most(option: str, value: int | None) -> None:

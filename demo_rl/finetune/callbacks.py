@@ -165,7 +165,9 @@ class ProgressCallback(BaseCallback):
         if self.progress_bar:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=self.total, initial=min(self.num_timesteps, self.total), unit="step", dynamic_ncols=True)
+            self.bar = tqdm(
+                total=self.total, initial=min(self.num_timesteps, self.total), unit="step", dynamic_ncols=True
+            )
 
     def _on_step(self) -> bool:
         if self.bar is not None:  # the last rollout may go past the total: the bar stops at it

@@ -169,7 +169,7 @@ def test_a_resumed_run_from_init_has_the_uninterrupted_runs_weights_and_diagnost
     cur = Curriculum.single(0.0)
     finetune(_short(), cur, tmp_path / "whole", init=init, **QUIET)  # type: ignore[arg-type]
     finetune(_short(steps=192), cur, tmp_path / "split", init=init, **QUIET)  # type: ignore[arg-type]
-    finetune(_short(), cur, tmp_path / "split", resume=True, **QUIET)  # type: ignore[arg-type]
+    finetune(_short(), cur, tmp_path / "split", resume=True, steps=320, **QUIET)  # type: ignore[arg-type]
     a, b = (load_policy(tmp_path / d / "model.zip").policy.state_dict() for d in ("whole", "split"))
     assert all(th.equal(a[k], b[k]) for k in a)
     rows = [(tmp_path / d / "progress.csv").read_text().splitlines() for d in ("whole", "split")]

@@ -78,13 +78,13 @@ def test_finetune_keeps_a_fading_gail_reward_and_resumes_it(gail_run: Path, tmp_
     msgs: list[str] = []
     finetune(cfg, Curriculum.single(0.2), out, init=gail_run, progress_bar=False, echo=msgs.append)
     assert any("GAIL reward from" in m for m in msgs)
-    first = json.loads((out / "checkpoints" / "step_256.json").read_text())["gail_rms"]
+    first = json.loads((out / "checkpoints" / "step_256.json").read_text())["extras"]["gail_reward"]["gail_rms"]
     assert first["count"] > 256 and first["var"] > 0
     # Resume with only --steps: the run keeps its init, its GAIL reward and the running normalisation.
     (out / "model.zip").unlink()
     again = FinetuneConfig(steps=512, ppo=SMALL)
-    finetune(again, Curriculum.single(0.2), out, resume=True, progress_bar=False, echo=msgs.append)
-    second = json.loads((out / "checkpoints" / "step_512.json").read_text())["gail_rms"]
+    finetune(again, Curriculum.single(0.2), out, resume=True, steps=512, progress_bar=False, echo=msgs.append)
+    second = json.loads((out / "checkpoints" / "step_512.json").read_text())["extras"]["gail_reward"]["gail_rms"]
     assert second["count"] == pytest.approx(first["count"] + 256)
 
 

@@ -171,7 +171,7 @@ def test_a_run_with_jump_starts_trains_and_resumes_exactly(tmp_path: Path) -> No
     finetune(_cfg(steps=192), cur, tmp_path / "split", **quiet)  # type: ignore[arg-type]
     state = json.loads((tmp_path / "split" / "checkpoints" / "step_192.json").read_text())
     assert all(e["jsrl"] is not None for e in state["episodes"]) and all(state["rng"]["jsrl_rngs"])
-    finetune(_cfg(), cur, tmp_path / "split", resume=True, **quiet)  # type: ignore[arg-type]
+    finetune(_cfg(), cur, tmp_path / "split", resume=True, steps=384, **quiet)  # type: ignore[arg-type]
     for name in ("model.zip", "checkpoints/step_256.zip", "checkpoints/step_384.zip"):
         a, b = (dict(load_policy(tmp_path / d / name).policy.state_dict()) for d in ("whole", "split"))
         assert all(th.equal(a[k], b[k]) for k in a), name

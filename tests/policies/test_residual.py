@@ -156,7 +156,7 @@ def test_resumed_residual_run_continues(tmp_path: Path) -> None:
     out = tmp_path / "run"
     _train(out, steps=128)
     cfg = FinetuneConfig(steps=256, seed=1, ppo=TINY, checkpoint_every=128, residual=ON)
-    finetune(cfg, _cur(), out, resume=True, progress_bar=False, echo=lambda s: None)
+    finetune(cfg, _cur(), out, resume=True, steps=256, progress_bar=False, echo=lambda s: None)
     card = load_policy(out / "model.zip").card
     assert card.recipe["steps"] == 256 and card.residual == ON
 
