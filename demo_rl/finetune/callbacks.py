@@ -343,7 +343,7 @@ class StopCallback(BaseCallback):
     def _on_rollout_end(self) -> None:
         import copy
 
-        model = self.model
+        model: Any = self.model
         self._snapshot = {
             "policy": {k: v.clone() for k, v in model.policy.state_dict().items()},
             "optimizer": copy.deepcopy(model.policy.optimizer.state_dict()),

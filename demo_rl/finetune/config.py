@@ -20,10 +20,27 @@ __all__ = [
     "RegulariserConfig",
     "ResidualConfig",
     "WarmupConfig",
+    "fade_weight",
 ]
 
 QUANTISED = "-quantised"
 """A guide name ending in this drives the named driver with keyboard-like actions (``make_driver(quantise=True)``)."""
+
+
+def fade_weight(fade_steps: int, steps: int) -> float:
+    """The one meaning of every ``fade_steps`` (regulariser, GAIL reward, Jump-Start RL): the share of a weight left
+    after ``steps`` env steps, falling linearly from 1 to 0 over ``fade_steps``; 0 never fades.
+
+    Before, the regulariser read ``fade_steps: 0`` as "gone after one step" (hence ``fade_steps: 1000000000`` in
+    recipes for a pull that stays); :data:`FADE_MIGRATION` is what a run folder of that time is told."""
+    return 1.0 if fade_steps == 0 else max(0.0, 1.0 - steps / fade_steps)
+
+
+FADE_MIGRATION = (
+    "regulariser.fade_steps 0 meant 'gone after one step' before demo-rl's fade_steps had one meaning and now means "
+    "'never fades'; set regulariser.kind: none for the old behaviour, or a number of steps"
+)
+"""The one line a ``config.json`` from before :func:`fade_weight` with ``regulariser.fade_steps: 0`` gets."""
 
 
 @dataclass(frozen=True)
@@ -60,9 +77,13 @@ class RegulariserConfig:
     strength: float = 0.5
     """Loss weight at step 0."""
     fade_steps: int = 200_000
-    """Env steps over which the weight fades linearly to zero."""
+    """Env steps over which the weight fades linearly to zero (0: it never fades; :func:`fade_weight`)."""
     batch_size: int = 512
     """Demo samples per gradient step (``bc``)."""
+
+    def __post_init__(self) -> None:
+        if self.fade_steps < 0:
+            raise ConfigError(f"regulariser.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
 
 
 @dataclass(frozen=True)
@@ -77,10 +98,14 @@ class GAILRewardConfig:
     strength: float = 0.0
     """Weight of the normalised GAIL reward at step 0 (0 disables it)."""
     fade_steps: int = 0
-    """Env steps over which the weight fades linearly to zero (0: it never fades)."""
+    """Env steps over which the weight fades linearly to zero (0: it never fades; :func:`fade_weight`)."""
     reward_net: str | None = None
     """A ``reward_net.pt`` written by ``demo-rl pretrain --method gail|bc+gail`` (None: the one in the
     ``--init`` run folder)."""
+
+    def __post_init__(self) -> None:
+        if self.fade_steps < 0:
+            raise ConfigError(f"gail_reward.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
 
 
 @dataclass(frozen=True)
@@ -105,7 +130,8 @@ class JSRLConfig:
     steps; 0 is an unguided start). If the guide's episode ends before the handover (at the goal, the stall limit or
     the time limit), the episode is restarted on the same map, unguided."""
     fade_steps: int = 0
-    """Env steps (PPO's, not counting the guide's) over which ``fade`` shrinks linearly to 0; 0: no fade."""
+    """Env steps (PPO's, not counting the guide's) over which ``fade`` shrinks linearly to 0 (0: it never fades;
+    :func:`fade_weight`)."""
     fade: Literal["probability", "max_guide_s"] = "max_guide_s"
     """What fades: ``max_guide_s``, the guide's horizon, as in the JSRL paper's curriculum (handovers come
     earlier and earlier until the policy starts every episode), or the ``probability``."""
@@ -116,7 +142,7 @@ class JSRLConfig:
         if not (math.isfinite(self.max_guide_s) and self.max_guide_s > 0):
             raise ConfigError(f"jsrl.max_guide_s must be a positive number of seconds, got {self.max_guide_s}")
         if self.fade_steps < 0:
-            raise ConfigError(f"jsrl.fade_steps must be ≥ 0, got {self.fade_steps}")
+            raise ConfigError(f"jsrl.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
         name = self.guide.removesuffix(QUANTISED)
         if name != "heuristic":  # (the default driver needs no import of the drivers to be known)
             from demo_rl.drivers import DRIVER_NAMES
@@ -132,7 +158,7 @@ class JSRLConfig:
 
     def at(self, steps: int) -> tuple[float, float]:
         """``(probability, max_guide_s)`` after ``steps`` env steps of training (``fade`` applied)."""
-        w = 1.0 if self.fade_steps == 0 else max(0.0, 1.0 - steps / self.fade_steps)
+        w = fade_weight(self.fade_steps, steps)
         if self.fade == "probability":
             return self.probability * w, self.max_guide_s
         return self.probability, self.max_guide_s * w

@@ -52,6 +52,9 @@ class Extra:
 
     name = ""
 
+    def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
+        self.run_cfg, self.inputs = cfg, inputs
+
     def check(self) -> None:
         """Raise :class:`ConfigError` if the run cannot have this extra (before anything is built)."""
 
@@ -108,7 +111,7 @@ class Regulariser(Extra):
 
     def check(self) -> None:
         # The BC term needs the demos only while its weight is above zero (it fades to 0 at fade_steps).
-        faded = self.reg.fade_steps <= self.inputs.start_step
+        faded = 0 < self.reg.fade_steps <= self.inputs.start_step
         if self.reg.kind == "bc" and self.inputs.demos is None and not faded:
             raise ConfigError("regulariser.kind = bc needs demonstrations (--demos)")
         if self.reg.kind == "kl" and self.inputs.init_path is None and not self.cfg.residual.enabled:

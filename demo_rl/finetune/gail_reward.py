@@ -56,10 +56,11 @@ def wrap_with_gail_reward(venv: Any, reward_net: Any, strength: float) -> MixedR
 
 
 def faded_strength(cfg: GAILRewardConfig, step: int) -> float:
-    """The weight at env step ``step``: linear from ``cfg.strength`` to 0 over ``cfg.fade_steps``."""
-    if cfg.fade_steps <= 0:
-        return cfg.strength
-    return cfg.strength * max(0.0, 1.0 - step / cfg.fade_steps)
+    """The weight at env step ``step``: linear from ``cfg.strength`` to 0 over ``cfg.fade_steps`` (0: never fades,
+    :func:`~demo_rl.finetune.config.fade_weight`)."""
+    from demo_rl.finetune.config import fade_weight
+
+    return cfg.strength * fade_weight(cfg.fade_steps, step)
 
 
 def rms_state(wrapper: MixedRewardVecEnvWrapper) -> dict[str, float]:

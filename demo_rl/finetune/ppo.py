@@ -44,7 +44,7 @@ class DemoPPO(PPO):
         self.warmup_rollouts = int(warmup_rollouts)
         self.regulariser = regulariser
         self.reg_strength = float(reg_strength)
-        self.reg_fade_steps = max(1, int(reg_fade_steps))
+        self.reg_fade_steps = int(reg_fade_steps)
         self.reg_batch_size = int(reg_batch_size)
         self._demo_obs = None if demo_obs is None else th.as_tensor(demo_obs, dtype=th.float32)
         self._demo_acts = None if demo_acts is None else th.as_tensor(demo_acts, dtype=th.float32)
@@ -64,10 +64,12 @@ class DemoPPO(PPO):
             p.requires_grad_(False)
 
     def regulariser_weight(self) -> float:
-        """Current weight of the BC/KL term (fades linearly with env steps)."""
+        """Current weight of the BC/KL term (fades linearly with env steps; ``reg_fade_steps`` 0: never)."""
+        from demo_rl.finetune.config import fade_weight
+
         if self.regulariser == "none" or self.reg_strength <= 0:
             return 0.0
-        return self.reg_strength * max(0.0, 1.0 - self.num_timesteps / self.reg_fade_steps)
+        return self.reg_strength * fade_weight(self.reg_fade_steps, self.num_timesteps)
 
     def in_warmup(self) -> bool:
         """True while the actor is frozen."""

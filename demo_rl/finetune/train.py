@@ -48,7 +48,7 @@ from demo_rl.finetune.checkpoint import (
     rng_state,
     write_zip,
 )
-from demo_rl.finetune.config import FinetuneConfig
+from demo_rl.finetune.config import FADE_MIGRATION, FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
 from demo_rl.finetune.extras import Extra, RunInputs, extras_for
 from demo_rl.policies.card import ModelCard, card_text, check_card_fits
@@ -63,6 +63,10 @@ from demo_rl.runinfo import (
     run_metadata,
     write_json,
 )
+
+CONFIG_FORMAT = 2
+"""``format`` of a run's ``config.json`` (absent: from before one meaning of ``fade_steps``,
+:data:`~demo_rl.finetune.config.FADE_MIGRATION`)."""
 
 
 @dataclass
@@ -238,6 +242,9 @@ def _resumed_config(
     path = run_dir / "config.json"
     saved = json.loads(path.read_text())
     raw = dict(saved["finetune"])
+    reg = raw.get("regulariser") or {}
+    if "format" not in saved and reg.get("kind", "none") != "none" and reg.get("fade_steps") == 0:
+        raise ConfigError(f"{path}: {FADE_MIGRATION}")
     # runs from before these fields trained on the paper's reward and task
     for key in ("progress_reward", "stall_timeout_s", "stall_penalty"):
         raw.setdefault(key, 0.0)
@@ -415,6 +422,7 @@ def _new_run(s: Session, curriculum: Curriculum) -> None:
     cfg, init_path = s.cfg, s.init_path
     s.run_dir.mkdir(parents=True, exist_ok=True)
     resolved = {
+        "format": CONFIG_FORMAT,
         "finetune": to_dict(cfg),
         "curriculum": curriculum.to_dict(),
         "init": None if init_path is None else str(init_path),

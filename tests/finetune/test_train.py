@@ -386,3 +386,29 @@ def test_cli_init_takes_the_cards_observation_without_an_observation_block(
     assert main([*args, "--out", str(tmp_path / "b")]) == 1
     err = capsys.readouterr().err
     assert "the model observes lidar, this run gives lidar, standstill clock" in err and "\n" not in err.strip()
+
+
+def test_fade_steps_has_one_meaning_and_old_run_folders_are_told_the_change(tmp_path: Path) -> None:
+    from demo_rl.finetune.config import GAILRewardConfig, JSRLConfig, fade_weight
+    from demo_rl.finetune.gail_reward import faded_strength
+
+    assert fade_weight(0, 10**9) == 1.0 and fade_weight(100, 50) == 0.5 and fade_weight(100, 200) == 0.0
+    assert faded_strength(GAILRewardConfig(strength=0.4, fade_steps=0), 10**9) == 0.4
+    assert JSRLConfig(probability=0.5, fade_steps=0).at(10**9) == (0.5, 20.0)
+    for bad in ("regulariser", "gail_reward"):
+        with pytest.raises(ConfigError, match="fade_steps must be ≥ 0"):
+            from demo_rl.config import from_dict
+
+            from_dict(FinetuneConfig, {bad: {"fade_steps": -1}}, where="x")
+    # A run folder of an older demo-rl whose regulariser had fade_steps 0 (then: gone after one step).
+    out = tmp_path / "run"
+    finetune(_short_episodes_cfg(steps=64, checkpoint_every=1000), _cur(), out, progress_bar=False, echo=print)
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["format"] == 2
+    del saved["format"]
+    saved["finetune"]["regulariser"].update(kind="kl", fade_steps=0)
+    (out / "config.json").write_text(json.dumps(saved))
+    shutil.rmtree(out / "checkpoints")
+    (out / "model.zip").unlink()
+    with pytest.raises(ConfigError, match="fade_steps 0 meant 'gone after one step'"):
+        finetune(_cfg(), _cur(), out, resume=True, progress_bar=False, echo=lambda s: None)
