@@ -31,11 +31,11 @@ evaluation:
   curve_every: 100000
   curve_episodes: 10
 arms:
-  - {name: bc-ppo, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20}
+  - {name: bc-ppo, pretrain: {method: bc}, demo_episodes: 20}
   - {name: ppo, seeds: [0, 1, 2]}
-  - {name: bc-ppo-5ep, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 5, seeds: [0]}
-  - {name: bc-ppo-80ep, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 80, seeds: [0]}
-  - {name: dagger-ppo, pretrain: {method: dagger}, finetune: {warmup: {rollouts: 5}}, seeds: [0]}
-  - {name: bc+gail-ppo, pretrain: {method: bc+gail}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20,
+  - {name: bc-ppo-5ep, pretrain: {method: bc}, demo_episodes: 5, seeds: [0]}
+  - {name: bc-ppo-80ep, pretrain: {method: bc}, demo_episodes: 80, seeds: [0]}
+  - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0]}
+  - {name: bc+gail-ppo, pretrain: {method: bc+gail}, demo_episodes: 20,
      seeds: [0]}
-  - {name: gail-ppo, pretrain: {method: gail}, finetune: {warmup: {rollouts: 5}}, demo_episodes: 20, seeds: [0]}
+  - {name: gail-ppo, pretrain: {method: gail}, demo_episodes: 20, seeds: [0]}

@@ -27,8 +27,8 @@ evaluation:
   curve_every: 100000
   curve_episodes: 10
 arms:
-  - {name: bc-ppo, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}}
+  - {name: bc-ppo, pretrain: {method: bc}}
   - {name: ppo, seeds: [0, 1, 2]}
-  - {name: dagger-ppo, pretrain: {method: dagger}, finetune: {warmup: {rollouts: 5}}, seeds: [0]}
-  - {name: bc+gail-ppo, pretrain: {method: bc+gail}, finetune: {warmup: {rollouts: 5}}, seeds: [0]}
-  - {name: gail-ppo, pretrain: {method: gail}, finetune: {warmup: {rollouts: 5}}, seeds: [0]}
+  - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0]}
+  - {name: bc+gail-ppo, pretrain: {method: bc+gail}, seeds: [0]}
+  - {name: gail-ppo, pretrain: {method: gail}, seeds: [0]}

@@ -13,6 +13,6 @@ evaluation: {maps: [A, B, C, D, E], random_maps: 20, difficulty: 0.5, seed: 2000
 factorial:
   resolution: 3
   factors:
-    - {name: bc, low: {}, high: {pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}}}
+    - {name: bc, low: {}, high: {pretrain: {method: bc}}}
     - {name: curriculum, low: {curriculum: null, difficulty: 0.5}, high: {}}
     - {name: lidar, low: {finetune: {observation: {lidar: false}}}, high: {}}

@@ -21,4 +21,4 @@ evaluation:
   curve_episodes: 10
 arms:
   - {name: ppo}
-  - {name: bc-ppo, pretrain: {method: bc}, finetune: {warmup: {rollouts: 5}}}
+  - {name: bc-ppo, pretrain: {method: bc}}

@@ -13,7 +13,6 @@ pretrain: {method: bc, bc: {epochs: 30, patience: 5}, eval_maps: []}
 finetune:
   checkpoint_every: 100000
   observation: {standstill_time: true, standstill_hold: 0.5, standstill_scale: 8.0}
-  warmup: {rollouts: 5}
 evaluation:
   maps: [A, B, C, D, E]
   random_maps: 100
