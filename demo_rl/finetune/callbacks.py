@@ -344,9 +344,13 @@ class StopCallback(BaseCallback):
         import copy
 
         model: Any = self.model
+        optim = model.policy.optimizer.state_dict()  # (its tensors are the live ones, which the update changes)
         self._snapshot = {
             "policy": {k: v.clone() for k, v in model.policy.state_dict().items()},
-            "optimizer": copy.deepcopy(model.policy.optimizer.state_dict()),
+            "optimizer": {
+                "state": {i: {k: _copied(v) for k, v in s.items()} for i, s in optim["state"].items()},
+                "param_groups": copy.deepcopy(optim["param_groups"]),
+            },
             "n_updates": model._n_updates,
             "rollouts_trained": model._rollouts_trained,
         }
@@ -373,6 +377,12 @@ class StopCallback(BaseCallback):
             model._update_info_buffer(h["infos"], h["dones"])
             model._last_obs = h["new_obs"]
             model._last_episode_starts = h["dones"]
+
+
+def _copied(value: Any) -> Any:
+    """A tensor's copy (``clone``; ``copy.deepcopy`` of an optimiser's state is ~100× slower), other values as
+    they are."""
+    return value.clone() if hasattr(value, "clone") else value
 
 
 class EvalCallback(BaseCallback):

@@ -126,10 +126,10 @@ def write_zip(path: Path, model: Any, card_json: str) -> Path:
         th.save(sd, buf)
         entries[name] = buf.getvalue()
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as tmp, zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as out:
-        out.writestr(CARD_NAME, card_json)
-        for name, blob in entries.items():
-            out.writestr(name, blob)
+    with atomic_output(path) as tmp, zipfile.ZipFile(tmp, "w") as out:
+        out.writestr(CARD_NAME, card_json, compress_type=zipfile.ZIP_DEFLATED)
+        for name, blob in entries.items():  # float32 weights compress by ~10 %, at twice the writing time
+            out.writestr(name, blob, compress_type=zipfile.ZIP_STORED)
     return path
 
 
