@@ -192,7 +192,7 @@ def test_kl_pull_without_init_is_toward_the_fresh_policy_and_survives_resume(
         return orig(self, *a, **kw)
 
     monkeypatch.setattr(DemoPPO, "learn", spy)
-    finetune(dataclasses.replace(cfg, steps=256), _cur(), out, resume=True, progress_bar=False, echo=print)
+    finetune(dataclasses.replace(cfg, steps=256), _cur(), out, resume=True, steps=256, progress_bar=False, echo=print)
     assert seen and all(th.equal(v, ref[k]) for k, v in seen[0].items())  # resumed with the same reference
     with pytest.raises(ConfigError, match="needs a pretrained policy"):
         finetune(FinetuneConfig(steps=128, ppo=TINY, regulariser=kl), _cur(), tmp_path / "y", progress_bar=False)
