@@ -237,9 +237,11 @@ class FinetuneConfig:
         for name, low in (("steps", 1), ("checkpoint_every", 1), ("seed", 0)):
             if getattr(self, name) < low:
                 raise ConfigError(f"{name} must be at least {low}, got {getattr(self, name)}")
-        if not 1 <= self.ppo.n_envs <= MAX_N_ENVS:
+        if self.ppo.n_envs < 1:
+            raise ConfigError(f"ppo.n_envs must be at least 1, got {self.ppo.n_envs}")
+        if self.ppo.n_envs > MAX_N_ENVS:
             raise ConfigError(
-                f"ppo.n_envs must be in [1, {MAX_N_ENVS}] (the envs step in one process), got {self.ppo.n_envs}"
+                f"ppo.n_envs must be at most {MAX_N_ENVS} (the envs step in one process), got {self.ppo.n_envs}"
             )
         if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
             raise ConfigError(f"init_std must be a positive number, got {self.init_std}")

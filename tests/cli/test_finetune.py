@@ -64,7 +64,10 @@ def test_n_envs_has_a_bound(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     cfg = _config(tmp_path, "ppo: {n_envs: 100000}\n")
     assert main(_run("--out", str(tmp_path / "b"), "--config", str(cfg))) == 1
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "ppo.n_envs must be in [1, 256]" in err
+    assert (
+        len(err.splitlines()) == 1
+        and "ppo.n_envs must be at most 256 (the envs step in one process), got 100000" in err
+    )
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
