@@ -94,6 +94,7 @@ class WarmUp(Extra):
     name = "warmup"
 
     def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
+        super().__init__(cfg, inputs)
         self.rollouts = int(cfg.warmup.rollouts or 0)
 
     def model_kwargs(self) -> dict[str, Any]:
@@ -106,6 +107,7 @@ class Regulariser(Extra):
     name = "regulariser"
 
     def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
+        super().__init__(cfg, inputs)
         self.cfg, self.inputs = cfg, inputs
         self.reg = cfg.regulariser
 
@@ -140,6 +142,7 @@ class GAILReward(Extra):
     name = "gail_reward"
 
     def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
+        super().__init__(cfg, inputs)
         self.cfg, self.inputs = cfg.gail_reward, inputs
         self.wrapper: Any = None
 
@@ -173,6 +176,7 @@ class JumpStart(Extra):
     name = "jsrl"
 
     def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
+        super().__init__(cfg, inputs)
         from demo_rl.finetune.jsrl import JumpStartSchedule
 
         self.cfg = cfg.jsrl
@@ -193,6 +197,7 @@ class Residual(Extra):
     name = "residual"
 
     def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
+        super().__init__(cfg, inputs)
         self.cfg = cfg.residual
 
     def env_kwargs(self) -> dict[str, Any]:

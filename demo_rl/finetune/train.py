@@ -185,6 +185,7 @@ class ResumePlan:
         saved: the run's own total (``config.json``'s ``steps``).
         target: the total this session trains to.
         finished: the run has its model and reached ``target``: nothing to do.
+        checkpoint: its last checkpoint (None: it stopped before the first).
     """
 
     done: int
