@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -48,13 +49,13 @@ def test_loading_a_shipped_model_never_reads_the_pickled_data(monkeypatch: pytes
     from demo_rl.policies.loader import load_policy
 
     opened: list[str] = []
-    original = zipfile.ZipFile.read
+    original = zipfile.ZipFile.open
 
-    def spy(self: zipfile.ZipFile, name: str | zipfile.ZipInfo, pwd: bytes | None = None) -> bytes:
+    def spy(self: zipfile.ZipFile, name: str | zipfile.ZipInfo, *args: Any, **kwargs: Any) -> Any:
         opened.append(name if isinstance(name, str) else name.filename)
-        return original(self, name, pwd)
+        return original(self, name, *args, **kwargs)
 
-    monkeypatch.setattr(zipfile.ZipFile, "read", spy)
+    monkeypatch.setattr(zipfile.ZipFile, "open", spy)  # ZipFile.read opens the entry too
     for name in SHIPPED:
         load_policy(ROOT / "models" / name)
     assert set(opened) == {"card.json", "policy.pth"}

@@ -9,7 +9,7 @@ line into one:
   (:mod:`demo_rl.drivers.human`); ``reference``: the tracking controller on the map's reference trajectory
   (:mod:`demo_rl.reference`, built and cached at its first episode on a map);
 * a model zip (``demo-rl pretrain`` / ``finetune``), an ensemble zip (``demo-rl ensemble``) or a run folder (its
-  ``policy.zip`` or ``model.zip``), read by :func:`demo_rl.policies.loader.load_model` without unpickling. Its
+  ``policy.zip`` or ``model.zip``), read by :func:`demo_rl.policies.ensemble.load_model` without unpickling. Its
   model card says what it needs: the vehicle (a car model refuses the drone), the observation (a model trained
   with the standstill clock gets it counted by :class:`ModelAgent` when the env does not append it) and, for a
   residual model, the heuristic driver it corrects (:class:`ResidualAgent`).
@@ -159,7 +159,7 @@ def load_agent(spec: str, vehicle: str, env: gym.Env[Any, Any]) -> Agent:
     if path.suffix.lower() != ".zip" and not path.exists():
         known = ", ".join(NAMED_AGENTS)
         raise ConfigError(f"unknown agent {spec!r}: not one of {known} nor a model .zip file")
-    from demo_rl.policies.loader import load_model
+    from demo_rl.policies.ensemble import load_model
 
     model = load_model(path)
     return agent_for(model, vehicle, env, str(path))

@@ -21,7 +21,9 @@ consumer makes (evaluation, ensembles, ``finetune --init``, DAgger's ``--expert`
 
 from __future__ import annotations
 
+import functools
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,8 +32,11 @@ from typing import Any
 from demo_rl.config import from_dict, to_dict
 from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError, ModelError
+from demo_rl.jsonsafe import loads_bounded
+from demo_rl.policies.bounded import MAX_CARD_BYTES, MAX_JSON_DEPTH, read_entry
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.residual import ResidualConfig, describe_residual
+from demo_rl.vehicles import VEHICLES
 
 CARD_NAME = "card.json"
 """The card's entry name inside a model zip."""
@@ -41,6 +46,19 @@ CARD_VERSION = 1
 """The card's ``version`` field; readers refuse other versions."""
 ARCHITECTURE_FIELDS = ("net_arch", "activation", "action_head", "mixture_components", "log_std_init")
 """The :class:`~demo_rl.policies.ppo.PPOConfig` fields that shape the policy network (the card's ``policy``)."""
+MAX_LAYERS = 8
+"""Most hidden layers a card's ``net_arch`` may list (demo-rl's recipes use 2–3)."""
+MAX_WIDTH = 4096
+"""Widest hidden layer a card may declare (demo-rl's recipes use up to 512)."""
+MAX_COMPONENTS = 32
+"""Most mixture components a card may declare (demo-rl's recipes use 2–3)."""
+LOG_STD_RANGE = (-20.0, 5.0)
+"""The range of a card's ``log_std_init`` (SB3 starts at 0; the weights carry the trained value)."""
+MAX_OBSERVATION = 4096
+"""Largest observation a card may declare (the envs observe 22–38 numbers)."""
+MAX_PARAMETERS = 16_000_000
+"""The parameter budget of one model, and of all members of an ensemble together (the shipped car agent has
+1.1 million): a card implying more is refused before any network or weights are read."""
 
 
 @dataclass(frozen=True)
@@ -105,8 +123,8 @@ class ModelCard:
     for people; no loader reads it)."""
 
     def __post_init__(self) -> None:
-        if self.vehicle not in ("car", "drone"):
-            raise ConfigError(f"model card: vehicle must be 'car' or 'drone', got {self.vehicle!r}")
+        if self.vehicle not in VEHICLES:
+            raise ConfigError(f"model card: vehicle must be one of {', '.join(VEHICLES)}, got {self.vehicle!r}")
 
     @classmethod
     def for_model(
@@ -152,13 +170,18 @@ class ModelCard:
             raise ModelError(f"{where}: {CARD_NAME} is not a demo-rl model card")
         if raw.get("version") != CARD_VERSION:
             raise ModelError(f"{where}: model card version {raw.get('version')!r}; this demo-rl reads {CARD_VERSION}")
+        problem = card_problem(raw)
+        if problem is not None:
+            raise ModelError(f"{where}: {CARD_NAME}: {problem}")
         body = {k: v for k, v in raw.items() if k not in ("format", "version")}
         if body.get("residual") is None:
             body.pop("residual", None)
         try:
             return from_dict(cls, body, where=f"{where}: {CARD_NAME}")
         except ConfigError as exc:
-            raise ModelError(str(exc)) from None
+            raise ModelError(str(exc).splitlines()[0][:300]) from None
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ModelError(f"{where}: {CARD_NAME}: {type(exc).__name__}: {str(exc)[:160]}") from None
 
     def describe(self) -> str:
         """``a car policy (lidar, standstill clock (hold 0.5 s, scale 8 s))``: for messages."""
@@ -186,23 +209,132 @@ def write_card(path: str | Path, card: ModelCard) -> None:
 
 
 def read_card(zf: zipfile.ZipFile, where: str) -> ModelCard:
-    """The card of an open model zip.
+    """The card of an open model zip, checked (:func:`card_problem`, :func:`check_card_spaces`).
 
     Raises:
-        ModelError: no card (a zip not written by this demo-rl), or a card that cannot be read.
+        ModelError: no card (a zip not written by this demo-rl), or a card that cannot be read, is too large or
+            too deep, or has a field out of its type or range (one line naming the file and the field).
     """
     try:
-        blob = zf.read(CARD_NAME)
+        blob = read_entry(zf, CARD_NAME, MAX_CARD_BYTES, where)
     except KeyError:
         raise ModelError(
             f"{where}: no {CARD_NAME} model card in the zip (not a demo-rl model, or one from an older demo-rl); "
             "demo-rl loads only carded models, so that loading never runs code from the file"
         ) from None
     try:
-        raw = json.loads(blob)
+        raw = loads_bounded(blob, max_depth=MAX_JSON_DEPTH, max_bytes=MAX_CARD_BYTES)
     except ValueError as exc:
-        raise ModelError(f"{where}: {CARD_NAME} is not valid JSON ({exc})") from None
-    return ModelCard.from_json(raw, where)
+        raise ModelError(f"{where}: {CARD_NAME} is not valid JSON ({str(exc)[:160]})") from None
+    card = ModelCard.from_json(raw, where)
+    check_card_spaces(card, where)
+    return card
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and not (isinstance(v, float) and math.isnan(v))
+
+
+def _policy_problem(policy: Any) -> str | None:
+    """What is wrong with a card's raw ``policy`` block (None: nothing), as ``field: problem``."""
+    if not isinstance(policy, dict):
+        return "policy: not a mapping"
+    unknown = [k for k in policy if k not in ARCHITECTURE_FIELDS]
+    if unknown:
+        return f"policy.{str(unknown[0])[:40]}: unknown field (a card's policy has {', '.join(ARCHITECTURE_FIELDS)})"
+    arch = policy.get("net_arch", [])
+    if not isinstance(arch, list) or len(arch) > MAX_LAYERS:
+        return f"policy.net_arch: must be a list of at most {MAX_LAYERS} layer widths"
+    for i, width in enumerate(arch):
+        if not _is_int(width) or not 1 <= width <= MAX_WIDTH:
+            return f"policy.net_arch[{i}]: must be a whole number from 1 to {MAX_WIDTH}, got {_show(width)}"
+    if policy.get("activation", "tanh") not in ("tanh", "relu"):
+        return f"policy.activation: must be 'tanh' or 'relu', got {_show(policy.get('activation'))}"
+    if policy.get("action_head", "gaussian") not in ("gaussian", "mixture"):
+        return f"policy.action_head: must be 'gaussian' or 'mixture', got {_show(policy.get('action_head'))}"
+    k = policy.get("mixture_components", 2)
+    if not _is_int(k) or not 2 <= k <= MAX_COMPONENTS:
+        return f"policy.mixture_components: must be a whole number from 2 to {MAX_COMPONENTS}, got {_show(k)}"
+    log_std = policy.get("log_std_init", 0.0)
+    lo, hi = LOG_STD_RANGE
+    if not _is_number(log_std) or not lo <= log_std <= hi:
+        return f"policy.log_std_init: must be a number from {lo:g} to {hi:g}, got {_show(log_std)}"
+    return None
+
+
+def _box_problem(name: str, box: Any) -> str | None:
+    """What is wrong with a card's raw ``observation_space`` or ``action_space`` (None: nothing)."""
+    if not isinstance(box, dict):
+        return f"{name}: not a mapping"
+    shape, low, high = box.get("shape"), box.get("low"), box.get("high")
+    if not isinstance(shape, list) or len(shape) != 1 or not _is_int(shape[0]) or not 1 <= shape[0] <= MAX_OBSERVATION:
+        return f"{name}.shape: must be [n] with n from 1 to {MAX_OBSERVATION}, got {_show(shape)}"
+    for key, values in (("low", low), ("high", high)):
+        if not isinstance(values, list) or len(values) != shape[0] or not all(_is_number(v) for v in values):
+            return f"{name}.{key}: must be a list of {shape[0]} numbers"
+    assert isinstance(low, list) and isinstance(high, list)
+    if any(a > b for a, b in zip(low, high, strict=True)):
+        return f"{name}: a lower bound is above its upper bound"
+    return None
+
+
+def _show(value: Any) -> str:
+    """A short rendering of a hostile value for a message (a huge int is not printed digit by digit)."""
+    if _is_int(value) and abs(value) >= 10**12:
+        return f"a {value.bit_length()}-bit number"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def card_problem(raw: dict[str, Any]) -> str | None:
+    """What is wrong with the types, signs and ranges of a raw card's fields, as ``field: problem`` (None:
+    nothing); checked before anything is built from the card."""
+    if raw.get("vehicle") not in VEHICLES:
+        return f"vehicle: must be one of {', '.join(VEHICLES)}, got {_show(raw.get('vehicle'))}"
+    for name in ("observation", "policy", "observation_space", "action_space"):
+        if name not in raw:
+            return f"{name}: missing"
+    problem = _policy_problem(raw["policy"])
+    for name in ("observation_space", "action_space"):
+        problem = problem or _box_problem(name, raw[name])
+    residual = raw.get("residual")
+    if problem is None and residual is not None and not isinstance(residual, dict):
+        problem = "residual: must be null or a mapping"
+    if problem is None and not isinstance(raw["observation"], dict):
+        problem = "observation: not a mapping"
+    return problem
+
+
+@functools.lru_cache(maxsize=16)
+def _env_dims(vehicle: str, observation: ObservationConfig) -> tuple[int, int]:
+    """The observation and action sizes of ``vehicle``'s env observing as ``observation`` says."""
+    from demo_rl.envs.registration import env_class
+
+    env = env_class(vehicle)(observation=observation)
+    try:
+        return int(env.observation_space.shape[0]), int(env.action_space.shape[0])  # type: ignore[index]
+    finally:
+        env.close()
+
+
+def check_card_spaces(card: ModelCard, where: str) -> None:
+    """Raise a one-line :class:`ModelError` unless the card's spaces are the sizes its vehicle's env gives (with
+    its observation, plus the base action for a residual policy)."""
+    n_obs, n_act = _env_dims(card.vehicle, card.observation)
+    if card.residual.enabled:
+        n_obs += n_act
+    got_obs, got_act = card.observation_space.shape, card.action_space.shape
+    if got_act != (n_act,):
+        raise ModelError(f"{where}: {CARD_NAME}: action_space.shape is {list(got_act)}, the {card.vehicle} acts [{n_act}]")
+    if got_obs != (n_obs,):
+        raise ModelError(
+            f"{where}: {CARD_NAME}: observation_space.shape is {list(got_obs)}, the {card.vehicle} env with this "
+            f"card's observation (and residual setting) gives [{n_obs}]"
+        )
 
 
 def check_card_fits(

@@ -26,13 +26,24 @@ from typing import Any
 import numpy as np
 
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.policies.card import ModelCard
-from demo_rl.policies.loader import LoadedPolicy, load_policy, policy_file
+from demo_rl.jsonsafe import loads_bounded
+from demo_rl.policies.bounded import (
+    ENSEMBLE_MANIFEST,
+    MAX_ENSEMBLE_MEMBERS,
+    MAX_JSON_DEPTH,
+    MAX_MANIFEST_BYTES,
+    MAX_MEMBER_BYTES,
+    is_ensemble_zip,
+    open_zip,
+    read_entry,
+)
+from demo_rl.policies.card import CARD_NAME, MAX_PARAMETERS, ModelCard, read_card
+from demo_rl.policies.loader import LoadedPolicy, card_parameters, load_policy, policy_file
 
 RULE = "vote"
 """How the members' proposals become the ensemble's action (the module docstring); the manifest records it."""
 
-MANIFEST = "ensemble.json"
+MANIFEST = ENSEMBLE_MANIFEST
 """The name of the manifest inside an ensemble zip."""
 FORMAT = "demo-rl-ensemble"
 """The manifest's ``format`` field."""
@@ -92,23 +103,43 @@ class PolicyEnsemble:
 
     @classmethod
     def load(cls, path: str | Path) -> PolicyEnsemble:
-        """Load an ensemble zip written by :func:`build_ensemble`.
+        """Load an ensemble zip written by :func:`build_ensemble`, reading one member at a time within the caps
+        of :mod:`demo_rl.policies.bounded` and the members' joint parameter budget (``MAX_PARAMETERS``).
 
         Raises:
-            ModelError: not an ensemble zip, a broken manifest, or a member that cannot be loaded.
+            ModelError: not an ensemble zip, a broken manifest, too many or repeated members, or a member that
+                cannot be loaded.
         """
         path = Path(path)
-        try:
-            with zipfile.ZipFile(path) as zf:
-                manifest = _read_manifest(zf, path)
-                blobs = [zf.read(name) for name in manifest["members"]]
-        except (zipfile.BadZipFile, KeyError, OSError) as exc:
-            raise ModelError(f"{path}: cannot read the ensemble ({type(exc).__name__}: {exc})") from None
-        members = [load_policy(blob, f"{path}:{name}") for blob, name in zip(blobs, manifest["members"], strict=True)]
+        members, total = [], 0
+        with open_zip(path, str(path), max_entries=MAX_ENSEMBLE_MEMBERS + 1) as zf:
+            names = _read_manifest(zf, path)["members"]
+            for name in names:
+                where = f"{path}:{name}"
+                try:
+                    blob = read_entry(zf, name, MAX_MEMBER_BYTES, where)
+                except KeyError:
+                    raise ModelError(f"{path}: {MANIFEST} lists {name[:80]!r}, which is not in the zip") from None
+                total += _member_parameters(blob, where)
+                if total > MAX_PARAMETERS:
+                    raise ModelError(
+                        f"{path}: the members up to {name[:80]} hold {total:,} parameters, over the budget of "
+                        f"{MAX_PARAMETERS:,}"
+                    )
+                members.append(load_policy(blob, where))
+                del blob
         try:
             return cls(members)
         except ConfigError as exc:
             raise ModelError(f"{path}: {exc}") from None
+
+
+def _member_parameters(blob: bytes, where: str) -> int:
+    """The parameters a member's card implies (its card is read; its weights are not)."""
+    with open_zip(blob, where) as zf:
+        if CARD_NAME not in zf.namelist():
+            return 0  # load_policy refuses it with the reason
+        return card_parameters(read_card(zf, where))
 
 
 def _log_likelihoods(dist: Any, proposals: Any) -> Any:
@@ -125,11 +156,24 @@ def _log_likelihoods(dist: Any, proposals: Any) -> Any:
 
 def is_ensemble_file(path: str | Path) -> bool:
     """Whether ``path`` is a zip file with an ensemble manifest."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return MANIFEST in zf.namelist()
-    except (zipfile.BadZipFile, OSError):
-        return False
+    return is_ensemble_zip(path, MANIFEST)
+
+
+def load_model(spec: str | Path) -> Any:
+    """A model zip, an ensemble zip or a run folder, loaded: a :class:`LoadedPolicy` or a
+    :class:`PolicyEnsemble` (both have ``predict``, ``card`` and the spaces).
+
+    Raises:
+        ModelError: anything that cannot be read as either.
+    """
+    path = policy_file(spec)
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
+    if not zipfile.is_zipfile(path):
+        raise ModelError(f"{path}: not a model zip file")
+    if is_ensemble_file(path):
+        return PolicyEnsemble.load(path)
+    return load_policy(path, str(path))
 
 
 def build_ensemble(member_files: Sequence[str | Path], out: str | Path) -> PolicyEnsemble:
@@ -144,11 +188,22 @@ def build_ensemble(member_files: Sequence[str | Path], out: str | Path) -> Polic
     out = Path(out)
     if any(p.resolve() == out.resolve() for p in files):
         raise ConfigError(f"{out}: the output file is one of the members")
-    members = []
+    if len(files) > MAX_ENSEMBLE_MEMBERS:
+        raise ConfigError(f"an ensemble has at most {MAX_ENSEMBLE_MEMBERS} members, got {len(files)}")
+    resolved = [p.resolve() for p in files]
+    for i, p in enumerate(resolved):
+        if p in resolved[:i]:
+            raise ConfigError(f"{files[i]}: listed twice (an ensemble's members must differ)")
+    members, total = [], 0
     for p in files:
         if is_ensemble_file(p):
             raise ModelError(f"{p}: is an ensemble itself; list its members instead")
-        members.append(load_policy(p.read_bytes(), str(p)))
+        if p.stat().st_size > MAX_MEMBER_BYTES:
+            raise ModelError(f"{p}: {p.stat().st_size:,} bytes, over the limit of {MAX_MEMBER_BYTES:,} for a member")
+        members.append(load_policy(p, str(p)))
+        total += card_parameters(members[-1].card)
+        if total > MAX_PARAMETERS:
+            raise ModelError(f"{p}: the members up to it hold {total:,} parameters, over the budget of {MAX_PARAMETERS:,}")
     ensemble = PolicyEnsemble(members)
     _write_zip(out, files)
     return ensemble
@@ -175,18 +230,26 @@ def _write_zip(path: Path, member_files: Sequence[Path]) -> None:
 
 def _read_manifest(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
     try:
-        manifest = json.loads(zf.read(MANIFEST))
-    except (KeyError, ValueError) as exc:
-        raise ModelError(f"{path}: no readable {MANIFEST} ({type(exc).__name__})") from None
+        blob = read_entry(zf, MANIFEST, MAX_MANIFEST_BYTES, str(path))
+        manifest = loads_bounded(blob, max_depth=MAX_JSON_DEPTH, max_bytes=MAX_MANIFEST_BYTES)
+    except KeyError:
+        raise ModelError(f"{path}: no {MANIFEST} in the zip") from None
+    except ValueError as exc:
+        raise ModelError(f"{path}: {MANIFEST} is not valid JSON ({str(exc)[:160]})") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise ModelError(f"{path}: {MANIFEST} is not a demo-rl ensemble manifest")
     if manifest.get("version") != VERSION:
-        raise ModelError(f"{path}: ensemble format version {manifest.get('version')!r}; this demo-rl reads {VERSION}")
+        raise ModelError(f"{path}: ensemble format version {manifest.get('version')!r:.40}; this demo-rl reads {VERSION}")
     members = manifest.get("members")
     if not isinstance(members, list) or not all(isinstance(m, str) for m in members):
         raise ModelError(f"{path}: {MANIFEST} has no list of member files")
+    if not 2 <= len(members) <= MAX_ENSEMBLE_MEMBERS:
+        raise ModelError(f"{path}: {MANIFEST} lists {len(members):,} members; an ensemble has 2 to {MAX_ENSEMBLE_MEMBERS}")
+    if len(set(members)) != len(members):
+        dup = next(m for i, m in enumerate(members) if m in members[:i])
+        raise ModelError(f"{path}: {MANIFEST} lists the member {dup[:80]!r} twice")
     if manifest.get("rule") != RULE:
-        raise ModelError(f"{path}: unknown ensemble rule {manifest.get('rule')!r} (this demo-rl votes: {RULE!r})")
+        raise ModelError(f"{path}: unknown ensemble rule {manifest.get('rule')!r:.40} (this demo-rl votes: {RULE!r})")
     return manifest
 
 

@@ -19,6 +19,8 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import io
+import math
+import warnings
 import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -28,7 +30,15 @@ from typing import Any
 import numpy as np
 
 from demo_rl.errors import ModelError
-from demo_rl.policies.card import CARD_NAME, BoxSpec, ModelCard, card_text, read_card
+from demo_rl.policies.bounded import (
+    ENSEMBLE_MANIFEST,
+    MAX_WEIGHTS_BYTES,
+    first_line,
+    is_ensemble_zip,
+    open_zip,
+    read_entry,
+)
+from demo_rl.policies.card import CARD_NAME, MAX_PARAMETERS, BoxSpec, ModelCard, card_text, read_card
 from demo_rl.policies.ppo import PPOConfig, policy_class, policy_kwargs
 
 _PICKLES_TRUSTED: contextvars.ContextVar[bool] = contextvars.ContextVar("demo_rl_pickles_trusted", default=False)
@@ -78,22 +88,85 @@ def build_policy(ppo: PPOConfig, observation_space: Any, action_space: Any) -> A
     cls = policy_class(ppo)
     if isinstance(cls, str):
         cls = ActorCriticPolicy
-    return cls(observation_space, action_space, lambda _: 0.0, **policy_kwargs(ppo))
+    with warnings.catch_warnings():  # torch's warnings would add lines to a one-line error
+        warnings.simplefilter("ignore")
+        return cls(observation_space, action_space, lambda _: 0.0, **policy_kwargs(ppo))
 
 
-def read_state_dict(zf: zipfile.ZipFile, name: str, where: str) -> dict[str, Any]:
-    """A ``state_dict`` entry of a model zip, read with ``torch.load(weights_only=True)``."""
+def expected_shapes(card: ModelCard) -> dict[str, tuple[int, ...]]:
+    """The ``state_dict`` shapes of the policy the card describes (what :func:`build_policy` builds), computed
+    without building it, so that a card's implied size is checked before any memory is spent."""
+    ppo = card.policy
+    n_obs, n_act = card.observation_space.shape[0], card.action_space.shape[0]
+    k = ppo.mixture_components
+    mixture = ppo.action_head == "mixture"
+    shapes: dict[str, tuple[int, ...]] = {"log_std": (k, n_act) if mixture else (n_act,)}
+    last = n_obs
+    for net in ("policy_net", "value_net"):
+        last = n_obs
+        for i, width in enumerate(ppo.net_arch):
+            shapes[f"mlp_extractor.{net}.{2 * i}.weight"] = (width, last)
+            shapes[f"mlp_extractor.{net}.{2 * i}.bias"] = (width,)
+            last = width
+    out = k + k * n_act if mixture else n_act
+    shapes |= {"action_net.weight": (out, last), "action_net.bias": (out,)}
+    shapes |= {"value_net.weight": (1, last), "value_net.bias": (1,)}
+    return shapes
+
+
+def card_parameters(card: ModelCard) -> int:
+    """The number of parameters of the policy the card describes."""
+    return sum(math.prod(shape) for shape in expected_shapes(card).values())
+
+
+def check_budget(card: ModelCard, where: str) -> int:
+    """The card's parameter count; a one-line :class:`ModelError` if it is over :data:`MAX_PARAMETERS`."""
+    n = card_parameters(card)
+    if n > MAX_PARAMETERS:
+        raise ModelError(
+            f"{where}: {CARD_NAME}: policy.net_arch {list(card.policy.net_arch)} implies {n:,} parameters, over the "
+            f"budget of {MAX_PARAMETERS:,}"
+        )
+    return n
+
+
+def check_weights(state: dict[str, Any], card: ModelCard, where: str) -> None:
+    """Raise a one-line :class:`ModelError` unless ``state`` holds exactly the finite float tensors of the
+    card's shapes (:func:`expected_shapes`)."""
+    import torch as th
+
+    expected = expected_shapes(card)
+    missing = [k for k in expected if k not in state]
+    extra = [k for k in state if k not in expected]
+    if missing or extra:
+        what = f"lacks {missing[0]!r}" if missing else f"has an entry {str(extra[0])[:60]!r} the card does not"
+        raise ModelError(f"{where}: {WEIGHTS_NAME} {what} (the weights do not fit the card's architecture)")
+    for name, shape in expected.items():
+        t = state[name]
+        if not isinstance(t, th.Tensor) or not t.is_floating_point():
+            raise ModelError(f"{where}: {WEIGHTS_NAME}: {name} is not a float tensor")
+        if tuple(t.shape) != shape:
+            raise ModelError(
+                f"{where}: {WEIGHTS_NAME}: {name} has shape {list(t.shape)}, the card's architecture {list(shape)}"
+            )
+        if not bool(th.isfinite(t).all()):
+            raise ModelError(f"{where}: {WEIGHTS_NAME}: {name} holds NaN or infinite values")
+
+
+def read_state_dict(zf: zipfile.ZipFile, name: str, where: str, cap: int = MAX_WEIGHTS_BYTES) -> dict[str, Any]:
+    """A ``state_dict`` entry of a model zip (at most ``cap`` bytes), read with ``torch.load(weights_only=True)``."""
     import torch as th
 
     try:
-        blob = zf.read(name)
+        blob = read_entry(zf, name, cap, where)
     except KeyError:
         raise ModelError(f"{where}: no {name} in the model zip") from None
     try:
-        state = th.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # a legacy or odd file makes torch warn; the error says it in one line
+            warnings.simplefilter("ignore")
+            state = th.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError ... for bad or unsafe files
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ModelError(f"{where}: cannot read {name} as weights ({type(exc).__name__}: {reason[:160]})") from None
+        raise ModelError(f"{where}: cannot read {name} as weights ({type(exc).__name__}: {first_line(exc)})") from None
     if not isinstance(state, dict):
         raise ModelError(f"{where}: {name} holds no state dict")
     return state
@@ -118,31 +191,31 @@ def trust_pickles() -> None:
 def load_policy(source: str | Path | bytes, where: str | None = None) -> LoadedPolicy:
     """Read a model zip (a path, or its bytes) into a :class:`LoadedPolicy`, without unpickling.
 
+    The card is checked (fields, sizes against the vehicle's env, the parameter budget) and the weights against
+    the card's shapes before a network is built; every read is bounded (:mod:`demo_rl.policies.bounded`).
+
     Raises:
         ModelError: not a zip, no or a bad card (unless :func:`trusted_pickles`), weights that are missing,
             unsafe or do not fit the card.
     """
     where = where or str(source if not isinstance(source, bytes) else "model")
-    try:
-        handle: Any = io.BytesIO(source) if isinstance(source, bytes) else source
-        with zipfile.ZipFile(handle) as zf:
-            if CARD_NAME not in zf.namelist() and _PICKLES_TRUSTED.get():
+    with open_zip(source, where) as zf:
+        if CARD_NAME not in zf.namelist():
+            if _PICKLES_TRUSTED.get():
                 return _load_pickled(source, where)
             try:
-                card = read_card(zf, where)
+                read_card(zf, where)
             except ModelError as exc:
-                if CARD_NAME in zf.namelist():
-                    raise
                 raise ModelError(f"{exc}; pass --trust-model to load it with pickle, which runs code from it") from None
-            state = read_state_dict(zf, WEIGHTS_NAME, where)
-    except (zipfile.BadZipFile, OSError) as exc:
-        raise ModelError(f"{where}: not a model zip ({type(exc).__name__}: {exc})") from None
-    policy = build_policy(card.policy, card.observation_space.to_space(), card.action_space.to_space())
+        card = read_card(zf, where)
+        check_budget(card, where)
+        state = read_state_dict(zf, WEIGHTS_NAME, where)
+    check_weights(state, card, where)
     try:
+        policy = build_policy(card.policy, card.observation_space.to_space(), card.action_space.to_space())
         policy.load_state_dict(state)
-    except (RuntimeError, KeyError, TypeError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"{where}: the weights do not fit the card's architecture ({first[:200]})") from None
+    except (RuntimeError, KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"{where}: the weights do not fit the card's architecture ({first_line(exc)})") from None
     policy.set_training_mode(False)
     return LoadedPolicy(policy=policy, card=card, source=where)
 
@@ -212,35 +285,20 @@ def policy_file(spec: str | Path) -> Path:
 
 def policy_card(spec: str | Path) -> ModelCard | None:
     """The model card of a model zip or run folder, read without loading the weights (None for an ensemble zip or
-    a zip without a card; :func:`load_model` then says what is wrong with it)."""
-    from demo_rl.policies.ensemble import is_ensemble_file
-
-    path = policy_file(spec)
-    if not zipfile.is_zipfile(path) or is_ensemble_file(path):
-        return None
-    with zipfile.ZipFile(path) as zf:
-        if CARD_NAME not in zf.namelist():
-            return None
-        return read_card(zf, str(path))
-
-
-def load_model(spec: str | Path) -> Any:
-    """A model zip, an ensemble zip or a run folder, loaded: a :class:`LoadedPolicy` or a
-    :class:`~demo_rl.policies.ensemble.PolicyEnsemble` (both have ``predict``, ``card`` and the spaces).
+    a zip without a card; loading it then says what is wrong with it).
 
     Raises:
-        ModelError: anything that cannot be read as either.
+        ModelError: a card that cannot be read or fails its checks.
     """
-    from demo_rl.policies.ensemble import PolicyEnsemble, is_ensemble_file
-
     path = policy_file(spec)
-    if not path.is_file():
-        raise ModelError(f"{path}: no such model file")
-    if not zipfile.is_zipfile(path):
-        raise ModelError(f"{path}: not a model zip file")
-    if is_ensemble_file(path):
-        return PolicyEnsemble.load(path)
-    return load_policy(path, str(path))
+    if not zipfile.is_zipfile(path) or is_ensemble_zip(path, ENSEMBLE_MANIFEST):
+        return None
+    with open_zip(path, str(path)) as zf:
+        if CARD_NAME not in zf.namelist():
+            return None
+        card = read_card(zf, str(path))
+    check_budget(card, str(path))
+    return card
 
 
 def save_model(model: Any, path: str | Path, card: ModelCard, *, keep_optimizer: bool = False) -> Path:
@@ -281,7 +339,10 @@ def _params_of(optimizer: Any) -> list[Any]:
 __all__ = [
     "LoadedPolicy",
     "build_policy",
-    "load_model",
+    "card_parameters",
+    "check_budget",
+    "check_weights",
+    "expected_shapes",
     "load_policy",
     "policy_file",
     "read_state_dict",

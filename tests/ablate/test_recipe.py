@@ -42,7 +42,8 @@ def test_train_runs_the_recipe_like_its_ablation_cell(
 ) -> None:
     from demo_rl.ablate.pipeline import ablate
     from demo_rl.cli.app import main
-    from demo_rl.policies.loader import load_model, load_policy
+    from demo_rl.policies.ensemble import load_model
+    from demo_rl.policies.loader import load_policy
 
     run = tmp_path / "run"
     assert main(["train", str(recipe), "--out", str(run)]) == 0

@@ -150,16 +150,17 @@ def test_a_broken_ensemble_zip_is_a_model_error_and_cannot_be_fine_tuned(tmp_pat
         dst.writestr(MANIFEST, json.dumps({**json.loads(src.read(MANIFEST)), "members": ["member_0.zip", "gone.zip"]}))
         dst.writestr("member_0.zip", src.read("member_0.zip"))
     env = CarMazeEnv(map="C")
-    with pytest.raises(ModelError, match="cannot read the ensemble"):
+    with pytest.raises(ModelError, match="lists 'gone.zip', which is not in the zip"):
         load_agent(str(broken), "car", env)
     with zipfile.ZipFile(broken, "w") as dst:
         dst.writestr(MANIFEST, "{not json")
-    with pytest.raises(ModelError, match=r"no readable ensemble\.json"):
+    with pytest.raises(ModelError, match=r"ensemble\.json is not valid JSON"):
         load_agent(str(broken), "car", env)
     with zipfile.ZipFile(broken, "w") as dst:
-        manifest = {"format": "demo-rl-ensemble", "version": 1, "rule": "vote", "members": ["a"]}
+        manifest = {"format": "demo-rl-ensemble", "version": 1, "rule": "vote", "members": ["a", "b"]}
         dst.writestr(MANIFEST, json.dumps(manifest))
         dst.writestr("a", b"not a zip")
+        dst.writestr("b", b"not a zip")
     with pytest.raises(ModelError, match="not a model zip"):
         load_agent(str(broken), "car", env)
     with pytest.raises(ModelError, match="a car model cannot drive the drone"):
