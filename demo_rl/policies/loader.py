@@ -20,6 +20,7 @@ import contextlib
 import contextvars
 import io
 import math
+import re
 import warnings
 import zipfile
 from collections.abc import Iterator
@@ -166,10 +167,20 @@ def read_state_dict(zf: zipfile.ZipFile, name: str, where: str, cap: int = MAX_W
             warnings.simplefilter("ignore")
             state = th.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError ... for bad or unsafe files
-        raise ModelError(f"{where}: cannot read {name} as weights ({type(exc).__name__}: {first_line(exc)})") from None
+        raise ModelError(f"{where}: cannot read {name} as weights ({_torch_reason(exc)})") from None
     if not isinstance(state, dict):
         raise ModelError(f"{where}: {name} holds no state dict")
     return state
+
+
+def _torch_reason(exc: BaseException) -> str:
+    """The informative line of a ``torch.load`` error: the weights-only unpickler's own reason (what it refused),
+    not its advice to unpickle the file."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc))
+    m = re.search(r"WeightsUnpickler error:\s*(.+?)(?: was not an allowed global|\n|$)", text, re.S)
+    if m is not None and m.group(1).strip():
+        return f"it holds what a weights file must not: {m.group(1).strip()[:120]}; demo-rl never unpickles it"
+    return f"{type(exc).__name__}: {first_line(exc)}"
 
 
 @contextlib.contextmanager
