@@ -23,6 +23,7 @@ import numpy as np
 from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+from demo_rl.errors import ModelError
 from demo_rl.pretrain.config import GAILConfig
 from demo_rl.pretrain.dataset import fit_batch
 
@@ -189,34 +190,84 @@ def save_reward_net(net: Any, path: str | Path) -> None:
     )
 
 
+MAX_REWARD_NET_BYTES = 64 << 20
+"""Largest ``reward_net.pt`` (on disk, and decompressed): a car or drone discriminator is about 50 kB."""
+
+
+def _read_reward_net(path: Path) -> Any:
+    """``torch.load(weights_only=True)`` of ``path`` within :data:`MAX_REWARD_NET_BYTES` (on disk and, for
+    torch's zip format, every entry's declared size), with torch's warnings kept off the one-line error."""
+    import warnings
+    import zipfile
+
+    import torch as th
+
+    from demo_rl.policies.bounded import open_zip
+
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read the GAIL reward net ({exc.strerror or type(exc).__name__})") from None
+    declared = size
+    if zipfile.is_zipfile(path):
+        with open_zip(path, str(path), max_entries=256) as zf:
+            declared = sum(info.file_size for info in zf.infolist())
+    if max(size, declared) > MAX_REWARD_NET_BYTES:
+        raise ModelError(
+            f"{path}: the GAIL reward net holds {max(size, declared):,} bytes, over the limit of {MAX_REWARD_NET_BYTES:,}"
+        )
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return th.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # unreadable, truncated, or a pickle that weights_only refuses
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ModelError(f"{path}: cannot load the GAIL reward net ({type(exc).__name__}: {first[:160]})") from None
+
+
+def _shape_field(saved: dict[str, Any], name: str, path: Path) -> tuple[int, ...]:
+    value = saved.get(name)
+    if not isinstance(value, list | tuple) or not all(isinstance(n, int) and not isinstance(n, bool) for n in value):
+        raise ModelError(f"{path}: the GAIL reward net's {name} is not a list of whole numbers")
+    return tuple(value)
+
+
 def load_reward_net_file(path: str | Path, observation_space: Any, action_space: Any) -> Any:
-    """A reward net written by :func:`save_reward_net`, rebuilt for these spaces (weights only).
+    """A reward net written by :func:`save_reward_net`, rebuilt for these spaces (weights only), read within
+    :data:`MAX_REWARD_NET_BYTES`; every field is checked before the net is built, and the tensors' names and
+    shapes before they are loaded.
 
     Raises:
-        ModelError: an unreadable or unsafe file, another format, or spaces that differ from the env's.
+        ModelError: an unreadable, oversized or unsafe file, another format, a missing or mistyped field, or
+            spaces or weights that differ from the env's net.
     """
     import torch as th
 
-    from demo_rl.errors import ModelError
-
-    try:
-        saved = th.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # unreadable, truncated, or a pickle that weights_only refuses
-        first = (str(exc).splitlines() or [type(exc).__name__])[0]
-        raise ModelError(f"{path}: cannot load the GAIL reward net ({type(exc).__name__}: {first[:160]})") from None
+    p = Path(path)
+    saved = _read_reward_net(p)
     if not isinstance(saved, dict) or saved.get("format") != REWARD_NET_FORMAT:
-        raise ModelError(f"{path}: not a demo-rl GAIL reward net")
-    shapes = (tuple(saved["observation_shape"]), tuple(saved["action_shape"]))
+        raise ModelError(f"{p}: not a demo-rl GAIL reward net")
+    if saved.get("version") != 1:
+        raise ModelError(f"{p}: GAIL reward net version {str(saved.get('version'))[:20]!r}; this demo-rl reads 1")
+    shapes = (_shape_field(saved, "observation_shape", p), _shape_field(saved, "action_shape", p))
     if shapes != (observation_space.shape, action_space.shape):
         raise ModelError(
-            f"{path}: the reward net scores observations {shapes[0]} and actions {shapes[1]}, the env has "
+            f"{p}: the reward net scores observations {shapes[0]} and actions {shapes[1]}, the env has "
             f"{observation_space.shape} and {action_space.shape}"
         )
+    state = saved.get("state_dict")
+    if not isinstance(state, dict) or not all(isinstance(v, th.Tensor) for v in state.values()):
+        raise ModelError(f"{p}: the GAIL reward net has no state_dict of tensors")
     from imitation.algorithms.adversarial.gail import RewardNetFromDiscriminatorLogit
 
     net = RewardNetFromDiscriminatorLogit(make_reward_net(observation_space, action_space))  # GAIL's reward_train
+    expected = {k: tuple(v.shape) for k, v in net.state_dict().items()}
+    got = {str(k): tuple(v.shape) for k, v in state.items()}
+    if got != expected:
+        name = next((k for k in expected if got.get(k) != expected[k]), None) or next(k for k in got if k not in expected)
+        raise ModelError(f"{p}: the reward net's weights do not fit (entry {name[:60]!r}: {got.get(name)} vs {expected.get(name)})")
     try:
-        net.load_state_dict(saved["state_dict"])
+        net.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError) as exc:
-        raise ModelError(f"{path}: the reward net's weights do not fit ({str(exc).splitlines()[0][:160]})") from None
+        raise ModelError(f"{p}: the reward net's weights do not fit ({str(exc).splitlines()[0][:160]})") from None
     return net
