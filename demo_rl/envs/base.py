@@ -245,12 +245,22 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         key = m.fingerprint()
         hit = self._plan_cache.get(key)
         if hit is None:
-            plan = plan_path(m, self.vehicle_spec.planning_clearance)
+            try:
+                plan = plan_path(m, self.vehicle_spec.planning_clearance)
+            except PlanningError as exc:
+                raise PlanningError(f"{self._map_source(m)}: the goal is unreachable for the {self.vehicle}: {exc}") from None
             hit = (plan, densify(plan.waypoints, self.config.checkpoint_spacing))
             if len(self._plan_cache) > 64:
                 self._plan_cache.clear()
             self._plan_cache[key] = hit
         return hit
+
+    def _map_source(self, m: MazeMap) -> str:
+        """The map's file (or built-in name) when the env was given one, else ``map 'NAME'``: for messages."""
+        spec = self._map_spec
+        if isinstance(spec, str | Path) and not str(spec).lstrip().startswith("{") and m.name != "random":
+            return str(spec)
+        return f"map {m.name!r}"
 
     def _place_unexpected(self, m: MazeMap, plan: Plan, rng: np.random.Generator) -> tuple[FloatArray, ...]:
         """Boxes dropped on the planned path, away from start and goal, keeping the map solvable."""

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 
 from demo_rl.envs.registration import ENV_IDS
-from demo_rl.errors import ConfigError
+from demo_rl.errors import ConfigError, MapError, PlanningError
 from demo_rl.evaluate.agents import Agent, agent_label, load_agent
 from demo_rl.evaluate.records import EpisodeRecord, ratio
 from demo_rl.evaluate.rollout import VIDEO_EVERY, Rollout, run_episode
@@ -124,7 +124,10 @@ def map_tasks(config: EvaluationConfig) -> list[MapTask]:
     tasks = []
     for spec in config.maps:
         m = resolve_map(spec)
-        tasks.append(MapTask(m, _bound(m, config.vehicle)))
+        try:
+            tasks.append(MapTask(m, _bound(m, config.vehicle)))
+        except PlanningError as exc:  # the map's file, not only the planner's coordinates
+            raise MapError(f"{spec}: the goal is unreachable for the {config.vehicle}: {exc}") from None
     for i in range(config.random_maps):
         s = random_map_seed(config.seed, i)
         gen = GeneratorConfig(serpentine_fraction=config.serpentine_fraction) if config.serpentine_fraction else None
