@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Backend
+from demo_rl.cli.options import SkipDamaged, apply_skip_damaged
 
 
 def register(app: typer.Typer) -> None:
@@ -24,11 +25,13 @@ def register(app: typer.Typer) -> None:
         workers: Annotated[int, typer.Option(help="Cells run at once.")] = 1,
         address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
         dry_run: Annotated[bool, typer.Option("--dry-run", help="List the cells and exit.")] = False,
+        skip_damaged: SkipDamaged = False,
     ) -> None:
         """Run every (arm, seed) cell of an ablation (finished cells are skipped) and write the report."""
         from demo_rl.cli.checks import at_least
         from demo_rl.errors import ConfigError
 
+        apply_skip_damaged(skip_damaged, propagate=True)  # the cells run in worker processes
         at_least("--workers", workers, 1)
         if target == "report":
             if runs_dir is None:

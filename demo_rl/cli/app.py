@@ -60,10 +60,11 @@ def main(argv: list[str] | None = None) -> int:
     found the disk full (or a file-size limit) where no command turned it into one; usage errors are typer's
     (a short message and exit code 2). Typer handles ``--help``, ``typer.Exit`` and Ctrl-C (standalone mode).
     """
+    from demo_rl.damage import skipping_damaged
     from demo_rl.policies.loader import trusted_pickles
 
     try:
-        with trusted_pickles(False):  # a command's --trust-model lasts for that command only
+        with trusted_pickles(False), skipping_damaged(False):  # --trust-model, --skip-damaged: one command only
             app(args=argv, standalone_mode=True)
     except SystemExit as exc:
         code = exc.code

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
+from demo_rl.cli.options import SkipDamaged, TrustModel, apply_skip_damaged, apply_trust_model, init_observation
 
 
 def register(app: typer.Typer) -> None:
@@ -68,6 +68,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
         trust_model: TrustModel = False,
+        skip_damaged: SkipDamaged = False,
     ) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init).
 
@@ -78,6 +79,7 @@ def register(app: typer.Typer) -> None:
         the file.
         """
         apply_trust_model(trust_model)
+        apply_skip_damaged(skip_damaged)
         import dataclasses
 
         from demo_rl.cli.checks import at_least, fraction, positive

@@ -1,4 +1,5 @@
-"""Options that several commands share, declared once: ``--trust-model``, ``--map`` and ``--difficulty``."""
+"""Options that several commands share, declared once: ``--trust-model``, ``--skip-damaged``, ``--map`` and
+``--difficulty``."""
 
 from __future__ import annotations
 
@@ -14,6 +15,25 @@ TrustModel = Annotated[
     ),
 ]
 """The option's type for a command's signature (``trust_model: TrustModel = False``)."""
+
+
+SkipDamaged = Annotated[
+    bool,
+    typer.Option(
+        "--skip-damaged",
+        help="Train on the readable episodes of demo files that hold damaged ones (it says how many it skipped); "
+        "without it such a file is refused.",
+    ),
+]
+"""The training commands' ``--skip-damaged`` (``skip_damaged: SkipDamaged = False``)."""
+
+
+def apply_skip_damaged(skip: bool, *, propagate: bool = False) -> None:
+    """Let the rest of this command (and, with ``propagate``, its worker processes) skip damaged demo episodes."""
+    if skip:
+        from demo_rl.damage import skip_damaged
+
+        skip_damaged(propagate=propagate)
 
 
 MapSpec = Annotated[

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated, Any, cast
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import TrustModel, apply_trust_model, init_observation
+from demo_rl.cli.options import SkipDamaged, TrustModel, apply_skip_damaged, apply_trust_model, init_observation
 
 if TYPE_CHECKING:
     from demo_rl.pretrain.base import PretrainMethod
@@ -105,6 +105,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show progress bars.")] = True,
         trust_model: TrustModel = False,
+        skip_damaged: SkipDamaged = False,
     ) -> None:
         """Pretrain a policy from demos by BC, GAIL, BC then GAIL, or DAgger (an expert labels the learner's states).
 
@@ -118,6 +119,7 @@ def register(app: typer.Typer) -> None:
         {total_timesteps: 100000, reward: mixed}". Unknown keys are an error; the options override the file.
         """
         apply_trust_model(trust_model)
+        apply_skip_damaged(skip_damaged)
         import dataclasses
 
         from demo_rl.cli.checks import at_least

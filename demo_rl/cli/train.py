@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.options import SkipDamaged, apply_skip_damaged
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``train`` command to ``app``."""
@@ -16,12 +18,14 @@ def register(app: typer.Typer) -> None:
         recipe: Annotated[Path, typer.Argument(metavar="RECIPE.yaml", help="Recipe file (pipelines/recipes/).")],
         out: Annotated[Path, typer.Option("--out", help="Run folder to write (rerun to resume).")],
         seed: Annotated[int | None, typer.Option(help="Seed (default: the recipe's).", show_default=False)] = None,
+        skip_damaged: SkipDamaged = False,
     ) -> None:
         """Run a recipe: pretrain from its demos, fine-tune with PPO, evaluate the clone and the fine-tuned
         policy on the recipe's held-out maps; the model lands in RUN/model.zip (its card inside)."""
         from demo_rl.ablate.recipe import train
         from demo_rl.cli.checks import at_least
 
+        apply_skip_damaged(skip_damaged)
         if seed is not None:
             at_least("--seed", seed, 0)
         summary = train(recipe, out, seed=seed, echo=typer.echo)

@@ -11,6 +11,7 @@ import io
 import mmap
 import re
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -116,19 +117,96 @@ def _reason(exc: BaseException) -> str:
     return m.group(1) if m else (text or type(exc).__name__)
 
 
-def episode_ids(f: h5py.File) -> tuple[list[int], list[str]]:
-    """Return the sorted ids of the complete episode groups, and the names of incomplete ones."""
-    complete, incomplete = [], []
+def root_counts(f: h5py.File, where: str) -> tuple[int, int]:
+    """The file's own counters ``(total_episodes, total_steps)``: the finished episodes and their steps.
+
+    Raises:
+        DemoFileError: counters that are missing or not whole numbers ≥ 0.
+    """
+    out = []
+    for name in ("total_episodes", "total_steps"):
+        try:
+            value = f.attrs[name]
+        except (KeyError, OSError, RuntimeError):
+            raise DemoFileError(f"{where}: missing metadata attribute {name!r}") from None
+        if not isinstance(value, int | np.integer) or isinstance(value, bool | np.bool_) or int(value) < 0:
+            raise DemoFileError(f"{where}: metadata attribute {name!r} is not a count ({str(value)[:40]})")
+        out.append(int(value))
+    return out[0], out[1]
+
+
+ABSENT = "is missing (the file counts it as finished)"
+"""Why :func:`scan_episodes` calls a group damaged that is not there at all."""
+
+
+@dataclass(frozen=True)
+class EpisodeScan:
+    """The episode groups of a file, sorted by what the file says of them (:func:`scan_episodes`)."""
+
+    complete: list[int]
+    """Ids of the groups marked ``complete``, sorted."""
+    unfinished: list[str]
+    """Groups of an interrupted write: not marked complete and not counted by the root counter."""
+    damaged: dict[str, str]
+    """Groups the root counter counts as finished that are unmarked, unreadable or missing: name → why."""
+
+
+def scan_episodes(f: h5py.File, counted: int | None = None) -> EpisodeScan:
+    """Sort the episode groups of ``f``: complete, unfinished (an interrupted write) or damaged.
+
+    ``counted`` is the root counter ``total_episodes`` (None: unknown, every unmarked group is unfinished). The
+    writer marks a group complete and then counts it in one commit, so a group with an id below the counter
+    that is not marked, or whose attributes cannot be read (a checksum failure), is damage, never an
+    interrupted write; so is a missing group below the counter.
+    """
+    complete: list[int] = []
+    unfinished: list[str] = []
+    damaged: dict[str, str] = {}
+    seen: set[int] = set()
     for name in f:
         m = EPISODE_RE.fullmatch(name)
         if m is None:
             continue
-        obj = f.get(name)
-        if isinstance(obj, h5py.Group) and bool(obj.attrs.get(COMPLETE_ATTR, False)):
-            complete.append(int(m.group(1)))
+        i = int(m.group(1))
+        seen.add(i)
+        counted_here = counted is not None and i < counted
+        try:
+            obj = f.get(name)
+            marked = isinstance(obj, h5py.Group) and COMPLETE_ATTR in obj.attrs and bool(obj.attrs[COMPLETE_ATTR])
+        except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+            if counted_here:
+                damaged[name] = f"its attributes cannot be read ({_reason(exc)})"
+            else:
+                unfinished.append(name)
+            continue
+        if marked:
+            complete.append(i)
+        elif counted_here:
+            damaged[name] = "the file counts it as finished but it is not marked complete"
         else:
-            incomplete.append(name)
-    return sorted(complete), incomplete
+            unfinished.append(name)
+    for i in range(counted or 0):
+        if i not in seen:
+            damaged[f"episode_{i}"] = ABSENT
+    return EpisodeScan(sorted(complete), unfinished, damaged)
+
+
+def episode_ids(f: h5py.File) -> tuple[list[int], list[str]]:
+    """Return the sorted ids of the complete episode groups, and the names of incomplete ones.
+
+    Raises:
+        DemoFileError: a group the root counter counts as finished is damaged (:func:`scan_episodes`): the
+            writer must not remove it as an interrupted write.
+    """
+    try:
+        counted: int | None = int(f.attrs["total_episodes"])
+    except (KeyError, OSError, RuntimeError, TypeError, ValueError):
+        counted = None
+    scan = scan_episodes(f, counted)
+    if scan.damaged:
+        name, why = next(iter(scan.damaged.items()))
+        raise DemoFileError(f"{f.filename}: {name} is damaged: {why}")
+    return scan.complete, scan.unfinished
 
 
 def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -> None:
@@ -252,10 +330,51 @@ def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, s
         index=index,
         source=source,
     )
-    problem = episode_problem(ep, meta)
+    problem = episode_problem(ep, meta) or _count_problem(attrs, ep) or map_problem(ep.map_spec)
     if problem is not None:
         raise DemoFileError(f"{where}: {problem}")
     return ep
+
+
+MAX_MAP_DEPTH = 16
+"""Deepest nesting of a stored map's JSON (a map nests 4 deep: obstacles, polygons, points)."""
+
+
+def map_problem(map_spec: str) -> str | None:
+    """What is wrong with an episode's stored map (None: nothing): map JSON must parse (the global heap that
+    holds it has no checksum, so a flipped byte there shows only here) and, for a full map, be a valid map."""
+    text = map_spec.strip()
+    if not text.startswith("{"):
+        return None if text else "its stored map is empty"
+    from demo_rl.jsonsafe import loads_bounded
+
+    try:
+        data = loads_bounded(text, max_depth=MAX_MAP_DEPTH, max_bytes=len(text.encode("utf-8", "replace")))
+    except ValueError as exc:
+        return f"its stored map is not valid JSON ({str(exc)[:120]})"
+    if not isinstance(data, dict):
+        return "its stored map is not a JSON object"
+    if "size" in data:  # a full map (a test's stub map, e.g. {"name": ..., "obstacles": []}, only parses)
+        from demo_rl.errors import MapError
+        from demo_rl.maps.io import map_from_dict
+
+        try:
+            map_from_dict(data, source="stored map")
+        except MapError as exc:
+            return f"its stored map is not a valid map ({str(exc)[:160]})"
+    return None
+
+
+def _count_problem(attrs: dict[str, Any], ep: Episode) -> str | None:
+    """A stored ``total_steps`` attribute that disagrees with the episode's actions."""
+    stored = attrs.get("total_steps")
+    if stored is None:
+        return None
+    try:
+        n = int(stored)
+    except (TypeError, ValueError):
+        return f"attribute total_steps is not a count ({str(stored)[:40]})"
+    return None if n == ep.num_steps else f"attribute total_steps says {n} steps, the episode holds {ep.num_steps}"
 
 
 _DATASETS = ("observations", "actions", "rewards", "terminations", "truncations")

@@ -12,20 +12,21 @@ observation layout (or other format fields) differ.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from demo_rl.data.episode import Episode
-from demo_rl.data.h5io import episode_ids, iter_episodes, open_h5
+from demo_rl.data.h5io import ABSENT, open_h5, read_episode, root_counts, scan_episodes
 from demo_rl.data.h5io import read_metadata as _read_metadata
+from demo_rl.damage import SKIP_DAMAGED_FLAG, skipping
 from demo_rl.data.schema import DemoMetadata, metadata_mismatch
 from demo_rl.errors import DemoFileError
 
 if TYPE_CHECKING:
     from imitation.data.types import TrajectoryWithRew
-
 
 @dataclass(frozen=True)
 class DemoFile:
@@ -36,12 +37,14 @@ class DemoFile:
         metadata: the metadata (of the first file when several were concatenated).
         episodes: the complete episodes, in file order then id order.
         skipped_incomplete: episode groups of interrupted writes that were ignored.
+        skipped_damaged: damaged finished episodes that were skipped (``--skip-damaged``), as ``FILE: episode_N``.
     """
 
     paths: tuple[Path, ...]
     metadata: DemoMetadata
     episodes: tuple[Episode, ...]
     skipped_incomplete: int = 0
+    skipped_damaged: tuple[str, ...] = ()
 
     @property
     def num_episodes(self) -> int:
@@ -72,30 +75,85 @@ def read_metadata(path: str | Path) -> DemoMetadata:
         return _read_metadata(f, str(path))
 
 
-def load_demos(path: str | Path) -> DemoFile:
-    """Read and check every episode of a demo file.
+def load_demos(path: str | Path, *, skip_damaged: bool | None = None) -> DemoFile:
+    """Read and check every episode of a demo file, and the file's own counters against what it holds.
+
+    A finished episode (one the root counter ``total_episodes`` counts) that is unmarked, unreadable, missing
+    or fails its checks (shapes, values, its stored map) is damage: the file is refused, naming the episode,
+    unless ``skip_damaged`` (default: the command's ``--skip-damaged``, :mod:`demo_rl.damage`), which drops it and says so on stderr.
+    The unfinished group of an interrupted write (after the counted ones) is ignored and counted.
 
     Raises:
         DemoFileError: a one-line message naming the file (and episode) and the first problem found.
     """
     where = str(path)
+    skip = skipping() if skip_damaged is None else skip_damaged
     with open_h5(path, "r") as f:
         meta = _read_metadata(f, where)
-        ids, incomplete = episode_ids(f)
-        if ids != list(range(len(ids))):
-            missing = next(i for i in range(len(ids) + 1) if i not in ids)
-            raise DemoFileError(f"{where}: episode ids are not contiguous (episode_{missing} is missing)")
-        episodes = tuple(iter_episodes(f, meta, where))
-    return DemoFile(paths=(Path(path),), metadata=meta, episodes=episodes, skipped_incomplete=len(incomplete))
+        counted, counted_steps = root_counts(f, where)
+        scan = scan_episodes(f, counted)
+        damaged = dict(scan.damaged)
+        episodes = []
+        for i in scan.complete:
+            try:
+                episodes.append(read_episode(f[f"episode_{i}"], meta, where=f"{where}: episode_{i}", index=i, source=where))
+            except DemoFileError as exc:
+                damaged[f"episode_{i}"] = str(exc).removeprefix(f"{where}: episode_{i}: ")
+    present = [_episode_number(n) for n, why in damaged.items() if why != ABSENT]
+    ids = sorted([ep.index for ep in episodes] + present)
+    if ids != list(range(len(ids))):
+        missing = next(i for i in range(len(ids) + 1) if i not in ids)
+        raise DemoFileError(f"{where}: episode ids are not contiguous (episode_{missing} is missing)")
+    if damaged:
+        _report_damage(where, damaged, counted, counted_steps, episodes, skip)
+    else:
+        steps = sum(ep.num_steps for ep in episodes if ep.index < counted)
+        if steps != counted_steps:
+            raise DemoFileError(
+                f"{where}: the file counts {counted_steps:,} steps in its {counted} finished episodes, they hold "
+                f"{steps:,}: the file is damaged"
+            )
+    return DemoFile(
+        paths=(Path(path),),
+        metadata=meta,
+        episodes=tuple(episodes),
+        skipped_incomplete=len(scan.unfinished),
+        skipped_damaged=tuple(f"{where}: {name}" for name in sorted(damaged, key=_episode_number)),
+    )
+
+
+def _episode_number(name: str) -> int:
+    return int(name.removeprefix("episode_"))
+
+
+def _report_damage(
+    where: str, damaged: dict[str, str], counted: int, steps: int, episodes: list[Episode], skip: bool
+) -> None:
+    """Refuse a file with damaged episodes (one line naming them), or, when skipping, say what was skipped."""
+    names = sorted(damaged, key=_episode_number)
+    first = names[0]
+    listed = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+    readable = f"{len(episodes)} episodes and {sum(ep.num_steps for ep in episodes):,} steps are readable"
+    if not skip:
+        raise DemoFileError(
+            f"{where}: {len(names)} damaged episode(s) ({listed}): {first}: {damaged[first]}; the file counts "
+            f"{counted} episodes and {steps:,} steps, {readable}; pass {SKIP_DAMAGED_FLAG} to train on the others"
+        )
+    print(
+        f"warning: {where}: skipped {len(names)} damaged episode(s) ({listed}; {first}: {damaged[first][:120]}); "
+        f"{readable}",
+        file=sys.stderr,
+    )
 
 
 def validate(path: str | Path) -> DemoFile:
-    """Check a demo file completely and return its contents (the same checks as :func:`load_demos`).
+    """Check a demo file completely and return its contents (the same checks as :func:`load_demos`; a damaged
+    episode is always an error here, whatever ``--skip-damaged`` says).
 
     Raises:
         DemoFileError: a one-line message naming the file (and episode) and the first problem found.
     """
-    return load_demos(path)
+    return load_demos(path, skip_damaged=False)
 
 
 def concat_demos(files: Sequence[DemoFile]) -> DemoFile:
@@ -116,6 +174,7 @@ def concat_demos(files: Sequence[DemoFile]) -> DemoFile:
         metadata=first.metadata,
         episodes=tuple(ep for f in files for ep in f.episodes),
         skipped_incomplete=sum(f.skipped_incomplete for f in files),
+        skipped_damaged=tuple(name for f in files for name in f.skipped_damaged),
     )
 
 
