@@ -344,8 +344,11 @@ def map_problem(map_spec: str) -> str | None:
     """What is wrong with an episode's stored map (None: nothing): map JSON must parse (the global heap that
     holds it has no checksum, so a flipped byte there shows only here) and, for a full map, be a valid map."""
     text = map_spec.strip()
-    if not text.startswith("{"):
-        return None if text else "its stored map is empty"
+    if not text:
+        return "its stored map is empty"
+    if not text.startswith("{"):  # a map's name or file; JSON that lost its first brace is neither
+        looks_like_json = any(c in text for c in '{}[]"\n')
+        return "its stored map is neither a map's name nor map JSON" if looks_like_json else None
     from demo_rl.jsonsafe import loads_bounded
 
     try:
