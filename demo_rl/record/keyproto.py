@@ -30,6 +30,8 @@ import urllib.parse
 from collections.abc import Iterable
 from typing import Any, Literal
 
+from demo_rl.jsonsafe import JSONLimitError, loads_bounded
+
 Role = Literal["driver", "watcher", "offline"]
 """``offline``: the token is registered but no page holds a live connection for it."""
 
@@ -47,6 +49,11 @@ ANY_INTERFACE = frozenset({"", "0.0.0.0", "::"})
 """Bind addresses meaning "every interface"."""
 
 _MAX_CODE_LEN = 32  # characters of one KeyboardEvent.code
+MAX_FRAME_DEPTH = 4
+"""Deepest JSON nesting of a page frame (the page's are an object holding a list: 2)."""
+MAX_FRAME_BYTES = 1 << 16
+"""Largest frame :func:`decode_message` parses (the bridge closes the connection on frames past its own, smaller
+``max_message_bytes`` before they reach it)."""
 _DEFAULT_PORTS = {"http": 80, "https": 443}
 
 
@@ -266,9 +273,13 @@ def decode_message(raw: str | bytes, max_keys: int) -> dict[str, Any]:
     Raises:
         ProtocolError: If the frame is malformed; the message names what is wrong (never echoes the frame).
     """
+    if not isinstance(raw, str | bytes):
+        raise ProtocolError("not a text frame")
     try:
-        msg = json.loads(raw)
-    except (ValueError, UnicodeDecodeError):
+        msg = loads_bounded(raw, max_depth=MAX_FRAME_DEPTH, max_bytes=MAX_FRAME_BYTES)
+    except JSONLimitError as exc:  # e.g. 2,000 bytes of nested brackets, which json.loads recurses into
+        raise ProtocolError(str(exc)) from None
+    except (ValueError, UnicodeDecodeError, RecursionError):
         raise ProtocolError("not JSON") from None
     if not isinstance(msg, dict):
         raise ProtocolError("not a JSON object")

@@ -179,6 +179,28 @@ def test_config_validation() -> None:
     )
 
 
+BRACKETS = "[" * 1000 + "]" * 1000
+"""Issue 34's frame: 2,000 bytes of nested brackets (json.loads raised RecursionError: a traceback, close 1011)."""
+
+
+def _short(value: object) -> str:
+    return repr(value)[:24]
+
+
+@pytest.mark.parametrize("frame", [BRACKETS, "{" * 2000, "[" * 1000 + '"'], ids=_short)
+def test_a_first_frame_that_cannot_be_decoded_is_a_counted_refusal(
+    bridge: KeyBridge, frame: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    with open_ws(bridge) as ws:
+        ws.send(frame)
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=WAIT)
+    assert info.value.rcvd is not None and info.value.rcvd.code == CLOSE_UNKNOWN_TOKEN
+    assert bridge.wait_until(lambda: bridge.stats().refused == {"malformed frame": 1}, WAIT)
+    assert "Traceback" not in caplog.text and "RecursionError" not in caplog.text
+    assert bridge.driver is None
+
+
 def test_unknown_token_is_rejected(bridge: KeyBridge) -> None:
     with open_ws(bridge) as ws:
         ws.send(json.dumps({"type": "keys", "token": "nope", "keys": ["KeyW"], "seq": 1}))
@@ -308,7 +330,11 @@ def test_out_of_order_messages_are_dropped(bridge: KeyBridge) -> None:
         json.dumps({"type": "keys", "token": "TOKEN", "keys": "KeyS"}),
         json.dumps({"type": "keys", "token": "TOKEN", "keys": ["x" * 100]}),
         json.dumps({"type": "keys", "token": "other", "keys": ["KeyD"]}),
+        BRACKETS,
+        "[" * 2000,
+        json.dumps({"type": "keys", "token": "TOKEN", "keys": []})[:-1] + ', "x": ' + "[" * 900 + "]" * 900 + "}",
     ],
+    ids=_short,
 )
 def test_a_malformed_frame_closes_only_its_connection(bridge: KeyBridge, frame: str) -> None:
     token, other = bridge.new_token(), bridge.new_token()
@@ -390,9 +416,15 @@ def test_accept_unknown_tokens() -> None:
         json.dumps({"token": "t", "t": "now"}),
         json.dumps({"token": "t", "type": "event"}),
         b"\xff\xfe",
+        BRACKETS,
+        "[" * 100_000,
+        json.dumps({"token": "t", "keys": [[[["KeyW"]]]]}),
+        b"\x00" * 10,
+        1234,  # not a frame at all
     ],
+    ids=_short,
 )
-def test_parse_message_rejects(raw: str | bytes) -> None:
+def test_parse_message_rejects(raw: Any) -> None:
     assert parse_message(raw, max_keys=16) is None
 
 
