@@ -11,7 +11,9 @@ Kinds of case:
 * ``gym_make``: ``gym.make(ENV_ID, map=FILE)``, a reset and a few steps;
 * ``demos_validate``: ``demo-rl demos validate FILE``;
 * ``pretrain``: the pretraining loader of a demo file (:func:`demo_rl.pretrain.dataset.load_demo_arrays`) and, if
-  it loads, ``demo-rl pretrain --method bc`` on it with one epoch.
+  it loads, ``demo-rl pretrain --method bc`` on it with one epoch;
+* ``model_load``: the agent loader of a model or ensemble zip (:func:`demo_rl.policies.ensemble.load_model`, what
+  every command that loads an agent calls), answered with the seconds it took and the worker's peak memory.
 
 Each answer is ``{"outcome": "ok" | "error" | "unclean", "detail": ...}``: "error" is a clean failure (a
 :class:`~demo_rl.errors.DemoRLError`, or from the CLI exit code 1 with exactly one ``error:`` line and no
@@ -104,9 +106,24 @@ def _pretrain(path: str) -> dict[str, Any]:
         return _cli([*args, "--no-progress"])
 
 
+def _model_load(path: str) -> dict[str, Any]:
+    import resource
+    import time
+
+    from demo_rl.policies.ensemble import load_model
+
+    start = time.perf_counter()
+    answer = _api(lambda: type(load_model(path)).__name__)
+    answer["seconds"] = time.perf_counter() - start
+    answer["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return answer
+
+
 def run_case(case: dict[str, Any]) -> dict[str, Any]:
     """Run one case (see the module docstring)."""
     kind, path = case["kind"], case["path"]
+    if kind == "model_load":
+        return _model_load(path)
     if kind == "maps_check":
         return _cli(["maps", "check", path])
     if kind == "gym_make":

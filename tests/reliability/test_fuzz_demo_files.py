@@ -124,3 +124,60 @@ def test_fuzz_demo_files(worker: Worker, tmp_path: Path, demo_bytes: bytes) -> N
 @pytest.mark.slow
 def test_fuzz_demo_files_long(worker: Worker, tmp_path: Path, demo_bytes: bytes) -> None:
     _run(worker, tmp_path, demo_bytes, 600, slow=True)
+
+
+def _past_last_episode(path: Path) -> int:
+    """The first byte after the last episode's datasets: what follows is its attributes, the heaps holding its
+    map and the root's counters, written last (where issue 34 flipped bytes that ``validate`` called OK)."""
+    import h5py
+
+    with h5py.File(path) as f:
+        last = f[f"episode_{int(f.attrs['total_episodes']) - 1}"]
+        ends = []
+        last.visititems(
+            lambda _, obj: ends.append(obj.id.get_chunk_info(0).byte_offset + obj.id.get_chunk_info(0).size)
+            if isinstance(obj, h5py.Dataset) and obj.chunks and obj.id.get_num_chunks()
+            else None
+        )
+    return max(ends)
+
+
+@st.composite
+def tail_edits(draw: st.DrawFn, start: int, size: int) -> list[tuple[Any, ...]]:
+    """1–8 bit flips, or a zeroed or random block, past the last episode's datasets."""
+    if draw(st.booleans()):
+        n = draw(st.integers(1, 8))
+        return [("flip", draw(st.integers(start, size - 1)), draw(st.integers(0, 7))) for _ in range(n)]
+    n = draw(st.integers(1, 64))
+    at = draw(st.integers(start, size - 1))
+    return [("random", at, draw(st.binary(min_size=n, max_size=n)))] if draw(st.booleans()) else [("zero", at, n)]
+
+
+def test_fuzz_bytes_past_the_last_episode_are_never_ok_with_fewer_episodes(
+    worker: Worker, tmp_path: Path, demo_bytes: bytes
+) -> None:
+    """Damage there is an error, or (bytes nobody reads, a digit of a stored map) OK with the file's own
+    counts: never OK with an episode quietly dropped."""
+    good = tmp_path / "good.h5"
+    good.write_bytes(demo_bytes)
+    expected = worker.run({"kind": "demos_validate", "path": str(good)})
+    assert expected["outcome"] == "ok" and expected["detail"].startswith("OK: 2 episodes"), expected
+    start = _past_last_episode(good)
+    path = tmp_path / "tail.h5"
+    outcomes: dict[str, int] = {}
+    tried = [0]
+
+    @fuzz_settings(60)
+    @given(edits=tail_edits(start, len(demo_bytes)))
+    def fuzz(edits: list[tuple[Any, ...]]) -> None:
+        tried[0] += 1
+        path.write_bytes(mutate(demo_bytes, edits))
+        case = {"kind": "demos_validate", "path": str(path), "edits": repr(edits)[:500]}
+        answer = worker.run({"kind": "demos_validate", "path": str(path)})
+        check_clean(answer, case, outcomes)
+        if answer["outcome"] == "ok":
+            assert answer["detail"] == expected["detail"], (case, answer)
+
+    fuzz()
+    record_figures("fuzz_demo_files[past the last episode]", files=tried[0], region=len(demo_bytes) - start, outcomes=outcomes)
+    assert outcomes.get("error", 0) > 0
