@@ -18,15 +18,16 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from demo_rl.damage import SKIP_DAMAGED_FLAG, skipping
 from demo_rl.data.episode import Episode
 from demo_rl.data.h5io import ABSENT, open_h5, read_episode, root_counts, scan_episodes
 from demo_rl.data.h5io import read_metadata as _read_metadata
-from demo_rl.damage import SKIP_DAMAGED_FLAG, skipping
 from demo_rl.data.schema import DemoMetadata, metadata_mismatch
 from demo_rl.errors import DemoFileError
 
 if TYPE_CHECKING:
     from imitation.data.types import TrajectoryWithRew
+
 
 @dataclass(frozen=True)
 class DemoFile:
@@ -80,8 +81,8 @@ def load_demos(path: str | Path, *, skip_damaged: bool | None = None) -> DemoFil
 
     A finished episode (one the root counter ``total_episodes`` counts) that is unmarked, unreadable, missing
     or fails its checks (shapes, values, its stored map) is damage: the file is refused, naming the episode,
-    unless ``skip_damaged`` (default: the command's ``--skip-damaged``, :mod:`demo_rl.damage`), which drops it and says so on stderr.
-    The unfinished group of an interrupted write (after the counted ones) is ignored and counted.
+    unless ``skip_damaged`` (default: the command's ``--skip-damaged``, :mod:`demo_rl.damage`), which drops it
+    and says so on stderr. The unfinished group of an interrupted write (after the counted ones) is ignored and counted.
 
     Raises:
         DemoFileError: a one-line message naming the file (and episode) and the first problem found.
@@ -96,7 +97,9 @@ def load_demos(path: str | Path, *, skip_damaged: bool | None = None) -> DemoFil
         episodes = []
         for i in scan.complete:
             try:
-                episodes.append(read_episode(f[f"episode_{i}"], meta, where=f"{where}: episode_{i}", index=i, source=where))
+                episodes.append(
+                    read_episode(f[f"episode_{i}"], meta, where=f"{where}: episode_{i}", index=i, source=where)
+                )
             except DemoFileError as exc:
                 damaged[f"episode_{i}"] = str(exc).removeprefix(f"{where}: episode_{i}: ")
     present = [_episode_number(n) for n, why in damaged.items() if why != ABSENT]

@@ -248,7 +248,9 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             try:
                 plan = plan_path(m, self.vehicle_spec.planning_clearance)
             except PlanningError as exc:
-                raise PlanningError(f"{self._map_source(m)}: the goal is unreachable for the {self.vehicle}: {exc}") from None
+                raise PlanningError(
+                    f"{self._map_source(m)}: the goal is unreachable for the {self.vehicle}: {exc}"
+                ) from None
             hit = (plan, densify(plan.waypoints, self.config.checkpoint_spacing))
             if len(self._plan_cache) > 64:
                 self._plan_cache.clear()

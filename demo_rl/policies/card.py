@@ -329,7 +329,9 @@ def check_card_spaces(card: ModelCard, where: str) -> None:
         n_obs += n_act
     got_obs, got_act = card.observation_space.shape, card.action_space.shape
     if got_act != (n_act,):
-        raise ModelError(f"{where}: {CARD_NAME}: action_space.shape is {list(got_act)}, the {card.vehicle} acts [{n_act}]")
+        raise ModelError(
+            f"{where}: {CARD_NAME}: action_space.shape is {list(got_act)}, the {card.vehicle} acts [{n_act}]"
+        )
     if got_obs != (n_obs,):
         raise ModelError(
             f"{where}: {CARD_NAME}: observation_space.shape is {list(got_obs)}, the {card.vehicle} env with this "

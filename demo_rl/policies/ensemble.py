@@ -203,7 +203,9 @@ def build_ensemble(member_files: Sequence[str | Path], out: str | Path) -> Polic
         members.append(load_policy(p, str(p)))
         total += card_parameters(members[-1].card)
         if total > MAX_PARAMETERS:
-            raise ModelError(f"{p}: the members up to it hold {total:,} parameters, over the budget of {MAX_PARAMETERS:,}")
+            raise ModelError(
+                f"{p}: the members up to it hold {total:,} parameters, over the budget of {MAX_PARAMETERS:,}"
+            )
     ensemble = PolicyEnsemble(members)
     _write_zip(out, files)
     return ensemble
@@ -239,12 +241,16 @@ def _read_manifest(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise ModelError(f"{path}: {MANIFEST} is not a demo-rl ensemble manifest")
     if manifest.get("version") != VERSION:
-        raise ModelError(f"{path}: ensemble format version {manifest.get('version')!r:.40}; this demo-rl reads {VERSION}")
+        raise ModelError(
+            f"{path}: ensemble format version {manifest.get('version')!r:.40}; this demo-rl reads {VERSION}"
+        )
     members = manifest.get("members")
     if not isinstance(members, list) or not all(isinstance(m, str) for m in members):
         raise ModelError(f"{path}: {MANIFEST} has no list of member files")
     if not 2 <= len(members) <= MAX_ENSEMBLE_MEMBERS:
-        raise ModelError(f"{path}: {MANIFEST} lists {len(members):,} members; an ensemble has 2 to {MAX_ENSEMBLE_MEMBERS}")
+        raise ModelError(
+            f"{path}: {MANIFEST} lists {len(members):,} members; an ensemble has 2 to {MAX_ENSEMBLE_MEMBERS}"
+        )
     if len(set(members)) != len(members):
         dup = next(m for i, m in enumerate(members) if m in members[:i])
         raise ModelError(f"{path}: {MANIFEST} lists the member {dup[:80]!r} twice")

@@ -213,8 +213,9 @@ def _read_reward_net(path: Path) -> Any:
         with open_zip(path, str(path), max_entries=256) as zf:
             declared = sum(info.file_size for info in zf.infolist())
     if max(size, declared) > MAX_REWARD_NET_BYTES:
+        held = max(size, declared)
         raise ModelError(
-            f"{path}: the GAIL reward net holds {max(size, declared):,} bytes, over the limit of {MAX_REWARD_NET_BYTES:,}"
+            f"{path}: the GAIL reward net holds {held:,} bytes, over the limit of {MAX_REWARD_NET_BYTES:,}"
         )
     try:
         with warnings.catch_warnings():
@@ -264,8 +265,12 @@ def load_reward_net_file(path: str | Path, observation_space: Any, action_space:
     expected = {k: tuple(v.shape) for k, v in net.state_dict().items()}
     got = {str(k): tuple(v.shape) for k, v in state.items()}
     if got != expected:
-        name = next((k for k in expected if got.get(k) != expected[k]), None) or next(k for k in got if k not in expected)
-        raise ModelError(f"{p}: the reward net's weights do not fit (entry {name[:60]!r}: {got.get(name)} vs {expected.get(name)})")
+        name = next((k for k in expected if got.get(k) != expected[k]), None) or next(
+            k for k in got if k not in expected
+        )
+        raise ModelError(
+            f"{p}: the reward net's weights do not fit (entry {name[:60]!r}: {got.get(name)} vs {expected.get(name)})"
+        )
     try:
         net.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError) as exc:

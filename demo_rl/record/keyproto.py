@@ -24,7 +24,6 @@ This module also holds the bridge's settings, the origin helpers and the snapsho
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import urllib.parse
 from collections.abc import Iterable

@@ -14,8 +14,8 @@ import h5py
 import pytest
 
 from demo_rl.cli.app import main
-from demo_rl.data import load_demos, validate
 from demo_rl.damage import skipping_damaged
+from demo_rl.data import load_demos, validate
 from demo_rl.errors import DemoFileError
 
 SHIPPED = Path(__file__).resolve().parents[2] / "demos" / "car_human_model.h5"
@@ -85,7 +85,9 @@ def test_counters_that_disagree_with_the_episodes_are_damage(tmp_path: Path) -> 
     gone.write_bytes(SHIPPED.read_bytes())
     with h5py.File(gone, "a") as f:
         del f["episode_19"]
-    with pytest.raises(DemoFileError, match=r"\(episode_19\): episode_19: is missing \(the file counts it as finished\)"):
+    with pytest.raises(
+        DemoFileError, match=r"\(episode_19\): episode_19: is missing \(the file counts it as finished\)"
+    ):
         validate(gone)
     unmarked = tmp_path / "unmarked.h5"
     unmarked.write_bytes(SHIPPED.read_bytes())

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+
 class _Payload:
     """Unpickling this runs ``code``."""
 
@@ -31,9 +32,7 @@ def _entries(src: Path) -> list[tuple[zipfile.ZipInfo, bytes]]:
         return [(info, zf.read(info.filename)) for info in zf.infolist()]
 
 
-def _rewrite(
-    src: Path, out: Path, replace: dict[str, bytes | None], extra: tuple[tuple[str, bytes], ...] = ()
-) -> Path:
+def _rewrite(src: Path, out: Path, replace: dict[str, bytes | None], extra: tuple[tuple[str, bytes], ...] = ()) -> Path:
     """``src`` with entries replaced (None: dropped) and ``extra`` entries appended."""
     with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for info, blob in _entries(src):
@@ -119,11 +118,13 @@ def inflating(name: str, gib: int) -> Callable[[Path, Path, Path], Path]:
     def build(src: Path, out: Path, marker: Path) -> Path:
         chunk = b" " * (1 << 22)
         _rewrite(src, out, {name: None})
-        with zipfile.ZipFile(out, "a", compression=zipfile.ZIP_DEFLATED) as zf:
-            with zf.open(name, "w", force_zip64=True) as fh:
-                fh._compressor = _RepeatedDeflate(chunk)  # type: ignore[attr-defined]
-                for _ in range(gib * 256):
-                    fh.write(chunk)
+        with (
+            zipfile.ZipFile(out, "a", compression=zipfile.ZIP_DEFLATED) as zf,
+            zf.open(name, "w", force_zip64=True) as fh,
+        ):
+            fh._compressor = _RepeatedDeflate(chunk)  # type: ignore[attr-defined]
+            for _ in range(gib * 256):
+                fh.write(chunk)
         return out
 
     return build

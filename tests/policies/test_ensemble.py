@@ -150,7 +150,7 @@ def test_a_broken_ensemble_zip_is_a_model_error_and_cannot_be_fine_tuned(tmp_pat
         dst.writestr(MANIFEST, json.dumps({**json.loads(src.read(MANIFEST)), "members": ["member_0.zip", "gone.zip"]}))
         dst.writestr("member_0.zip", src.read("member_0.zip"))
     env = CarMazeEnv(map="C")
-    with pytest.raises(ModelError, match="lists 'gone.zip', which is not in the zip"):
+    with pytest.raises(ModelError, match=r"lists 'gone\.zip', which is not in the zip"):
         load_agent(str(broken), "car", env)
     with zipfile.ZipFile(broken, "w") as dst:
         dst.writestr(MANIFEST, "{not json")

@@ -21,7 +21,17 @@ COMMANDS = {
     "finetune --init": ["finetune", "--vehicle", "car", "--init", "{zip}", "--out", "{out}", "--steps", "64"],
     "watch": ["watch", "--agent", "{zip}", "--port", "0"],
     "record --assist": ["record", "--assist", "{zip}", "--out", "{out}.h5", "--port", "0"],
-    "pretrain --init": ["pretrain", "--method", "hg-dagger", "--init", "{zip}", "--demos", str(DEMOS), "--out", "{out}"],
+    "pretrain --init": [
+        "pretrain",
+        "--method",
+        "hg-dagger",
+        "--init",
+        "{zip}",
+        "--demos",
+        str(DEMOS),
+        "--out",
+        "{out}",
+    ],
     "pretrain --expert": ["pretrain", "--method", "dagger", "--vehicle", "car", "--expert", "{zip}", "--out", "{out}"],
     "ensemble": ["ensemble", "{zip}", "{good}", "--out", "{out}.zip"],
 }

@@ -59,17 +59,26 @@ def _edit(change: Callable[[dict[str, Any]], Any]) -> Callable[[dict[str, Any], 
 
 CASES: dict[str, tuple[Callable[[dict[str, Any], Path], Any], str]] = {
     "missing observation_shape": (_edit(_drop("observation_shape")), "observation_shape is not a list"),
-    "observation_shape a string": (_edit(lambda d: d.update(observation_shape="22")), "observation_shape is not a list"),
+    "observation_shape a string": (
+        _edit(lambda d: d.update(observation_shape="22")),
+        "observation_shape is not a list",
+    ),
     "observation_shape of floats": (_edit(lambda d: d.update(observation_shape=[22.0])), "not a list of whole numbers"),
     "missing action_shape": (_edit(_drop("action_shape")), "action_shape is not a list"),
     "missing state_dict": (_edit(_drop("state_dict")), "no state_dict of tensors"),
     "state_dict a list": (_edit(lambda d: d.update(state_dict=[1, 2])), "no state_dict of tensors"),
     "missing weight": (_edit(_drop_first_weight), "do not fit"),
-    "huge weight": (_edit(lambda d: d["state_dict"].update({next(iter(d["state_dict"])): th.zeros(4000)})), "do not fit"),
+    "huge weight": (
+        _edit(lambda d: d["state_dict"].update({next(iter(d["state_dict"])): th.zeros(4000)})),
+        "do not fit",
+    ),
     "other version": (_edit(lambda d: d.update(version=[2])), "version"),
     "other shapes": (_edit(lambda d: d.update(observation_shape=[35])), "the env has"),
     "not a dict": (lambda good, marker: [1, 2, 3], "not a demo-rl GAIL reward net"),
-    "a pickle that runs code": (lambda good, marker: {**good, "evil": _Payload(marker)}, "cannot load the GAIL reward net"),
+    "a pickle that runs code": (
+        lambda good, marker: {**good, "evil": _Payload(marker)},
+        "cannot load the GAIL reward net",
+    ),
 }
 
 

@@ -135,9 +135,11 @@ def _past_last_episode(path: Path) -> int:
         last = f[f"episode_{int(f.attrs['total_episodes']) - 1}"]
         ends = []
         last.visititems(
-            lambda _, obj: ends.append(obj.id.get_chunk_info(0).byte_offset + obj.id.get_chunk_info(0).size)
-            if isinstance(obj, h5py.Dataset) and obj.chunks and obj.id.get_num_chunks()
-            else None
+            lambda _, obj: (
+                ends.append(obj.id.get_chunk_info(0).byte_offset + obj.id.get_chunk_info(0).size)
+                if isinstance(obj, h5py.Dataset) and obj.chunks and obj.id.get_num_chunks()
+                else None
+            )
         )
     return max(ends)
 
@@ -179,5 +181,7 @@ def test_fuzz_bytes_past_the_last_episode_are_never_ok_with_fewer_episodes(
             assert answer["detail"] == expected["detail"], (case, answer)
 
     fuzz()
-    record_figures("fuzz_demo_files[past the last episode]", files=tried[0], region=len(demo_bytes) - start, outcomes=outcomes)
+    record_figures(
+        "fuzz_demo_files[past the last episode]", files=tried[0], region=len(demo_bytes) - start, outcomes=outcomes
+    )
     assert outcomes.get("error", 0) > 0

@@ -162,7 +162,9 @@ def test_fuzz_entry_names_and_sizes(worker: Worker, tmp_path: Path, model: Path)
     @fuzz_settings(40)
     @given(
         drop=st.sets(st.sampled_from([n for n, _ in entries]), max_size=2),
-        extra=st.lists(st.tuples(ENTRY_NAMES, st.integers(0, 1 << 16), st.sampled_from([b" ", b"\x00", b"["])), max_size=4),
+        extra=st.lists(
+            st.tuples(ENTRY_NAMES, st.integers(0, 1 << 16), st.sampled_from([b" ", b"\x00", b"["])), max_size=4
+        ),
         many=st.sampled_from([0, 0, 0, 65, 500]),
     )
     def fuzz(drop: set[str], extra: list[tuple[str, int, bytes]], many: int) -> None:
