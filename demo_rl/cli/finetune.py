@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import SkipDamaged, TrustModel, apply_skip_damaged, apply_trust_model, init_observation
+from demo_rl.cli.options import SkipDamaged, TrustModel, apply_input_options, init_observation
 
 
 def register(app: typer.Typer) -> None:
@@ -78,8 +78,7 @@ def register(app: typer.Typer) -> None:
         dataclass, e.g. "ppo: {n_envs: 8, learning_rate: 0.0001}". Unknown keys are an error; the options override
         the file.
         """
-        apply_trust_model(trust_model)
-        apply_skip_damaged(skip_damaged)
+        apply_input_options(trust_model, skip_damaged)
         import dataclasses
 
         from demo_rl.cli.checks import at_least, fraction, positive

@@ -36,6 +36,12 @@ def apply_skip_damaged(skip: bool, *, propagate: bool = False) -> None:
         skip_damaged(propagate=propagate)
 
 
+def apply_input_options(trust_model: bool, skip_damaged: bool) -> None:
+    """:func:`apply_trust_model` and :func:`apply_skip_damaged` of a command that takes both."""
+    apply_trust_model(trust_model)
+    apply_skip_damaged(skip_damaged)
+
+
 MapSpec = Annotated[
     str,
     typer.Option(

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated, Any, cast
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import SkipDamaged, TrustModel, apply_skip_damaged, apply_trust_model, init_observation
+from demo_rl.cli.options import SkipDamaged, TrustModel, apply_input_options, init_observation
 
 if TYPE_CHECKING:
     from demo_rl.pretrain.base import PretrainMethod
@@ -118,8 +118,7 @@ def register(app: typer.Typer) -> None:
         section with the fields of its dataclass, e.g. "bc: {epochs: 20, batch_size: 128}" or "gail:
         {total_timesteps: 100000, reward: mixed}". Unknown keys are an error; the options override the file.
         """
-        apply_trust_model(trust_model)
-        apply_skip_damaged(skip_damaged)
+        apply_input_options(trust_model, skip_damaged)
         import dataclasses
 
         from demo_rl.cli.checks import at_least
