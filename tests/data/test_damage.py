@@ -121,3 +121,15 @@ def test_validate_and_training_refuse_a_damaged_file_and_skip_damaged_says_how_m
     assert (tmp_path / "run" / "policy.zip").exists()
     assert main([*base, "--out", str(tmp_path / "again"), "--no-progress"]) == 1  # the flag lasted one command
     capsys.readouterr()
+
+
+def test_the_writer_refuses_to_append_to_a_damaged_file_and_keeps_it(tmp_path: Path) -> None:
+    """The writer took an unreadable counted group for an interrupted write (its repair removes those); now
+    opening the file for appending is refused, and the file is left as it was."""
+    from demo_rl.data import DemoWriter, read_metadata
+
+    path = flipped_header(tmp_path / "flipped.h5")
+    before = path.read_bytes()
+    with pytest.raises(DemoFileError, match="episode_19 is damaged: its attributes cannot be read"):
+        DemoWriter(path, read_metadata(path))
+    assert path.read_bytes() == before
