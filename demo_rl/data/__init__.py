@@ -23,7 +23,7 @@ layout plus demo-rl's self-description::
         info_keys                       JSON list of the recorded info keys ([] if none)
         description                     free text
         demo_rl_version, package_versions (JSON), created_utc (ISO 8601, UTC)
-        total_episodes, total_steps     counters (a cache; readers count the complete groups)
+        total_episodes, total_steps     counters of the finished episodes; readers check them against the groups
     /episode_{id}/                      id = 0, 1, ... contiguous; one group per finished episode
         observations   (T+1, *obs_shape)  obs dtype; row 0 is the reset observation
         actions        (T, *act_shape)    action dtype, finite, within the action space
@@ -36,7 +36,8 @@ layout plus demo-rl's self-description::
         agent_actions  (T, *act_shape)    the agent's proposed action at every step; assisted files only
         attributes: id, total_steps, seed (if any), success, time_s (simulated s), map (name or full JSON),
             difficulty (if any), participant, driver, recorded_utc, has_key_states,
-            complete = True (written last; groups without it are interrupted writes and are ignored)
+            complete = True (written last; an unmarked group after the counted ones is an interrupted write and
+            is ignored; a counted one that is unmarked or unreadable is damage)
 
 A demo file is a Minari ``main_data.hdf5`` as it is; :func:`export_minari` adds the ``metadata.json`` Minari
 needs (see :mod:`~demo_rl.data.minari_export`).

@@ -1,8 +1,9 @@
 """Low-level HDF5 I/O of demo files: opening with one-line errors, writing and reading episode groups.
 
 The on-disk layout (Minari's, plus demo-rl's metadata) is described in :mod:`demo_rl.data`. An episode group
-is written completely and only then marked with the attribute ``complete = True``; readers skip groups without
-it, so an interrupted write never shows up as a half episode.
+is written completely, then marked with the attribute ``complete = True`` and counted in the root counters, in
+one commit. Readers skip an unmarked group after the counted ones (an interrupted write never shows up as a half
+episode), and call a counted group that is unmarked, unreadable or missing damaged (:func:`scan_episodes`).
 """
 
 from __future__ import annotations

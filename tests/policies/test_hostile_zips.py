@@ -71,3 +71,28 @@ def test_each_command_refuses_each_kind(
     assert "Traceback" not in captured.err + captured.out
     assert not made["marker"].exists()  # nothing from the file ran
     assert not any(p.exists() for p in (out, out.with_suffix(".h5"), out.with_suffix(".zip")))
+
+
+@pytest.mark.parametrize(
+    ("net_arch", "head", "n_obs"),
+    [((8,), "gaussian", 22), ((), "gaussian", 22), ((64, 32, 16), "mixture", 23), ((512, 512, 512), "mixture", 25)],
+)
+def test_the_shapes_checked_before_building_are_the_built_policys(
+    net_arch: tuple[int, ...], head: str, n_obs: int
+) -> None:
+    """:func:`expected_shapes` (what the budget and the weights are checked against) is what SB3 builds."""
+    import gymnasium as gym
+    import numpy as np
+
+    from demo_rl.envs.config import ObservationConfig
+    from demo_rl.policies.card import BoxSpec, ModelCard
+    from demo_rl.policies.loader import build_policy, card_parameters, expected_shapes
+    from demo_rl.policies.ppo import PPOConfig
+
+    ppo = PPOConfig(net_arch=net_arch, action_head=head, mixture_components=3)  # type: ignore[arg-type]
+    obs = gym.spaces.Box(-1.0, 1.0, (n_obs,), np.float32)
+    act = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    card = ModelCard("car", ObservationConfig(), ppo, BoxSpec.of(obs), BoxSpec.of(act))
+    built = {k: tuple(v.shape) for k, v in build_policy(ppo, obs, act).state_dict().items()}
+    assert expected_shapes(card) == built
+    assert card_parameters(card) == sum(int(np.prod(s)) for s in built.values())
