@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import TrustModel, apply_trust_model
+from demo_rl.cli.options import SkipDamaged, TrustModel, apply_input_options
 
 
 def register(app: typer.Typer) -> None:
@@ -69,6 +69,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
         trust_model: TrustModel = False,
+        skip_damaged: SkipDamaged = False,
     ) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init).
 
@@ -78,7 +79,7 @@ def register(app: typer.Typer) -> None:
         dataclass, e.g. "ppo: {n_envs: 8, learning_rate: 0.0001}". Unknown keys are an error; the options override
         the file.
         """
-        apply_trust_model(trust_model)
+        apply_input_options(trust_model, skip_damaged)
         from demo_rl.cli.checks import at_least, fraction, positive
         from demo_rl.finetune.train import plan_resume
 
