@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from demo_rl.ablate.spec import Arm, Pipeline, resolve_configs
+from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import ObservationConfig
 from demo_rl.runinfo import write_json
 
@@ -56,11 +57,12 @@ def evaluate_model(
     time_limit_s: float = 150.0,
 ) -> dict[str, Any]:
     """Deterministic episodes of a loaded ``model`` on named maps and on held-out random maps (envs built with
-    ``observation``)."""
+    ``observation``), all in one batch (one forward pass per step)."""
+    from demo_rl.agents.batched import batched
     from demo_rl.evaluate.agents import model_agent
 
-    agent = model_agent(model)
-    return evaluate_agent(lambda env: agent, vehicle, maps, random_maps, difficulty, seed, observation, time_limit_s)
+    agent = batched(model_agent(model))
+    return _evaluate(agent, vehicle, maps, random_maps, difficulty, seed, observation, time_limit_s)
 
 
 def evaluate_agent(
@@ -73,36 +75,64 @@ def evaluate_agent(
     observation: ObservationConfig | None = None,
     time_limit_s: float = 150.0,
 ) -> dict[str, Any]:
-    """Deterministic episodes of the agent ``make_agent(env)`` builds for each env, on named maps and on held-out
-    random maps: the same episodes :func:`evaluate_model` runs, for any agent (a scripted driver too)."""
-    from demo_rl.envs.registration import env_class
-    from demo_rl.envs.rollout import run_episode
+    """Deterministic episodes of the agent ``make_agent(env)`` builds for each env (one per episode), on named
+    maps and on held-out random maps: the same episodes :func:`evaluate_model` runs, for any agent (a scripted
+    driver too)."""
+    from demo_rl.agents.batched import PerEnvAgents
+
+    agent = PerEnvAgents(make_agent)
+    return _evaluate(agent, vehicle, maps, random_maps, difficulty, seed, observation, time_limit_s)
+
+
+def held_out_spec(
+    maps: tuple[str, ...], random_maps: int, difficulty: float, seed: int, time_limit_s: float
+) -> EvaluationSpec:
+    """The ablation's evaluation: named map episodes reset with ``seed``, random map ``k`` drawn by the env at
+    its reset with ``seed + k`` (the committed held-out protocol)."""
+    return EvaluationSpec(
+        maps=maps,
+        random_maps=random_maps,
+        difficulty=difficulty,
+        seed=seed,
+        random_draw="reset-seed",
+        time_limit_s=time_limit_s,
+    )
+
+
+def _evaluate(
+    agent: Any,
+    vehicle: str,
+    maps: tuple[str, ...],
+    random_maps: int,
+    difficulty: float,
+    seed: int,
+    observation: ObservationConfig | None,
+    time_limit_s: float,
+) -> dict[str, Any]:
+    from demo_rl.agents.evaluator import run_spec
     from demo_rl.planning.lower_bound import lower_bound_s
 
-    cls = env_class(vehicle)
-
-    def run(env: Any, agent: Any, s: int) -> dict[str, Any]:
-        info = run_episode(agent, env, s).info
-        lb = lower_bound_s(env.maze_map, vehicle)
+    if not maps and not random_maps:
+        return {"maps": [], "random": [], "random_success_rate": float("nan")}
+    spec = held_out_spec(maps, random_maps, difficulty, seed, time_limit_s)
+    rows: list[dict[str, Any]] = []
+    for ep in run_spec(spec, vehicle, agent, observation=observation or ObservationConfig()):
+        info = ep.rollout.info
+        lb = lower_bound_s(ep.maze_map, vehicle)
         t = float(info["time_s"]) if info["success"] else time_limit_s
-        return {
-            "map": env.maze_map.name,
-            "seed": s,
-            "success": bool(info["success"]),
-            "time_s": t,
-            "collisions": int(info["collisions"]),
-            "lower_bound_s": lb,
-            "score": lb / t,
-        }
-
-    obs = observation or ObservationConfig()
-    named = []
-    for m in maps:
-        env = cls(map=m, time_limit_s=time_limit_s, observation=obs)
-        named.append(run(env, make_agent(env), seed))
-    env = cls(map=None, difficulty=difficulty, time_limit_s=time_limit_s, observation=obs)
-    agent = make_agent(env)
-    rand = [run(env, agent, seed + k) for k in range(random_maps)]
+        rows.append(
+            {
+                "map": ep.maze_map.name,
+                "seed": ep.task.reset_seed,
+                "success": bool(info["success"]),
+                "time_s": t,
+                "collisions": int(info["collisions"]),
+                "lower_bound_s": lb,
+                "score": lb / t,
+            }
+        )
+        ep.env.close()
+    named, rand = rows[: len(maps)], rows[len(maps) :]
     return {
         "maps": named,
         "random": rand,

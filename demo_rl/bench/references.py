@@ -7,8 +7,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from demo_rl.envs.registration import env_class
 from demo_rl.evaluate.agents import load_agent
-from demo_rl.evaluate.evaluation import make_env
 from demo_rl.evaluate.rollout import run_episode
 from demo_rl.maps.builtin import builtin_map
 from demo_rl.maps.generator import generate_map
@@ -46,7 +46,7 @@ class ReferenceRow:
 
 def agent_time(spec: str, m: MazeMap, vehicle: str) -> float | None:
     """One episode of agent ``spec`` on ``m`` (seed 0): its time, None if it did not finish."""
-    env = make_env(vehicle, m, 0, False)
+    env = env_class(vehicle)(map=m)
     agent = load_agent(spec, vehicle, env)
     roll = run_episode(agent, env, 0)
     env.close()

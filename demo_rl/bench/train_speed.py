@@ -65,16 +65,16 @@ def _learn(model: Any, steps: int, threads: int) -> float:
 
 
 def evaluate_success(model: Any, vehicle: str, difficulty: float, episodes: int, seed: int) -> float:
-    """Deterministic success rate on ``episodes`` held-out random maps."""
-    from demo_rl.envs.registration import env_class
-    from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
+    """Deterministic success rate on ``episodes`` held-out random maps (drawn at reset from seed
+    ``EVAL_SEED_OFFSET + 1000 · seed + k``), in one batch."""
+    from demo_rl.agents.batched import ModelBatch
+    from demo_rl.agents.evaluator import run_spec
+    from demo_rl.agents.spec import EvaluationSpec
 
-    env = env_class(vehicle)(map=None, difficulty=difficulty)
-    agent = ModelAgent(model)
-    wins = 0
-    for k in range(episodes):
-        wins += int(run_episode(agent, env, EVAL_SEED_OFFSET + seed * 1000 + k).info["success"])
+    spec = EvaluationSpec(
+        random_maps=episodes, difficulty=difficulty, seed=EVAL_SEED_OFFSET + seed * 1000, random_draw="reset-seed"
+    )
+    wins = sum(int(ep.rollout.info["success"]) for ep in run_spec(spec, vehicle, ModelBatch(model)))
     return wins / episodes
 
 

@@ -1,14 +1,14 @@
-"""Run one episode of an agent and keep what records, plots and videos need (the one rollout loop of demo-rl).
+"""What drives an env (the :class:`Agent` protocol) and what an episode produced (:class:`Rollout`).
 
-Every stage that drives an env to the end of an episode — evaluation, the learning-curve callback of
-fine-tuning, pretraining's validation maps, ablation cells, benchmarks — goes through :func:`run_episode`
-with an :class:`Agent`: a scripted driver or a trained model (:class:`demo_rl.evaluate.agents.ModelAgent`).
+Episodes run in one place, the batched evaluator (:mod:`demo_rl.agents.evaluator`): every stage that drives an
+env to the end of an episode — evaluation, the learning-curve callback of fine-tuning, pretraining's validation
+maps, ablation cells, benchmarks, the reference's check — goes through it (one episode:
+:func:`demo_rl.agents.evaluator.run_episode`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -60,52 +60,3 @@ def drive_signal(vehicle: str, action: np.ndarray, velocity: FloatArray) -> floa
         a = a / n
     speed = float(np.hypot(*velocity))
     return float(a @ velocity / speed) if speed > 1e-6 else float(n)
-
-
-def run_episode(
-    agent: Agent,
-    env: gym.Env[Any, Any],
-    seed: int,
-    *,
-    render: bool = False,
-    on_frame: Callable[[gym.Env[Any, Any]], None] | None = None,
-) -> Rollout:
-    """Reset ``env`` with ``seed``, let ``agent`` drive until the episode ends, and return the :class:`Rollout`.
-
-    Args:
-        agent: the agent (reset after the env).
-        env: the env (its map and options already set).
-        seed: the ``env.reset`` seed.
-        render: keep every :data:`VIDEO_EVERY`-th frame of ``env.render()`` (``render_mode="rgb_array"``).
-        on_frame: called with the env after the reset, after every :data:`VIDEO_EVERY`-th step and after the
-            last, e.g. to render a frame and stream it into a video file; nothing is kept.
-    """
-    u = env.unwrapped
-    vehicle = str(getattr(u, "vehicle", "car"))
-    obs, info = env.reset(seed=seed)
-    agent.reset(env)
-    state = u.vehicle_state()  # type: ignore[attr-defined]
-    positions = [(state["x"], state["y"])]
-    drive: list[float] = []
-    frames: list[np.ndarray] = []
-    if render:
-        frames.append(np.asarray(env.render()))
-    if on_frame is not None:
-        on_frame(env)
-    steps = 0
-    done = False
-    while not done:
-        velocity = np.array(u.world_body.velocity, dtype=np.float64)  # type: ignore[attr-defined]
-        action = agent.act(obs, env)
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        done = bool(terminated or truncated)
-        state = u.vehicle_state()  # type: ignore[attr-defined]
-        positions.append((state["x"], state["y"]))
-        drive.append(drive_signal(vehicle, action, velocity))
-        if steps % VIDEO_EVERY == 0 or done:
-            if render:
-                frames.append(np.asarray(env.render()))
-            if on_frame is not None:
-                on_frame(env)
-    return Rollout(info=dict(info), steps=steps, positions=np.array(positions), drive=np.array(drive), frames=frames)

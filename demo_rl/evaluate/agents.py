@@ -25,6 +25,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from demo_rl.agents.batched import ExactForward, ModelBatch, ResidualBatch
 from demo_rl.drivers import make_driver
 from demo_rl.envs.config import ObservationConfig, StandstillClock
 from demo_rl.envs.rollout import Agent
@@ -86,15 +87,25 @@ class ModelAgent:
         self.model = model
         self.clock_settings = clock
         self._clock = _ClockKeeper(clock)
+        self._forward: ExactForward | None = None
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Restart the standstill count (the policies are otherwise feed-forward)."""
+        """Restart the standstill count (the policies are otherwise feed-forward) and copy the model's current
+        weights for the exact forward pass."""
         self._clock.reset(env)
+        self._forward = ExactForward(self.model)
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
-        """The model's deterministic action for ``obs``."""
-        action, _ = self.model.predict(self._clock(obs), deterministic=True)
-        return np.asarray(action, dtype=np.float32).reshape(-1)
+        """The model's deterministic action for ``obs``: the exact forward pass of one observation, bitwise what
+        the batched evaluator gives (:class:`~demo_rl.agents.batched.ExactForward`)."""
+        if self._forward is None:
+            self._forward = ExactForward(self.model)
+        x = np.asarray(self._clock(obs), dtype=np.float32)
+        return self._forward(x[None])[0]
+
+    def batched(self) -> ModelBatch:
+        """This agent for a batch of envs: one forward pass per step (a copy of the model's current weights)."""
+        return ModelBatch(self.model, lambda: _ClockKeeper(self.clock_settings))
 
 
 class ResidualAgent:
@@ -122,6 +133,10 @@ class ResidualAgent:
         self._driver.reset(env)
         self._policy.reset(env)
         self._clock.reset(env)
+
+    def batched(self) -> ResidualBatch:
+        """This agent for a batch of envs: the drivers per env, one forward pass for the corrections."""
+        return ResidualBatch(self.model, self.cfg, lambda: _ClockKeeper(self._clock.settings))
 
     def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """The base action plus the model's deterministic correction."""

@@ -1,8 +1,9 @@
 """Evaluate agents on named maps and on held-out random maps: records, plots and videos.
 
 Seeds. Evaluation never touches training seeds: random evaluation map ``i`` is generated from
-``seed + EVAL_SEED_OFFSET + i`` and episodes reset the env with seeds from the same range
-(:func:`episode_seed`); training draws its maps from the env's own ``np_random`` with small seeds. The same agent,
+``seed + EVAL_SEED_OFFSET + i`` and episodes reset the env with seeds from the same range (the
+:class:`~demo_rl.agents.spec.EvaluationSpec` of :func:`evaluation_spec`, ``random_draw="map-seed"``); training
+draws its maps from the env's own ``np_random`` with small seeds. The same agent,
 map and seed always give the same record (the env, the heuristic drivers and ``predict(deterministic=True)`` are
 deterministic).
 """
@@ -17,13 +18,12 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
-from demo_rl.envs.registration import ENV_IDS
+from demo_rl.agents.evaluator import Episode, EpisodeTask, episode_tasks, make_env, run_episode, run_spec
+from demo_rl.agents.spec import EvaluationSpec
+from demo_rl.envs.rollout import VIDEO_EVERY, Rollout
 from demo_rl.errors import ConfigError, MapError, PlanningError
 from demo_rl.evaluate.agents import Agent, agent_label, load_agent
 from demo_rl.evaluate.records import EpisodeRecord, ratio
-from demo_rl.evaluate.rollout import VIDEO_EVERY, Rollout, run_episode
-from demo_rl.maps.builtin import resolve_map
-from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.lower_bound import lower_bound_s
 from demo_rl.vehicles import VEHICLES
@@ -66,6 +66,9 @@ class EvaluationConfig:
     """Look up (or build and cache) each map's reference trajectory (:mod:`demo_rl.reference`) for ``reference_s``
     and the ×REF column; plots draw its tracked run under the agent's."""
 
+    stall_s: float = 0.0
+    """Stall rule (:attr:`~demo_rl.agents.spec.EvaluationSpec.stall_s`): off (0) unless asked for."""
+
     def __post_init__(self) -> None:
         if self.vehicle not in VEHICLES:
             raise ConfigError(f"unknown vehicle {self.vehicle!r} (expected 'car' or 'drone')")
@@ -87,17 +90,6 @@ class EvaluationConfig:
             raise ConfigError("no maps to evaluate on (give maps or a number of random maps)")
 
 
-@dataclass(frozen=True)
-class MapTask:
-    """One map to evaluate on, with what the records need."""
-
-    maze_map: MazeMap
-    lower_bound_s: float
-    map_seed: int | None = None
-    difficulty: float | None = None
-    reference: Reference | None = None
-
-
 @dataclass
 class EvaluationResult:
     """Records (in evaluation order) and the files written."""
@@ -108,41 +100,25 @@ class EvaluationResult:
     videos: list[Path] = field(default_factory=list)
 
 
+def evaluation_spec(config: EvaluationConfig) -> EvaluationSpec:
+    """The :class:`~demo_rl.agents.spec.EvaluationSpec` of ``config``: its seeds moved up by
+    :data:`EVAL_SEED_OFFSET`, random map ``i`` generated from ``seed + offset + i``."""
+    return EvaluationSpec(
+        maps=config.maps,
+        random_maps=config.random_maps,
+        difficulty=config.difficulty,
+        seed=config.seed + EVAL_SEED_OFFSET,
+        random_draw="map-seed",
+        episodes=config.episodes,
+        stall_s=config.stall_s,
+        serpentine_fraction=config.serpentine_fraction,
+        unexpected_obstacles=config.unexpected_obstacles,
+    )
+
+
 def random_map_seed(seed: int, i: int) -> int:
     """The seed of random evaluation map ``i``."""
     return seed + EVAL_SEED_OFFSET + i
-
-
-def episode_seed(config: EvaluationConfig, task: MapTask, episode: int) -> int:
-    """The ``env.reset`` seed of an episode: from the map's seed for random maps, else from the base seed."""
-    base = task.map_seed if task.map_seed is not None else config.seed + EVAL_SEED_OFFSET
-    return base + episode
-
-
-def map_tasks(config: EvaluationConfig) -> list[MapTask]:
-    """The named maps (raising :class:`~demo_rl.errors.MapError` for a bad one), then the random maps."""
-    tasks = []
-    for spec in config.maps:
-        m = resolve_map(spec)
-        try:
-            tasks.append(MapTask(m, _bound(m, config.vehicle)))
-        except PlanningError as exc:  # the map's file, not only the planner's coordinates
-            raise MapError(f"{spec}: the goal is unreachable for the {config.vehicle}: {exc}") from None
-    for i in range(config.random_maps):
-        s = random_map_seed(config.seed, i)
-        gen = GeneratorConfig(serpentine_fraction=config.serpentine_fraction) if config.serpentine_fraction else None
-        m = generate_map(s, config.difficulty, config.vehicle, gen)
-        tasks.append(MapTask(m, _bound(m, config.vehicle), map_seed=s, difficulty=config.difficulty))
-    return tasks
-
-
-def with_references(tasks: list[MapTask], vehicle: str) -> list[MapTask]:
-    """``tasks`` with each map's reference (from the cache, or built and cached)."""
-    import dataclasses
-
-    from demo_rl.reference.build import reference_for
-
-    return [dataclasses.replace(t, reference=reference_for(t.maze_map, vehicle)) for t in tasks]
 
 
 def _bound(m: MazeMap, vehicle: str) -> float:
@@ -164,14 +140,50 @@ def unique_labels(specs: tuple[str, ...]) -> list[str]:
     return labels
 
 
-def make_env(vehicle: str, maze_map: MazeMap, unexpected_obstacles: int, render: bool) -> gym.Env[Any, Any]:
-    """The env of ``vehicle`` on ``maze_map``."""
-    return gym.make(
-        ENV_IDS[vehicle],
-        map=maze_map,
-        unexpected_obstacles=unexpected_obstacles,
-        render_mode="rgb_array" if render else None,
-    )
+class _Maps:
+    """Per map of the spec: its lower bound and reference, computed once."""
+
+    def __init__(self, vehicle: str, references: bool, notice: Callable[[str], None] | None) -> None:
+        self.vehicle = vehicle
+        self.references = references
+        self.notice = notice
+        self._bounds: dict[int, float] = {}
+        self._refs: dict[int, Reference | None] = {}
+
+    def bounds(self, tasks: list[EpisodeTask], names: tuple[str, ...]) -> None:
+        """The lower bound of every map (``names``: the named maps' specs, for a MapError that names the file)."""
+        for t in tasks:
+            if t.map_index in self._bounds or t.maze_map is None:
+                continue
+            try:
+                self._bounds[t.map_index] = _bound(t.maze_map, self.vehicle)
+            except PlanningError as exc:  # the map's file, not only the planner's coordinates
+                if t.map_index >= len(names):
+                    raise
+                where = names[t.map_index]
+                raise MapError(f"{where}: the goal is unreachable for the {self.vehicle}: {exc}") from None
+
+    def references_of(self, tasks: list[EpisodeTask]) -> None:
+        """The reference of every map, before any episode (a failed solve is noticed)."""
+        for t in tasks:
+            if t.map_index not in self._refs and t.maze_map is not None:
+                self._refs[t.map_index] = self._reference(t.maze_map)
+
+    def _reference(self, m: MazeMap) -> Reference | None:
+        if not self.references:
+            return None
+        from demo_rl.reference.build import reference_for
+
+        ref = reference_for(m, self.vehicle)
+        if self.notice is not None and ref.method != "ocp":
+            self.notice(f"reference {m.name} ({self.vehicle}): {ref.status}")
+        return ref
+
+    def bound(self, task: EpisodeTask) -> float:
+        return self._bounds[task.map_index]
+
+    def reference(self, task: EpisodeTask) -> Reference | None:
+        return self._refs.get(task.map_index)
 
 
 def evaluate(
@@ -182,73 +194,113 @@ def evaluate(
 ) -> EvaluationResult:
     """Run every agent for ``config.episodes`` episodes on every map; write plots and videos if asked.
 
-    Bad input fails before any episode runs: an unknown map (MapError), an unknown agent (ConfigError), a model
-    that cannot be loaded or does not fit the env (ModelError). ``notice`` gets one line per map whose reference
-    is not the optimiser's (a failed solve, or the car's profile line).
+    Each agent's episodes run together in the batched evaluator (:func:`demo_rl.agents.evaluator.run_spec`);
+    records come out in the order map, agent, episode. Bad input fails before any episode runs: an unknown map
+    (MapError), an unknown agent (ConfigError), a model that cannot be loaded or does not fit the env
+    (ModelError). ``notice`` gets one line per map whose reference is not the optimiser's (a failed solve, or the
+    car's profile line); ``progress`` one call per episode as it ends.
     """
     if config.video_dir is not None:
         from demo_rl.evaluate.video import require_ffmpeg
 
         require_ffmpeg()
-    tasks = map_tasks(config)
+    spec = evaluation_spec(config)
+    tasks = episode_tasks(spec, config.vehicle)
+    maps = _Maps(config.vehicle, config.references, notice)
+    maps.bounds(tasks, config.maps)
     labels = unique_labels(config.agents)
-    probe = make_env(config.vehicle, tasks[0].maze_map, 0, False)
-    agents: list[Agent] = [load_agent(spec, config.vehicle, probe) for spec in config.agents]
+    probe = make_env(spec, config.vehicle, tasks[0])
+    agents: list[Agent] = [load_agent(a, config.vehicle, probe) for a in config.agents]
     probe.close()
-    if config.references:
-        tasks = with_references(tasks, config.vehicle)
-        for t in tasks:
-            if notice is not None and t.reference is not None and t.reference.method != "ocp":
-                notice(f"reference {t.maze_map.name} ({config.vehicle}): {t.reference.status}")
+    maps.references_of(tasks)
+    by_agent: list[list[EpisodeRecord]] = []
     result = EvaluationResult(agents=labels)
-    for task in tasks:
-        env = make_env(config.vehicle, task.maze_map, config.unexpected_obstacles, False)
-        time_limit = float(env.unwrapped.config.time_limit_s)  # type: ignore[attr-defined]
-        fps = env.metadata.get("render_fps", 20) / VIDEO_EVERY
-        for label, agent in zip(labels, agents, strict=True):
-            for j in range(config.episodes):
-                seed = episode_seed(config, task, j)
-                stem = f"{_safe(task.maze_map.name)}_{_safe(label)}"
-                if config.video_dir is None:
-                    roll = run_episode(agent, env, seed)
-                else:
-                    from demo_rl.evaluate.video import VideoWriter, render_video_frame
+    for label, agent in zip(labels, agents, strict=True):
 
-                    with VideoWriter(config.video_dir / f"{stem}_ep{j}", fps) as video:  # frames streamed
-                        roll = run_episode(agent, env, seed, on_frame=lambda e: video.append(render_video_frame(e)))
-                    result.videos.append(video.path)
-                record = _record(config, task, label, seed, j, roll, time_limit)
-                result.records.append(record)
-                if progress is not None:
-                    progress(record)
-                if config.plot_dir is not None and j == 0:
-                    result.plots.append(_plot(config.plot_dir / f"{stem}.png", env, roll, record, task.reference))
-        env.close()
+        def done(ep: Episode, label: str = label) -> None:
+            if progress is not None:
+                progress(_record(config, ep, label, maps))
+
+        if config.video_dir is None:
+            episodes = run_spec(spec, config.vehicle, agent, trace=_first_episode(config), on_done=done)
+        else:
+            episodes = _with_videos(config, spec, agent, tasks, label, result, done)
+        by_agent.append([_record(config, ep, label, maps) for ep in episodes])
+        for ep, record in zip(episodes, by_agent[-1], strict=True):
+            if config.plot_dir is not None and ep.task.episode == 0:
+                path = config.plot_dir / f"{_safe(record.map)}_{_safe(label)}.png"
+                result.plots.append(_plot(path, ep.env, ep.rollout, record, maps.reference(ep.task)))
+            ep.env.close()
+    result.records = _in_order(tasks, by_agent, config.episodes)
     return result
 
 
-def _record(
-    config: EvaluationConfig, task: MapTask, label: str, seed: int, episode: int, roll: Rollout, time_limit: float
-) -> EpisodeRecord:
-    info = roll.info
+def _first_episode(config: EvaluationConfig) -> Callable[[EpisodeTask], bool] | None:
+    return None if config.plot_dir is None else (lambda t: t.episode == 0)
+
+
+def _in_order(tasks: list[EpisodeTask], by_agent: list[list[EpisodeRecord]], episodes: int) -> list[EpisodeRecord]:
+    """Records in the order map, agent, episode (each agent's list is in the spec's order)."""
+    out: list[EpisodeRecord] = []
+    for start in range(0, len(tasks), episodes):
+        for records in by_agent:
+            out += records[start : start + episodes]
+    return out
+
+
+def _with_videos(
+    config: EvaluationConfig,
+    spec: EvaluationSpec,
+    agent: Agent,
+    tasks: list[EpisodeTask],
+    label: str,
+    result: EvaluationResult,
+    done: Callable[[Episode], None],
+) -> list[Episode]:
+    """The episodes one at a time through the same engine, each streaming its frames into its video file (the
+    exact forward pass makes them the batched episodes)."""
+    from demo_rl.evaluate.video import VideoWriter, render_video_frame
+
+    assert config.video_dir is not None
+    out = []
+    for task in tasks:
+        env = make_env(spec, config.vehicle, task, render=True)
+        fps = env.metadata.get("render_fps", 20) / VIDEO_EVERY
+        stem = f"{_safe(task.maze_map.name if task.maze_map is not None else 'map')}_{_safe(label)}"
+        with VideoWriter(config.video_dir / f"{stem}_ep{task.episode}", fps) as video:  # frames streamed
+            hook = lambda e: video.append(render_video_frame(e))  # noqa: E731
+            roll = run_episode(agent, env, task.reset_seed, trace=config.plot_dir is not None, on_frame=hook)
+        result.videos.append(video.path)
+        ep = Episode(task, env, roll)
+        done(ep)
+        out.append(ep)
+    return out
+
+
+def _record(config: EvaluationConfig, ep: Episode, label: str, maps: _Maps) -> EpisodeRecord:
+    info = ep.rollout.info
+    task = ep.task
+    bound = maps.bound(task)
+    time_limit = float(ep.env.unwrapped.config.time_limit_s)  # type: ignore[attr-defined]
     success = bool(info["success"])
     time_s = round(float(info["time_s"]), 6) if success else time_limit
-    ref = task.reference.reference_s if task.reference is not None else None
+    reference = maps.reference(task)
+    ref = reference.reference_s if reference is not None else None
     return EpisodeRecord(
-        map=task.maze_map.name,
+        map=ep.maze_map.name,
         vehicle=config.vehicle,
         agent=label,
-        seed=seed,
-        episode=episode,
+        seed=task.reset_seed,
+        episode=task.episode,
         success=success,
         time_s=time_s,
         collisions=int(info["collisions"]),
         checkpoints_passed=int(info["checkpoints_passed"]),
         checkpoints_total=int(info["checkpoints_total"]),
         path_length_m=round(float(info["path_length_m"]), 6),
-        lower_bound_s=round(task.lower_bound_s, 6),
-        ratio_to_lower_bound=round(ratio(time_s, task.lower_bound_s), 6) if success else None,
-        steps=roll.steps,
+        lower_bound_s=round(bound, 6),
+        ratio_to_lower_bound=round(ratio(time_s, bound), 6) if success else None,
+        steps=ep.rollout.steps,
         map_seed=task.map_seed,
         difficulty=task.difficulty,
         unexpected_obstacles=config.unexpected_obstacles,

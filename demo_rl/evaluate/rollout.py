@@ -1,5 +1,7 @@
-"""Rollouts for evaluation: re-exported from :mod:`demo_rl.envs.rollout`, the one rollout loop of demo-rl."""
+"""Rollouts for evaluation: re-exported from :mod:`demo_rl.envs.rollout` and the batched evaluator
+(:mod:`demo_rl.agents.evaluator`), where every episode of demo-rl runs."""
 
-from demo_rl.envs.rollout import VIDEO_EVERY, Agent, Rollout, drive_signal, run_episode
+from demo_rl.agents.evaluator import run_episode
+from demo_rl.envs.rollout import VIDEO_EVERY, Agent, Rollout, drive_signal
 
 __all__ = ["VIDEO_EVERY", "Agent", "Rollout", "drive_signal", "run_episode"]

@@ -39,6 +39,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import explained_variance
 
+from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.finetune.config import FinetuneConfig
 
 DIAG_FIELDS = ("diag/explained_variance", "diag/action_std", "diag/kl_to_start", "diag/critic_warmup")
@@ -77,40 +78,45 @@ class SampledActions:
         return np.asarray(action), next_state
 
 
-def _score(agent: Any, env: Any, cfg: FinetuneConfig, *, sample: bool) -> tuple[float, float, float]:
-    """Success rate, mean time (DNF = the time limit) and mean time of the finished episodes of ``agent``."""
-    from demo_rl.envs.rollout import run_episode
+def held_out_spec(cfg: FinetuneConfig) -> EvaluationSpec:
+    """The learning curve's held-out maps: ``eval_episodes`` maps at ``eval_difficulty``, map ``k`` drawn by the
+    env at its reset with seed ``eval_seed + k`` (the ablations' held-out protocol)."""
+    return EvaluationSpec(
+        random_maps=cfg.eval_episodes,
+        difficulty=cfg.eval_difficulty,
+        seed=cfg.eval_seed,
+        random_draw="reset-seed",
+        time_limit_s=cfg.eval_time_limit_s,
+    )
+
+
+def _score(agent: Any, cfg: FinetuneConfig) -> tuple[float, float, float]:
+    """Success rate, mean time (DNF = the time limit) and mean time of the finished episodes of ``agent`` (a
+    batch agent) on the held-out maps, all in one batch."""
+    from demo_rl.agents.evaluator import run_spec
 
     wins, times, finished = 0, [], []
-    for k in range(cfg.eval_episodes):
-        seed = cfg.eval_seed + k
-        if sample:
-            with th.random.fork_rng(devices=[]):  # the run's own torch RNG stays where it was
-                th.manual_seed(seed)
-                info = run_episode(agent, env, seed).info
-        else:
-            info = run_episode(agent, env, seed).info
+    for ep in run_spec(held_out_spec(cfg), cfg.vehicle, agent, observation=cfg.observation):
+        info = ep.rollout.info
         wins += int(info["success"])
         times.append(float(info["time_s"]) if info["success"] else cfg.eval_time_limit_s)
         if info["success"]:
             finished.append(float(info["time_s"]))
+        ep.env.close()
     return wins / cfg.eval_episodes, float(np.mean(times)), float(np.mean(finished)) if finished else math.nan
 
 
 def evaluate_held_out(model: Any, cfg: FinetuneConfig) -> dict[str, float]:
     """The deterministic and the sampled policy of ``model`` on the held-out maps: the :data:`EVAL_FIELDS` but
-    ``steps``."""
-    from demo_rl.envs.registration import env_class
+    ``steps``. The deterministic episodes run in one batch with one exact forward pass per step; the sampled ones
+    side by side too, each drawing its noise from its own torch stream seeded with its reset seed (one
+    observation at a time, so the noise is what a sequential loop draws)."""
+    from demo_rl.agents.batched import PerEnvAgents, batched
     from demo_rl.evaluate.agents import model_agent
 
-    env = env_class(cfg.vehicle)(
-        map=None, difficulty=cfg.eval_difficulty, time_limit_s=cfg.eval_time_limit_s, observation=cfg.observation
-    )
-    try:
-        det = _score(model_agent(model, cfg.residual), env, cfg, sample=False)
-        smp = _score(model_agent(SampledActions(model), cfg.residual), env, cfg, sample=True)
-    finally:
-        env.close()
+    det = _score(batched(model_agent(model, cfg.residual)), cfg)
+    sampled = PerEnvAgents(lambda env: model_agent(SampledActions(model), cfg.residual), torch_seeded=True)
+    smp = _score(sampled, cfg)
     row = {
         "success_rate": det[0],
         "mean_time_s": det[1],

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import RANDOM_MAP_SEEDS, ObservationConfig
 from demo_rl.policies.ppo import set_action_std
 from demo_rl.pretrain.bc import evaluate_clone
@@ -111,22 +112,34 @@ def collect_round(
     )
 
 
-def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
-    """Success rate and mean time (successes only) of the deterministic policy on ``maps``."""
-    from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
-    from demo_rl.maps.generator import generate_map
+def validation_spec(cfg: DAggerConfig) -> EvaluationSpec:
+    """DAgger's validation maps: ``validation_maps`` maps at ``validation_difficulty`` generated from
+    ``validation_seed + i`` (each reset with its map's seed), with the stall rule of ``validation_stall_s``."""
+    return EvaluationSpec(
+        random_maps=cfg.validation_maps,
+        difficulty=cfg.validation_difficulty,
+        seed=cfg.validation_seed,
+        random_draw="map-seed",
+        stall_s=cfg.validation_stall_s,
+    )
 
-    vehicle = env.unwrapped.vehicle
-    agent = ModelAgent(policy)
+
+def validation_success(
+    policy: Any, vehicle: str, spec: EvaluationSpec | None, observation: ObservationConfig | None = None
+) -> dict[str, float]:
+    """Success rate and mean time (successes only) of the deterministic policy on ``spec``'s maps (None: no
+    maps), in one batch."""
+    from demo_rl.agents.batched import ModelBatch
+    from demo_rl.agents.evaluator import run_spec
+
     wins: list[float] = []
-    for seed, difficulty in maps:
-        env.unwrapped.set_task(map=generate_map(seed, difficulty, vehicle))
-        info = run_episode(agent, env, seed).info
-        if info.get("success"):
-            wins.append(float(info["time_s"]))
+    episodes = [] if spec is None else run_spec(spec, vehicle, ModelBatch(policy), observation=observation)
+    for ep in episodes:
+        if ep.rollout.info.get("success"):
+            wins.append(float(ep.rollout.info["time_s"]))
+        ep.env.close()
     return {
-        "success_rate": len(wins) / len(maps) if maps else 0.0,
+        "success_rate": len(wins) / len(episodes) if episodes else 0.0,
         "mean_time_s": float(np.mean(wins)) if wins else math.nan,
     }
 
@@ -312,11 +325,10 @@ def train_dagger(
     cls = env_class(vehicle)
     obs = observation or ObservationConfig()
     env = cls(map=None, stall_timeout_s=cfg.stall_timeout_s, observation=obs)
-    val_env = cls(map=None, stall_timeout_s=cfg.validation_stall_s, observation=obs)
     if expert is None:
         expert = make_expert(cfg, vehicle, env)
     generator = GeneratorConfig(serpentine_fraction=cfg.serpentine_fraction)
-    val_maps = [(cfg.validation_seed + i, cfg.validation_difficulty) for i in range(cfg.validation_maps)]
+    val_spec = validation_spec(cfg) if cfg.validation_maps else None
     loss_fn = BehaviorCloningLossCalculator(ent_weight=bc_cfg.ent_weight, l2_weight=bc_cfg.l2_weight)
     optimiser = th.optim.Adam(policy.parameters(), lr=bc_cfg.learning_rate)
     obs_parts: list[np.ndarray] = []
@@ -347,7 +359,7 @@ def train_dagger(
                 policy, optimiser, loss_fn, all_obs, all_acts, cfg.epochs_per_round, bc_cfg.batch_size, rng
             )
             train_s = time.perf_counter() - started - collect_s
-            val = validation_success(policy, val_env, val_maps)
+            val = validation_success(policy, vehicle, val_spec, obs)
             row = _round_row(r, b, data, len(all_obs), loss, val, policy, (collect_s, train_s, started))
             history.append(row)
             _log_round(row, data, val, echo, logger)
@@ -364,7 +376,6 @@ def train_dagger(
         if bar is not None:
             bar.close()
         env.close()
-        val_env.close()
     policy.load_state_dict(best_state)
     aggregated = int(sum(len(o) for o in obs_parts))
     return _finish(policy, cfg, bc_cfg, history, (best_round, best[0]), aggregated, echo)

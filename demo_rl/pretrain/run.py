@@ -42,25 +42,28 @@ policy's timing varies by."""
 def evaluate_on_maps(
     model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, observation: ObservationConfig | None = None
 ) -> dict[str, Any]:
-    """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
-    from demo_rl.envs.registration import env_class
-    from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
+    """Deterministic rollouts of ``model`` on named maps, in one batch: success, time (150 if not finished),
+    collisions."""
+    from demo_rl.agents.batched import ModelBatch
+    from demo_rl.agents.evaluator import run_spec
+    from demo_rl.agents.spec import EvaluationSpec
 
-    cls = env_class(vehicle)
     rows: list[dict[str, Any]] = []
-    for name in maps:
-        info = run_episode(ModelAgent(model), cls(map=name, observation=observation or ObservationConfig()), seed).info
-        rows.append(
-            {
-                "map": name,
-                "success": bool(info["success"]),
-                "time_s": float(info["time_s"]) if info["success"] else 150.0,
-                "collisions": int(info["collisions"]),
-                "checkpoints_passed": int(info["checkpoints_passed"]),
-                "checkpoints_total": int(info["checkpoints_total"]),
-            }
-        )
+    if maps:
+        spec = EvaluationSpec(maps=tuple(maps), seed=seed)
+        for ep in run_spec(spec, vehicle, ModelBatch(model), observation=observation or ObservationConfig()):
+            info = ep.rollout.info
+            rows.append(
+                {
+                    "map": spec.maps[ep.task.map_index],
+                    "success": bool(info["success"]),
+                    "time_s": float(info["time_s"]) if info["success"] else spec.time_limit_s,
+                    "collisions": int(info["collisions"]),
+                    "checkpoints_passed": int(info["checkpoints_passed"]),
+                    "checkpoints_total": int(info["checkpoints_total"]),
+                }
+            )
+            ep.env.close()
     return {"episodes": rows, "success_rate": float(np.mean([r["success"] for r in rows])) if rows else 0.0}
 
 

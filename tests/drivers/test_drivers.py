@@ -117,10 +117,10 @@ def test_car_expert_decides_afresh_when_pushed_off_its_manoeuvre() -> None:
 def test_the_drone_drivers_ignore_the_standstill_clock(driver: str) -> None:
     """The drone drivers read the maximum acceleration from its own observation slot: with the standstill clock
     after it (what pretraining and fine-tuning observe) they fly the same episode."""
+    from demo_rl.agents.evaluator import run_episode
     from demo_rl.drivers import make_driver
     from demo_rl.envs.config import TRAINING_OBSERVATION
     from demo_rl.envs.drone import DroneMazeEnv
-    from demo_rl.envs.rollout import run_episode
 
     runs = []
     for observation in (None, TRAINING_OBSERVATION):

@@ -161,8 +161,8 @@ def test_cli_vehicle_is_a_choice(capsys: pytest.CaptureFixture[str]) -> None:
 def test_a_model_that_observes_the_standstill_clock_drives_the_plain_envs(
     tmp_path: Path, clock: dict[str, float]
 ) -> None:
+    from demo_rl.agents.evaluator import run_episode
     from demo_rl.envs.config import ObservationConfig
-    from demo_rl.envs.rollout import run_episode
     from demo_rl.evaluate.agents import ModelAgent
     from demo_rl.policies.loader import load_policy
     from demo_rl.policies.testing import tiny_model

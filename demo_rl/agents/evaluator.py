@@ -1,0 +1,237 @@
+"""The batched evaluator: every episode of an evaluation at once, envs stepped side by side.
+
+:func:`run_batch` resets one env per episode, asks the :class:`~demo_rl.agents.batched.BatchAgent` once per step
+for the actions of every live episode (a learnt model: one forward pass), steps each env, and retires the
+episodes that end. :func:`run_spec` does it for an :class:`~demo_rl.agents.spec.EvaluationSpec`: its episodes in
+the spec's order (named maps, then random maps; episodes of a map in order), each with its task and its env.
+
+A heuristic driver, the human model and the reference act per env exactly as alone, and learnt models act
+through the exact forward pass (:class:`~demo_rl.agents.batched.ExactForward`), so a batch of episodes gives the
+records one episode at a time gives (``tests/agents/test_evaluator.py`` checks it episode by episode).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
+from demo_rl.agents.spec import EvaluationSpec
+from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.rollout import VIDEO_EVERY, Rollout, drive_signal
+from demo_rl.maps.model import MazeMap
+
+FrameHook = Callable[[gym.Env[Any, Any]], None]
+"""Called with an episode's env after its reset, every :data:`VIDEO_EVERY`-th step and after its last (a video)."""
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode of a spec: its map and its reset seed."""
+
+    maze_map: MazeMap | None
+    """The map (named or generated); None: the env draws it at its reset (``random_draw="reset-seed"``)."""
+    reset_seed: int
+    """The ``env.reset`` seed."""
+    episode: int
+    """The episode's index on its map."""
+    map_index: int
+    """The map's index in the spec (named maps first)."""
+    map_seed: int | None = None
+    """The seed a random map was generated from (None for a named map or a drawn one)."""
+    difficulty: float | None = None
+    """A random map's difficulty (None for a named map)."""
+
+
+@dataclass
+class Episode:
+    """What an episode of a spec produced: its task, its env (after the episode) and its rollout."""
+
+    task: EpisodeTask
+    env: gym.Env[Any, Any]
+    rollout: Rollout
+
+    @property
+    def maze_map(self) -> MazeMap:
+        """The map the episode ran on."""
+        m: MazeMap = self.env.unwrapped.maze_map  # type: ignore[attr-defined]
+        return m
+
+
+def episode_tasks(spec: EvaluationSpec, vehicle: str) -> list[EpisodeTask]:
+    """The spec's episodes in order; named maps are resolved here (raising MapError for a bad one)."""
+    from demo_rl.maps.builtin import resolve_map
+    from demo_rl.maps.generator import GeneratorConfig, generate_map
+
+    tasks: list[EpisodeTask] = []
+    for k, name in enumerate(spec.maps):
+        m = resolve_map(name)
+        tasks += [EpisodeTask(m, spec.seed + j, j, k) for j in range(spec.episodes)]
+    gen = GeneratorConfig(serpentine_fraction=spec.serpentine_fraction) if spec.serpentine_fraction else None
+    for i in range(spec.random_maps):
+        k = len(spec.maps) + i
+        if spec.random_draw == "reset-seed":
+            tasks.append(EpisodeTask(None, spec.seed + i, 0, k, difficulty=spec.difficulty))
+            continue
+        s = spec.seed + i
+        m = generate_map(s, spec.difficulty, vehicle, gen)
+        tasks += [EpisodeTask(m, s + j, j, k, s, spec.difficulty) for j in range(spec.episodes)]
+    return tasks
+
+
+def make_env(
+    spec: EvaluationSpec,
+    vehicle: str,
+    task: EpisodeTask,
+    observation: ObservationConfig | None = None,
+    *,
+    render: bool = False,
+) -> gym.Env[Any, Any]:
+    """The env of one episode of ``spec``."""
+    from demo_rl.envs.registration import env_class
+
+    kw: dict[str, Any] = {
+        "time_limit_s": spec.time_limit_s,
+        "observation": observation or ObservationConfig(),
+        "unexpected_obstacles": spec.unexpected_obstacles,
+        "stall_timeout_s": spec.stall_s,
+    }
+    if task.maze_map is None:  # the env draws the map at its reset: from the spec's difficulty and generator
+        kw["difficulty"] = spec.difficulty
+        if spec.serpentine_fraction:
+            from demo_rl.maps.generator import GeneratorConfig
+
+            kw["generator"] = GeneratorConfig(serpentine_fraction=spec.serpentine_fraction)
+    render_mode = "rgb_array" if render else None
+    return env_class(vehicle)(map=task.maze_map, render_mode=render_mode, **kw)
+
+
+def run_spec(
+    spec: EvaluationSpec,
+    vehicle: str,
+    agent: Any,
+    *,
+    observation: ObservationConfig | None = None,
+    trace: Callable[[EpisodeTask], bool] | None = None,
+    on_done: Callable[[Episode], None] | None = None,
+) -> list[Episode]:
+    """Run every episode of ``spec`` with ``agent`` (an agent, made a :class:`BatchAgent` by
+    :func:`~demo_rl.agents.batched.batched`, or a BatchAgent) in one batch; episodes in the spec's order.
+
+    Args:
+        observation: the envs' observation (None: the default).
+        trace: which episodes keep their positions and drive signal (plots); default none.
+        on_done: called with each episode as it ends (progress lines).
+    """
+    tasks = episode_tasks(spec, vehicle)
+    envs = [make_env(spec, vehicle, t, observation) for t in tasks]
+    keep = [bool(trace(t)) for t in tasks] if trace is not None else None
+    done_hook = None if on_done is None else (lambda i, roll: on_done(Episode(tasks[i], envs[i], roll)))
+    rolls = run_batch(as_batch_agent(agent), envs, [t.reset_seed for t in tasks], trace=keep, on_done=done_hook)
+    return [Episode(t, e, r) for t, e, r in zip(tasks, envs, rolls, strict=True)]
+
+
+def as_batch_agent(agent: Any) -> BatchAgent:
+    """``agent`` if it already acts for batches (``act(slots, obs, envs)``), else :func:`batched` of it."""
+    if isinstance(agent, ModelBatch | PerEnvAgents | ResidualBatch):
+        return agent
+    return batched(agent)
+
+
+def run_batch(
+    agent: BatchAgent,
+    envs: Sequence[gym.Env[Any, Any]],
+    seeds: Sequence[int],
+    *,
+    trace: Sequence[bool] | None = None,
+    on_frame: Sequence[FrameHook | None] | None = None,
+    on_done: Callable[[int, Rollout], None] | None = None,
+) -> list[Rollout]:
+    """Reset ``envs[i]`` with ``seeds[i]`` and drive them all side by side to the ends of their episodes.
+
+    Args:
+        agent: acts once per step for every live episode.
+        trace: per episode, keep its positions and drive signal (plots); default none (empty arrays).
+        on_frame: per episode, a hook for video frames (see :data:`FrameHook`).
+        on_done: called with an episode's index and rollout as it ends.
+
+    Returns:
+        One :class:`~demo_rl.envs.rollout.Rollout` per env, in order.
+    """
+    n = len(envs)
+    keep = list(trace) if trace is not None else [False] * n
+    hooks = list(on_frame) if on_frame is not None else [None] * n
+    obs: list[np.ndarray] = []
+    infos: list[dict[str, Any]] = []
+    positions: list[list[tuple[float, float]]] = [[] for _ in range(n)]
+    drive: list[list[float]] = [[] for _ in range(n)]
+    steps = [0] * n
+    for i, (env, seed) in enumerate(zip(envs, seeds, strict=True)):
+        o, info = env.reset(seed=int(seed))
+        agent.reset(i, env, int(seed))
+        obs.append(o)
+        infos.append(info)
+        if keep[i]:
+            positions[i].append(_position(env))
+        hook = hooks[i]
+        if hook is not None:
+            hook(env)
+    rolls: list[Rollout | None] = [None] * n
+    live = list(range(n))
+    while live:
+        live_envs = [envs[i] for i in live]
+        velocity = {i: np.array(envs[i].unwrapped.world_body.velocity, dtype=np.float64) for i in live if keep[i]}  # type: ignore[attr-defined]
+        actions = agent.act(live, [obs[i] for i in live], live_envs)
+        still = []
+        for i, env, action in zip(live, live_envs, actions, strict=True):
+            obs[i], _, terminated, truncated, infos[i] = env.step(action)
+            steps[i] += 1
+            done = bool(terminated or truncated)
+            if keep[i]:
+                positions[i].append(_position(env))
+                drive[i].append(drive_signal(str(env.unwrapped.vehicle), action, velocity[i]))  # type: ignore[attr-defined]
+            hook = hooks[i]
+            if hook is not None and (steps[i] % VIDEO_EVERY == 0 or done):
+                hook(env)
+            if not done:
+                still.append(i)
+                continue
+            roll = Rollout(
+                info=dict(infos[i]),
+                steps=steps[i],
+                positions=np.array(positions[i], dtype=np.float64).reshape(-1, 2),
+                drive=np.array(drive[i], dtype=np.float64),
+            )
+            rolls[i] = roll
+            if on_done is not None:
+                on_done(i, roll)
+        live = still
+    return [r for r in rolls if r is not None]
+
+
+def _position(env: gym.Env[Any, Any]) -> tuple[float, float]:
+    state = env.unwrapped.vehicle_state()  # type: ignore[attr-defined]
+    return (state["x"], state["y"])
+
+
+def run_episode(
+    agent: Any,
+    env: gym.Env[Any, Any],
+    seed: int,
+    *,
+    trace: bool = True,
+    on_frame: FrameHook | None = None,
+) -> Rollout:
+    """One episode of ``agent`` (an agent, which drives itself, or a batch agent) on ``env`` reset with ``seed``,
+    through the same engine (a batch of one): a video's episode, the reference's check, a test.
+
+    Args:
+        trace: keep the positions and the drive signal (plots).
+        on_frame: see :data:`FrameHook`.
+    """
+    one = agent if isinstance(agent, ModelBatch | PerEnvAgents | ResidualBatch) else PerEnvAgents(lambda e: agent)
+    return run_batch(one, [env], [seed], trace=[trace], on_frame=[on_frame])[0]
