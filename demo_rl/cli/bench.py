@@ -63,6 +63,29 @@ def bench_train(
     )
 
 
+@app.command("eval")
+def bench_eval(
+    model: Annotated[str, typer.Option(help="The model to evaluate (a zip), beside a fresh PPO policy.")] = (
+        "models/car.zip"
+    ),
+    maps: Annotated[int, typer.Option(help="Held-out random maps.")] = 100,
+    difficulty: Annotated[float, typer.Option(help="Their difficulty.")] = 1.0,
+    seed: Annotated[int, typer.Option(help="First seed of the held-out maps (drawn at reset, as ablations).")] = (
+        20_000_000
+    ),
+    fresh: Annotated[bool, typer.Option("--fresh/--no-fresh", help="Also time a fresh (failing) PPO policy.")] = True,
+) -> None:
+    """The batched evaluator against the one-at-a-time loop on the same held-out maps, for a model and a fresh
+    (failing) PPO policy, in one run: wall times and their ratio."""
+    from demo_rl.bench.eval_speed import run_eval_benchmark
+    from demo_rl.cli.checks import at_least, fraction
+
+    at_least("--maps", maps, 1)
+    at_least("--seed", seed, 0)
+    fraction("--difficulty", difficulty)
+    run_eval_benchmark(model, maps, difficulty, seed, fresh=fresh, echo=typer.echo)
+
+
 @app.command("agents")
 def bench_agents(
     steps: Annotated[int, typer.Option(help="Most env steps per map and agent.")] = 1000,

@@ -1,0 +1,133 @@
+"""The batched evaluator (demo_rl.agents.evaluator): batched records equal one-at-a-time records, episode by
+episode; the spec's seed → map protocols; the stall rule."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from demo_rl.agents.evaluator import episode_tasks, make_env, run_episode, run_spec
+from demo_rl.agents.spec import EvaluationSpec
+from demo_rl.config import project_file
+from demo_rl.envs.registration import env_class
+from demo_rl.errors import ConfigError
+from demo_rl.evaluate.agents import load_agent
+from demo_rl.maps.generator import generate_map
+from demo_rl.policies.ensemble import build_ensemble
+from demo_rl.policies.ppo import PPOConfig
+from demo_rl.policies.residual import ResidualConfig
+from demo_rl.policies.testing import tiny_model
+
+SPEC = EvaluationSpec(maps=("C",), random_maps=3, difficulty=0.3, seed=20_000_000, time_limit_s=6.0)
+"""Named map C and three random maps, 120 steps at most: enough steps for a rounding difference to show."""
+TINY = PPOConfig(n_envs=1, n_steps=64, batch_size=64, net_arch=(32, 32), log_std_init=-1.0)
+
+
+def _one_at_a_time(spec: EvaluationSpec, vehicle: str, agent: Any) -> list[Any]:
+    """Today's loop: one env per episode, one agent reset after each reset, one observation per step."""
+    rolls = []
+    for task in episode_tasks(spec, vehicle):
+        env = make_env(spec, vehicle, task)
+        rolls.append(run_episode(agent, env, task.reset_seed, trace=True))
+        env.close()
+    return rolls
+
+
+def _assert_same(spec: EvaluationSpec, vehicle: str, make_agent: Callable[[], Any]) -> None:
+    single = _one_at_a_time(spec, vehicle, make_agent())
+    episodes = run_spec(spec, vehicle, make_agent(), trace=lambda t: True)
+    assert len(single) == len(episodes) == len(episode_tasks(spec, vehicle))
+    for one, ep in zip(single, episodes, strict=True):
+        batch = ep.rollout
+        assert batch.steps == one.steps > 1
+        assert batch.info == one.info
+        assert np.array_equal(batch.positions, one.positions)
+        assert np.array_equal(batch.drive, one.drive)
+
+
+def _agent(spec: str, vehicle: str = "car") -> Callable[[], Any]:
+    env = env_class(vehicle)(map="C")
+    return lambda: load_agent(spec, vehicle, env)
+
+
+def test_a_learnt_model_gives_the_same_episodes_batched_and_one_at_a_time() -> None:
+    _assert_same(SPEC, "car", _agent(str(project_file("models/car.zip"))))
+
+
+def test_a_residual_model_gives_the_same_episodes_batched_and_one_at_a_time(tmp_path: Path) -> None:
+    path = tiny_model(tmp_path / "res.zip", residual=ResidualConfig(base="heuristic", scale=0.5), ppo=TINY)
+    _assert_same(SPEC, "car", _agent(str(path)))
+
+
+def test_an_ensemble_gives_the_same_episodes_batched_and_one_at_a_time(tmp_path: Path) -> None:
+    members = [tiny_model(tmp_path / f"m{k}.zip", ppo=TINY, seed=k, vehicle="drone") for k in range(2)]
+    build_ensemble(members, tmp_path / "ens.zip")
+    _assert_same(SPEC, "drone", _agent(str(tmp_path / "ens.zip"), "drone"))
+
+
+@pytest.mark.parametrize(("name", "vehicle"), [("heuristic", "car"), ("human-model", "drone")])
+def test_the_drivers_give_byte_identical_episodes_batched_and_one_at_a_time(name: str, vehicle: str) -> None:
+    _assert_same(SPEC, vehicle, _agent(name, vehicle))
+
+
+def test_the_held_out_protocol_reproduces_the_committed_driver_records() -> None:
+    """The ablations' held-out maps (drawn at reset from seed 20,000,000) and their committed heuristic records:
+    the first maps of pipelines/results/car/drivers.json, record for record."""
+    from demo_rl.ablate.cell import evaluate_agent
+
+    committed = json.loads(project_file("pipelines/results/car/drivers.json").read_text())["drivers"]["heuristic"]
+    out = evaluate_agent(lambda env: load_agent("heuristic", "car", env), "car", ("C",), 3, 1.0, 20_000_000)
+    assert out["maps"] == [r for r in committed["maps"] if r["map"] == "C"]
+    assert out["random"] == committed["random"][:3]
+
+
+def test_the_map_seed_protocol_is_evaluates() -> None:
+    """``demo-rl evaluate``'s maps: map i generated from seed + i, its episode j reset with seed + i + j."""
+    spec = EvaluationSpec(maps=("A",), random_maps=2, difficulty=0.4, seed=10_000_000, episodes=2)
+    tasks = episode_tasks(spec, "car")
+    assert [t.reset_seed for t in tasks] == [10_000_000, 10_000_001, 10_000_000, 10_000_001, 10_000_001, 10_000_002]
+    assert [t.episode for t in tasks] == [0, 1, 0, 1, 0, 1]
+    assert tasks[4].maze_map is not None
+    assert tasks[4].maze_map.name == generate_map(10_000_001, 0.4, "car").name
+    assert tasks[4].map_seed == 10_000_001 and tasks[0].map_seed is None
+
+
+def test_the_reset_seed_protocol_runs_one_episode_per_map() -> None:
+    with pytest.raises(ConfigError, match="one episode per map"):
+        EvaluationSpec(random_maps=3, random_draw="reset-seed", episodes=2)
+    with pytest.raises(ConfigError, match="no maps"):
+        EvaluationSpec()
+    with pytest.raises(ConfigError, match="stall"):
+        EvaluationSpec(maps=("A",), stall_s=-1.0)
+
+
+class _Still:
+    """Stands still: never reaches a checkpoint."""
+
+    def reset(self, env: Any) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
+        return np.zeros(2, dtype=np.float32)
+
+
+def test_the_stall_rule_ends_an_episode_without_a_new_checkpoint_as_not_finished() -> None:
+    off = EvaluationSpec(maps=("C",), seed=0, time_limit_s=4.0)
+    on = EvaluationSpec(maps=("C",), seed=0, time_limit_s=4.0, stall_s=1.0)
+    (still_off,) = run_spec(off, "car", _Still())
+    (still_on,) = run_spec(on, "car", _Still())
+    assert still_off.rollout.steps == 80 and not still_off.rollout.info["success"]
+    assert still_on.rollout.steps == 20 and still_on.rollout.info["stalled"]
+    assert not still_on.rollout.info["success"]
+    # a driver that keeps passing checkpoints is not stopped by it
+    (drives,) = run_spec(
+        EvaluationSpec(maps=("C",), seed=0, stall_s=3.0),
+        "car",
+        load_agent("heuristic", "car", make_env(off, "car", episode_tasks(off, "car")[0])),
+    )
+    assert drives.rollout.info["success"]
