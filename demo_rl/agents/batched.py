@@ -176,6 +176,27 @@ def _distribution(policy: Any, x: Any) -> Any:
     return policy._get_action_dist_from_latent(latent)
 
 
+def _mode(policy: Any, x: Any) -> Any:
+    """The deterministic action of ``policy`` at float64 observations ``x``: the Gaussian's mean, the mixture's
+    most probable component's mean (what the distributions' ``mode()`` computes, without building them)."""
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+    from demo_rl.policies.mixture import GaussianMixtureDistribution
+
+    dist = policy.action_dist
+    if isinstance(dist, GaussianMixtureDistribution):
+        out = policy.action_net(policy.mlp_extractor.forward_actor(policy.pi_features_extractor(x)))
+        k, d = dist.n_components, dist.action_dim
+        logits = out[..., :k]
+        logits = logits - logits.logsumexp(-1, keepdim=True)  # as Categorical normalises them
+        means = out[..., k:].reshape(*out.shape[:-1], k, d)
+        best = logits.argmax(-1)
+        return means.gather(-2, best[..., None, None].expand(*best.shape, 1, d)).squeeze(-2)
+    if isinstance(dist, DiagGaussianDistribution):
+        return policy.action_net(policy.mlp_extractor.forward_actor(policy.pi_features_extractor(x)))
+    return _distribution(policy, x).get_actions(deterministic=True)
+
+
 class _NoTransform:
     def reset(self, env: gym.Env[Any, Any]) -> None:
         pass
