@@ -114,15 +114,23 @@ def _torch_policy(model: Any) -> Any:
     return None
 
 
-def _float64_copy(policy: Any) -> Any:
-    """A float64 copy of ``policy`` in evaluation mode (its optimiser left out)."""
-    memo: dict[int, Any] = {}
-    optimizer = getattr(policy, "optimizer", None)
-    if optimizer is not None:
-        memo[id(optimizer)] = None
-    double = copy.deepcopy(policy, memo).double()
-    double.set_training_mode(False)
-    return double
+class _Actor:
+    """A float64 copy of the actor of an SB3 policy: its features extractor, actor MLP, action net, log std and an
+    action distribution of the same kind (copied module by module: a policy in training holds tensors that cannot
+    be deep-copied)."""
+
+    def __init__(self, policy: Any) -> None:
+        self.features = copy.deepcopy(policy.pi_features_extractor).double().eval()
+        self.mlp = copy.deepcopy(policy.mlp_extractor.policy_net).double().eval()
+        self.action_net = copy.deepcopy(policy.action_net).double().eval()
+        log_std = getattr(policy, "log_std", None)
+        self.log_std = None if log_std is None else log_std.detach().clone().double()
+        self.action_dist = copy.copy(policy.action_dist)
+        self.action_dist.distribution = None
+
+    def mean_actions(self, x: Any) -> Any:
+        """The action net's output at float64 observations ``x``."""
+        return self.action_net(self.mlp(self.features(x)))
 
 
 class ExactForward:
@@ -138,7 +146,7 @@ class ExactForward:
         sources = list(members) if members is not None else [model]
         policies = [_torch_policy(m) for m in sources]
         self.model = model
-        self._policies = [_float64_copy(p) for p in policies] if all(p is not None for p in policies) else None
+        self._policies = [_Actor(p) for p in policies] if all(p is not None for p in policies) else None
         self._ensemble = members is not None
         space = model.action_space
         self._low, self._high = space.low, space.high
@@ -169,23 +177,23 @@ class ExactForward:
         return np.clip(action.numpy().astype(np.float32), self._low, self._high)
 
 
-def _distribution(policy: Any, x: Any) -> Any:
-    """The action distribution of ``policy`` at float64 observations ``x`` (SB3's ``get_distribution`` without its
+def _distribution(actor: _Actor, x: Any) -> Any:
+    """The action distribution of ``actor`` at float64 observations ``x`` (SB3's ``get_distribution`` without its
     cast to float32)."""
-    latent = policy.mlp_extractor.forward_actor(policy.pi_features_extractor(x))
-    return policy._get_action_dist_from_latent(latent)
+    dist = copy.copy(actor.action_dist)
+    return dist.proba_distribution(actor.mean_actions(x), actor.log_std)
 
 
-def _mode(policy: Any, x: Any) -> Any:
-    """The deterministic action of ``policy`` at float64 observations ``x``: the Gaussian's mean, the mixture's
+def _mode(actor: _Actor, x: Any) -> Any:
+    """The deterministic action of ``actor`` at float64 observations ``x``: the Gaussian's mean, the mixture's
     most probable component's mean (what the distributions' ``mode()`` computes, without building them)."""
     from stable_baselines3.common.distributions import DiagGaussianDistribution
 
     from demo_rl.policies.mixture import GaussianMixtureDistribution
 
-    dist = policy.action_dist
+    dist = actor.action_dist
     if isinstance(dist, GaussianMixtureDistribution):
-        out = policy.action_net(policy.mlp_extractor.forward_actor(policy.pi_features_extractor(x)))
+        out = actor.mean_actions(x)
         k, d = dist.n_components, dist.action_dim
         logits = out[..., :k]
         logits = logits - logits.logsumexp(-1, keepdim=True)  # as Categorical normalises them
@@ -193,8 +201,8 @@ def _mode(policy: Any, x: Any) -> Any:
         best = logits.argmax(-1)
         return means.gather(-2, best[..., None, None].expand(*best.shape, 1, d)).squeeze(-2)
     if isinstance(dist, DiagGaussianDistribution):
-        return policy.action_net(policy.mlp_extractor.forward_actor(policy.pi_features_extractor(x)))
-    return _distribution(policy, x).get_actions(deterministic=True)
+        return actor.mean_actions(x)
+    return _distribution(actor, x).get_actions(deterministic=True)
 
 
 class _NoTransform:

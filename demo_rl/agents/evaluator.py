@@ -118,6 +118,7 @@ def run_spec(
     observation: ObservationConfig | None = None,
     trace: Callable[[EpisodeTask], bool] | None = None,
     on_done: Callable[[Episode], None] | None = None,
+    tasks: list[EpisodeTask] | None = None,
 ) -> list[Episode]:
     """Run every episode of ``spec`` with ``agent`` (an agent, made a :class:`BatchAgent` by
     :func:`~demo_rl.agents.batched.batched`, or a BatchAgent) in one batch; episodes in the spec's order.
@@ -126,8 +127,10 @@ def run_spec(
         observation: the envs' observation (None: the default).
         trace: which episodes keep their positions and drive signal (plots); default none.
         on_done: called with each episode as it ends (progress lines).
+        tasks: the spec's :func:`episode_tasks`, if the caller has them already (their maps are generated once).
     """
-    tasks = episode_tasks(spec, vehicle)
+    if tasks is None:
+        tasks = episode_tasks(spec, vehicle)
     envs = [make_env(spec, vehicle, t, observation) for t in tasks]
     keep = [bool(trace(t)) for t in tasks] if trace is not None else None
     done_hook = None if on_done is None else (lambda i, roll: on_done(Episode(tasks[i], envs[i], roll)))

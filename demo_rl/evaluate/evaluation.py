@@ -222,7 +222,7 @@ def evaluate(
                 progress(_record(config, ep, label, maps))
 
         if config.video_dir is None:
-            episodes = run_spec(spec, config.vehicle, agent, trace=_first_episode(config), on_done=done)
+            episodes = run_spec(spec, config.vehicle, agent, trace=_first_episode(config), on_done=done, tasks=tasks)
         else:
             episodes = _with_videos(config, spec, agent, tasks, label, result, done)
         by_agent.append([_record(config, ep, label, maps) for ep in episodes])

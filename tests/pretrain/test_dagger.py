@@ -224,6 +224,7 @@ def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
 
 
 def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote(tmp_path: Path) -> None:
+    from demo_rl.agents.batched import ExactForward
     from demo_rl.envs.car import CarMazeEnv
     from demo_rl.envs.config import ObservationConfig
     from demo_rl.policies.ensemble import PolicyEnsemble, build_ensemble
@@ -236,13 +237,15 @@ def test_an_ensemble_with_a_clock_labels_a_clock_learner_like_its_vote(tmp_path:
     env = CarMazeEnv(map="C", observation={"standstill_time": True, "standstill_hold": 0.5, "standstill_scale": 8.0})
     expert = make_expert(DAggerConfig(expert=str(tmp_path / "ensemble.zip")), "car", env)
     vote = PolicyEnsemble.load(tmp_path / "ensemble.zip")
+    exact = ExactForward(vote)
     one = [m.predict for m in vote.members]
     obs, _ = env.reset(seed=0)
     expert.reset(env)
     disagreed = False
     for _ in range(30):
         a = expert.act(obs, env)
-        assert np.array_equal(a, vote.predict(obs, deterministic=True)[0])
+        assert np.array_equal(a, exact(obs[None])[0])  # the vote, in the evaluator's exact pass
+        assert np.allclose(a, vote.predict(obs, deterministic=True)[0], atol=1e-5)  # SB3's float32 vote
         first, second = (p(obs, deterministic=True)[0] for p in one)
         disagreed |= not np.allclose(first, second)
         obs, *_ = env.step(a)
