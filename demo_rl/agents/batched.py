@@ -160,15 +160,12 @@ class ExactForward:
 
         with th.no_grad():
             x = th.as_tensor(np.asarray(obs, dtype=np.float32)).to(th.float64)
-            dists = [
-                p._get_action_dist_from_latent(p.mlp_extractor.forward_actor(p.pi_features_extractor(x)))
-                for p in self._policies
-            ]
             if not self._ensemble:
-                action = dists[0].get_actions(deterministic=True)
+                action = _mode(self._policies[0], x)
             else:
                 from demo_rl.policies.ensemble import _log_likelihoods
 
+                dists = [_distribution(p, x) for p in self._policies]
                 stacked = th.stack([d.get_actions(deterministic=True) for d in dists])  # (M, n, action_dim)
                 score = sum(_log_likelihoods(d, stacked) for d in dists)
                 assert isinstance(score, th.Tensor)
