@@ -27,19 +27,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.envs.rollout import Agent
+from demo_rl.envs.rollout import Agent, BatchAgent
 from demo_rl.policies.residual import ResidualConfig, combine, driver_for
-
-
-class BatchAgent(Protocol):
-    """Drives a batch of envs: ``reset(slot, env, seed)`` after episode ``slot``'s ``env.reset(seed=seed)``, then
-    ``act(slots, obs, envs)`` each step with the live episodes' observations and envs, one action each."""
-
-    def reset(self, slot: int, env: gym.Env[Any, Any], seed: int) -> None: ...
-
-    def act(
-        self, slots: Sequence[int], obs: Sequence[np.ndarray], envs: Sequence[gym.Env[Any, Any]]
-    ) -> list[np.ndarray]: ...
 
 
 class ObsTransform(Protocol):

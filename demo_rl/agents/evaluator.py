@@ -1,9 +1,11 @@
 """The batched evaluator: every episode of an evaluation at once, envs stepped side by side.
 
-:func:`run_batch` resets one env per episode, asks the :class:`~demo_rl.agents.batched.BatchAgent` once per step
-for the actions of every live episode (a learnt model: one forward pass), steps each env, and retires the
-episodes that end. :func:`run_spec` does it for an :class:`~demo_rl.agents.spec.EvaluationSpec`: its episodes in
-the spec's order (named maps, then random maps; episodes of a map in order), each with its task and its env.
+:func:`~demo_rl.envs.rollout.run_batch` (the one episode loop, kept with the envs so that the reference's
+builder below this layer drives through it too) resets one env per episode, asks the
+:class:`~demo_rl.envs.rollout.BatchAgent` once per step for the actions of every live episode (a learnt model: one
+forward pass), steps each env, and retires the episodes that end. :func:`run_spec` does it for an
+:class:`~demo_rl.agents.spec.EvaluationSpec`: its episodes in the spec's order (named maps, then random maps;
+episodes of a map in order), each with its task and its env.
 
 A heuristic driver, the human model and the reference act per env exactly as alone, and learnt models act
 through the exact forward pass (:class:`~demo_rl.agents.batched.ExactForward`), so a batch of episodes gives the
@@ -12,21 +14,18 @@ records one episode at a time gives (``tests/agents/test_evaluator.py`` checks i
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import ObservationConfig
-from demo_rl.envs.rollout import VIDEO_EVERY, Rollout, drive_signal
+from demo_rl.envs.rollout import FrameHook, Rollout, run_batch
+from demo_rl.envs.rollout import run_episode as envs_run_episode
 from demo_rl.maps.model import MazeMap
-
-FrameHook = Callable[[gym.Env[Any, Any]], None]
-"""Called with an episode's env after its reset, every :data:`VIDEO_EVERY`-th step and after its last (a video)."""
 
 
 @dataclass(frozen=True)
@@ -145,82 +144,6 @@ def as_batch_agent(agent: Any) -> BatchAgent:
     return batched(agent)
 
 
-def run_batch(
-    agent: BatchAgent,
-    envs: Sequence[gym.Env[Any, Any]],
-    seeds: Sequence[int],
-    *,
-    trace: Sequence[bool] | None = None,
-    on_frame: Sequence[FrameHook | None] | None = None,
-    on_done: Callable[[int, Rollout], None] | None = None,
-) -> list[Rollout]:
-    """Reset ``envs[i]`` with ``seeds[i]`` and drive them all side by side to the ends of their episodes.
-
-    Args:
-        agent: acts once per step for every live episode.
-        trace: per episode, keep its positions and drive signal (plots); default none (empty arrays).
-        on_frame: per episode, a hook for video frames (see :data:`FrameHook`).
-        on_done: called with an episode's index and rollout as it ends.
-
-    Returns:
-        One :class:`~demo_rl.envs.rollout.Rollout` per env, in order.
-    """
-    n = len(envs)
-    keep = list(trace) if trace is not None else [False] * n
-    hooks = list(on_frame) if on_frame is not None else [None] * n
-    obs: list[np.ndarray] = []
-    infos: list[dict[str, Any]] = []
-    positions: list[list[tuple[float, float]]] = [[] for _ in range(n)]
-    drive: list[list[float]] = [[] for _ in range(n)]
-    steps = [0] * n
-    for i, (env, seed) in enumerate(zip(envs, seeds, strict=True)):
-        o, info = env.reset(seed=int(seed))
-        agent.reset(i, env, int(seed))
-        obs.append(o)
-        infos.append(info)
-        if keep[i]:
-            positions[i].append(_position(env))
-        hook = hooks[i]
-        if hook is not None:
-            hook(env)
-    rolls: list[Rollout | None] = [None] * n
-    live = list(range(n))
-    while live:
-        live_envs = [envs[i] for i in live]
-        velocity = {i: np.array(envs[i].unwrapped.world_body.velocity, dtype=np.float64) for i in live if keep[i]}  # type: ignore[attr-defined]
-        actions = agent.act(live, [obs[i] for i in live], live_envs)
-        still = []
-        for i, env, action in zip(live, live_envs, actions, strict=True):
-            obs[i], _, terminated, truncated, infos[i] = env.step(action)
-            steps[i] += 1
-            done = bool(terminated or truncated)
-            if keep[i]:
-                positions[i].append(_position(env))
-                drive[i].append(drive_signal(str(env.unwrapped.vehicle), action, velocity[i]))  # type: ignore[attr-defined]
-            hook = hooks[i]
-            if hook is not None and (steps[i] % VIDEO_EVERY == 0 or done):
-                hook(env)
-            if not done:
-                still.append(i)
-                continue
-            roll = Rollout(
-                info=dict(infos[i]),
-                steps=steps[i],
-                positions=np.array(positions[i], dtype=np.float64).reshape(-1, 2),
-                drive=np.array(drive[i], dtype=np.float64),
-            )
-            rolls[i] = roll
-            if on_done is not None:
-                on_done(i, roll)
-        live = still
-    return [r for r in rolls if r is not None]
-
-
-def _position(env: gym.Env[Any, Any]) -> tuple[float, float]:
-    state = env.unwrapped.vehicle_state()  # type: ignore[attr-defined]
-    return (state["x"], state["y"])
-
-
 def run_episode(
     agent: Any,
     env: gym.Env[Any, Any],
@@ -236,5 +159,6 @@ def run_episode(
         trace: keep the positions and the drive signal (plots).
         on_frame: see :data:`FrameHook`.
     """
-    one = agent if isinstance(agent, ModelBatch | PerEnvAgents | ResidualBatch) else PerEnvAgents(lambda e: agent)
-    return run_batch(one, [env], [seed], trace=[trace], on_frame=[on_frame])[0]
+    if isinstance(agent, ModelBatch | PerEnvAgents | ResidualBatch):
+        return run_batch(agent, [env], [seed], trace=[trace], on_frame=[on_frame])[0]
+    return envs_run_episode(agent, env, seed, trace=trace, on_frame=on_frame)

@@ -22,11 +22,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from demo_rl.agents.evaluator import run_episode
 from demo_rl.drivers import make_driver
 from demo_rl.drivers.base import wrap
 from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath
+from demo_rl.envs.rollout import run_episode
 from demo_rl.errors import ConfigError
 from demo_rl.geometry import FloatArray
 from demo_rl.reference.cache import load_cached, store
