@@ -124,7 +124,7 @@ def run_eval_benchmark(
     from demo_rl.config import project_file
     from demo_rl.envs.registration import env_class
     from demo_rl.evaluate.agents import ModelAgent, agent_for
-    from demo_rl.policies.loader import load_model
+    from demo_rl.policies.ensemble import load_model
 
     path = project_file(model)
     loaded = load_model(path)

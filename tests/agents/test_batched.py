@@ -9,8 +9,7 @@ import pytest
 
 from demo_rl.agents.batched import ExactForward
 from demo_rl.config import project_file
-from demo_rl.policies.ensemble import build_ensemble
-from demo_rl.policies.loader import load_model
+from demo_rl.policies.ensemble import build_ensemble, load_model
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.testing import tiny_model
 
