@@ -29,8 +29,8 @@ def test_exactly_the_four_agents_are_shipped_small_and_without_optimiser_moments
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_model_loads_from_its_card_and_drives_its_vehicle(name: str) -> None:
+    from demo_rl.agents import load_agent
     from demo_rl.envs.registration import env_class
-    from demo_rl.evaluate import load_agent
 
     vehicle = SHIPPED[name]
     env = env_class(vehicle)(map="C")

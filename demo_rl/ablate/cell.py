@@ -57,7 +57,7 @@ def evaluate_model(
 ) -> dict[str, Any]:
     """Deterministic episodes of a loaded ``model`` on named maps and on held-out random maps (envs built with
     ``observation``)."""
-    from demo_rl.evaluate.agents import model_agent
+    from demo_rl.agents import model_agent
 
     agent = model_agent(model)
     return evaluate_agent(lambda env: agent, vehicle, maps, random_maps, difficulty, seed, observation, time_limit_s)

@@ -67,7 +67,7 @@ def collect(runs_dir: Path) -> dict[str, Any]:
 def driver_results(runs_dir: Path, spec: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """The scripted drivers' episodes on the ablation's evaluation maps (run once, cached in ``drivers.json``)."""
     from demo_rl.ablate.cell import evaluate_agent
-    from demo_rl.evaluate.agents import load_agent
+    from demo_rl.agents import load_agent
 
     ev = spec["evaluation"]
     key = {k: ev[k] for k in ("maps", "random_maps", "difficulty", "seed", "time_limit_s")}

@@ -32,8 +32,8 @@ def time_agent(spec: str, vehicle: str, maps: Sequence[str], steps: int, seed: i
     """Drive ``spec`` on each of ``maps`` for at most ``steps`` steps; per-step times in ms."""
     import gymnasium
 
+    from demo_rl.agents import load_agent
     from demo_rl.envs.registration import ENV_IDS
-    from demo_rl.evaluate.agents import load_agent
 
     env = gymnasium.make(ENV_IDS[vehicle], map=maps[0])
     agent = load_agent(spec, vehicle, env)

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from demo_rl.evaluate.agents import load_agent
+from demo_rl.agents import load_agent
 from demo_rl.evaluate.evaluation import make_env
 from demo_rl.evaluate.rollout import run_episode
 from demo_rl.maps.builtin import builtin_map

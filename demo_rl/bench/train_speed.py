@@ -66,9 +66,9 @@ def _learn(model: Any, steps: int, threads: int) -> float:
 
 def evaluate_success(model: Any, vehicle: str, difficulty: float, episodes: int, seed: int) -> float:
     """Deterministic success rate on ``episodes`` held-out random maps."""
+    from demo_rl.agents import ModelAgent
     from demo_rl.envs.registration import env_class
     from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
 
     env = env_class(vehicle)(map=None, difficulty=difficulty)
     agent = ModelAgent(model)

@@ -100,7 +100,7 @@ class VehicleChoice(enum.StrEnum):
 
 
 class DriverChoice(enum.StrEnum):
-    """Scripted drivers ``demos generate`` can use (:data:`demo_rl.drivers.DRIVER_NAMES`)."""
+    """Scripted drivers ``demos generate`` can use (:data:`demo_rl.agents.SCRIPTED_DRIVERS`)."""
 
     heuristic = "heuristic"
     reference = "reference"

@@ -1,19 +1,20 @@
 """Heuristic drivers: scripted controllers used as the paper's "heuristic methods" baseline and as demonstrators.
 
 ``make_driver("heuristic", vehicle, env)`` returns a driver with ``reset(env)`` (after every ``env.reset``) and
-``act(obs, env) -> np.float32 (2,)``; ``quantise=True`` wraps it so that every action component is -1, 0 or +1,
-like a keyboard (:mod:`demo_rl.drivers.quantise`); ``make_driver("human-model", vehicle, env)`` is the quantised
-heuristic with a person's imperfections (:mod:`demo_rl.drivers.human`). See :mod:`demo_rl.drivers.car` and
-:mod:`demo_rl.drivers.drone` for how they drive and :mod:`demo_rl.drivers.base` for what they read from the env.
+``act(obs, env) -> np.float32 (2,)`` (an :class:`~demo_rl.agents.base.Agent`); ``quantise=True`` wraps it so that
+every action component is -1, 0 or +1, like a keyboard (:mod:`demo_rl.drivers.quantise`);
+``make_driver("human-model", vehicle, env)`` is the quantised heuristic with a person's imperfections
+(:mod:`demo_rl.drivers.human`). See :mod:`demo_rl.drivers.car` and :mod:`demo_rl.drivers.drone` for how they drive
+and :mod:`demo_rl.drivers.base` for what they read from the env. The reference tracker, built on these drivers,
+is :mod:`demo_rl.reference`'s; all of them by name: :func:`demo_rl.agents.scripted_driver`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
-from demo_rl.drivers.base import Driver
 from demo_rl.drivers.car import CarDriverConfig, HeuristicCarDriver
 from demo_rl.drivers.drone import DroneDriverConfig, HeuristicDroneDriver
 from demo_rl.drivers.human import HumanModelConfig, HumanModelDriver
@@ -21,23 +22,35 @@ from demo_rl.drivers.quantise import QuantisedDriver
 from demo_rl.errors import ConfigError
 from demo_rl.vehicles import VEHICLES
 
-DRIVER_NAMES = ("heuristic", "reference", "human-model")
-"""Names :func:`make_driver` knows: the heuristic driver, the tracker of the map's reference trajectory
-(:mod:`demo_rl.reference`, built and cached at its first episode on a map), and the human model (the quantised
-heuristic with a person's reaction delay, cruise speed, key holds and late braking: :mod:`demo_rl.drivers.human`)."""
+if TYPE_CHECKING:  # the protocol of the agents layer, for annotations only
+    from demo_rl.agents.base import Agent as Driver
+
+DRIVER_NAMES = ("heuristic", "human-model")
+"""Names :func:`make_driver` knows: the heuristic driver and the human model (the quantised heuristic with a
+person's reaction delay, cruise speed, key holds and late braking: :mod:`demo_rl.drivers.human`)."""
 
 __all__ = [
     "DRIVER_NAMES",
     "CarDriverConfig",
-    "Driver",
     "DroneDriverConfig",
     "HeuristicCarDriver",
     "HeuristicDroneDriver",
     "HumanModelConfig",
     "HumanModelDriver",
     "QuantisedDriver",
+    "check_driven",
     "make_driver",
 ]
+
+
+def check_driven(vehicle: str, env: gym.Env[Any, Any] | None) -> None:
+    """Raise :class:`ConfigError` unless ``vehicle`` is known and ``env`` (if given) is an env of it."""
+    if vehicle not in VEHICLES:
+        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    if env is not None:
+        env_vehicle = getattr(env.unwrapped, "vehicle", None)
+        if env_vehicle != vehicle:
+            raise ConfigError(f"a {vehicle} driver cannot drive a {env_vehicle or type(env.unwrapped).__name__} env")
 
 
 def make_driver(
@@ -51,7 +64,7 @@ def make_driver(
     """A scripted driver by name.
 
     Args:
-        name: "heuristic", "reference" or "human-model".
+        name: "heuristic" or "human-model".
         vehicle: "car" or "drone".
         env: if given, checked to be an env of ``vehicle`` (the driver still needs ``reset(env)`` after every
             ``env.reset``).
@@ -66,24 +79,13 @@ def make_driver(
     """
     if name not in DRIVER_NAMES:
         raise ConfigError(f"unknown driver {name!r} (known: {', '.join(DRIVER_NAMES)})")
-    if vehicle not in VEHICLES:
-        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
-    if env is not None:
-        env_vehicle = getattr(env.unwrapped, "vehicle", None)
-        if env_vehicle != vehicle:
-            raise ConfigError(f"a {vehicle} driver cannot drive a {env_vehicle or type(env.unwrapped).__name__} env")
+    check_driven(vehicle, env)
     driver: Driver
-    if name == "reference":
-        from demo_rl.reference.tracker import ReferenceAgent  # deferred: reference builds on the drivers
-
-        if config is not None:
-            raise ConfigError("the reference tracker takes no driver config")
-        driver = ReferenceAgent(vehicle)
-    elif name == "human-model":
+    if name == "human-model":
         if config is not None and not isinstance(config, HumanModelConfig):
             raise ConfigError("the human model needs a HumanModelConfig")
         return HumanModelDriver(vehicle, config)
-    elif vehicle == "car":
+    if vehicle == "car":
         if config is not None and not isinstance(config, CarDriverConfig):
             raise ConfigError("the heuristic car driver needs a CarDriverConfig")
         driver = HeuristicCarDriver(config)

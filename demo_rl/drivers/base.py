@@ -27,7 +27,6 @@ import numpy as np
 from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath, optimise_path
 from demo_rl.envs.config import LIDAR_RANGE
-from demo_rl.envs.rollout import Agent
 from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.planning.planner import plan_between
@@ -46,10 +45,6 @@ LINE_SPACING = 1.0
 """Point spacing of the optimised line (m)."""
 START_LEAD = 2.0
 """The line leaves the vehicle straight along its direction of travel for this long (m), when that fits."""
-
-
-Driver = Agent
-"""A controller that drives one episode at a time: the protocol of :mod:`demo_rl.envs.rollout`."""
 
 
 def world_velocity(state: dict[str, float]) -> FloatArray:

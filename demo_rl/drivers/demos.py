@@ -295,7 +295,7 @@ def generate_demos(
         DemoFileError: if ``out`` exists and ``append`` is false, or cannot be appended to.
         MapError: if ``map_spec`` cannot be loaded.
     """
-    from demo_rl.drivers import make_driver
+    from demo_rl.agents import scripted_driver
     from demo_rl.envs.registration import ENV_IDS, register_envs
 
     started = time.perf_counter()
@@ -317,7 +317,7 @@ def generate_demos(
     register_envs()
     env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
     try:
-        pilot = make_driver(driver, vehicle, env, quantise=quantised, config=driver_config)
+        pilot = scripted_driver(driver, vehicle, env, quantise=quantised, config=driver_config)
         episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos)
         meta = DemoMetadata.for_env(
             env,
@@ -479,10 +479,10 @@ def _check_arguments(
 
 def _check_driver(driver: str, config: HumanModelConfig | None, quantise: bool | None) -> bool:
     """Check the driver's settings; return whether its actions are quantised."""
-    from demo_rl.drivers import DRIVER_NAMES
+    from demo_rl.agents import SCRIPTED_DRIVERS
 
-    if driver not in DRIVER_NAMES:
-        raise ConfigError(f"unknown driver {driver!r} (known: {', '.join(DRIVER_NAMES)})")
+    if driver not in SCRIPTED_DRIVERS:
+        raise ConfigError(f"unknown driver {driver!r} (known: {', '.join(SCRIPTED_DRIVERS)})")
     if driver != HUMAN_MODEL:
         if config is not None:
             raise ConfigError(f"a driver config applies to the {HUMAN_MODEL} driver only, not to {driver!r}")

@@ -22,14 +22,16 @@ yaw rate) and ``vehicle_spec``.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.drivers.base import Driver
 from demo_rl.geometry import FloatArray
 from demo_rl.vehicles import CarSpec
+
+if TYPE_CHECKING:  # the protocol of the agents layer, for annotations only
+    from demo_rl.agents.base import Agent as Driver
 
 _LEVELS = np.array([-1.0, 0.0, 1.0])
 _COMBOS = np.array([(x, y) for x in (-1.0, 0.0, 1.0) for y in (-1.0, 0.0, 1.0)])

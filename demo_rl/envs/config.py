@@ -97,7 +97,7 @@ def training_observation() -> ObservationConfig:
 
 class StandstillClock:
     """The standstill count of ``ObservationConfig.standstill_time``, advanced on the observation's own float32
-    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.evaluate.agents.ModelAgent`,
+    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.agents.ModelAgent`,
     the demo loaders of :mod:`demo_rl.pretrain.dataset`) all advance one of these, so they agree exactly.
 
     Args:

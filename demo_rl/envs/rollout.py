@@ -2,7 +2,8 @@
 
 Every stage that drives an env to the end of an episode — evaluation, the learning-curve callback of
 fine-tuning, pretraining's validation maps, ablation cells, benchmarks — goes through :func:`run_episode`
-with an :class:`Agent`: a scripted driver or a trained model (:class:`demo_rl.evaluate.agents.ModelAgent`).
+with an agent (:class:`demo_rl.agents.base.Agent`): a scripted driver or a trained model
+(:class:`demo_rl.agents.model.ModelAgent`).
 """
 
 from __future__ import annotations
@@ -10,20 +11,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 from demo_rl.geometry import FloatArray
 
-
-class Agent(Protocol):
-    """Anything that drives: ``reset(env)`` after every ``env.reset``, then ``act(obs, env)`` each step."""
-
-    def reset(self, env: gym.Env[Any, Any]) -> None: ...
-
-    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray: ...
+if TYPE_CHECKING:  # the protocol of the layer above, for the annotation only
+    from demo_rl.agents.base import Agent
 
 
 VIDEO_EVERY = 2

@@ -1,13 +1,12 @@
 """Evaluation: rollouts of agents on named and random maps, completion-time records, tables, plots and videos.
 
 ``evaluate(EvaluationConfig(...))`` runs the episodes (:mod:`demo_rl.evaluate.evaluation`); agents come from
-``load_agent`` (:mod:`demo_rl.evaluate.agents`); each episode becomes an
+``load_agent`` (:mod:`demo_rl.agents`); each episode becomes an
 :class:`~demo_rl.evaluate.records.EpisodeRecord` with its lower bound (:mod:`demo_rl.planning.lower_bound`).
 """
 
 from __future__ import annotations
 
-from demo_rl.evaluate.agents import HEURISTIC_AGENTS, Agent, ModelAgent, load_agent
 from demo_rl.evaluate.evaluation import (
     EVAL_SEED_OFFSET,
     EvaluationConfig,
@@ -21,17 +20,13 @@ from demo_rl.evaluate.table import format_table
 
 __all__ = [
     "EVAL_SEED_OFFSET",
-    "HEURISTIC_AGENTS",
-    "Agent",
     "EpisodeRecord",
     "EvaluationConfig",
     "EvaluationResult",
-    "ModelAgent",
     "Rollout",
     "Summary",
     "evaluate",
     "format_table",
-    "load_agent",
     "random_map_seed",
     "run_episode",
     "summaries_by_map",

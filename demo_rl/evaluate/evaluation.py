@@ -17,9 +17,9 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
+from demo_rl.agents import Agent, agent_label, load_agent
 from demo_rl.envs.registration import ENV_IDS
 from demo_rl.errors import ConfigError, MapError, PlanningError
-from demo_rl.evaluate.agents import Agent, agent_label, load_agent
 from demo_rl.evaluate.records import EpisodeRecord, ratio
 from demo_rl.evaluate.rollout import VIDEO_EVERY, Rollout, run_episode
 from demo_rl.maps.builtin import resolve_map

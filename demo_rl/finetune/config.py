@@ -24,7 +24,7 @@ __all__ = [
 ]
 
 QUANTISED = "-quantised"
-"""A guide name ending in this drives the named driver with keyboard-like actions (``make_driver(quantise=True)``)."""
+"""A guide name ending in this drives the named driver with keyboard-like actions (``quantise=True``)."""
 
 
 def fade_weight(fade_steps: int, steps: int) -> float:
@@ -120,8 +120,9 @@ class JSRLConfig:
     """
 
     guide: str = "heuristic"
-    """The guide: a name of :data:`demo_rl.drivers.DRIVER_NAMES` (``heuristic``, ``reference``), optionally with
-    ``-quantised`` (keyboard-like -1/0/+1 actions, as a human demonstrator drives), e.g. ``heuristic-quantised``.
+    """The guide: a name of :data:`demo_rl.agents.SCRIPTED_DRIVERS` (``heuristic``, ``reference``,
+    ``human-model``), optionally with ``-quantised`` (keyboard-like -1/0/+1 actions, as a human demonstrator
+    drives), e.g. ``heuristic-quantised``.
     ``reference`` builds a reference trajectory at its first episode on every map, which is slow on random maps."""
     probability: float = 0.0
     """Share of the training episodes that start with the guide, in [0, 1]; 0 disables Jump-Start RL."""
@@ -145,10 +146,10 @@ class JSRLConfig:
             raise ConfigError(f"jsrl.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
         name = self.guide.removesuffix(QUANTISED)
         if name != "heuristic":  # (the default driver needs no import of the drivers to be known)
-            from demo_rl.drivers import DRIVER_NAMES
+            from demo_rl.agents import SCRIPTED_DRIVERS
 
-            if name not in DRIVER_NAMES:
-                names = ", ".join(f"{n}, {n}{QUANTISED}" for n in DRIVER_NAMES)
+            if name not in SCRIPTED_DRIVERS:
+                names = ", ".join(f"{n}, {n}{QUANTISED}" for n in SCRIPTED_DRIVERS)
                 raise ConfigError(f"jsrl.guide: unknown driver {self.guide!r} (known: {names})")
 
     @property

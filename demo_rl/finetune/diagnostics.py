@@ -100,8 +100,8 @@ def _score(agent: Any, env: Any, cfg: FinetuneConfig, *, sample: bool) -> tuple[
 def evaluate_held_out(model: Any, cfg: FinetuneConfig) -> dict[str, float]:
     """The deterministic and the sampled policy of ``model`` on the held-out maps: the :data:`EVAL_FIELDS` but
     ``steps``."""
+    from demo_rl.agents import model_agent
     from demo_rl.envs.registration import env_class
-    from demo_rl.evaluate.agents import model_agent
 
     env = env_class(cfg.vehicle)(
         map=None, difficulty=cfg.eval_difficulty, time_limit_s=cfg.eval_time_limit_s, observation=cfg.observation

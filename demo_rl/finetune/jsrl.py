@@ -1,6 +1,6 @@
 """Jump-Start RL (Uchendu et al. 2023, "Jump-Start Reinforcement Learning") for the training envs.
 
-A guide policy (here a scripted driver, :func:`demo_rl.drivers.make_driver`) drives the first part of a share of
+A guide policy (here a scripted driver, :func:`demo_rl.agents.scripted_driver`) drives the first part of a share of
 the training episodes and hands over to the policy being trained at a random time, so that the policy's
 episodes start from states along the guide's routes: hairpin entries, tight spots, the second half of a maze a
 policy that crashes early never sees. The paper's curriculum moves the handover earlier as training goes on;
@@ -65,14 +65,14 @@ class JumpStartWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarra
         schedule: JumpStartSchedule | None = None,
         seed: int = 0,
     ) -> None:
-        from demo_rl.drivers import make_driver
+        from demo_rl.agents import scripted_driver
 
         super().__init__(env)
         self.cfg = cfg
         self.schedule = schedule if schedule is not None else JumpStartSchedule()
         vehicle = str(env.unwrapped.vehicle)  # type: ignore[attr-defined]
         name = cfg.guide.removesuffix(QUANTISED)
-        self.guide = make_driver(name, vehicle, env, quantise=cfg.guide.endswith(QUANTISED))
+        self.guide = scripted_driver(name, vehicle, env, quantise=cfg.guide.endswith(QUANTISED))
         self.rng = np.random.default_rng([seed, SEED_TAG])
         self.guided_s = 0.0
         """Simulated seconds the guide drove in the current episode (0: the policy started it)."""

@@ -14,7 +14,7 @@ validation maps without a crash, and the network learns where to drive different
 
 The driver runs at every step, with what it reads from the env (``demo_rl.drivers.base``): the planned route,
 the map, the vehicle's state and the lidar. A residual agent is therefore not a network alone: it needs the
-driver, and evaluation runs both (:class:`~demo_rl.evaluate.agents.ResidualAgent`, which ``demo-rl evaluate``
+driver, and evaluation runs both (:class:`~demo_rl.agents.residual.ResidualAgent`, which ``demo-rl evaluate``
 builds from the setting recorded in the model's card, :mod:`demo_rl.policies.card`).
 """
 
@@ -22,13 +22,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.envs.rollout import Agent
 from demo_rl.errors import ConfigError
+
+if TYPE_CHECKING:  # the protocol of the agents layer, for annotations only
+    from demo_rl.agents.base import Agent
 
 MAX_SCALE = 2.0
 """The largest ``scale``: at 2 the residual can turn any base action into any other."""

@@ -71,12 +71,12 @@ def collect_round(
     """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
 
     Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one
-    (:class:`~demo_rl.evaluate.agents.ModelAgent`: an SB3 policy predicts like a model). The stored label is
+    (:class:`~demo_rl.agents.ModelAgent`: an SB3 policy predicts like a model). The stored label is
     the expert's action, clipped to [-1, 1].
     ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes); the maps are
     ``generate_map(seed, difficulty, vehicle, generator)``.
     """
-    from demo_rl.evaluate.agents import ModelAgent
+    from demo_rl.agents import ModelAgent
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
@@ -113,8 +113,8 @@ def collect_round(
 
 def validation_success(policy: Any, env: Any, maps: list[tuple[int, float]]) -> dict[str, float]:
     """Success rate and mean time (successes only) of the deterministic policy on ``maps``."""
+    from demo_rl.agents import ModelAgent
     from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
@@ -182,14 +182,14 @@ def expert_config(vehicle: str, margin: float = 0.0) -> Any:
 
 def make_expert(cfg: DAggerConfig, vehicle: str, env: Any) -> Any:
     """DAgger's labelling expert on ``env``: the heuristic driver (:func:`expert_config`) or the trained agent
-    in ``cfg.expert`` (:func:`~demo_rl.evaluate.agents.load_agent`; a ModelError if it cannot be read or does not
+    in ``cfg.expert`` (:func:`~demo_rl.agents.load_agent`; a ModelError if it cannot be read or does not
     observe what ``env`` gives)."""
     if cfg.expert == "heuristic":
         from demo_rl.drivers import make_driver
 
         expert_cfg = expert_config(vehicle, cfg.expert_margin)
         return make_driver("heuristic", vehicle, env, config=expert_cfg)
-    from demo_rl.evaluate.agents import load_agent
+    from demo_rl.agents import load_agent
 
     return load_agent(cfg.expert, vehicle, env)
 

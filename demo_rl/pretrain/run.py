@@ -43,9 +43,9 @@ def evaluate_on_maps(
     model: Any, vehicle: str, maps: Sequence[str], seed: int = 0, observation: ObservationConfig | None = None
 ) -> dict[str, Any]:
     """Deterministic rollouts of ``model`` on named maps: success, time (150 if not finished), collisions."""
+    from demo_rl.agents import ModelAgent
     from demo_rl.envs.registration import env_class
     from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
 
     cls = env_class(vehicle)
     rows: list[dict[str, Any]] = []

@@ -1,6 +1,6 @@
 """Opening what an agent at the wheel needs: the pilot, ``watch``'s ghost and heuristic reference, the keys.
 
-Agents are loaded by :func:`demo_rl.evaluate.agents.load_agent` (the heuristic drivers by name, models from
+Agents are loaded by :func:`demo_rl.agents.load_agent` (the heuristic drivers by name, models from
 their card and weights, never unpickled), before any server starts, so a bad model (another vehicle, a
 corrupt file) is one line and nothing is left behind.
 """
@@ -28,7 +28,7 @@ def make_pilot(cfg: RecorderConfig, env: Any) -> Pilot:
     """
     if cfg.agent is None:
         return Pilot()
-    from demo_rl.evaluate.agents import agent_label, load_agent
+    from demo_rl.agents import agent_label, load_agent
 
     agent = load_agent(cfg.agent, cfg.vehicle, env)
     label = agent_label(cfg.agent)
@@ -48,8 +48,8 @@ def make_ghost(cfg: RecorderConfig, map_spec: Any) -> Ghost | None:
         return None
     import gymnasium
 
+    from demo_rl.agents import agent_label, load_agent
     from demo_rl.envs.registration import ENV_IDS
-    from demo_rl.evaluate.agents import agent_label, load_agent
 
     env = gymnasium.make(ENV_IDS[cfg.vehicle], map=map_spec, difficulty=cfg.difficulty)
     try:
@@ -64,8 +64,8 @@ def make_reference(cfg: RecorderConfig) -> ReferenceTimes | None:
     """The heuristic's times per map, for ``watch`` (``None`` in the other modes)."""
     if cfg.mode != "watch":
         return None
+    from demo_rl.agents import load_agent
     from demo_rl.envs.registration import env_class
-    from demo_rl.evaluate.agents import load_agent
 
     return ReferenceTimes(
         lambda: env_class(cfg.vehicle)(map=None), lambda env: load_agent(REFERENCE_AGENT, cfg.vehicle, env)

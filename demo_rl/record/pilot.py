@@ -93,7 +93,7 @@ class AgentPilot(Pilot):
         """Drive with ``agent``.
 
         Args:
-            agent: Anything with ``reset(env)`` and ``act(obs, env)`` (:func:`demo_rl.evaluate.agents.load_agent`).
+            agent: Anything with ``reset(env)`` and ``act(obs, env)`` (:func:`demo_rl.agents.load_agent`).
             agent_label: Its name, for the HUD.
         """
         self.agent = agent

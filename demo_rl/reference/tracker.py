@@ -149,28 +149,3 @@ def tracker_for(
         )
     d.use_line(line)
     return d
-
-
-class ReferenceAgent:
-    """The agent ``reference``: drives each map's cached (or freshly built) reference line.
-
-    Args:
-        vehicle: "car" or "drone".
-    """
-
-    def __init__(self, vehicle: str) -> None:
-        self.vehicle = vehicle
-        self._driver: ReferenceCarDriver | ReferenceDroneDriver | None = None
-
-    def reset(self, env: gym.Env[Any, Any]) -> None:
-        """Look up the reference of the env's map and start tracking it."""
-        from demo_rl.reference.build import reference_for
-
-        ref = reference_for(env.unwrapped.maze_map, self.vehicle)  # type: ignore[attr-defined]
-        self._driver = tracker_for(self.vehicle, ref.points, ref.speed, ref.tracker)
-        self._driver.reset(env)
-
-    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
-        """The tracker's action."""
-        assert self._driver is not None, "reset(env) first"
-        return self._driver.act(obs, env)

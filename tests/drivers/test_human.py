@@ -201,7 +201,7 @@ def test_config_rejects_unknown_keys_and_bad_values(wall_map: MazeMap) -> None:
         make_driver("human-model", "car", env, config=CarDriverConfig())
     with pytest.raises(ConfigError, match="a drone env"):
         make_driver("human-model", "car", _env("drone", wall_map))
-    from demo_rl.evaluate.agents import agent_label, load_agent
+    from demo_rl.agents import agent_label, load_agent
     from demo_rl.pretrain.config import DAggerConfig
 
     assert isinstance(load_agent("human-model", "car", env), HumanModelDriver)

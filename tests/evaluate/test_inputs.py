@@ -12,12 +12,13 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from demo_rl.agents import load_agent
 from demo_rl.cli.evaluate import register
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.envs.registration import ENV_IDS
 from demo_rl.errors import ConfigError, MapError, ModelError
-from demo_rl.evaluate import EvaluationConfig, evaluate, load_agent
+from demo_rl.evaluate import EvaluationConfig, evaluate
 from demo_rl.maps.io import save_map
 from demo_rl.maps.model import MazeMap
 
@@ -45,7 +46,7 @@ def test_unknown_map_and_agent() -> None:
 def test_a_run_folder_stands_for_its_policy(tmp_path: Path, car_model: Path) -> None:
     import shutil
 
-    from demo_rl.evaluate.agents import ModelAgent
+    from demo_rl.agents import ModelAgent
 
     env = gym.make(ENV_IDS["car"], map="C")
     run = tmp_path / "run"
@@ -161,9 +162,9 @@ def test_cli_vehicle_is_a_choice(capsys: pytest.CaptureFixture[str]) -> None:
 def test_a_model_that_observes_the_standstill_clock_drives_the_plain_envs(
     tmp_path: Path, clock: dict[str, float]
 ) -> None:
+    from demo_rl.agents import ModelAgent
     from demo_rl.envs.config import ObservationConfig
     from demo_rl.envs.rollout import run_episode
-    from demo_rl.evaluate.agents import ModelAgent
     from demo_rl.policies.loader import load_policy
     from demo_rl.policies.testing import tiny_model
 
@@ -199,7 +200,7 @@ def test_a_model_agent_appends_the_standstill_clock_the_env_would(options: dict[
     """ModelAgent on a plain env builds each observation exactly as the env with the clock observes it."""
     from gymnasium import spaces
 
-    from demo_rl.evaluate.agents import ModelAgent
+    from demo_rl.agents import ModelAgent
 
     class Scripted:  # stands in for an SB3 model: records what it is shown, acts from a script
         action_space = spaces.Box(-1.0, 1.0, (2,))

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import torch as th
 
+from demo_rl.agents import ModelAgent, load_agent
 from demo_rl.cli.app import main
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.envs.config import ObservationConfig
 from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.evaluate.agents import ModelAgent, load_agent
 from demo_rl.policies.ensemble import MANIFEST, PolicyEnsemble, build_ensemble, is_ensemble_file
 from demo_rl.policies.loader import LoadedPolicy, load_policy
 from demo_rl.policies.ppo import PPOConfig

@@ -8,14 +8,13 @@ import numpy as np
 import pytest
 import torch as th
 
+from demo_rl.agents import ModelAgent, ResidualAgent, load_agent, model_agent
 from demo_rl.drivers import make_driver
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.envs.config import TRAINING_OBSERVATION
 from demo_rl.envs.drone import DroneMazeEnv
 from demo_rl.envs.rollout import run_episode
 from demo_rl.errors import ConfigError, InvalidAction, ModelError
-from demo_rl.evaluate import load_agent
-from demo_rl.evaluate.agents import ModelAgent, ResidualAgent, model_agent
 from demo_rl.finetune.config import FinetuneConfig, GAILRewardConfig, PPOConfig, RegulariserConfig
 from demo_rl.finetune.curriculum import Completion, Curriculum, Lesson
 from demo_rl.finetune.train import finetune

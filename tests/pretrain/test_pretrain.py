@@ -293,11 +293,11 @@ def test_the_standstill_clock_settings_travel_with_the_model(
 ) -> None:
     """A model's card records its clock's hold and scale: the demos, evaluation and fine-tuning use them, and a
     mismatch is a one-line error."""
+    from demo_rl.agents import ModelAgent, load_agent
     from demo_rl.cli.app import main
     from demo_rl.data import load_demos
     from demo_rl.envs.car import CarMazeEnv
     from demo_rl.errors import ModelError
-    from demo_rl.evaluate.agents import ModelAgent, load_agent
     from demo_rl.finetune.config import FinetuneConfig, WarmupConfig
     from demo_rl.finetune.curriculum import Curriculum
     from demo_rl.finetune.train import finetune
