@@ -1,7 +1,7 @@
 """``demo-rl demos``: inspect, check and export demonstration files.
 
 Commands: ``info FILE``, ``validate FILE``, ``export FILE --format minari --out DIR`` and
-``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.drivers.demos.generate_demos`). Each body parses its
+``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.demos.generate.generate_demos`). Each body parses its
 options and calls one function of :mod:`demo_rl.data` (imported inside the body, so ``demo-rl --help`` does
 not import h5py). A :class:`~demo_rl.errors.DemoFileError` propagates to :func:`demo_rl.cli.app.main`, which
 prints ``error: <message>`` and exits with code 1.
@@ -201,7 +201,7 @@ def generate_command(
 ) -> None:
     """Drive scripted episodes (heuristic driver or human model) and write them as a demo file in the recorder's
     format."""
-    from demo_rl.drivers.demos import generate_demos
+    from demo_rl.demos.generate import generate_demos
     from demo_rl.errors import ConfigError, DemoRLError
 
     human_config = None

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from demo_rl.geometry import FloatArray
+from demo_rl.geometry import FloatArray, ensure_ccw, remove_duplicate_vertices
 
 DEFAULT_GOAL_RADIUS = 2.5
 """Distance (m) from the goal at which it counts as reached, when the map does not say."""
@@ -83,6 +83,15 @@ class MazeMap:
     def to_json(self, indent: int | None = None) -> str:
         """The map as JSON text in the file format."""
         return json.dumps(self.to_dict(), indent=indent)
+
+    def as_stored(self) -> MazeMap:
+        """The map as its file stores it (:meth:`to_dict`: vertices rounded to 1e-6 m, then, as
+        :func:`demo_rl.maps.io.map_from_dict` reads them, duplicates removed and counter-clockwise), unchecked."""
+        obstacles = tuple(
+            ensure_ccw(remove_duplicate_vertices(np.array(poly, dtype=np.float64).reshape(-1, 2)))
+            for poly in self.to_dict()["obstacles"]
+        )
+        return self.with_obstacles(obstacles)
 
     def with_start(self, start: Pose) -> MazeMap:
         """A copy with another start pose."""

@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING
 
 from demo_rl.errors import PlanningError
 from demo_rl.planning.planner import plan_path
-from demo_rl.planning.turnaround import chain_legs, chain_time
+from demo_rl.planning.turnaround import chain_legs, chain_time, chain_time_contact_free
 from demo_rl.vehicles import CarSpec, DroneSpec, spec_for
 
 if TYPE_CHECKING:  # planning reads maps duck-typed; maps (the generator, the checks) call the planner
@@ -99,12 +99,23 @@ class BoundBreakdown:
     straight_s: float
 
 
-@functools.lru_cache(maxsize=512)
-def _breakdown(map_json: str, vehicle: str) -> BoundBreakdown:
-    from demo_rl.maps.io import map_from_json
-    from demo_rl.planning.turnaround import chain_time_contact_free
+class _ByJson:
+    """A map as a cache key: equal to another by its JSON (maps are compared by value, not identity)."""
 
-    m = map_from_json(map_json)
+    def __init__(self, m: MazeMap) -> None:
+        self.map = m
+        self.json = m.to_json()
+
+    def __hash__(self) -> int:
+        return hash(self.json)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _ByJson) and other.json == self.json
+
+
+@functools.lru_cache(maxsize=512)
+def _breakdown(key: _ByJson, vehicle: str) -> BoundBreakdown:
+    m = key.map.as_stored()  # the bound of the map as its file has it
     spec = spec_for(vehicle)
     r = spec.min_clearance
     straight = straight_line_time(max(0.0, plan_path(m, r).length - m.goal_radius), spec)
@@ -123,7 +134,7 @@ def _breakdown(map_json: str, vehicle: str) -> BoundBreakdown:
 
 def bound_breakdown(m: MazeMap, vehicle: str) -> BoundBreakdown:
     """The parts of the lower bound on ``m`` for ``vehicle`` (see the module docstring)."""
-    return _breakdown(m.to_json(), vehicle)
+    return _breakdown(_ByJson(m), vehicle)
 
 
 def lower_bound_s(m: MazeMap, vehicle: str) -> float:

@@ -16,7 +16,7 @@ In data-flow order:
 * :mod:`demo_rl.record.panel` -- each tab's side panel: HUD, controls, role.
 * :mod:`demo_rl.record.commands` -- the commands the widgets, shortcut keys and scripts send to the loop.
 * :mod:`demo_rl.record.timing` -- the fixed-rate tick clock and its rate / jitter statistics.
-* :mod:`demo_rl.record.keymap` -- held keys → car/drone action, key-state vectors, shortcut keys.
+* :mod:`demo_rl.keymap` -- held keys → car/drone action, key-state vectors, shortcut keys.
 * :mod:`demo_rl.record.keybridge` -- websocket server receiving held keys from the page, driver arbitration,
   the Origin / token / frame-size / rate checks (protocol, settings and origins in :mod:`demo_rl.record.keyproto`).
 * :mod:`demo_rl.record.page` -- installs ``web/keys.js`` (package data) into every viser client with a

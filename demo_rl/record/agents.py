@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from demo_rl.keymap import SHORTCUTS
 from demo_rl.record.config import RecorderConfig
 from demo_rl.record.ghost import Ghost, ReferenceTimes
-from demo_rl.record.keymap import SHORTCUTS
 from demo_rl.record.pilot import ASSIST_SHORTCUTS, WATCH_SHORTCUTS, AgentPilot, AssistPilot, Pilot
 
 REFERENCE_AGENT = "heuristic"

@@ -9,7 +9,7 @@ import unicodedata
 from pathlib import Path
 
 from demo_rl.errors import ConfigError
-from demo_rl.record.keymap import VEHICLES
+from demo_rl.keymap import VEHICLES
 from demo_rl.record.keyproto import normalize_origin
 
 RANDOM_MAP = "random"

@@ -34,8 +34,8 @@ from typing import TYPE_CHECKING, Any
 import viser
 
 from demo_rl.errors import RecordError
+from demo_rl.keymap import KEY_NAMES, SHORTCUTS
 from demo_rl.record.keybridge import KeyBridge, RefusalLog
-from demo_rl.record.keymap import KEY_NAMES, SHORTCUTS
 from demo_rl.record.keyproto import ANY_INTERFACE
 
 if TYPE_CHECKING:

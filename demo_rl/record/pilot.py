@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from demo_rl.keymap import DRIVE_CODES, SHORTCUTS, keys_to_action
 from demo_rl.record import commands as cmd
-from demo_rl.record.keymap import DRIVE_CODES, SHORTCUTS, keys_to_action
 
 WATCH_SHORTCUTS: Mapping[str, str] = {
     "Space": cmd.TOGGLE_PAUSE,

@@ -282,7 +282,7 @@ class Recorder:
     def _open_writer(self, env: Any) -> DemoWriter:
         """Open (create or append to) the demo file of a recording."""
         from demo_rl.data import DemoMetadata, DemoWriter
-        from demo_rl.record.keymap import KEY_NAMES
+        from demo_rl.keymap import KEY_NAMES
 
         cfg = self.config
         assert cfg.out is not None

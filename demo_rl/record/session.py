@@ -39,13 +39,13 @@ import numpy as np
 import viser
 
 from demo_rl.data import DemoWriter
+from demo_rl.keymap import SHORTCUTS, key_state_vector
 from demo_rl.record import commands as cmd
 from demo_rl.record.agent_session import AgentDriving
 from demo_rl.record.commands import Command
 from demo_rl.record.config import RecorderConfig, clean_participant
 from demo_rl.record.ghost import Ghost, ReferenceTimes
 from demo_rl.record.keybridge import KeyBridge
-from demo_rl.record.keymap import SHORTCUTS, key_state_vector
 from demo_rl.record.page import KeyCapturePage
 from demo_rl.record.panel import ClientPanel, HudView, PanelSettings
 from demo_rl.record.pilot import Decision, NullWriter, Pilot

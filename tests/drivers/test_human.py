@@ -23,11 +23,11 @@ from demo_rl.drivers import DRIVER_NAMES, CarDriverConfig, HumanModelConfig, Hum
 from demo_rl.drivers.human import episode_entropy
 from demo_rl.envs.registration import ENV_IDS, register_envs
 from demo_rl.errors import ConfigError
+from demo_rl.keymap import keys_from_state_vector, keys_to_action
 from demo_rl.maps.builtin import builtin_map
 from demo_rl.maps.generator import generate_map
 from demo_rl.maps.io import save_map
 from demo_rl.maps.model import MazeMap
-from demo_rl.record.keymap import keys_from_state_vector, keys_to_action
 
 VEHICLES = ("car", "drone")
 PLAIN = {"reaction_delay_s": 0.0, "min_hold_s": 0.0, "throttle_hold_s": 0.0, "late_brake_prob": 0.0}

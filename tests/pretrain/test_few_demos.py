@@ -20,7 +20,7 @@ SMALL = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(32,
 @pytest.fixture(scope="module")
 def five_episodes(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Five successful heuristic car episodes on easy random maps: about 100 steps each, as a person's."""
-    from demo_rl.drivers.demos import generate_demos
+    from demo_rl.demos.generate import generate_demos
 
     path = tmp_path_factory.mktemp("demos") / "five.h5"
     generate_demos(path, vehicle="car", episodes=5, difficulty=0.0, seed=0)

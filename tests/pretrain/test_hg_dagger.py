@@ -15,9 +15,9 @@ from demo_rl.agents import load_agent
 from demo_rl.cli.app import main
 from demo_rl.data import DemoMetadata, DemoWriter
 from demo_rl.envs.registration import ENV_IDS
+from demo_rl.keymap import KEY_NAMES, key_state_vector
 from demo_rl.pretrain.hg_dagger import label_mask
 from demo_rl.pretrain.testing import write_scripted_demos
-from demo_rl.record.keymap import KEY_NAMES, key_state_vector
 
 REPO = Path(__file__).resolve().parents[2]
 CAR = REPO / "models" / "car.zip"

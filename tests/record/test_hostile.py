@@ -36,6 +36,7 @@ import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from demo_rl.data import DemoFile, validate
+from demo_rl.keymap import KEY_NAMES
 from demo_rl.record import commands as cmd
 from demo_rl.record.commands import Command
 from demo_rl.record.keybridge import (
@@ -45,7 +46,6 @@ from demo_rl.record.keybridge import (
     KeyBridge,
     origin_refusal,
 )
-from demo_rl.record.keymap import KEY_NAMES
 from demo_rl.record.keyproto import normalize_origin, page_origins
 from demo_rl.record.page import CLOSE_POLICY
 from demo_rl.record.recorder import Recorder

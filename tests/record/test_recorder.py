@@ -19,10 +19,10 @@ import pytest
 
 from demo_rl.data import DemoWriter, validate
 from demo_rl.errors import DemoFileError, MapError, RecordError
+from demo_rl.keymap import KEY_NAMES
 from demo_rl.record import commands as cmd
 from demo_rl.record.commands import Command
 from demo_rl.record.config import RecorderConfig
-from demo_rl.record.keymap import KEY_NAMES
 from demo_rl.record.recorder import Recorder, check_port_free, run_recorder
 from demo_rl.record.session import INFO_KEYS
 from tests.record.test_keybridge import FakePage

@@ -58,8 +58,8 @@ pytestmark = [
 playwright_sync = pytest.importorskip("playwright.sync_api", reason="browser test needs Python playwright")
 
 from demo_rl.data import validate  # noqa: E402
+from demo_rl.keymap import keys_from_state_vector, keys_to_action  # noqa: E402
 from demo_rl.record.config import RecorderConfig  # noqa: E402
-from demo_rl.record.keymap import keys_from_state_vector, keys_to_action  # noqa: E402
 from demo_rl.record.recorder import Recorder  # noqa: E402
 
 

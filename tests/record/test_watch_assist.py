@@ -17,10 +17,10 @@ import pytest
 
 from demo_rl.data import validate
 from demo_rl.errors import ConfigError
+from demo_rl.keymap import keys_from_state_vector, keys_to_action
 from demo_rl.record import commands as cmd
 from demo_rl.record.commands import Command
 from demo_rl.record.config import RecorderConfig
-from demo_rl.record.keymap import keys_from_state_vector, keys_to_action
 from demo_rl.record.pilot import AssistPilot
 from demo_rl.record.recorder import Recorder
 from tests.record.test_keybridge import FakePage

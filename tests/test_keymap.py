@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from demo_rl.errors import ConfigError
-from demo_rl.record.keymap import (
+from demo_rl.keymap import (
     DRIVE_CODES,
     KEY_NAMES,
     SHORTCUTS,

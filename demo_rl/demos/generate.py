@@ -1,7 +1,7 @@
 """Scripted demonstrations: the heuristic drivers write demo files in the browser recorder's format.
 
 :func:`generate_demos` (``demo-rl demos generate``) drives ``episodes`` episodes with a heuristic driver
-(:func:`demo_rl.drivers.make_driver`) and writes them with :class:`~demo_rl.data.writer.DemoWriter`.
+(:func:`demo_rl.agents.scripted_driver`) and writes them with :class:`~demo_rl.data.writer.DemoWriter`.
 
 Maps and seeds. With ``map_spec=None`` every attempt gets its own random map: attempt ``j`` of a call uses seed
 ``s = seed + j`` (seeds already used by episodes of an appended file are skipped), the map
@@ -15,8 +15,8 @@ see them.
 
 Quantisation. With ``quantise=True`` the driver's actions are -1, 0 or +1 per axis, like a keyboard
 (:class:`demo_rl.drivers.QuantisedDriver`), and every step also stores ``key_states``: the arrow keys a
-keyboard would have held to produce the action, in the recorder's :data:`~demo_rl.record.keymap.KEY_NAMES`
-columns. The table is the inverse of :func:`~demo_rl.record.keymap.keys_to_action`, built from it, so
+keyboard would have held to produce the action, in the recorder's :data:`~demo_rl.keymap.KEY_NAMES`
+columns. The table is the inverse of :func:`~demo_rl.keymap.keys_to_action`, built from it, so
 ``keys_to_action(keys_from_state_vector(key_states[t]), vehicle) == actions[t]`` holds by construction.
 
 The human model. ``driver="human-model"`` (:mod:`demo_rl.drivers.human`) is always quantised; its episodes'
@@ -55,27 +55,29 @@ import itertools
 import json
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
+from demo_rl.agents import SCRIPTED_DRIVERS, scripted_driver
 from demo_rl.config import to_dict
 from demo_rl.data.h5io import episode_ids, open_h5
 from demo_rl.data.h5io import read_metadata as _read_metadata
 from demo_rl.data.schema import DemoMetadata
 from demo_rl.data.writer import DemoWriter
 from demo_rl.drivers.human import HumanModelConfig
+from demo_rl.envs.registration import ENV_IDS, register_envs
 from demo_rl.errors import ConfigError, DemoFileError
+from demo_rl.keymap import KEY_NAMES, key_state_vector, keys_to_action
 from demo_rl.maps.builtin import BUILTIN_NAMES, TEST_MAPS, builtin_map, resolve_map
 from demo_rl.maps.generator import generate_map
 from demo_rl.maps.model import MazeMap
-from demo_rl.record.keymap import KEY_NAMES, key_state_vector, keys_to_action
 
 if TYPE_CHECKING:
-    from demo_rl.drivers import Driver
+    from demo_rl.agents.base import Agent as Driver
 
 MAX_DEMO_SEED = 10_000_000
 """Demo map seeds must be below this: they are training data, and evaluation map seeds start at 10,000,000."""
@@ -205,7 +207,7 @@ def _human_model_description(driver: str, config: HumanModelConfig | None) -> li
 def action_key_table(vehicle: str) -> dict[tuple[float, float], np.ndarray]:
     """Keyboard action → key-state vector (:data:`KEY_NAMES` columns) for the nine arrow-key combinations.
 
-    Built by applying :func:`~demo_rl.record.keymap.keys_to_action` to every combination of at most one key
+    Built by applying :func:`~demo_rl.keymap.keys_to_action` to every combination of at most one key
     per axis, so it is the exact inverse of the recorder's mapping.
 
     Raises:
@@ -275,7 +277,7 @@ def generate_demos(
         map_spec: a fixed map (built-in name other than D/E, or a JSON file) instead of random maps.
         only_success: write only successful episodes, retrying failures with the next seed.
         max_retries: with ``only_success``, give up after this many failed attempts in a row.
-        driver: the driver name for :func:`~demo_rl.drivers.make_driver`.
+        driver: the driver name for :func:`~demo_rl.agents.scripted_driver`.
         driver_config: the human model's settings (only with ``driver="human-model"``; None: the defaults).
         participant: the ``participant`` attribute of the episodes; None: :data:`DEFAULT_PARTICIPANT`, or
             ``"human-model"`` for the human model.
@@ -295,9 +297,6 @@ def generate_demos(
         DemoFileError: if ``out`` exists and ``append`` is false, or cannot be appended to.
         MapError: if ``map_spec`` cannot be loaded.
     """
-    from demo_rl.agents import scripted_driver
-    from demo_rl.envs.registration import ENV_IDS, register_envs
-
     started = time.perf_counter()
     path = Path(out)
     fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
@@ -326,15 +325,13 @@ def generate_demos(
             info_keys=INFO_KEYS if infos else (),
             description=description,
         )
-        seeds: list[int] = []
-        written = successes = steps = failures = in_a_row = 0
+        tally = _Tally()
         candidates = (s for s in itertools.count(seed) if s not in used)
         with DemoWriter(path, meta, atomic=atomic) as writer, _progress_bar(episodes, label, progress) as bar:
-            while written < episodes and (not only_success or in_a_row < max_retries):
+            while tally.written < episodes and (not only_success or tally.in_a_row < max_retries):
                 s = next(candidates)
                 if s >= MAX_DEMO_SEED:
                     raise ConfigError(f"seed {s} reached {MAX_DEMO_SEED:,}: demo seeds must stay below it")
-                seeds.append(s)
                 m = fixed if fixed is not None else generate_map(s, level, vehicle)
                 ok, time_s = episode.drive(
                     writer,
@@ -345,17 +342,11 @@ def generate_demos(
                     driver=label,
                     participant=participant,
                 )
-                failures += not ok
-                in_a_row = 0 if ok else in_a_row + 1
-                bar.set_postfix(attempts=len(seeds), failed=failures, refresh=False)
-                if ok or not only_success:
-                    steps += writer.episode_steps
-                    writer.end_episode(success=ok, time_s=time_s)
-                    written += 1
-                    successes += ok
+                keep = ok or not only_success
+                tally.attempted(s, ok, keep=keep, writer=writer, time_s=time_s)
+                bar.set_postfix(attempts=len(tally.seeds), failed=tally.failures, refresh=False)
+                if keep:
                     bar.update(1)
-                else:
-                    writer.discard_episode()
             file_episodes, file_steps = writer.episodes_written, writer.steps_written
     finally:
         env.close()
@@ -364,16 +355,47 @@ def generate_demos(
         vehicle=vehicle,
         driver=label,
         requested=episodes,
-        episodes=written,
-        successes=successes,
-        steps=steps,
-        attempts=len(seeds),
-        failures=failures,
-        seeds=tuple(seeds),
+        episodes=tally.written,
+        successes=tally.successes,
+        steps=tally.steps,
+        attempts=len(tally.seeds),
+        failures=tally.failures,
+        seeds=tuple(tally.seeds),
         file_episodes=file_episodes,
         file_steps=file_steps,
         elapsed_s=time.perf_counter() - started,
     )
+
+
+@dataclass
+class _Tally:
+    """What :func:`generate_demos` has done so far."""
+
+    seeds: list[int] = field(default_factory=list)
+    """The seed of every attempt."""
+    written: int = 0
+    """Episodes written."""
+    successes: int = 0
+    """Successful episodes written."""
+    steps: int = 0
+    """Steps of the episodes written."""
+    failures: int = 0
+    """Failed attempts (written or not)."""
+    in_a_row: int = 0
+    """Failed attempts since the last success."""
+
+    def attempted(self, seed: int, ok: bool, *, keep: bool, writer: DemoWriter, time_s: float) -> None:
+        """Count the attempt with ``seed``; end its episode in ``writer`` if ``keep``, else discard it."""
+        self.seeds.append(seed)
+        self.failures += not ok
+        self.in_a_row = 0 if ok else self.in_a_row + 1
+        if keep:
+            self.steps += writer.episode_steps
+            writer.end_episode(success=ok, time_s=time_s)
+            self.written += 1
+            self.successes += ok
+        else:
+            writer.discard_episode()
 
 
 class _EpisodeDriver:
@@ -479,8 +501,6 @@ def _check_arguments(
 
 def _check_driver(driver: str, config: HumanModelConfig | None, quantise: bool | None) -> bool:
     """Check the driver's settings; return whether its actions are quantised."""
-    from demo_rl.agents import SCRIPTED_DRIVERS
-
     if driver not in SCRIPTED_DRIVERS:
         raise ConfigError(f"unknown driver {driver!r} (known: {', '.join(SCRIPTED_DRIVERS)})")
     if driver != HUMAN_MODEL:

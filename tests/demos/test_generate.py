@@ -17,7 +17,7 @@ import pytest
 
 from demo_rl.cli.app import main
 from demo_rl.data import load_demos, read_metadata, validate
-from demo_rl.drivers.demos import (
+from demo_rl.demos.generate import (
     INFO_KEYS,
     MAX_DEMO_SEED,
     action_key_table,
@@ -25,10 +25,10 @@ from demo_rl.drivers.demos import (
     resolve_demo_map,
 )
 from demo_rl.errors import ConfigError, DemoFileError
+from demo_rl.keymap import KEY_NAMES, keys_from_state_vector, keys_to_action
 from demo_rl.maps.builtin import builtin_map
 from demo_rl.maps.generator import generate_map
 from demo_rl.maps.io import map_from_json
-from demo_rl.record.keymap import KEY_NAMES, keys_from_state_vector, keys_to_action
 
 EASY = 0.1
 
@@ -145,10 +145,10 @@ class _FailFirst:
 
 
 def _failing_driver(monkeypatch: pytest.MonkeyPatch, fail: int) -> None:
-    import demo_rl.drivers
+    import demo_rl.demos.generate
 
-    real = demo_rl.drivers.make_driver
-    monkeypatch.setattr(demo_rl.drivers, "make_driver", lambda *a, **k: _FailFirst(real(*a, **k), fail))
+    real = demo_rl.demos.generate.scripted_driver
+    monkeypatch.setattr(demo_rl.demos.generate, "scripted_driver", lambda *a, **k: _FailFirst(real(*a, **k), fail))
 
 
 def test_failures_are_retried_with_the_next_seed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
