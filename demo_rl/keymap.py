@@ -14,17 +14,11 @@ Drone action, ``Box(-1, 1, (2,))``: ``[accel_x, accel_y]`` with right ``+x``, le
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Literal, get_args
 
 import numpy as np
 import numpy.typing as npt
 
-from demo_rl.errors import ConfigError
-
-Vehicle = Literal["car", "drone"]
-"""The vehicle kinds that can be driven from the keyboard."""
-
-VEHICLES: tuple[str, ...] = get_args(Vehicle)
+from demo_rl.vehicles import vehicle_info
 
 UP_KEYS = frozenset({"KeyW", "ArrowUp"})
 DOWN_KEYS = frozenset({"KeyS", "ArrowDown"})
@@ -96,19 +90,16 @@ def keys_to_action(keys: Iterable[str], vehicle: str) -> npt.NDArray[np.float32]
 
     Args:
         keys: ``KeyboardEvent.code`` values currently held.
-        vehicle: ``"car"`` or ``"drone"``.
+        vehicle: a vehicle of :data:`demo_rl.vehicles.VEHICLE_TABLE`: a steered one drives as the car, the others
+            as the drone.
 
     Returns:
         The ``float32`` action of shape ``(2,)``.
 
     Raises:
-        ConfigError: If ``vehicle`` is not one of :data:`VEHICLES`.
+        ConfigError: If ``vehicle`` is unknown.
     """
-    if vehicle == "car":
-        return car_action(keys)
-    if vehicle == "drone":
-        return drone_action(keys)
-    raise ConfigError(f"unknown vehicle {vehicle!r}; expected one of {', '.join(VEHICLES)}")
+    return car_action(keys) if vehicle_info(vehicle).steered else drone_action(keys)
 
 
 def key_state_vector(keys: Iterable[str]) -> npt.NDArray[np.uint8]:

@@ -30,13 +30,14 @@ from demo_rl.config import from_dict, load_yaml, to_dict
 from demo_rl.errors import ConfigError
 from demo_rl.pretrain.methods import method_names
 from demo_rl.runinfo import run_metadata, write_json
+from demo_rl.vehicles import DEFAULT_VEHICLE
 
 
 @dataclass(frozen=True)
 class Recipe:
     """How one agent is made, from demos to a model."""
 
-    vehicle: str = "car"
+    vehicle: str = DEFAULT_VEHICLE
     """``car`` or ``drone``."""
     seed: int = 0
     """Seed of pretraining and fine-tuning (training maps, network initialisation, sampling)."""

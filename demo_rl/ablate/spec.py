@@ -34,6 +34,7 @@ from demo_rl.errors import ConfigError
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.pretrain.config import PretrainConfig
 from demo_rl.pretrain.methods import get_method
+from demo_rl.vehicles import DEFAULT_VEHICLE, VEHICLES
 
 DEFAULT_CURRICULUM = "default"
 EVAL_SEED_MIN = 10_000_000
@@ -122,7 +123,7 @@ class Pipeline:
     """A whole ablation."""
 
     name: str
-    vehicle: str = "car"
+    vehicle: str = DEFAULT_VEHICLE
     seeds: tuple[int, ...] = (0, 1, 2)
     steps: int = 300_000
     curriculum: str = "pipelines/curricula/car.yaml"
@@ -137,8 +138,8 @@ class Pipeline:
     pretraining."""
 
     def __post_init__(self) -> None:
-        if self.vehicle not in ("car", "drone"):
-            raise ConfigError(f"vehicle must be car or drone, got {self.vehicle!r}")
+        if self.vehicle not in VEHICLES:
+            raise ConfigError(f"vehicle must be {' or '.join(VEHICLES)}, got {self.vehicle!r}")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ConfigError("seeds must be a non-empty list of distinct integers")
         if max(self.seeds) >= EVAL_SEED_MIN:

@@ -15,13 +15,12 @@ from typing import Any
 
 import numpy as np
 
-SHIPPED_AGENTS: tuple[tuple[str, str], ...] = (
-    ("models/car.zip", "car"),
-    ("models/baselines/car_ppo.zip", "car"),
-    ("heuristic", "car"),
-    ("models/drone.zip", "drone"),
-    ("models/baselines/drone_ppo.zip", "drone"),
-    ("heuristic", "drone"),
+from demo_rl.vehicles import VEHICLES
+
+SHIPPED_AGENTS: tuple[tuple[str, str], ...] = tuple(
+    (agent, vehicle)
+    for vehicle in VEHICLES
+    for agent in (f"models/{vehicle}.zip", f"models/baselines/{vehicle}_ppo.zip", "heuristic")
 )
 """The agents measured: the four shipped models and the heuristic driver of each vehicle."""
 TICK_MS = 50.0

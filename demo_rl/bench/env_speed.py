@@ -18,8 +18,10 @@ from demo_rl.bench.reference_env import ReferenceCarEnv, ReferenceDroneEnv
 from demo_rl.envs.base import MazeEnv
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.envs.drone import DroneMazeEnv
+from demo_rl.envs.registration import env_class
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
+from demo_rl.vehicles import VEHICLES
 
 OBSTACLE_COUNTS = (20, 60, 150)
 
@@ -60,10 +62,12 @@ def run_env_benchmark(
         f"(python {platform.python_version()})"
     )
     echo(f"{'vehicle':7s} {'obstacles':>9s} {'demo-rl':>9s} {'reference':>10s} {'ratio':>6s}")
-    for vehicle, fast_cls, ref_cls in (
-        ("car", CarMazeEnv, ReferenceCarEnv),
-        ("drone", DroneMazeEnv, ReferenceDroneEnv),
-    ):
+    reference_envs: dict[str, type[MazeEnv]] = {
+        CarMazeEnv.vehicle: ReferenceCarEnv,
+        DroneMazeEnv.vehicle: ReferenceDroneEnv,
+    }
+    for vehicle in VEHICLES:
+        fast_cls, ref_cls = env_class(vehicle), reference_envs[vehicle]
         for n in OBSTACLE_COUNTS:
             m = bench_map(n, seed, vehicle)
             fast, ref = fast_cls(map=m), ref_cls(map=m)
@@ -93,11 +97,11 @@ def run_env_benchmark(
 def plan_times(n_obstacles: int, seed: int, maps: int = 20) -> list[float]:
     """Milliseconds per plan on ``maps`` random maps of about ``n_obstacles`` obstacles (car clearance)."""
     from demo_rl.planning.planner import plan_path
-    from demo_rl.vehicles import CAR
+    from demo_rl.vehicles import CAR, STEERED
 
     out = []
     for k in range(maps):
-        m = bench_map(n_obstacles, seed + 100 + k, "car")
+        m = bench_map(n_obstacles, seed + 100 + k, STEERED)
         plan_path(m, CAR.planning_clearance)  # warm (numba cache)
         t0 = time.perf_counter()
         plan_path(m, CAR.planning_clearance)

@@ -20,6 +20,7 @@ from typing import Any
 from demo_rl.envs.config import ObservationConfig
 from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.policies.ppo import PPOConfig
+from demo_rl.vehicles import DEFAULT_VEHICLE
 
 EVAL_SEED_OFFSET = 10_000_000
 """Evaluation maps come from seeds this far above the training seeds (disjoint)."""
@@ -81,7 +82,7 @@ def evaluate_success(model: Any, vehicle: str, difficulty: float, episodes: int,
 def run_train_benchmark(
     steps: int = 50_000,
     repeats: int = 2,
-    vehicle: str = "car",
+    vehicle: str = DEFAULT_VEHICLE,
     difficulty: float = 0.1,
     seed: int = 0,
     learning_steps: int = 0,

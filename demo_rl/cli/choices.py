@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import enum
 
+from demo_rl.vehicles import VEHICLE_TABLE
+
+CAR, DRONE = VEHICLE_TABLE.values()
+
 
 class Vehicle(enum.StrEnum):
-    """``--vehicle``: which vehicle."""
+    """``--vehicle``: which vehicle (the names of :data:`demo_rl.vehicles.VEHICLE_TABLE`)."""
 
-    car = "car"
-    drone = "drone"
+    car = CAR.name
+    drone = DRONE.name
 
 
 class VehicleOrAll(enum.StrEnum):
     """``maps check --vehicle``: one vehicle, or both."""
 
-    car = "car"
-    drone = "drone"
+    car = CAR.name
+    drone = DRONE.name
     all = "all"
 
 

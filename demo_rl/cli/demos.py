@@ -17,6 +17,8 @@ from typing import Annotated
 
 import typer
 
+from demo_rl.cli.choices import Vehicle
+
 app = typer.Typer(
     name="demos",
     help="Inspect, validate, export and generate demonstration (HDF5) files.",
@@ -92,13 +94,6 @@ def export_command(
     typer.echo(f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\"")
 
 
-class VehicleChoice(enum.StrEnum):
-    """Vehicles ``demos generate`` can drive."""
-
-    car = "car"
-    drone = "drone"
-
-
 class DriverChoice(enum.StrEnum):
     """Scripted drivers ``demos generate`` can use (:data:`demo_rl.agents.SCRIPTED_DRIVERS`)."""
 
@@ -132,7 +127,7 @@ def generate_command(
             show_default=False,
         ),
     ] = None,
-    vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle to drive.")] = Vehicle.car,
     episodes: Annotated[int, typer.Option(min=1, metavar="N", help="Episodes to write.")] = 10,
     difficulty: Annotated[
         float | None,

@@ -8,7 +8,6 @@ second Ctrl-C aborts. Every episode saved, kept, discarded or dropped is printed
 
 from __future__ import annotations
 
-import enum
 import signal
 import threading
 from pathlib import Path
@@ -17,14 +16,8 @@ from typing import Annotated, Any
 
 import typer
 
+from demo_rl.cli.choices import Vehicle
 from demo_rl.cli.options import Difficulty, MapSpec
-
-
-class VehicleChoice(enum.StrEnum):
-    """Vehicles ``record`` can drive."""
-
-    car = "car"
-    drone = "drone"
 
 
 def _install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
@@ -62,7 +55,7 @@ def register(app: typer.Typer) -> None:
 
     @app.command("record")
     def record(
-        vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+        vehicle: Annotated[Vehicle, typer.Option(help="Vehicle to drive.")] = Vehicle.car,
         map_spec: MapSpec = "random",
         difficulty: Difficulty = 0.5,
         out: Annotated[

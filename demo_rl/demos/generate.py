@@ -75,6 +75,7 @@ from demo_rl.keymap import KEY_NAMES, key_state_vector, keys_to_action
 from demo_rl.maps.builtin import BUILTIN_NAMES, TEST_MAPS, builtin_map, resolve_map
 from demo_rl.maps.generator import generate_map
 from demo_rl.maps.model import MazeMap
+from demo_rl.vehicles import check_vehicle
 
 if TYPE_CHECKING:
     from demo_rl.agents.base import Agent as Driver
@@ -474,10 +475,7 @@ def _check_arguments(
     append: bool,
 ) -> MazeMap | None:
     """Check the arguments (cheap checks first); return the fixed map, if any."""
-    from demo_rl.vehicles import VEHICLES
-
-    if vehicle not in VEHICLES:
-        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    check_vehicle(vehicle)
     if episodes < 1:
         raise ConfigError(f"episodes must be at least 1, got {episodes}")
     if max_retries < 1:

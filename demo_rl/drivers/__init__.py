@@ -20,7 +20,7 @@ from demo_rl.drivers.drone import DroneDriverConfig, HeuristicDroneDriver
 from demo_rl.drivers.human import HumanModelConfig, HumanModelDriver
 from demo_rl.drivers.quantise import QuantisedDriver
 from demo_rl.errors import ConfigError
-from demo_rl.vehicles import VEHICLES
+from demo_rl.vehicles import check_vehicle, load_entry, vehicle_info
 
 if TYPE_CHECKING:  # the protocol of the agents layer, for annotations only
     from demo_rl.agents.base import Agent as Driver
@@ -45,8 +45,7 @@ __all__ = [
 
 def check_driven(vehicle: str, env: gym.Env[Any, Any] | None) -> None:
     """Raise :class:`ConfigError` unless ``vehicle`` is known and ``env`` (if given) is an env of it."""
-    if vehicle not in VEHICLES:
-        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    check_vehicle(vehicle)
     if env is not None:
         env_vehicle = getattr(env.unwrapped, "vehicle", None)
         if env_vehicle != vehicle:
@@ -65,7 +64,7 @@ def make_driver(
 
     Args:
         name: "heuristic" or "human-model".
-        vehicle: "car" or "drone".
+        vehicle: a vehicle of :data:`demo_rl.vehicles.VEHICLE_TABLE` (its driver classes come from there).
         env: if given, checked to be an env of ``vehicle`` (the driver still needs ``reset(env)`` after every
             ``env.reset``).
         quantise: return -1/0/+1 actions per axis (keyboard-like), dithered so that the average is right. The
@@ -85,12 +84,9 @@ def make_driver(
         if config is not None and not isinstance(config, HumanModelConfig):
             raise ConfigError("the human model needs a HumanModelConfig")
         return HumanModelDriver(vehicle, config)
-    if vehicle == "car":
-        if config is not None and not isinstance(config, CarDriverConfig):
-            raise ConfigError("the heuristic car driver needs a CarDriverConfig")
-        driver = HeuristicCarDriver(config)
-    else:
-        if config is not None and not isinstance(config, DroneDriverConfig):
-            raise ConfigError("the heuristic drone driver needs a DroneDriverConfig")
-        driver = HeuristicDroneDriver(config)
+    info = vehicle_info(vehicle)
+    config_class = load_entry(info.driver_config_entry)
+    if config is not None and not isinstance(config, config_class):
+        raise ConfigError(f"the heuristic {vehicle} driver needs a {config_class.__name__}")
+    driver = load_entry(info.driver_entry)(config)
     return QuantisedDriver(driver, vehicle) if quantise else driver

@@ -61,7 +61,7 @@ from demo_rl.drivers.path import ReferencePath
 from demo_rl.drivers.quantise import Allowed, QuantisedDriver
 from demo_rl.errors import ConfigError
 from demo_rl.geometry import FloatArray
-from demo_rl.vehicles import VEHICLES
+from demo_rl.vehicles import vehicle_info
 
 BRAKE_START = 0.3
 """A braking event starts when the heuristic brakes this hard (car: throttle below minus this; drone: commanded
@@ -149,12 +149,11 @@ class HumanModelDriver:
         config: HumanModelConfig | None = None,
         driver_config: CarDriverConfig | DroneDriverConfig | None = None,
     ) -> None:
-        if vehicle not in VEHICLES:
-            raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+        self.steered = vehicle_info(vehicle).steered
         self.vehicle = vehicle
         self.config = c = config or HumanModelConfig()
         self.inner: HeuristicCarDriver | HeuristicDroneDriver
-        if vehicle == "car":
+        if self.steered:
             if driver_config is not None and not isinstance(driver_config, CarDriverConfig):
                 raise ConfigError("the car's human model needs a CarDriverConfig")
             base = driver_config or CarDriverConfig()
@@ -198,7 +197,7 @@ class HumanModelDriver:
         self.rng = np.random.default_rng([c.seed, episode_entropy(env)])
         self._fifo = deque(np.zeros(2) for _ in range(self._steps(c.reaction_delay_s)))
         steer = self._steps(c.min_hold_s)
-        self._hold = (self._steps(c.throttle_hold_s), steer) if self.vehicle == "car" else (steer, steer)
+        self._hold = (self._steps(c.throttle_hold_s), steer) if self.steered else (steer, steer)
         self._level = [0.0, 0.0]
         self._held = list(self._hold)  # free to change at the first step
         self._late_steps = self._steps(c.late_brake_s)
@@ -228,7 +227,7 @@ class HumanModelDriver:
         none against the sign of the command."""
         if self._held[axis] < self._hold[axis]:
             return (self._level[axis],)
-        if (self.vehicle == "car" and axis == 1) or command == 0.0:
+        if (self.steered and axis == 1) or command == 0.0:
             return None
         return (0.0, 1.0) if command > 0.0 else (-1.0, 0.0)
 
@@ -236,7 +235,7 @@ class HumanModelDriver:
     def _late_braking(self, command: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray:
         """``command``, with the braking left out while a braking event is noticed late."""
         state = env.unwrapped.vehicle_state()  # type: ignore[attr-defined]
-        if self.vehicle == "car":
+        if self.steered:
             brake = -float(command[0])
             direction = None
             fast = float(state["v_forward"]) > LATE_BRAKE_MIN_SPEED and getattr(self.inner, "mode", "") == "drive"

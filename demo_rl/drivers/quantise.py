@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.geometry import FloatArray
-from demo_rl.vehicles import CarSpec
+from demo_rl.vehicles import CarSpec, vehicle_info
 
 if TYPE_CHECKING:  # the protocol of the agents layer, for annotations only
     from demo_rl.agents.base import Agent as Driver
@@ -70,6 +70,7 @@ class QuantisedDriver:
     def __init__(self, inner: Driver, vehicle: str) -> None:
         self.inner = inner
         self.vehicle = vehicle
+        self.steered = vehicle_info(vehicle).steered
         self._error = np.zeros(2)
         self._heading_error = 0.0
         self._omega_wanted = 0.0
@@ -101,7 +102,7 @@ class QuantisedDriver:
                 holds keys this way).
         """
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        if self.vehicle == "drone":
+        if not self.steered:
             out = self._drone(a, allowed)
         else:
             u = env.unwrapped

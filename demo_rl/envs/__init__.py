@@ -10,14 +10,19 @@ from __future__ import annotations
 
 from typing import Any
 
+from demo_rl.vehicles import VEHICLE_TABLE
+
 __all__ = ["CarMazeEnv", "DroneMazeEnv", "MazeEnv"]
 
-_MODULES = {"CarMazeEnv": "car", "DroneMazeEnv": "drone", "MazeEnv": "base"}
+_MODULES = {
+    **{info.env_entry.partition(":")[2]: info.env_entry.partition(":")[0] for info in VEHICLE_TABLE.values()},
+    "MazeEnv": "demo_rl.envs.base",
+}
 
 
 def __getattr__(name: str) -> Any:
     if name in _MODULES:
         import importlib
 
-        return getattr(importlib.import_module(f"demo_rl.envs.{_MODULES[name]}"), name)
+        return getattr(importlib.import_module(_MODULES[name]), name)
     raise AttributeError(name)

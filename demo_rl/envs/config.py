@@ -11,6 +11,7 @@ import numpy as np
 from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.maps.generator import GeneratorConfig
+from demo_rl.vehicles import VEHICLE_TABLE
 
 CONTROL_DT = 0.05
 """Seconds of simulated time per env step (20 Hz control)."""
@@ -37,7 +38,7 @@ STANDSTILL_SCALE = 4.0
 """The standstill time is divided by this (s) and clipped to 1."""
 
 
-CRASH_PENALTY = {"car": 3.0, "drone": 0.1}
+CRASH_PENALTY = {name: info.crash_penalty for name, info in VEHICLE_TABLE.items()}
 """Reward lost per crash, by vehicle (the paper's: -3 for the car, -0.1 for the drone)."""
 
 

@@ -7,15 +7,15 @@ from typing import TYPE_CHECKING
 
 import gymnasium
 
-from demo_rl.errors import ConfigError
+from demo_rl.vehicles import VEHICLE_TABLE, load_entry, vehicle_info
 
 if TYPE_CHECKING:
     from demo_rl.envs.base import MazeEnv
 
-CAR_ENV_ID = "demo_rl/CarMaze-v0"
-DRONE_ENV_ID = "demo_rl/DroneMaze-v0"
-ENV_IDS = {"car": CAR_ENV_ID, "drone": DRONE_ENV_ID}
-ENTRY_POINTS = {CAR_ENV_ID: "demo_rl.envs.car:CarMazeEnv", DRONE_ENV_ID: "demo_rl.envs.drone:DroneMazeEnv"}
+ENV_IDS = {name: info.env_id for name, info in VEHICLE_TABLE.items()}
+"""The gym id of every vehicle's env (``demo_rl/CarMaze-v0``, ``demo_rl/DroneMaze-v0``)."""
+ENTRY_POINTS = {info.env_id: info.env_entry for info in VEHICLE_TABLE.values()}
+"""Each env id's class, as ``"module:Class"``."""
 
 
 def register_envs() -> None:
@@ -28,17 +28,10 @@ def register_envs() -> None:
 
 
 def env_class(vehicle: str) -> type[MazeEnv]:
-    """The env class of ``vehicle`` (``"car"`` or ``"drone"``).
+    """The env class of ``vehicle`` (the table's entry point, imported now).
 
     Raises:
         ConfigError: an unknown vehicle.
     """
-    if vehicle == "car":
-        from demo_rl.envs.car import CarMazeEnv
-
-        return CarMazeEnv
-    if vehicle == "drone":
-        from demo_rl.envs.drone import DroneMazeEnv
-
-        return DroneMazeEnv
-    raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    cls: type[MazeEnv] = load_entry(vehicle_info(vehicle).env_entry)
+    return cls

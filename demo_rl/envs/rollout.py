@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.geometry import FloatArray
+from demo_rl.vehicles import DEFAULT_VEHICLE, vehicle_info
 
 if TYPE_CHECKING:  # the protocol of the layer above, for the annotation only
     from demo_rl.agents.base import Agent
@@ -49,7 +50,7 @@ class Rollout:
 def drive_signal(vehicle: str, action: np.ndarray, velocity: FloatArray) -> float:
     """How much a step accelerates (> 0) or brakes (< 0): the car's throttle, the drone's thrust along its motion."""
     a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         return float(a[0])
     n = math.hypot(a[0], a[1])
     if n > 1.0:
@@ -77,7 +78,7 @@ def run_episode(
             last, e.g. to render a frame and stream it into a video file; nothing is kept.
     """
     u = env.unwrapped
-    vehicle = str(getattr(u, "vehicle", "car"))
+    vehicle = str(getattr(u, "vehicle", DEFAULT_VEHICLE))
     obs, info = env.reset(seed=seed)
     agent.reset(env)
     state = u.vehicle_state()  # type: ignore[attr-defined]

@@ -26,7 +26,7 @@ from demo_rl.maps.builtin import resolve_map
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.lower_bound import lower_bound_s
-from demo_rl.vehicles import VEHICLES
+from demo_rl.vehicles import DEFAULT_VEHICLE, check_vehicle
 
 if TYPE_CHECKING:
     from demo_rl.reference.model import Reference
@@ -39,7 +39,7 @@ EVAL_SEED_OFFSET = 10_000_000
 class EvaluationConfig:
     """What to evaluate."""
 
-    vehicle: str = "car"
+    vehicle: str = DEFAULT_VEHICLE
     """"car" or "drone"."""
     agents: tuple[str, ...] = ("heuristic",)
     """Agent specs ("heuristic", "heuristic-quantised", "human-model", "reference" or model ``.zip`` paths), side by
@@ -67,8 +67,7 @@ class EvaluationConfig:
     and the ×REF column; plots draw its tracked run under the agent's."""
 
     def __post_init__(self) -> None:
-        if self.vehicle not in VEHICLES:
-            raise ConfigError(f"unknown vehicle {self.vehicle!r} (expected 'car' or 'drone')")
+        check_vehicle(self.vehicle)
         if not self.agents:
             raise ConfigError("no agent to evaluate")
         if self.episodes < 1:

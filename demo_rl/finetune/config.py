@@ -11,6 +11,7 @@ from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.residual import ResidualConfig
+from demo_rl.vehicles import DEFAULT_VEHICLE, Vehicle
 
 __all__ = [
     "FinetuneConfig",
@@ -172,7 +173,7 @@ class FinetuneConfig:
     REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {"reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE)}
     """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
 
-    vehicle: Literal["car", "drone"] = "car"
+    vehicle: Vehicle = DEFAULT_VEHICLE
     """Which vehicle."""
     steps: int = 1_000_000
     """Total env steps."""

@@ -27,7 +27,7 @@ from demo_rl.errors import ConfigError, PlanningError
 from demo_rl.geometry import FloatArray, clean_polygon, ensure_ccw, find_self_intersection, signed_area
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.planner import Plan, plan_path
-from demo_rl.vehicles import spec_for
+from demo_rl.vehicles import DEFAULT_VEHICLE, spec_for
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,7 @@ def _sample_obstacle(rng: np.random.Generator, c: FloatArray, large: bool, conca
 def generate_map(
     seed: int | np.random.Generator,
     difficulty: float,
-    vehicle: str = "car",
+    vehicle: str = DEFAULT_VEHICLE,
     config: GeneratorConfig | None = None,
 ) -> MazeMap:
     """A random solvable map.

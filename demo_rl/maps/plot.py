@@ -8,6 +8,7 @@ from typing import Any
 
 from demo_rl.geometry import FloatArray
 from demo_rl.maps.model import MazeMap
+from demo_rl.vehicles import DEFAULT_VEHICLE, spec_for
 
 
 def draw_map(
@@ -54,7 +55,7 @@ def draw_map(
     ax.set_ylabel("y (m)")
 
 
-def save_map_picture(m: MazeMap, out: str | Path, vehicle: str = "car", dpi: int = 120) -> Path:
+def save_map_picture(m: MazeMap, out: str | Path, vehicle: str = DEFAULT_VEHICLE, dpi: int = 120) -> Path:
     """Write a PNG of ``m`` with the checkpoints planned for ``vehicle``."""
     import matplotlib
 
@@ -62,7 +63,6 @@ def save_map_picture(m: MazeMap, out: str | Path, vehicle: str = "car", dpi: int
     import matplotlib.pyplot as plt
 
     from demo_rl.planning.planner import densify, plan_path
-    from demo_rl.vehicles import spec_for
 
     plan = plan_path(m, spec_for(vehicle).planning_clearance)
     cps = densify(plan.waypoints, 6.0)

@@ -41,6 +41,7 @@ from demo_rl.policies.bounded import (
 )
 from demo_rl.policies.card import CARD_NAME, MAX_PARAMETERS, BoxSpec, ModelCard, card_text, read_card
 from demo_rl.policies.ppo import PPOConfig, policy_class, policy_kwargs
+from demo_rl.vehicles import VEHICLE_TABLE
 
 _PICKLES_TRUSTED: contextvars.ContextVar[bool] = contextvars.ContextVar("demo_rl_pickles_trusted", default=False)
 """Whether a zip without a model card may be loaded with SB3's ``PPO.load`` (unpickling: ``--trust-model``)."""
@@ -252,7 +253,7 @@ def _load_pickled(source: str | Path | bytes, where: str) -> LoadedPolicy:
     residual = ResidualConfig(**(getattr(model, "residual_base", None) or {}))
     shape = tuple(model.observation_space.shape or (0,))
     n = int(shape[0]) - (2 if residual.enabled else 0) - int(observation.standstill_time)
-    vehicle = {22: "car", 35: "drone"}.get(n)
+    vehicle = {info.lidar_observation_size: name for name, info in VEHICLE_TABLE.items()}.get(n)
     if vehicle is None:
         raise ModelError(f"{where}: observes {model.observation_space.shape}, neither a car nor a drone model")
     kwargs = model.policy_kwargs

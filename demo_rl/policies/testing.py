@@ -10,11 +10,12 @@ from demo_rl.policies.card import ModelCard
 from demo_rl.policies.loader import save_model
 from demo_rl.policies.ppo import PPOConfig, make_ppo
 from demo_rl.policies.residual import ResidualConfig, ResidualWrapper
+from demo_rl.vehicles import DEFAULT_VEHICLE
 
 
 def tiny_model(
     path: str | Path,
-    vehicle: str = "car",
+    vehicle: str = DEFAULT_VEHICLE,
     *,
     observation: ObservationConfig | None = None,
     residual: ResidualConfig | None = None,

@@ -8,6 +8,7 @@ from typing import Literal
 from demo_rl.envs.config import ObservationConfig, training_observation
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
+from demo_rl.vehicles import DEFAULT_VEHICLE, Vehicle
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,7 @@ class PretrainConfig:
     """A registered pretraining method (:mod:`demo_rl.pretrain.methods`): bc, gail, bc+gail (BC warm start, then
     GAIL), dagger (an expert labels the learner's states) or hg-dagger (a person's corrections of a policy, from
     ``record --assist``); checked against the registry where a run or an ablation is set up."""
-    vehicle: Literal["car", "drone"] = "car"
+    vehicle: Vehicle = DEFAULT_VEHICLE
     """Which vehicle the demos and the policy are for."""
     seed: int = 0
     """Seed of the split, the policy initialisation and GAIL's rollouts."""

@@ -31,6 +31,7 @@ from demo_rl.envs.config import RANDOM_MAP_SEEDS, ObservationConfig
 from demo_rl.policies.ppo import set_action_std
 from demo_rl.pretrain.bc import evaluate_clone
 from demo_rl.pretrain.config import BCConfig, DAggerConfig
+from demo_rl.vehicles import vehicle_info
 
 
 def beta(round_num: int, rampdown_rounds: int) -> float:
@@ -173,7 +174,7 @@ def expert_config(vehicle: str, margin: float = 0.0) -> Any:
 
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
         return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
     drone = DroneDriverConfig(rejoin_route=True)

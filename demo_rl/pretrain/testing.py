@@ -13,12 +13,13 @@ import gymnasium as gym
 import numpy as np
 
 from demo_rl.envs.registration import ENV_IDS
+from demo_rl.vehicles import DEFAULT_VEHICLE, vehicle_info
 
 
 def scripted_action(obs: np.ndarray, vehicle: str) -> np.ndarray:
     """The demonstrator's action for ``obs``."""
     x, y = float(obs[0]), float(obs[1])
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         angle = math.atan2(y, x)
         steer = float(np.clip(-2.0 * angle, -1, 1))
         throttle = float(np.clip(0.9 - abs(angle), -0.5, 1.0))
@@ -28,7 +29,12 @@ def scripted_action(obs: np.ndarray, vehicle: str) -> np.ndarray:
 
 
 def write_scripted_demos(
-    path: str | Path, vehicle: str = "car", episodes: int = 4, map_name: str = "C", seed: int = 0, max_steps: int = 400
+    path: str | Path,
+    vehicle: str = DEFAULT_VEHICLE,
+    episodes: int = 4,
+    map_name: str = "C",
+    seed: int = 0,
+    max_steps: int = 400,
 ) -> Path:
     """Record ``episodes`` scripted episodes on ``map_name`` into ``path``; returns the path."""
     from demo_rl.data import DemoMetadata, DemoWriter

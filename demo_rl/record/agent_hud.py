@@ -17,6 +17,7 @@ import viser
 from demo_rl.record import commands as cmd
 from demo_rl.record.commands import Command
 from demo_rl.record.config import SPEEDS
+from demo_rl.vehicles import VEHICLE_TABLE
 
 WATCH_HELP = (
     "**Keys** (click the 3D view first): **Space** pause / resume · **N** next map (random maps; a fixed map "
@@ -51,7 +52,7 @@ def action_bar(value: float, half: int = BAR_HALF) -> str:
     return f"`{left}┃{right}` {v:+.2f}"
 
 
-AXES = {"car": ("Throttle", "Steering"), "drone": ("Accel x", "Accel y")}
+AXES = {name: info.action_names for name, info in VEHICLE_TABLE.items()}
 """Names of the two action components per vehicle."""
 
 

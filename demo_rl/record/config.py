@@ -9,8 +9,8 @@ import unicodedata
 from pathlib import Path
 
 from demo_rl.errors import ConfigError
-from demo_rl.keymap import VEHICLES
 from demo_rl.record.keyproto import normalize_origin
+from demo_rl.vehicles import DEFAULT_VEHICLE, check_vehicle
 
 RANDOM_MAP = "random"
 """``--map`` value for a new random map at every episode."""
@@ -89,7 +89,7 @@ class RecorderConfig:
 
     out: Path | None
     """The demo file (HDF5); created, or appended to if it exists and matches the env. ``None``: ``watch``."""
-    vehicle: str = "car"
+    vehicle: str = DEFAULT_VEHICLE
     """``car`` or ``drone``."""
     map: str = RANDOM_MAP
     """A built-in map name (A–E), a map JSON file, or ``random`` for a new random map every episode."""
@@ -145,8 +145,7 @@ class RecorderConfig:
         except ValueError as exc:
             raise ConfigError(f"--allow-origin: {exc}") from None
         object.__setattr__(self, "allowed_origins", origins)
-        if self.vehicle not in VEHICLES:
-            raise ConfigError(f"unknown vehicle {self.vehicle!r}; expected one of {', '.join(VEHICLES)}")
+        check_vehicle(self.vehicle)
         if not (math.isfinite(self.difficulty) and 0.0 <= self.difficulty <= 1.0):
             raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
         if not 0 <= self.port <= 65535:

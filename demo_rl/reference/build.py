@@ -26,8 +26,8 @@ from demo_rl.drivers import make_driver
 from demo_rl.drivers.base import wrap
 from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath
+from demo_rl.envs.registration import env_class
 from demo_rl.envs.rollout import run_episode
-from demo_rl.errors import ConfigError
 from demo_rl.geometry import FloatArray
 from demo_rl.reference.cache import load_cached, store
 from demo_rl.reference.car_ocp import CarOcpConfig, CarStart, solve_car, start_at_rest
@@ -36,7 +36,7 @@ from demo_rl.reference.drone_ocp import DroneOcpConfig, solve_drone
 from demo_rl.reference.model import Reference
 from demo_rl.reference.solution import OcpSolution
 from demo_rl.reference.tracker import tracker_for, tracker_settings
-from demo_rl.vehicles import VEHICLES, CarSpec, DroneSpec
+from demo_rl.vehicles import STEERED, CarSpec, DroneSpec, vehicle_info
 
 if TYPE_CHECKING:
     from demo_rl.maps.model import MazeMap
@@ -70,10 +70,7 @@ class ReferenceConfig:
 
 
 def _env(m: MazeMap, vehicle: str) -> Any:
-    from demo_rl.envs.car import CarMazeEnv
-    from demo_rl.envs.drone import DroneMazeEnv
-
-    return CarMazeEnv(map=m) if vehicle == "car" else DroneMazeEnv(map=m)
+    return env_class(vehicle)(map=m)
 
 
 def from_rest(path: ReferencePath, spec: CarSpec | DroneSpec, start: int = 0, v0: float = 0.0) -> FloatArray:
@@ -135,9 +132,9 @@ TURNED_IN = math.radians(15.0)
 def turn_in(m: MazeMap, max_s: float = 30.0) -> CarStart | None:
     """Drive the heuristic car from the start until it is aligned with its line (see :mod:`car_ocp`); None if it
     re-planned, finished or took longer than ``max_s`` first."""
-    env = _env(m, "car")
+    env = _env(m, STEERED)
     obs, _ = env.reset(seed=EPISODE_SEED)
-    driver: Any = make_driver("heuristic", "car", env)
+    driver: Any = make_driver("heuristic", STEERED, env)
     driver.reset(env)
     line = driver.path
     hint = 0
@@ -174,7 +171,7 @@ def solve(
 ) -> OcpSolution | None:
     """The optimal control solve of ``vehicle`` on ``m``, warm-started from ``line`` (speeds from rest; the car
     from ``start``)."""
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         sol = solve_car(CarSpec(), m, line, config.car, start)
         if not sol.usable:  # e.g. a line tighter than 85 % of the steering limit, or a corridor too narrow
             relaxed = dataclasses.replace(config.car, steer_fraction=1.0, clearance=min(config.car.clearance, 1.2))
@@ -197,8 +194,7 @@ def solve(
 
 def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = None) -> Reference:
     """Build the reference of ``vehicle`` on ``m`` (no cache; see the module docstring)."""
-    if vehicle not in VEHICLES:
-        raise ConfigError(f"unknown vehicle {vehicle!r} (expected 'car' or 'drone')")
+    steered = vehicle_info(vehicle).steered
     cfg = config or ReferenceConfig()
     started = time.perf_counter()
     env = _env(m, vehicle)
@@ -210,9 +206,9 @@ def build_reference(m: MazeMap, vehicle: str, config: ReferenceConfig | None = N
     env.close()
     line = path.with_speed(from_rest(path, spec))
     profile_s = float(line_time(line.s, line.speed)[-1])
-    start = car_start(m, path) if vehicle == "car" else None
+    start = car_start(m, path) if steered else None
     sol: OcpSolution | None
-    if vehicle == "car" and start is None:
+    if steered and start is None:
         sol, note = None, "the car must turn round at the start and the heuristic's turn-in did not settle"
     else:
         if start is not None and start.index > 0:

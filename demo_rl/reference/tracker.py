@@ -8,7 +8,7 @@ the drone's slower profile after a crash) is theirs.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +17,7 @@ from demo_rl.drivers.car import CarDriverConfig, HeuristicCarDriver
 from demo_rl.drivers.drone import DroneDriverConfig, HeuristicDroneDriver
 from demo_rl.drivers.path import ReferencePath, resample
 from demo_rl.geometry import FloatArray
+from demo_rl.vehicles import vehicle_info
 
 LINE_SPACING = 1.0
 """Point spacing of the tracked line (m), as the heuristic drivers'."""
@@ -79,8 +80,6 @@ class _Tracks:
 class ReferenceCarDriver(HeuristicCarDriver, _Tracks):
     """The heuristic car driver on a given line (:meth:`use_line`)."""
 
-    vehicle: ClassVar[str] = "car"
-
     def reset(self, env: gym.Env[Any, Any]) -> None:
         """Reset the driver, then take the reference line."""
         super().reset(env)
@@ -90,8 +89,6 @@ class ReferenceCarDriver(HeuristicCarDriver, _Tracks):
 
 class ReferenceDroneDriver(HeuristicDroneDriver, _Tracks):
     """The heuristic drone driver on a given line (:meth:`use_line`)."""
-
-    vehicle: ClassVar[str] = "drone"
 
     def reset(self, env: gym.Env[Any, Any]) -> None:
         """Reset the driver, then take the reference line."""
@@ -114,7 +111,7 @@ def tracker_settings(vehicle: str, optimised: bool) -> list[dict[str, float]]:
     heuristic driver itself (``driver``: its own line and profile)."""
     if not optimised:
         return [{"driver": 1.0}]
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         return [{"lead": LEAD, "lookahead_time": t, "lookahead_min": d} for t, d in CAR_LOOKAHEADS]
     return [{"lead": LEAD}, {"lead": LEAD, **DRONE_STIFF}]
 
@@ -129,9 +126,9 @@ def tracker_for(
     st = dict(settings or {})
     d: ReferenceCarDriver | ReferenceDroneDriver
     if st.get("driver"):  # the heuristic driver on its own line (the profile line)
-        return ReferenceCarDriver() if vehicle == "car" else ReferenceDroneDriver()
+        return ReferenceCarDriver() if vehicle_info(vehicle).steered else ReferenceDroneDriver()
     line = line_with_speed(points, speed, lead=st.pop("lead", 0.0))
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         base = CarDriverConfig()
         cfg = CarDriverConfig(
             lookahead_time=float(st.get("lookahead_time", base.lookahead_time)),
