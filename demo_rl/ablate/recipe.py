@@ -30,7 +30,7 @@ from demo_rl.config import from_dict, load_yaml, to_dict
 from demo_rl.errors import ConfigError
 from demo_rl.pretrain.methods import method_names
 from demo_rl.runinfo import run_metadata, write_json
-from demo_rl.vehicles import DEFAULT_VEHICLE
+from demo_rl.vehicles import DEFAULT_VEHICLE, vehicle_info
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ class Recipe:
         if self.pretrain is not None and method is None:
             raise ConfigError(f"pretrain needs a method ({', '.join(method_names())}), or pretrain: null for pure PPO")
         curriculum = self.curriculum
-        pipe_curriculum = f"pipelines/curricula/{self.vehicle}.yaml"
+        pipe_curriculum = vehicle_info(self.vehicle).curriculum
         if curriculum not in (None, DEFAULT_CURRICULUM):
             pipe_curriculum, curriculum = str(curriculum), DEFAULT_CURRICULUM
         arm = Arm(

@@ -9,6 +9,7 @@ import typer
 
 from demo_rl.cli.choices import Vehicle
 from demo_rl.cli.options import SkipDamaged, TrustModel, apply_input_options
+from demo_rl.vehicles import vehicle_info
 
 
 def register(app: typer.Typer) -> None:
@@ -186,5 +187,5 @@ def _settings(
     cfg = dataclasses.replace(cfg, **changes)  # type: ignore[arg-type]
     if difficulty is not None:
         return cfg, Curriculum.single(difficulty)
-    path = curriculum or project_file(Path("pipelines/curricula") / f"{vehicle}.yaml")
+    path = curriculum or project_file(Path(vehicle_info(vehicle).curriculum))
     return cfg, Curriculum.from_yaml(path)

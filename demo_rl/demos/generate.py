@@ -302,30 +302,23 @@ def generate_demos(
     path = Path(out)
     fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
     quantised = _check_driver(driver, driver_config, quantise)
-    if participant is None:
-        participant = HUMAN_MODEL if driver == HUMAN_MODEL else DEFAULT_PARTICIPANT
+    participant = (
+        (HUMAN_MODEL if driver == HUMAN_MODEL else DEFAULT_PARTICIPANT) if participant is None else participant
+    )
     fixed_name = _builtin_name(map_spec) if fixed is not None else None  # stored by name; other maps as JSON
     level = DEFAULT_DIFFICULTY if difficulty is None else float(difficulty)
     label = driver_label(driver, quantised)
     description = file_description(
         vehicle, driver, quantise=quantised, only_success=only_success, infos=infos, driver_config=driver_config
     )
-    used: set[int] = set()
-    if path.exists():
-        used = _check_appendable(path, description)
+    used = _check_appendable(path, description) if path.exists() else set()
 
     register_envs()
     env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
     try:
         pilot = scripted_driver(driver, vehicle, env, quantise=quantised, config=driver_config)
         episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos)
-        meta = DemoMetadata.for_env(
-            env,
-            env_config={},
-            key_names=KEY_NAMES if quantised else (),
-            info_keys=INFO_KEYS if infos else (),
-            description=description,
-        )
+        meta = _metadata(env, description, quantised=quantised, infos=infos)
         tally = _Tally()
         candidates = (s for s in itertools.count(seed) if s not in used)
         with DemoWriter(path, meta, atomic=atomic) as writer, _progress_bar(episodes, label, progress) as bar:
@@ -351,20 +344,17 @@ def generate_demos(
             file_episodes, file_steps = writer.episodes_written, writer.steps_written
     finally:
         env.close()
-    return GenerationSummary(
-        path=path,
-        vehicle=vehicle,
-        driver=label,
-        requested=episodes,
-        episodes=tally.written,
-        successes=tally.successes,
-        steps=tally.steps,
-        attempts=len(tally.seeds),
-        failures=tally.failures,
-        seeds=tuple(tally.seeds),
-        file_episodes=file_episodes,
-        file_steps=file_steps,
-        elapsed_s=time.perf_counter() - started,
+    return tally.summary(path, vehicle, label, episodes, (file_episodes, file_steps), time.perf_counter() - started)
+
+
+def _metadata(env: gym.Env[Any, Any], description: str, *, quantised: bool, infos: bool) -> DemoMetadata:
+    """The file's metadata: the recorder's, with the key names of a quantised driver and the infos if kept."""
+    return DemoMetadata.for_env(
+        env,
+        env_config={},
+        key_names=KEY_NAMES if quantised else (),
+        info_keys=INFO_KEYS if infos else (),
+        description=description,
     )
 
 
@@ -384,6 +374,26 @@ class _Tally:
     """Failed attempts (written or not)."""
     in_a_row: int = 0
     """Failed attempts since the last success."""
+
+    def summary(
+        self, path: Path, vehicle: str, driver: str, requested: int, in_file: tuple[int, int], elapsed_s: float
+    ) -> GenerationSummary:
+        """The :class:`GenerationSummary` of a call that wrote to ``path`` (``in_file``: its episodes and steps)."""
+        return GenerationSummary(
+            path=path,
+            vehicle=vehicle,
+            driver=driver,
+            requested=requested,
+            episodes=self.written,
+            successes=self.successes,
+            steps=self.steps,
+            attempts=len(self.seeds),
+            failures=self.failures,
+            seeds=tuple(self.seeds),
+            file_episodes=in_file[0],
+            file_steps=in_file[1],
+            elapsed_s=elapsed_s,
+        )
 
     def attempted(self, seed: int, ok: bool, *, keep: bool, writer: DemoWriter, time_s: float) -> None:
         """Count the attempt with ``seed``; end its episode in ``writer`` if ``keep``, else discard it."""

@@ -92,6 +92,19 @@ def start_at_rest(m: MazeMap, line: ReferencePath) -> CarStart:
     return CarStart(0, 0.0, math.atan2(math.sin(err), math.cos(err)), 0.0, 0.0)
 
 
+def ipopt_options(max_iter: int) -> dict[str, object]:
+    """IPOPT's options for the car's problem: quiet, at most ``max_iter`` iterations, tolerance 1e-6 (1e-3
+    acceptable after 5 iterations)."""
+    return {
+        "print_level": 0,
+        "max_iter": max_iter,
+        "sb": "yes",
+        "tol": 1e-6,
+        "acceptable_tol": 1e-3,
+        "acceptable_iter": 5,
+    }
+
+
 def solve_car(
     spec: CarSpec, m: MazeMap, line: ReferencePath, config: CarOcpConfig | None = None, start: CarStart | None = None
 ) -> OcpSolution:
@@ -153,18 +166,7 @@ def solve_car(
     opti.set_initial(v, v_warm)
     opti.set_initial(acc, np.diff(v_warm**2) / (2 * np.maximum(ds, 1e-6)))
     opti.set_initial(kap, np.clip(kr[:-1], -k_max, k_max))
-    opti.solver(
-        "ipopt",
-        {"print_time": False},
-        {
-            "print_level": 0,
-            "max_iter": c.max_iter,
-            "sb": "yes",
-            "tol": 1e-6,
-            "acceptable_tol": 1e-3,
-            "acceptable_iter": 5,
-        },
-    )
+    opti.solver("ipopt", {"print_time": False}, ipopt_options(c.max_iter))
     started = time.perf_counter()
     try:
         sol = opti.solve()
