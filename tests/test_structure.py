@@ -71,7 +71,7 @@ def _imported(module: str, is_package: bool, tree: ast.Module) -> set[str]:
                 found.add(".".join(base + ([n.module] if n.module else [])))
                 continue
             subs = {f"{n.module}.{a.name}" for a in n.names}
-            X
+            found |= subs & MODULES  # ``from demo_rl.x import module``: that module (as pkg_cycles.py counts)
             if subs - MODULES:  # ``from demo_rl.x import name``: x itself
                 found.add(n.module or "")
     return {m for m in found if m.split(".")[0] == "demo_rl"}

@@ -46,5 +46,5 @@ def test_one_unknown_vehicle_error() -> None:
     for call in (lambda: vehicle_info("boat"), lambda: spec_for("boat"), lambda: env_class("boat")):
         with pytest.raises(ConfigError, match=r"unknown vehicle 'boat' \(expected one of car, drone\)"):
             call()
-    with pytest.raises(ConfigError, match="^card: unknown vehicle"):
+    with pytest.raises(ConfigError, match=r"^card: unknown vehicle"):
         check_vehicle(3, "card")

@@ -28,7 +28,7 @@ from demo_rl.drivers.field import DistanceField
 from demo_rl.drivers.path import ReferencePath, optimise_path
 from demo_rl.envs.config import LIDAR_RANGE
 from demo_rl.errors import ConfigError, PlanningError
-from demo_rl.geometry import FloatArray
+from demo_rl.geometry import FloatArray, point_polygon_distance, points_in_polygon
 from demo_rl.planning.planner import plan_between
 
 UNEXPLAINED_HIT = 0.35
@@ -253,8 +253,6 @@ class PathFollower:
 
 
 def _touches(poly: FloatArray, p: FloatArray, tol: float) -> bool:
-    from demo_rl.geometry import point_polygon_distance, points_in_polygon
-
     q = np.asarray(p, dtype=np.float64)[None, :]
     return bool(points_in_polygon(q, poly)[0] or point_polygon_distance(q, poly)[0] <= tol)
 

@@ -24,7 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from demo_rl.errors import ConfigError, PlanningError
-from demo_rl.geometry import FloatArray, clean_polygon, ensure_ccw, find_self_intersection, signed_area
+from demo_rl.geometry import (
+    FloatArray,
+    clean_polygon,
+    ensure_ccw,
+    find_self_intersection,
+    point_polygon_distance,
+    points_in_polygon,
+    signed_area,
+)
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.planner import Plan, plan_path
 from demo_rl.vehicles import DEFAULT_VEHICLE, spec_for
@@ -267,8 +275,6 @@ def _serpentine(
 
 
 def _near(poly: FloatArray, p: FloatArray, r: float) -> bool:
-    from demo_rl.geometry import point_polygon_distance, points_in_polygon
-
     pt = p[None, :]
     return bool(points_in_polygon(pt, poly)[0] or point_polygon_distance(pt, poly)[0] < r)
 

@@ -8,6 +8,7 @@ from typing import Any
 
 from demo_rl.geometry import FloatArray
 from demo_rl.maps.model import MazeMap
+from demo_rl.planning.planner import densify, plan_path
 from demo_rl.vehicles import DEFAULT_VEHICLE, spec_for
 
 
@@ -61,8 +62,6 @@ def save_map_picture(m: MazeMap, out: str | Path, vehicle: str = DEFAULT_VEHICLE
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from demo_rl.planning.planner import densify, plan_path
 
     plan = plan_path(m, spec_for(vehicle).planning_clearance)
     cps = densify(plan.waypoints, 6.0)

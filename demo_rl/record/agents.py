@@ -10,6 +10,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import gymnasium
+
+from demo_rl.agents import agent_label, load_agent
+from demo_rl.envs.registration import ENV_IDS, env_class
 from demo_rl.keymap import SHORTCUTS
 from demo_rl.record.config import RecorderConfig
 from demo_rl.record.ghost import Ghost, ReferenceTimes
@@ -28,8 +32,6 @@ def make_pilot(cfg: RecorderConfig, env: Any) -> Pilot:
     """
     if cfg.agent is None:
         return Pilot()
-    from demo_rl.agents import agent_label, load_agent
-
     agent = load_agent(cfg.agent, cfg.vehicle, env)
     label = agent_label(cfg.agent)
     if cfg.mode == "watch":
@@ -46,11 +48,6 @@ def make_ghost(cfg: RecorderConfig, map_spec: Any) -> Ghost | None:
     """
     if cfg.ghost is None:
         return None
-    import gymnasium
-
-    from demo_rl.agents import agent_label, load_agent
-    from demo_rl.envs.registration import ENV_IDS
-
     env = gymnasium.make(ENV_IDS[cfg.vehicle], map=map_spec, difficulty=cfg.difficulty)
     try:
         agent = load_agent(cfg.ghost, cfg.vehicle, env)
@@ -64,9 +61,6 @@ def make_reference(cfg: RecorderConfig) -> ReferenceTimes | None:
     """The heuristic's times per map, for ``watch`` (``None`` in the other modes)."""
     if cfg.mode != "watch":
         return None
-    from demo_rl.agents import load_agent
-    from demo_rl.envs.registration import env_class
-
     return ReferenceTimes(
         lambda: env_class(cfg.vehicle)(map=None), lambda env: load_agent(REFERENCE_AGENT, cfg.vehicle, env)
     )

@@ -29,6 +29,7 @@ from demo_rl.drivers.path import ReferencePath
 from demo_rl.envs.registration import env_class
 from demo_rl.envs.rollout import run_episode
 from demo_rl.geometry import FloatArray
+from demo_rl.reference import tracker
 from demo_rl.reference.cache import load_cached, store
 from demo_rl.reference.car_ocp import CarOcpConfig, CarStart, solve_car, start_at_rest
 from demo_rl.reference.cells import route_cells
@@ -63,8 +64,6 @@ class ReferenceConfig:
     @property
     def version(self) -> str:
         """:data:`SOLVER_VERSION` and a short hash of the settings and the tracker's (part of the cache key)."""
-        from demo_rl.reference import tracker
-
         settings = (self, tracker.CAR_LOOKAHEADS, tracker.DRONE_STIFF, tracker.LEAD, MAX_START_ANGLE, TURNED_IN)
         return SOLVER_VERSION + "-" + hashlib.sha256(repr(settings).encode()).hexdigest()[:8]
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def start_at_rest(m: MazeMap, line: ReferencePath) -> CarStart:
     return CarStart(0, 0.0, math.atan2(math.sin(err), math.cos(err)), 0.0, 0.0)
 
 
-def ipopt_options(max_iter: int) -> dict[str, object]:
+def ipopt_options(max_iter: int) -> dict[str, Any]:
     """IPOPT's options for the car's problem: quiet, at most ``max_iter`` iterations, tolerance 1e-6 (1e-3
     acceptable after 5 iterations)."""
     return {
