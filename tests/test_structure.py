@@ -16,9 +16,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "demo_rl"
 
 FILE_CYCLES_TO_BREAK = {
     ("demo_rl.policies.ensemble", "demo_rl.policies.loader"),
-    ("demo_rl.pretrain.hg_dagger", "demo_rl.pretrain.run"),
 }
-"""File cycles other work removes (the loader and the ensemble; HG-DAgger's helpers from the pretraining run)."""
+"""File cycles other work removes (the model loader and the ensemble)."""
 
 VEHICLE_MODULES = {"vehicles.py", "envs/car.py", "envs/drone.py", "drivers/car.py", "drivers/drone.py"}
 """Where "car" and "drone" may be string literals: the vehicle table and each vehicle's env and driver class."""
@@ -29,13 +28,9 @@ LONG_FUNCTIONS_TO_SPLIT = {
     "cli/evaluate.py:evaluate_command",
     "cli/finetune.py:finetune_cmd",
     "cli/finetune.py:register",
-    "cli/pretrain.py:register",
     "cli/record.py:record",
     "cli/record.py:register",
     "finetune/train.py:finetune",
-    "pretrain/dagger.py:train_dagger",
-    "pretrain/hg_dagger.py:pretrain_hg_dagger",
-    "pretrain/run.py:pretrain",
     "record/scene.py:draw_map",
 }
 """Functions over 100 lines that are still to split (each in another area of the tree). The test fails when one
@@ -130,7 +125,7 @@ def test_no_import_cycle_between_subpackages_even_inside_functions() -> None:
     assert _cycles(files=False) == set()
 
 
-def test_no_import_cycle_between_files_but_the_two_being_broken_elsewhere() -> None:
+def test_no_import_cycle_between_files_but_the_one_being_broken_elsewhere() -> None:
     assert _cycles(files=True) <= FILE_CYCLES_TO_BREAK
 
 
