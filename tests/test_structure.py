@@ -14,11 +14,6 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "demo_rl"
 
-FILE_CYCLES_TO_BREAK = {
-    ("demo_rl.policies.ensemble", "demo_rl.policies.loader"),
-}
-"""File cycles other work removes (the model loader and the ensemble)."""
-
 VEHICLE_MODULES = {"vehicles.py", "envs/car.py", "envs/drone.py", "drivers/car.py", "drivers/drone.py"}
 """Where "car" and "drone" may be string literals: the vehicle table and each vehicle's env and driver class."""
 
@@ -26,11 +21,8 @@ LONG_FUNCTIONS_TO_SPLIT = {
     "ablate/report.py:write_report",
     "cli/demos.py:generate_command",
     "cli/evaluate.py:evaluate_command",
-    "cli/finetune.py:finetune_cmd",
-    "cli/finetune.py:register",
     "cli/record.py:record",
     "cli/record.py:register",
-    "finetune/train.py:finetune",
     "record/scene.py:draw_map",
 }
 """Functions over 100 lines that are still to split (each in another area of the tree). The test fails when one
@@ -125,8 +117,8 @@ def test_no_import_cycle_between_subpackages_even_inside_functions() -> None:
     assert _cycles(files=False) == set()
 
 
-def test_no_import_cycle_between_files_but_the_one_being_broken_elsewhere() -> None:
-    assert _cycles(files=True) <= FILE_CYCLES_TO_BREAK
+def test_no_import_cycle_between_files_even_inside_functions() -> None:
+    assert _cycles(files=True) == set()
 
 
 def _is_docstring(node: ast.AST, parents: dict[int, ast.AST]) -> bool:
