@@ -58,8 +58,8 @@ def evaluate_model(
 ) -> dict[str, Any]:
     """Deterministic episodes of a loaded ``model`` on named maps and on held-out random maps (envs built with
     ``observation``), all in one batch (one forward pass per step)."""
+    from demo_rl.agents import model_agent
     from demo_rl.agents.batched import batched
-    from demo_rl.evaluate.agents import model_agent
 
     agent = batched(model_agent(model))
     return _evaluate(agent, vehicle, maps, random_maps, difficulty, seed, observation, time_limit_s)

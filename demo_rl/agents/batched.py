@@ -27,7 +27,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.envs.rollout import Agent, BatchAgent
+from demo_rl.agents.base import Agent
+from demo_rl.envs.rollout import BatchAgent
 from demo_rl.policies.residual import ResidualConfig, combine, driver_for
 
 

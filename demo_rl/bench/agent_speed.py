@@ -15,13 +15,12 @@ from typing import Any
 
 import numpy as np
 
-SHIPPED_AGENTS: tuple[tuple[str, str], ...] = (
-    ("models/car.zip", "car"),
-    ("models/baselines/car_ppo.zip", "car"),
-    ("heuristic", "car"),
-    ("models/drone.zip", "drone"),
-    ("models/baselines/drone_ppo.zip", "drone"),
-    ("heuristic", "drone"),
+from demo_rl.vehicles import VEHICLES
+
+SHIPPED_AGENTS: tuple[tuple[str, str], ...] = tuple(
+    (agent, vehicle)
+    for vehicle in VEHICLES
+    for agent in (f"models/{vehicle}.zip", f"models/baselines/{vehicle}_ppo.zip", "heuristic")
 )
 """The agents measured: the four shipped models and the heuristic driver of each vehicle."""
 TICK_MS = 50.0
@@ -32,8 +31,8 @@ def time_agent(spec: str, vehicle: str, maps: Sequence[str], steps: int, seed: i
     """Drive ``spec`` on each of ``maps`` for at most ``steps`` steps; per-step times in ms."""
     import gymnasium
 
+    from demo_rl.agents import load_agent
     from demo_rl.envs.registration import ENV_IDS
-    from demo_rl.evaluate.agents import load_agent
 
     env = gymnasium.make(ENV_IDS[vehicle], map=maps[0])
     agent = load_agent(spec, vehicle, env)

@@ -121,9 +121,9 @@ def run_eval_benchmark(
     Raises:
         ModelError: a model that cannot be loaded.
     """
+    from demo_rl.agents import ModelAgent, agent_for
     from demo_rl.config import project_file
     from demo_rl.envs.registration import env_class
-    from demo_rl.evaluate.agents import ModelAgent, agent_for
     from demo_rl.policies.ensemble import load_model
 
     path = project_file(model)

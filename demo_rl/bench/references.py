@@ -7,8 +7,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from demo_rl.agents import load_agent
 from demo_rl.envs.registration import env_class
-from demo_rl.evaluate.agents import load_agent
 from demo_rl.evaluate.rollout import run_episode
 from demo_rl.maps.builtin import builtin_map
 from demo_rl.maps.generator import generate_map

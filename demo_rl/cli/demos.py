@@ -1,7 +1,7 @@
 """``demo-rl demos``: inspect, check and export demonstration files.
 
 Commands: ``info FILE``, ``validate FILE``, ``export FILE --format minari --out DIR`` and
-``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.drivers.demos.generate_demos`). Each body parses its
+``generate --out FILE`` (scripted demonstrations, :func:`demo_rl.demos.generate.generate_demos`). Each body parses its
 options and calls one function of :mod:`demo_rl.data` (imported inside the body, so ``demo-rl --help`` does
 not import h5py). A :class:`~demo_rl.errors.DemoFileError` propagates to :func:`demo_rl.cli.app.main`, which
 prints ``error: <message>`` and exits with code 1.
@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from demo_rl.cli.choices import Vehicle
 
 app = typer.Typer(
     name="demos",
@@ -92,15 +94,8 @@ def export_command(
     typer.echo(f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\"")
 
 
-class VehicleChoice(enum.StrEnum):
-    """Vehicles ``demos generate`` can drive."""
-
-    car = "car"
-    drone = "drone"
-
-
 class DriverChoice(enum.StrEnum):
-    """Scripted drivers ``demos generate`` can use (:data:`demo_rl.drivers.DRIVER_NAMES`)."""
+    """Scripted drivers ``demos generate`` can use (:data:`demo_rl.agents.SCRIPTED_DRIVERS`)."""
 
     heuristic = "heuristic"
     reference = "reference"
@@ -132,7 +127,7 @@ def generate_command(
             show_default=False,
         ),
     ] = None,
-    vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle to drive.")] = Vehicle.car,
     episodes: Annotated[int, typer.Option(min=1, metavar="N", help="Episodes to write.")] = 10,
     difficulty: Annotated[
         float | None,
@@ -201,7 +196,7 @@ def generate_command(
 ) -> None:
     """Drive scripted episodes (heuristic driver or human model) and write them as a demo file in the recorder's
     format."""
-    from demo_rl.drivers.demos import generate_demos
+    from demo_rl.demos.generate import generate_demos
     from demo_rl.errors import ConfigError, DemoRLError
 
     human_config = None

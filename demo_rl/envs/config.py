@@ -11,6 +11,7 @@ import numpy as np
 from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.maps.generator import GeneratorConfig
+from demo_rl.vehicles import VEHICLE_TABLE
 
 CONTROL_DT = 0.05
 """Seconds of simulated time per env step (20 Hz control)."""
@@ -37,7 +38,7 @@ STANDSTILL_SCALE = 4.0
 """The standstill time is divided by this (s) and clipped to 1."""
 
 
-CRASH_PENALTY = {"car": 3.0, "drone": 0.1}
+CRASH_PENALTY = {name: info.crash_penalty for name, info in VEHICLE_TABLE.items()}
 """Reward lost per crash, by vehicle (the paper's: -3 for the car, -0.1 for the drone)."""
 
 
@@ -97,7 +98,7 @@ def training_observation() -> ObservationConfig:
 
 class StandstillClock:
     """The standstill count of ``ObservationConfig.standstill_time``, advanced on the observation's own float32
-    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.evaluate.agents.ModelAgent`,
+    velocity slots. The env and an agent that keeps the clock itself (:class:`~demo_rl.agents.ModelAgent`,
     the demo loaders of :mod:`demo_rl.pretrain.dataset`) all advance one of these, so they agree exactly.
 
     Args:

@@ -1,4 +1,6 @@
-"""What drives an env (the :class:`Agent` protocol) and what an episode produced (:class:`Rollout`).
+"""The one episode loop (:func:`run_batch`: episodes side by side, a :class:`BatchAgent` acting for all of them)
+and what an episode produced (:class:`Rollout`); the single-env :class:`~demo_rl.agents.base.Agent` protocol lives in
+:mod:`demo_rl.agents.base`.
 
 Episodes run in one place, the batched evaluator (:mod:`demo_rl.agents.evaluator`): every stage that drives an
 env to the end of an episode — evaluation, the learning-curve callback of fine-tuning, pretraining's validation
@@ -11,20 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 
 from demo_rl.geometry import FloatArray
+from demo_rl.vehicles import vehicle_info
 
-
-class Agent(Protocol):
-    """Anything that drives: ``reset(env)`` after every ``env.reset``, then ``act(obs, env)`` each step."""
-
-    def reset(self, env: gym.Env[Any, Any]) -> None: ...
-
-    def act(self, obs: np.ndarray, env: gym.Env[Any, Any]) -> np.ndarray: ...
+if TYPE_CHECKING:  # the protocol of the layer above, for the annotation only
+    from demo_rl.agents.base import Agent
 
 
 class BatchAgent(Protocol):
@@ -69,7 +67,7 @@ class Rollout:
 def drive_signal(vehicle: str, action: np.ndarray, velocity: FloatArray) -> float:
     """How much a step accelerates (> 0) or brakes (< 0): the car's throttle, the drone's thrust along its motion."""
     a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         return float(a[0])
     n = math.hypot(a[0], a[1])
     if n > 1.0:

@@ -18,15 +18,15 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
+from demo_rl.agents import Agent, agent_label, load_agent
 from demo_rl.agents.evaluator import Episode, EpisodeTask, episode_tasks, make_env, run_episode, run_spec
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.rollout import VIDEO_EVERY, Rollout
 from demo_rl.errors import ConfigError, MapError, PlanningError
-from demo_rl.evaluate.agents import Agent, agent_label, load_agent
 from demo_rl.evaluate.records import EpisodeRecord, ratio
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.lower_bound import lower_bound_s
-from demo_rl.vehicles import VEHICLES
+from demo_rl.vehicles import DEFAULT_VEHICLE, check_vehicle
 
 if TYPE_CHECKING:
     from demo_rl.reference.model import Reference
@@ -39,7 +39,7 @@ EVAL_SEED_OFFSET = 10_000_000
 class EvaluationConfig:
     """What to evaluate."""
 
-    vehicle: str = "car"
+    vehicle: str = DEFAULT_VEHICLE
     """"car" or "drone"."""
     agents: tuple[str, ...] = ("heuristic",)
     """Agent specs ("heuristic", "heuristic-quantised", "human-model", "reference" or model ``.zip`` paths), side by
@@ -70,8 +70,7 @@ class EvaluationConfig:
     """Stall rule (:attr:`~demo_rl.agents.spec.EvaluationSpec.stall_s`): off (0) unless asked for."""
 
     def __post_init__(self) -> None:
-        if self.vehicle not in VEHICLES:
-            raise ConfigError(f"unknown vehicle {self.vehicle!r} (expected 'car' or 'drone')")
+        check_vehicle(self.vehicle)
         if not self.agents:
             raise ConfigError("no agent to evaluate")
         if self.episodes < 1:

@@ -11,6 +11,7 @@ from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.residual import ResidualConfig
+from demo_rl.vehicles import DEFAULT_VEHICLE, Vehicle
 
 __all__ = [
     "FinetuneConfig",
@@ -24,7 +25,7 @@ __all__ = [
 ]
 
 QUANTISED = "-quantised"
-"""A guide name ending in this drives the named driver with keyboard-like actions (``make_driver(quantise=True)``)."""
+"""A guide name ending in this drives the named driver with keyboard-like actions (``quantise=True``)."""
 
 
 def fade_weight(fade_steps: int, steps: int) -> float:
@@ -120,8 +121,9 @@ class JSRLConfig:
     """
 
     guide: str = "heuristic"
-    """The guide: a name of :data:`demo_rl.drivers.DRIVER_NAMES` (``heuristic``, ``reference``), optionally with
-    ``-quantised`` (keyboard-like -1/0/+1 actions, as a human demonstrator drives), e.g. ``heuristic-quantised``.
+    """The guide: a name of :data:`demo_rl.agents.SCRIPTED_DRIVERS` (``heuristic``, ``reference``,
+    ``human-model``), optionally with ``-quantised`` (keyboard-like -1/0/+1 actions, as a human demonstrator
+    drives), e.g. ``heuristic-quantised``.
     ``reference`` builds a reference trajectory at its first episode on every map, which is slow on random maps."""
     probability: float = 0.0
     """Share of the training episodes that start with the guide, in [0, 1]; 0 disables Jump-Start RL."""
@@ -145,10 +147,10 @@ class JSRLConfig:
             raise ConfigError(f"jsrl.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
         name = self.guide.removesuffix(QUANTISED)
         if name != "heuristic":  # (the default driver needs no import of the drivers to be known)
-            from demo_rl.drivers import DRIVER_NAMES
+            from demo_rl.agents import SCRIPTED_DRIVERS
 
-            if name not in DRIVER_NAMES:
-                names = ", ".join(f"{n}, {n}{QUANTISED}" for n in DRIVER_NAMES)
+            if name not in SCRIPTED_DRIVERS:
+                names = ", ".join(f"{n}, {n}{QUANTISED}" for n in SCRIPTED_DRIVERS)
                 raise ConfigError(f"jsrl.guide: unknown driver {self.guide!r} (known: {names})")
 
     @property
@@ -171,7 +173,7 @@ class FinetuneConfig:
     REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {"reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE)}
     """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
 
-    vehicle: Literal["car", "drone"] = "car"
+    vehicle: Vehicle = DEFAULT_VEHICLE
     """Which vehicle."""
     steps: int = 1_000_000
     """Total env steps."""

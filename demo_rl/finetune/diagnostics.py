@@ -111,8 +111,8 @@ def evaluate_held_out(model: Any, cfg: FinetuneConfig) -> dict[str, float]:
     ``steps``. The deterministic episodes run in one batch with one exact forward pass per step; the sampled ones
     side by side too, each drawing its noise from its own torch stream seeded with its reset seed (one
     observation at a time, so the noise is what a sequential loop draws)."""
+    from demo_rl.agents import model_agent
     from demo_rl.agents.batched import PerEnvAgents, batched
-    from demo_rl.evaluate.agents import model_agent
 
     det = _score(batched(model_agent(model, cfg.residual)), cfg)
     sampled = PerEnvAgents(lambda env: model_agent(SampledActions(model), cfg.residual), torch_seeded=True)

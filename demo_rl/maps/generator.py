@@ -24,10 +24,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from demo_rl.errors import ConfigError, PlanningError
-from demo_rl.geometry import FloatArray, clean_polygon, ensure_ccw, find_self_intersection, signed_area
+from demo_rl.geometry import (
+    FloatArray,
+    clean_polygon,
+    ensure_ccw,
+    find_self_intersection,
+    point_polygon_distance,
+    points_in_polygon,
+    signed_area,
+)
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.planner import Plan, plan_path
-from demo_rl.vehicles import spec_for
+from demo_rl.vehicles import DEFAULT_VEHICLE, spec_for
 
 
 @dataclass(frozen=True)
@@ -106,7 +114,7 @@ def _sample_obstacle(rng: np.random.Generator, c: FloatArray, large: bool, conca
 def generate_map(
     seed: int | np.random.Generator,
     difficulty: float,
-    vehicle: str = "car",
+    vehicle: str = DEFAULT_VEHICLE,
     config: GeneratorConfig | None = None,
 ) -> MazeMap:
     """A random solvable map.
@@ -267,8 +275,6 @@ def _serpentine(
 
 
 def _near(poly: FloatArray, p: FloatArray, r: float) -> bool:
-    from demo_rl.geometry import point_polygon_distance, points_in_polygon
-
     pt = p[None, :]
     return bool(points_in_polygon(pt, poly)[0] or point_polygon_distance(pt, poly)[0] < r)
 

@@ -32,6 +32,7 @@ from demo_rl.envs.config import RANDOM_MAP_SEEDS, ObservationConfig
 from demo_rl.policies.ppo import set_action_std
 from demo_rl.pretrain.bc import evaluate_clone
 from demo_rl.pretrain.config import BCConfig, DAggerConfig
+from demo_rl.vehicles import vehicle_info
 
 
 def beta(round_num: int, rampdown_rounds: int) -> float:
@@ -72,12 +73,12 @@ def collect_round(
     """Drive one episode per ``(map seed, difficulty)`` in ``maps``; label every state with ``expert``'s action.
 
     Each step executes the expert's action with probability ``beta_r``, else the learner's deterministic one
-    (:class:`~demo_rl.evaluate.agents.ModelAgent`: an SB3 policy predicts like a model). The stored label is
+    (:class:`~demo_rl.agents.ModelAgent`: an SB3 policy predicts like a model). The stored label is
     the expert's action, clipped to [-1, 1].
     ``env`` is a maze env of the expert's vehicle (its stall limit ends stuck episodes); the maps are
     ``generate_map(seed, difficulty, vehicle, generator)``.
     """
-    from demo_rl.evaluate.agents import ModelAgent
+    from demo_rl.agents import ModelAgent
     from demo_rl.maps.generator import generate_map
 
     vehicle = env.unwrapped.vehicle
@@ -186,7 +187,7 @@ def expert_config(vehicle: str, margin: float = 0.0) -> Any:
 
     from demo_rl.drivers import CarDriverConfig, DroneDriverConfig
 
-    if vehicle == "car":
+    if vehicle_info(vehicle).steered:
         car = CarDriverConfig(rejoin_route=True, research_manoeuvres=False)
         return replace(car, clearance=car.clearance + margin, margin=car.margin + margin)
     drone = DroneDriverConfig(rejoin_route=True)
@@ -195,14 +196,14 @@ def expert_config(vehicle: str, margin: float = 0.0) -> Any:
 
 def make_expert(cfg: DAggerConfig, vehicle: str, env: Any) -> Any:
     """DAgger's labelling expert on ``env``: the heuristic driver (:func:`expert_config`) or the trained agent
-    in ``cfg.expert`` (:func:`~demo_rl.evaluate.agents.load_agent`; a ModelError if it cannot be read or does not
+    in ``cfg.expert`` (:func:`~demo_rl.agents.load_agent`; a ModelError if it cannot be read or does not
     observe what ``env`` gives)."""
     if cfg.expert == "heuristic":
         from demo_rl.drivers import make_driver
 
         expert_cfg = expert_config(vehicle, cfg.expert_margin)
         return make_driver("heuristic", vehicle, env, config=expert_cfg)
-    from demo_rl.evaluate.agents import load_agent
+    from demo_rl.agents import load_agent
 
     return load_agent(cfg.expert, vehicle, env)
 

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from demo_rl.keymap import DRIVE_CODES, SHORTCUTS, keys_to_action
 from demo_rl.record import commands as cmd
-from demo_rl.record.keymap import DRIVE_CODES, SHORTCUTS, keys_to_action
 
 WATCH_SHORTCUTS: Mapping[str, str] = {
     "Space": cmd.TOGGLE_PAUSE,
@@ -93,7 +93,7 @@ class AgentPilot(Pilot):
         """Drive with ``agent``.
 
         Args:
-            agent: Anything with ``reset(env)`` and ``act(obs, env)`` (:func:`demo_rl.evaluate.agents.load_agent`).
+            agent: Anything with ``reset(env)`` and ``act(obs, env)`` (:func:`demo_rl.agents.load_agent`).
             agent_label: Its name, for the HUD.
         """
         self.agent = agent

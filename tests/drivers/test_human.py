@@ -23,11 +23,11 @@ from demo_rl.drivers import DRIVER_NAMES, CarDriverConfig, HumanModelConfig, Hum
 from demo_rl.drivers.human import episode_entropy
 from demo_rl.envs.registration import ENV_IDS, register_envs
 from demo_rl.errors import ConfigError
+from demo_rl.keymap import keys_from_state_vector, keys_to_action
 from demo_rl.maps.builtin import builtin_map
 from demo_rl.maps.generator import generate_map
 from demo_rl.maps.io import save_map
 from demo_rl.maps.model import MazeMap
-from demo_rl.record.keymap import keys_from_state_vector, keys_to_action
 
 VEHICLES = ("car", "drone")
 PLAIN = {"reaction_delay_s": 0.0, "min_hold_s": 0.0, "throttle_hold_s": 0.0, "late_brake_prob": 0.0}
@@ -201,7 +201,7 @@ def test_config_rejects_unknown_keys_and_bad_values(wall_map: MazeMap) -> None:
         make_driver("human-model", "car", env, config=CarDriverConfig())
     with pytest.raises(ConfigError, match="a drone env"):
         make_driver("human-model", "car", _env("drone", wall_map))
-    from demo_rl.evaluate.agents import agent_label, load_agent
+    from demo_rl.agents import agent_label, load_agent
     from demo_rl.pretrain.config import DAggerConfig
 
     assert isinstance(load_agent("human-model", "car", env), HumanModelDriver)
