@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from demo_rl.envs.car import CarMazeEnv
 from demo_rl.errors import ConfigError, ModelError
-from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig
+from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig, WarmupConfig
 from demo_rl.finetune.curriculum import Curriculum, Lesson
 from demo_rl.finetune.train import finetune
 from demo_rl.policies.mixture import (
@@ -111,8 +111,14 @@ def test_mixture_model_saves_loads_and_finetunes_with_a_kl_pull(tmp_path: Path) 
     cur = Curriculum(lessons=(Lesson("a", 0.0),))
     ppo = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, net_arch=(64, 64), action_head="mixture")
     kl = RegulariserConfig(kind="kl", strength=1.0, fade_steps=1000)
-    cfg = FinetuneConfig(
-        steps=256, seed=0, ppo=ppo, regulariser=kl, checkpoint_every=256, observation=ObservationConfig()
+    cfg = FinetuneConfig(  # no critic warm-up (an --init run's default of 5 rollouts would be all 256 steps)
+        steps=256,
+        seed=0,
+        ppo=ppo,
+        regulariser=kl,
+        warmup=WarmupConfig(rollouts=0),
+        checkpoint_every=256,
+        observation=ObservationConfig(),
     )
     out = finetune(cfg, cur, tmp_path / "ft", init=path, progress_bar=False, echo=lambda s: None)
     tuned = load_policy(out)
