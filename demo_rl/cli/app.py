@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import inspect
 import sys
+from typing import Any
 
 import typer
+from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+from typer.core import TyperOption
 
 from demo_rl.errors import DemoRLError
 
@@ -49,23 +52,59 @@ def _reflow_help(typer_app: typer.Typer) -> None:
             _reflow_help(group.typer_instance)
 
 
+def _flag_display_type(self: TyperOption, ctx: Any) -> str | None:
+    """``TyperOption.display_type_rich`` without the ``<bool>`` typer shows beside a flag that takes no value."""
+    if self.is_flag and self.metavar is None:
+        return None
+    return _typer_display_type(self, ctx)
+
+
+_typer_display_type = TyperOption.display_type_rich
+TyperOption.display_type_rich = _flag_display_type  # type: ignore[method-assign]
 _register_commands()
 _reflow_help(app)
+
+
+def usage_error_line(exc: ClickException) -> str:
+    """The one line a usage or range error of typer's parser becomes: ``error: …`` and where to get help.
+
+    Args:
+        exc: The parser's error (an unknown option, a missing or out-of-range value, a bad choice).
+
+    Returns:
+        The line, without a trailing newline.
+    """
+    message = " ".join(exc.format_message().split()).replace(": Value error, ", ": ").rstrip(".")
+    message = message[:1].lower() + message[1:]
+    ctx = getattr(exc, "ctx", None)
+    if isinstance(exc, UsageError) and ctx is not None:
+        return f"error: {message} (see {ctx.command_path} --help)"
+    return f"error: {message}"
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI and return its exit code.
 
-    A :class:`DemoRLError` becomes ``error: <message>`` on stderr and exit code 1, and so does a write that
-    found the disk full (or a file-size limit) where no command turned it into one; usage errors are typer's
-    (a short message and exit code 2). Typer handles ``--help``, ``typer.Exit`` and Ctrl-C (standalone mode).
+    Every user error is one line on stderr and exit code 1: a :class:`DemoRLError` becomes ``error: <message>``,
+    and so do typer's own usage and range errors (an unknown option, a value out of range, a bad choice) and a
+    write that found the disk full (or a file-size limit) where no command turned it into one. ``--help`` and
+    ``typer.Exit`` return their own code; Ctrl-C returns 130.
     """
     from demo_rl.damage import skipping_damaged
     from demo_rl.policies.loader import trusted_pickles
 
     try:
         with trusted_pickles(False), skipping_damaged(False):  # --trust-model, --skip-damaged: one command only
-            app(args=argv, standalone_mode=True)
+            code = app(args=argv, standalone_mode=False)
+    except NoArgsIsHelpError as exc:  # ``demo-rl`` or ``demo-rl maps`` alone: the help, as before
+        exc.show()
+        return 2
+    except ClickException as exc:
+        print(usage_error_line(exc), file=sys.stderr)
+        return 1
+    except typer.Abort:
+        print("interrupted", file=sys.stderr)
+        return 130
     except SystemExit as exc:
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else 1)
@@ -78,17 +117,20 @@ def main(argv: list[str] | None = None) -> int:
 
         from demo_rl.runinfo import disk_full_errno
 
-        code = disk_full_errno(exc)
-        if code is None:
+        errno_code = disk_full_errno(exc)
+        if errno_code is None:
             raise
         # A write the commands do not handle themselves (e.g. numba's JIT cache, a library's temporary file).
         where = f" writing {exc.filename}" if exc.filename else ""
-        print(f"error: no space left{where} ({os.strerror(code)}); the files written before are kept", file=sys.stderr)
+        print(
+            f"error: no space left{where} ({os.strerror(errno_code)}); the files written before are kept",
+            file=sys.stderr,
+        )
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 def run() -> None:

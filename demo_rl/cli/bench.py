@@ -6,7 +6,7 @@ from typing import Annotated
 
 import typer
 
-from demo_rl.cli.choices import Vehicle, VehicleOrAll
+from demo_rl.cli.options import DEFAULT_VEHICLE, Difficulty, Seed, VehicleOption, VehicleOrAllOption
 
 app = typer.Typer(help="Speed benchmarks.", no_args_is_help=True)
 
@@ -15,9 +15,10 @@ app = typer.Typer(help="Speed benchmarks.", no_args_is_help=True)
 def bench_env(
     steps: Annotated[int, typer.Option(help="Env steps per measurement.")] = 3000,
     repeats: Annotated[int, typer.Option(help="Alternating repeats; the best of each is reported.")] = 3,
-    seed: Annotated[int, typer.Option(help="Seed of the benchmark maps and actions.")] = 0,
+    seed: Seed = 0,
 ) -> None:
-    """Env steps/s for car and drone on 20/60/150-obstacle maps, beside a reference loop, in one run."""
+    """Env steps/s for car and drone on 20/60/150-obstacle maps, beside a reference loop, in one run (--seed
+    seeds the benchmark maps and actions)."""
     from demo_rl.bench.env_speed import run_env_benchmark
     from demo_rl.cli.checks import at_least
 
@@ -31,30 +32,29 @@ def bench_env(
 def bench_train(
     steps: Annotated[int, typer.Option(help="Env steps per measurement.")] = 50_000,
     repeats: Annotated[int, typer.Option(help="Alternating repeats; the best of each is reported.")] = 2,
-    vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
-    difficulty: Annotated[float, typer.Option(help="Random-map difficulty.")] = 0.1,
+    vehicle: VehicleOption = DEFAULT_VEHICLE,
+    difficulty: Difficulty = 0.1,
     learning_steps: Annotated[
         int, typer.Option(help="Also train both this many steps and compare success on held-out maps (0: skip).")
     ] = 0,
     learning_seeds: Annotated[int, typer.Option(help="Seeds of the learning comparison (mean reported).")] = 3,
-    seed: Annotated[int, typer.Option(help="Seed.")] = 0,
+    seed: Seed = 0,
 ) -> None:
-    """End-to-end PPO env steps/s of the default fine-tuning configuration beside SB3's defaults, in one run."""
+    """End-to-end PPO env steps/s of the default fine-tuning configuration beside SB3's defaults, in one run
+    (easy random maps by default: --difficulty 0.1)."""
     from demo_rl.bench.train_speed import run_train_benchmark
-    from demo_rl.cli.checks import at_least, fraction
+    from demo_rl.cli.checks import at_least
     from demo_rl.vehicles import spec_for
 
     at_least("--steps", steps, 1)
     at_least("--repeats", repeats, 1)
     at_least("--learning-steps", learning_steps, 0)
     at_least("--learning-seeds", learning_seeds, 1)
-    at_least("--seed", seed, 0)
-    fraction("--difficulty", difficulty)
-    spec_for(vehicle.value)
+    spec_for(vehicle)
     run_train_benchmark(
         steps=steps,
         repeats=repeats,
-        vehicle=vehicle.value,
+        vehicle=vehicle,
         difficulty=difficulty,
         seed=seed,
         learning_steps=learning_steps,
@@ -79,24 +79,24 @@ def bench_agents(
 
 @app.command("references")
 def bench_references(
-    vehicle: Annotated[VehicleOrAll, typer.Option(help="Vehicle, or both.")] = VehicleOrAll.all,
+    vehicle: VehicleOrAllOption = "all",
     random_maps: Annotated[int, typer.Option("--random", help="Also K evaluation random maps.")] = 0,
-    difficulty: Annotated[float, typer.Option(help="Difficulty of the random maps.")] = 1.0,
+    difficulty: Difficulty = 1.0,
     builtin: Annotated[bool, typer.Option("--builtin/--no-builtin", help="Include the built-in maps A–E.")] = True,
-    seed: Annotated[int, typer.Option(help="Base seed of the random maps (as demo-rl evaluate).")] = 0,
+    seed: Seed = 0,
     agent: Annotated[
         list[str] | None, typer.Option("--agent", help="Agents to time beside the reference (repeat).")
     ] = None,
 ) -> None:
     """Per map: old and new lower bound, the optimiser's and the tracked reference time, agents' times, build time
-    and IPOPT iterations (references built afresh, not from the cache)."""
+    and IPOPT iterations (references built afresh, not from the cache). The random maps are evaluate's for the
+    same --seed, at the hardest difficulty by default."""
     from demo_rl.bench.references import run_reference_benchmark
-    from demo_rl.cli.checks import at_least, fraction
+    from demo_rl.cli.checks import at_least
     from demo_rl.vehicles import VEHICLES
 
     at_least("--random", random_maps, 0)
-    fraction("--difficulty", difficulty)
-    vehicles = VEHICLES if vehicle == "all" else (vehicle.value,)
+    vehicles = VEHICLES if vehicle == "all" else (vehicle,)
     run_reference_benchmark(
         vehicles,
         builtin=builtin,

@@ -1,23 +1,9 @@
-"""The fixed choices of command-line options, as enums, so that ``--help`` lists them (``<car|drone>``)."""
+"""The fixed choices of command-line options, as enums, so that ``--help`` lists them (``<local|ray>``); the
+vehicle choices come from the vehicle registry (:data:`demo_rl.cli.options.VehicleOption`)."""
 
 from __future__ import annotations
 
 import enum
-
-
-class Vehicle(enum.StrEnum):
-    """``--vehicle``: which vehicle."""
-
-    car = "car"
-    drone = "drone"
-
-
-class VehicleOrAll(enum.StrEnum):
-    """``maps check --vehicle``: one vehicle, or both."""
-
-    car = "car"
-    drone = "drone"
-    all = "all"
 
 
 class Backend(enum.StrEnum):
@@ -27,4 +13,4 @@ class Backend(enum.StrEnum):
     ray = "ray"
 
 
-__all__ = ["Backend", "Vehicle", "VehicleOrAll"]
+__all__ = ["Backend"]

@@ -13,9 +13,12 @@ import enum
 import json
 from dataclasses import asdict
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
+
+from demo_rl.cli.options import DEFAULT_VEHICLE, DemoFileOut, DifficultyOrNone, Seed, VehicleOption
+from demo_rl.text import plural
 
 app = typer.Typer(
     name="demos",
@@ -58,11 +61,11 @@ def validate_command(file: FileArg) -> None:
 
     demos = validate(file)
     skipped = (
-        f" ({demos.skipped_incomplete} unfinished episode(s) of an interrupted write ignored)"
+        f" ({plural(demos.skipped_incomplete, 'unfinished episode')} of an interrupted write ignored)"
         if demos.skipped_incomplete
         else ""
     )
-    typer.echo(f"OK: {demos.num_episodes} episodes, {demos.num_steps} steps{skipped}")
+    typer.echo(f"OK: {plural(demos.num_episodes, 'episode')}, {plural(demos.num_steps, 'step')}{skipped}")
 
 
 @app.command("export")
@@ -92,13 +95,6 @@ def export_command(
     typer.echo(f"load with: MINARI_DATASETS_PATH={out} python -c \"import minari; minari.load_dataset('{dataset}')\"")
 
 
-class VehicleChoice(enum.StrEnum):
-    """Vehicles ``demos generate`` can drive."""
-
-    car = "car"
-    drone = "drone"
-
-
 class DriverChoice(enum.StrEnum):
     """Scripted drivers ``demos generate`` can use (:data:`demo_rl.drivers.DRIVER_NAMES`)."""
 
@@ -107,81 +103,78 @@ class DriverChoice(enum.StrEnum):
     human_model = "human-model"
 
 
+DriverOption = Annotated[
+    DriverChoice,
+    typer.Option(help="Scripted driver; human-model is the keyboard driver with a person's imperfections."),
+]
+DriverConfigOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--driver-config",
+        metavar="FILE.yaml",
+        help="Settings of the human-model driver (only): a YAML file of HumanModelConfig keys, i.e. "
+        "reaction_delay_s, cruise_factor, min_hold_s, throttle_hold_s, late_brake_prob, late_brake_s, seed.",
+        show_default=False,
+    ),
+]
+FixedMapOption = Annotated[
+    str | None,
+    typer.Option(
+        "--map",
+        metavar="NAME|PATH",
+        help="A fixed map instead of random ones: built-in A–C or a map JSON file (never D or E).",
+        show_default=False,
+    ),
+]
+QuantiseOption = Annotated[
+    bool | None,
+    typer.Option(
+        "--quantise/--no-quantise",
+        help="Keyboard-like -1/0/+1 actions per axis, with the key states a keyboard would have held "
+        "(default: no, except for human-model, which is always quantised).",
+        show_default=False,
+    ),
+]
+OnlySuccessOption = Annotated[
+    bool,
+    typer.Option(
+        "--only-success/--keep-failures",
+        help="Write only successful episodes (retrying failures with the next seed), or failed ones too.",
+    ),
+]
+ParticipantOption = Annotated[
+    str | None,
+    typer.Option(
+        help="The participant stored with every episode (default: heuristic; human-model for that driver).",
+        show_default=False,
+    ),
+]
+InPlaceOption = Annotated[
+    bool,
+    typer.Option(
+        "--in-place",
+        help="Commit episodes in place, not through a renamed copy: faster for thousands of episodes, "
+        "but a kill during a commit can damage FILE.",
+    ),
+]
+
+
 @app.command("generate")
 def generate_command(
-    out: Annotated[
-        Path,
-        typer.Option(
-            "--out",
-            metavar="FILE.h5",
-            help="Demo file to write (refused if it exists, unless --append).",
-            show_default=False,
-        ),
-    ],
-    driver: Annotated[
-        DriverChoice,
-        typer.Option(help="Scripted driver; human-model is the keyboard driver with a person's imperfections."),
-    ] = DriverChoice.heuristic,
-    driver_config: Annotated[
-        Path | None,
-        typer.Option(
-            "--driver-config",
-            metavar="FILE.yaml",
-            help="Settings of the human-model driver (only): a YAML file of HumanModelConfig keys, i.e. "
-            "reaction_delay_s, cruise_factor, min_hold_s, throttle_hold_s, late_brake_prob, late_brake_s, seed.",
-            show_default=False,
-        ),
-    ] = None,
-    vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+    out: DemoFileOut,
+    driver: DriverOption = DriverChoice.heuristic,
+    driver_config: DriverConfigOption = None,
+    vehicle: VehicleOption = DEFAULT_VEHICLE,
     episodes: Annotated[int, typer.Option(min=1, metavar="N", help="Episodes to write.")] = 10,
-    difficulty: Annotated[
-        float | None,
-        typer.Option(
-            min=0.0,
-            max=1.0,
-            metavar="D",
-            help="Difficulty of the random maps (one per episode); default 0.5.",
-            show_default=False,
-        ),
-    ] = None,
-    map_spec: Annotated[
-        str | None,
-        typer.Option(
-            "--map",
-            metavar="NAME|PATH",
-            help="A fixed map instead of random ones: built-in A–C or a map JSON file (never D or E).",
-            show_default=False,
-        ),
-    ] = None,
-    seed: Annotated[
-        int, typer.Option(min=0, metavar="S", help="First seed: attempt j uses map and reset seed S+j (< 10,000,000).")
-    ] = 0,
-    quantise: Annotated[
-        bool | None,
-        typer.Option(
-            "--quantise/--no-quantise",
-            help="Keyboard-like -1/0/+1 actions per axis, with the key states a keyboard would have held "
-            "(default: no, except for human-model, which is always quantised).",
-            show_default=False,
-        ),
-    ] = None,
-    only_success: Annotated[
-        bool,
-        typer.Option(
-            "--only-success/--keep-failures",
-            help="Write only successful episodes (retrying failures with the next seed), or failed ones too.",
-        ),
-    ] = True,
+    difficulty: DifficultyOrNone = None,
+    map_spec: FixedMapOption = None,
+    seed: Seed = 0,
+    quantise: QuantiseOption = None,
+    only_success: OnlySuccessOption = True,
     max_retries: Annotated[
         int, typer.Option(min=1, help="With --only-success: give up after this many failed attempts in a row.")
     ] = 20,
-    participant: Annotated[
-        str | None,
-        typer.Option(
-            help="The participant stored with every episode (default: heuristic; human-model for that driver).",
-            show_default=False,
-        ),
-    ] = None,
+    participant: ParticipantOption = None,
     infos: Annotated[
         bool,
         typer.Option("--infos/--no-infos", help="Also store the recorder's per-step infos (about doubles the size)."),
@@ -189,32 +182,22 @@ def generate_command(
     append: Annotated[
         bool, typer.Option("--append", help="Add the episodes to an existing FILE made with the same settings.")
     ] = False,
-    in_place: Annotated[
-        bool,
-        typer.Option(
-            "--in-place",
-            help="Commit episodes in place, not through a renamed copy: faster for thousands of episodes, "
-            "but a kill during a commit can damage FILE.",
-        ),
-    ] = False,
+    in_place: InPlaceOption = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
 ) -> None:
     """Drive scripted episodes (heuristic driver or human model) and write them as a demo file in the recorder's
-    format."""
+    format.
+
+    FILE is refused if it exists, unless --append. Random maps (one per episode) have difficulty 0.5 unless
+    --difficulty is given. Attempt j uses the map and reset seed S+j of --seed S; demo seeds stay below
+    10,000,000 (the evaluation maps' seeds start there).
+    """
     from demo_rl.drivers.demos import generate_demos
-    from demo_rl.errors import ConfigError, DemoRLError
+    from demo_rl.errors import DemoRLError
 
-    human_config = None
-    if driver_config is not None:
-        from demo_rl.config import from_dict, load_yaml
-        from demo_rl.drivers.human import HumanModelConfig
-
-        if driver is not DriverChoice.human_model:
-            raise ConfigError(f"--driver-config sets the human model; use it with --driver {DriverChoice.human_model}")
-        human_config = from_dict(HumanModelConfig, load_yaml(driver_config), where=str(driver_config))
     summary = generate_demos(
         out,
-        vehicle=vehicle.value,
+        vehicle=vehicle,
         episodes=episodes,
         difficulty=difficulty,
         seed=seed,
@@ -223,7 +206,7 @@ def generate_command(
         only_success=only_success,
         max_retries=max_retries,
         driver=driver.value,
-        driver_config=human_config,
+        driver_config=_human_config(driver, driver_config),
         participant=participant,
         infos=infos,
         append=append,
@@ -236,6 +219,19 @@ def generate_command(
             f"only {summary.episodes} of {episodes} episodes succeeded: gave up after {max_retries} failed attempts "
             "in a row (the episodes written are in the file; --keep-failures writes failed ones too)"
         )
+
+
+def _human_config(driver: DriverChoice, path: Path | None) -> Any:
+    """The human model's settings from ``--driver-config`` (``None`` without it)."""
+    if path is None:
+        return None
+    from demo_rl.config import from_dict, load_yaml
+    from demo_rl.drivers.human import HumanModelConfig
+    from demo_rl.errors import ConfigError
+
+    if driver is not DriverChoice.human_model:
+        raise ConfigError(f"--driver-config sets the human model; use it with --driver {DriverChoice.human_model}")
+    return from_dict(HumanModelConfig, load_yaml(path), where=str(path))
 
 
 def register(parent: typer.Typer) -> None:

@@ -7,8 +7,14 @@ from typing import Annotated, Any
 
 import typer
 
-from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import SkipDamaged, TrustModel, apply_input_options
+from demo_rl.cli.options import (
+    DEFAULT_VEHICLE,
+    SeedOrNone,
+    SkipDamaged,
+    TrustModel,
+    VehicleOption,
+    apply_input_options,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -17,7 +23,7 @@ def register(app: typer.Typer) -> None:
     @app.command("finetune")
     def finetune_cmd(
         out: Annotated[Path, typer.Option("--out", help="Run folder to write.")],
-        vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
+        vehicle_choice: VehicleOption = DEFAULT_VEHICLE,
         init: Annotated[
             str | None, typer.Option(help="Pretrain run folder or policy zip to start from (omit: from scratch).")
         ] = None,
@@ -41,9 +47,7 @@ def register(app: typer.Typer) -> None:
                 show_default=False,
             ),
         ] = None,
-        seed: Annotated[
-            int | None, typer.Option(help="Seed (default 0, or the config file's seed).", show_default=False)
-        ] = None,
+        seed: SeedOrNone = None,  # default 0, or the config file's seed
         config: Annotated[
             Path | None,
             typer.Option(metavar="FILE.yaml", help="Settings file (keys: see above).", show_default=False),
@@ -92,7 +96,7 @@ def register(app: typer.Typer) -> None:
         if resume and (plan := plan_resume(out, steps)).finished:
             typer.echo(plan.line(out))
             return
-        cfg, cur = _settings(vehicle_choice.value, config, init, steps, n_envs, seed, resume, curriculum, difficulty)
+        cfg, cur = _settings(vehicle_choice, config, init, steps, n_envs, seed, resume, curriculum, difficulty)
         demo_arrays = None
         if demos:
             from demo_rl.pretrain.dataset import load_demo_arrays

@@ -1,11 +1,103 @@
-"""Options that several commands share, declared once: ``--trust-model``, ``--skip-damaged``, ``--map`` and
-``--difficulty``."""
+"""Options that several commands share, declared once: ``--vehicle``, ``--seed``, ``--difficulty``, ``--map``,
+``--out``, ``--trust-model`` and ``--skip-damaged``.
+
+A command declares ``vehicle: VehicleOption = DEFAULT_VEHICLE`` (or ``seed: Seed = 0``, ...) and gets the same
+name, help text, choices and check as every other command. The vehicle choices come from
+:data:`demo_rl.vehicles.VEHICLES` (a third vehicle there is a third choice here); ``--seed`` and
+``--difficulty`` are checked as they are parsed, so a bad value is one ``error:`` line before anything runs.
+"""
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
+
+from demo_rl.errors import ConfigError
+from demo_rl.vehicles import VEHICLES
+
+if TYPE_CHECKING:
+    VehicleName = str
+    VehicleOrAllName = str
+else:
+    VehicleName = Literal[VEHICLES]
+    """The registry's vehicles as a typer choice (``--help`` lists them: ``<car|drone>``)."""
+    VehicleOrAllName = Literal[(*VEHICLES, "all")]
+    """The same and ``all``, for commands that run every vehicle by default."""
+
+DEFAULT_VEHICLE: str = VEHICLES[0]
+"""``--vehicle`` when not given: the registry's first vehicle."""
+DEFAULT_DIFFICULTY = 0.5
+"""``--difficulty`` of the random maps one drives, watches or evaluates, when not given."""
+
+
+def _check_seed(value: int | None) -> int | None:
+    if value is not None and value < 0:
+        raise ConfigError(f"seed must be ≥ 0, got {value}")
+    return value
+
+
+def _check_difficulty(value: float | None) -> float | None:
+    if value is not None and not (math.isfinite(value) and 0.0 <= value <= 1.0):
+        raise ConfigError(f"difficulty must be in [0, 1], got {value:g}")
+    return value
+
+
+VehicleOption = Annotated[VehicleName, typer.Option("--vehicle", help="Vehicle.")]
+"""``--vehicle`` (``vehicle: VehicleOption = DEFAULT_VEHICLE``); the value is the vehicle's name."""
+
+VehicleOrAllOption = Annotated[VehicleOrAllName, typer.Option("--vehicle", help="Vehicle, or all of them.")]
+"""``--vehicle`` of the commands that run every vehicle unless told one (``maps check``, ``bench agents``)."""
+
+Seed = Annotated[
+    int, typer.Option("--seed", metavar="S", callback=_check_seed, help="Seed (≥ 0): the same seed, the same result.")
+]
+"""``--seed`` with a default (``seed: Seed = 0``); what it seeds is in the command's help."""
+
+SeedOrNone = Annotated[
+    int | None,
+    typer.Option(
+        "--seed",
+        metavar="S",
+        callback=_check_seed,
+        help="Seed (≥ 0): the same seed, the same result.",
+        show_default=False,
+    ),
+]
+"""``--seed`` that may be left out (``seed: SeedOrNone = None``: fresh entropy or a file's own seed)."""
+
+Difficulty = Annotated[
+    float,
+    typer.Option(
+        "--difficulty", metavar="D", callback=_check_difficulty, help="Difficulty of random maps, 0 (easy) to 1 (hard)."
+    ),
+]
+"""``--difficulty`` of random maps (``difficulty: Difficulty = DEFAULT_DIFFICULTY``)."""
+
+DifficultyOrNone = Annotated[
+    float | None,
+    typer.Option(
+        "--difficulty",
+        metavar="D",
+        callback=_check_difficulty,
+        help="Difficulty of random maps, 0 (easy) to 1 (hard).",
+        show_default=False,
+    ),
+]
+"""``--difficulty`` that may be left out (the command's help says what happens then)."""
+
+RunDir = Annotated[Path, typer.Option("--out", metavar="RUN", help="Run folder to write.")]
+"""``--out`` of the training commands: the run folder (``out: RunDir``)."""
+
+DemoFileOut = Annotated[
+    Path,
+    typer.Option(
+        "--out", metavar="FILE.h5", help="Demo file to write (HDF5; the command's help says when it appends)."
+    ),
+]
+"""``--out`` of the commands that write a demo file."""
 
 TrustModel = Annotated[
     bool,
@@ -51,9 +143,6 @@ MapSpec = Annotated[
     ),
 ]
 """``--map`` of the record and watch pages (``map_spec: MapSpec = "random"``)."""
-
-Difficulty = Annotated[float, typer.Option(min=0.0, max=1.0, help="Difficulty of random maps, 0 (easy) to 1 (hard).")]
-"""``--difficulty`` of the random maps of the record and watch pages."""
 
 
 def apply_trust_model(trust_model: bool) -> None:

@@ -8,8 +8,15 @@ from typing import TYPE_CHECKING, Annotated, Any, cast
 
 import typer
 
-from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import SkipDamaged, TrustModel, apply_input_options, init_observation
+from demo_rl.cli.options import (
+    DEFAULT_VEHICLE,
+    SeedOrNone,
+    SkipDamaged,
+    TrustModel,
+    VehicleOption,
+    apply_input_options,
+    init_observation,
+)
 
 if TYPE_CHECKING:
     from demo_rl.pretrain.base import PretrainMethod
@@ -75,14 +82,12 @@ def register(app: typer.Typer) -> None:
             Method,  # type: ignore[valid-type]
             typer.Option("--method", metavar="METHOD", help=method_help()),
         ] = Method("bc"),  # noqa: B008 (an enum member, not a call at each use)
-        vehicle_choice: Annotated[Vehicle, typer.Option("--vehicle", help="Vehicle.")] = Vehicle.car,
+        vehicle_choice: VehicleOption = DEFAULT_VEHICLE,
         config: Annotated[
             Path | None,
             typer.Option(metavar="FILE.yaml", help="Settings file (keys: see above).", show_default=False),
         ] = None,
-        seed: Annotated[
-            int | None, typer.Option(help="Seed (default 0, or the config file's seed).", show_default=False)
-        ] = None,
+        seed: SeedOrNone = None,  # default 0, or the config file's seed
         gail_steps: Annotated[
             int | None,
             typer.Option(
@@ -130,7 +135,7 @@ def register(app: typer.Typer) -> None:
 
         at_least("--gail-steps", gail_steps, 1)
         at_least("--seed", seed, 0)
-        method, vehicle = str(method_choice), vehicle_choice.value
+        method, vehicle = str(method_choice), vehicle_choice
         spec_for(vehicle)
         chosen = get_method(method)
         raw = load_yaml(config) if config is not None else {}

@@ -8,7 +8,6 @@ second Ctrl-C aborts. Every episode saved, kept, discarded or dropped is printed
 
 from __future__ import annotations
 
-import enum
 import signal
 import threading
 from pathlib import Path
@@ -17,14 +16,15 @@ from typing import Annotated, Any
 
 import typer
 
-from demo_rl.cli.options import Difficulty, MapSpec
-
-
-class VehicleChoice(enum.StrEnum):
-    """Vehicles ``record`` can drive."""
-
-    car = "car"
-    drone = "drone"
+from demo_rl.cli.options import (
+    DEFAULT_DIFFICULTY,
+    DEFAULT_VEHICLE,
+    Difficulty,
+    MapSpec,
+    SeedOrNone,
+    VehicleOption,
+)
+from demo_rl.text import plural
 
 
 def _install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
@@ -62,9 +62,9 @@ def register(app: typer.Typer) -> None:
 
     @app.command("record")
     def record(
-        vehicle: Annotated[VehicleChoice, typer.Option(help="Vehicle to drive.")] = VehicleChoice.car,
+        vehicle: VehicleOption = DEFAULT_VEHICLE,
         map_spec: MapSpec = "random",
-        difficulty: Difficulty = 0.5,
+        difficulty: Difficulty = DEFAULT_DIFFICULTY,
         out: Annotated[
             Path | None,
             typer.Option(
@@ -98,11 +98,12 @@ def register(app: typer.Typer) -> None:
             float | None,
             typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
         ] = None,
-        seed: Annotated[
-            int | None, typer.Option(help="Seed of the episode seeds (reproducible random maps).", show_default=False)
-        ] = None,
+        seed: SeedOrNone = None,
         start_recording: Annotated[
-            bool, typer.Option("--start-recording", help="Record from the first episode (no need to press R).")
+            bool,
+            typer.Option(
+                "--start-recording", help="Record from the first episode (no need to press R; --assist always does)."
+            ),
         ] = False,
         lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
         assist: Annotated[
@@ -125,17 +126,21 @@ def register(app: typer.Typer) -> None:
 
         Without --out the demo file is demos/PARTICIPANT-VEHICLE.h5 (anonymous without --participant).
 
-        With --assist the agent drives: press a driving key and you have the wheel at once; release every
-        driving key for 1 s, or press T, and the agent takes it back. Every step stores who drove
-        (interventions) and the agent's proposed action, for pretrain --method hg-dagger.
+        With --assist the agent drives and recording runs from the first step (R stops and starts it as
+        above): press a driving key and you have the wheel at once; release every driving key for 1 s, or
+        press T, and the agent takes it back. Every step stores who drove (interventions) and the agent's
+        proposed action, for pretrain --method hg-dagger. Ctrl-C keeps nothing of the episode in progress:
+        press E (or R) first to keep it.
+
+        With --seed S the sequence of random maps is reproducible.
         """
         from demo_rl.maps.builtin import TEST_MAPS
         from demo_rl.record.config import RecorderConfig, default_out_path
         from demo_rl.record.recorder import Recorder
 
         config = RecorderConfig(
-            out=out if out is not None else default_out_path(participant, vehicle.value),
-            vehicle=vehicle.value,
+            out=out if out is not None else default_out_path(participant, vehicle),
+            vehicle=vehicle,
             map=map_spec,
             difficulty=difficulty,
             participant=participant,
@@ -156,13 +161,19 @@ def register(app: typer.Typer) -> None:
             )
 
         def ready(rec: Recorder) -> None:
-            existing = f" ({rec.episodes_at_start} episode(s) already in it)" if rec.episodes_at_start else ""
+            existing = f" ({plural(rec.episodes_at_start, 'episode')} already in it)" if rec.episodes_at_start else ""
             typer.echo(f"recording page: {rec.url}")
             if assist is not None:
                 typer.echo(f"{assist} drives; a driving key takes the wheel, 1 s without one (or T) hands it back")
+                typer.echo(
+                    f"writing to {config.out}{existing}; recording from the first step (R stops it and keeps the "
+                    "episode, E ends & keeps it, X discards it), Ctrl-C to quit"
+                )
+                return
+            start = "recording from the first step" if start_recording else "press R in the page to start recording"
             typer.echo(
-                f"writing to {config.out}{existing}; press R in the page to start recording (R again stops it "
-                "and keeps the episode, E ends & keeps it, X discards it), Ctrl-C to quit"
+                f"writing to {config.out}{existing}; {start} (R again stops it and keeps the episode, E ends & "
+                "keeps it, X discards it), Ctrl-C to quit"
             )
 
         serve_page(config, ready)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from demo_rl.cli.options import SkipDamaged, apply_skip_damaged
+from demo_rl.cli.options import RunDir, SeedOrNone, SkipDamaged, apply_skip_damaged
 
 
 def register(app: typer.Typer) -> None:
@@ -16,18 +16,17 @@ def register(app: typer.Typer) -> None:
     @app.command("train")
     def train_cmd(
         recipe: Annotated[Path, typer.Argument(metavar="RECIPE.yaml", help="Recipe file (pipelines/recipes/).")],
-        out: Annotated[Path, typer.Option("--out", help="Run folder to write (rerun to resume).")],
-        seed: Annotated[int | None, typer.Option(help="Seed (default: the recipe's).", show_default=False)] = None,
+        out: RunDir,
+        seed: SeedOrNone = None,
         skip_damaged: SkipDamaged = False,
     ) -> None:
         """Run a recipe: pretrain from its demos, fine-tune with PPO, evaluate the clone and the fine-tuned
-        policy on the recipe's held-out maps; the model lands in RUN/model.zip (its card inside)."""
+        policy on the recipe's held-out maps; the model lands in RUN/model.zip (its card inside).
+
+        Rerun with the same --out to resume. Without --seed the recipe's seed applies."""
         from demo_rl.ablate.recipe import train
-        from demo_rl.cli.checks import at_least
 
         apply_skip_damaged(skip_damaged)
-        if seed is not None:
-            at_least("--seed", seed, 0)
         summary = train(recipe, out, seed=seed, echo=typer.echo)
         start = summary.get("start_random_success_rate")
         maps = ", ".join(f"{m} {r['time_s']:.2f} s" if r["success"] else f"{m} DNF" for m, r in summary["maps"].items())

@@ -11,8 +11,14 @@ from typing import Annotated
 
 import typer
 
-from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import Difficulty, MapSpec
+from demo_rl.cli.options import (
+    DEFAULT_DIFFICULTY,
+    DEFAULT_VEHICLE,
+    Difficulty,
+    MapSpec,
+    SeedOrNone,
+    VehicleOption,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -28,9 +34,9 @@ def register(app: typer.Typer) -> None:
                 show_default=False,
             ),
         ],
-        vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
+        vehicle: VehicleOption = DEFAULT_VEHICLE,
         map_spec: MapSpec = "random",
-        difficulty: Difficulty = 0.5,
+        difficulty: Difficulty = DEFAULT_DIFFICULTY,
         speed: Annotated[
             float, typer.Option(metavar="X", help="Playback speed: 0.25, 0.5, 1, 2 or 4 × real time.")
         ] = 1.0,
@@ -44,9 +50,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
         port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
-        seed: Annotated[
-            int | None, typer.Option(help="Seed of the episode seeds (reproducible random maps).", show_default=False)
-        ] = None,
+        seed: SeedOrNone = None,
         time_limit: Annotated[
             float | None,
             typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
@@ -58,7 +62,7 @@ def register(app: typer.Typer) -> None:
         The HUD shows the agent's action as bars and its time against the heuristic driver's on the same
         map. Keys in the page (click the 3D view first): Space pauses, N goes to the next map, X restarts the
         episode; the speed and the ghost are in the panel. Several tabs may watch; the first one controls.
-        Ctrl-C here ends it.
+        With --seed S the sequence of random maps is reproducible. Ctrl-C here ends it.
         """
         from demo_rl.cli.record import serve_page
         from demo_rl.record.config import RecorderConfig
@@ -67,7 +71,7 @@ def register(app: typer.Typer) -> None:
         config = RecorderConfig(
             out=None,
             agent=agent,
-            vehicle=vehicle.value,
+            vehicle=vehicle,
             map=map_spec,
             difficulty=difficulty,
             host=host,

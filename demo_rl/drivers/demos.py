@@ -460,9 +460,10 @@ def _check_arguments(
         raise ConfigError(f"episodes must be at least 1, got {episodes}")
     if max_retries < 1:
         raise ConfigError(f"max_retries must be at least 1, got {max_retries}")
-    if not 0 <= seed < MAX_DEMO_SEED - episodes:
+    if not 0 <= seed <= MAX_DEMO_SEED - episodes:  # seeds seed .. seed + episodes - 1 stay below the limit
         raise ConfigError(
-            f"seed must be in [0, {MAX_DEMO_SEED - episodes:,}) (demo seeds stay below {MAX_DEMO_SEED:,}), got {seed}"
+            f"seed must be in [0, {MAX_DEMO_SEED - episodes:,}] for {episodes} episodes (demo seeds stay below "
+            f"{MAX_DEMO_SEED:,}), got {seed}"
         )
     if path.exists() and not append:
         raise DemoFileError(f"{path} already exists; use --append to add episodes to it, or choose another file")

@@ -26,6 +26,7 @@ from demo_rl.maps.builtin import resolve_map
 from demo_rl.maps.generator import GeneratorConfig, generate_map
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.lower_bound import lower_bound_s
+from demo_rl.text import plural
 from demo_rl.vehicles import VEHICLES
 
 if TYPE_CHECKING:
@@ -266,7 +267,7 @@ def _plot(
     outcome = f"{record.time_s:.2f} s" if record.success else "did not finish"
     ref = "" if record.reference_s is None else f", reference {record.reference_s:.2f} s"
     title = (
-        f"map {record.map} · {record.vehicle} · {record.agent}: {outcome}, {record.collisions} crashes "
+        f"map {record.map} · {record.vehicle} · {record.agent}: {outcome}, {plural(record.collisions, 'crash')} "
         f"(lower bound {record.lower_bound_s:.2f} s{ref})"
     )
     return plot_path(

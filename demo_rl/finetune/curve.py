@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 
 def plot_progress(progress_csv: str | Path, out: str | Path, title: str | None = None) -> Path:
     """Draw progress.csv to a PNG."""
+    import matplotlib.pyplot as plt
+
+    fig = progress_figure(progress_csv, title)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return Path(out)
+
+
+def progress_figure(progress_csv: str | Path, title: str | None = None) -> Any:
+    """The matplotlib figure of :func:`plot_progress` (the legend sits below the axes, clear of the curves)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -33,8 +44,7 @@ def plot_progress(progress_csv: str | Path, out: str | Path, title: str | None =
         ax.text(steps[i], 1.0, f" {rows[i]['lesson_name']}", fontsize=7, va="top", color="#555")
     ax.set_title(title or f"training curve: {Path(progress_csv).parent.name}")
     lines = ax.get_lines()[:1] + ax2.get_lines()[:1]
-    ax.legend(lines, [str(ln.get_label()) for ln in lines], loc="center right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return Path(out)
+    # Below the axes, never over the curves (inside, any corner can hide the success line).
+    fig.legend(lines, [str(ln.get_label()) for ln in lines], loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
+    return fig

@@ -42,7 +42,10 @@ class AgentDriving:
     _info: dict[str, Any]
     _last: Decision | None
     _result: str
+    _message: str
     episodes_driven: int
+    _pending_result: tuple[float, bool, Any] | None = None
+    """The last episode's time, success and map key while its heuristic time was still being computed."""
 
     def _event(self, text: str) -> None: ...  # provided by Session
 
@@ -56,8 +59,27 @@ class AgentDriving:
         if self.pilot.agent_label is None:
             return
         self.episodes_driven += 1
-        self._result = compare(float(info["time_s"]), bool(info["success"]), self._reference())
+        time_s, success, ref = float(info["time_s"]), bool(info["success"]), self._reference()
+        self._result = compare(time_s, success, ref)
+        self._pending_result = None
+        if ref is None and self.reference is not None:
+            self._pending_result = (time_s, success, ReferenceTimes.key(self.u, self._seed))
         if self.config.mode == "watch":
+            self._event(f"{self.pilot.agent_label}: {self._result}")
+
+    def _refresh_result(self) -> None:
+        """Once the heuristic's time of the last episode is known, put it in the result line (and in the HUD's
+        message if that still shows the line with "still computing")."""
+        pending = self._pending_result
+        if pending is None or self.reference is None:
+            return
+        ref = self.reference.get(pending[2])
+        if ref is None:
+            return
+        self._pending_result = None
+        old = f"{self.pilot.agent_label}: {self._result}"
+        self._result = compare(pending[0], pending[1], ref)
+        if self.config.mode == "watch" and self._message == old:
             self._event(f"{self.pilot.agent_label}: {self._result}")
 
     def _apply_agent_command(self, kind: str, value: Any) -> None:
@@ -78,6 +100,7 @@ class AgentDriving:
         label = self.pilot.agent_label
         if label is None:
             return None
+        self._refresh_result()
         last = self._last
         action = (0.0, 0.0) if last is None else (float(last.action[0]), float(last.action[1]))
         proposal = None if last is None or last.proposal is None else (float(last.proposal[0]), float(last.proposal[1]))

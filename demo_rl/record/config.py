@@ -151,6 +151,8 @@ class RecorderConfig:
             raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
         if not 0 <= self.port <= 65535:
             raise ConfigError(f"port must be in [0, 65535], got {self.port}")
+        if self.seed is not None and self.seed < 0:
+            raise ConfigError(f"seed must be ≥ 0, got {self.seed}")
         if self.max_episodes is not None and self.max_episodes < 1:
             raise ConfigError(f"max_episodes must be at least 1, got {self.max_episodes}")
         if self.time_limit_s is not None and not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):

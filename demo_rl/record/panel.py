@@ -81,8 +81,14 @@ class HudView:
     """The agent at the wheel (``watch``, ``record --assist``); ``None`` when the keyboard alone drives."""
 
 
-def format_role(role: Role | str) -> str:
-    """The one-line role banner of a tab (markdown)."""
+def format_role(role: Role | str, mode: str = "record") -> str:
+    """The one-line role banner of a tab (markdown); ``watch``: the agent drives, the tab only controls."""
+    if mode == "watch":
+        if role == "driver":
+            return "● The agent drives; **this tab controls** it (pause, speed, next map)"
+        if role == "watcher":
+            return "○ **Watching**: another tab controls the agent (*Control from this tab* takes over)"
+        return "… connecting the keyboard"
     if role == "driver":
         return "● **You drive** from this tab"
     if role == "watcher":
@@ -174,7 +180,8 @@ class ClientPanel:
         self._hud_text = ""
         # viser's handles are typed with asymmetric properties mypy cannot assign to: keep them as Any.
         gui: Any = client.gui
-        self.role_md: Any = gui.add_markdown(format_role("offline"), order=0)
+        self._mode = mode
+        self.role_md: Any = gui.add_markdown(format_role("offline", mode), order=0)
         self.hud_md: Any = gui.add_markdown("", order=1)
         self.record_button: Any = gui.add_button("Start recording (R)", color=RECORD_COLOR, icon=None, order=2)
         self.end_button: Any = gui.add_button("End & keep episode (E)", color="teal", order=2.5)
@@ -197,6 +204,7 @@ class ClientPanel:
             for control in (self.record_button, self.end_button, self.participant_text):
                 control.visible = False
             self.discard_button.label = "Restart episode (X)"
+            self.take_button.label = "Control from this tab"
             self.new_map_button.label = "Next map (N)"
             self.watch = WatchControls(gui, submit, settings.speed, settings.ghost)
             extra = self.watch.controls
@@ -257,7 +265,8 @@ class ClientPanel:
             self._hud_text = text
         finished = view.finished is not None
         if role != self._role or finished != self._finished:
-            self.role_md.content = format_role(role) if not finished else "Recording finished; close this tab."
+            ended = "Session ended; close this tab." if self._mode == "watch" else "Recording finished; close this tab."
+            self.role_md.content = format_role(role, self._mode) if not finished else ended
             locked = role != "driver" or finished
             for control in self._controls:
                 control.disabled = locked

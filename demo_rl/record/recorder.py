@@ -27,6 +27,7 @@ from demo_rl.record.config import RecorderConfig
 from demo_rl.record.panel import HudView
 from demo_rl.record.session import INFO_KEYS, RECORDER_INFO_KEYS, Session, StepRecord
 from demo_rl.record.timing import LoopTiming
+from demo_rl.text import plural
 
 if TYPE_CHECKING:
     from demo_rl.data import DemoWriter
@@ -70,18 +71,19 @@ class RecordSummary:
     def describe(self) -> str:
         """Two lines for the CLI (three when an unfinished episode was dropped)."""
         if self.out is None:
-            return f"{self.stop_reason}: watched {self.episodes_driven} episode(s)\n{self.timing.summary()}"
+            return f"{self.stop_reason}: watched {plural(self.episodes_driven, 'episode')}\n{self.timing.summary()}"
         if self.removed_empty:
-            text = f"{self.stop_reason}: wrote 0 episode(s); no episode saved, so {self.out} was not kept"
+            text = f"{self.stop_reason}: wrote 0 episodes; no episode saved, so {self.out} was not kept"
         else:
             text = (
-                f"{self.stop_reason}: wrote {self.episodes_written} episode(s), {self.steps_written} steps to "
-                f"{self.out} ({self.episodes_in_file} episode(s) in the file)"
+                f"{self.stop_reason}: wrote {plural(self.episodes_written, 'episode')}, "
+                f"{plural(self.steps_written, 'step')} to "
+                f"{self.out} ({plural(self.episodes_in_file, 'episode')} in the file)"
             )
         if self.dropped_steps:
             text += (
-                f"\ndropped the unfinished episode in progress ({self.dropped_steps} steps); to keep one, press R "
-                "(stop recording) or E (end & keep) in the page before quitting"
+                f"\ndropped the unfinished episode in progress ({plural(self.dropped_steps, 'step')}); to keep one, "
+                "press R (stop recording) or E (end & keep) in the page before quitting"
             )
         return f"{text}\n{self.timing.summary()}"
 

@@ -149,7 +149,7 @@ class Session(AgentDriving):
         self._participant = config.participant
         self._seeds = np.random.default_rng(config.seed)
         self._seed = 0
-        self._recording = config.start_recording
+        self._recording = config.start_recording or config.mode == "assist"  # assist records from step one
         self.saved = 0
         self.saved_steps = 0
         self.dropped_steps = 0

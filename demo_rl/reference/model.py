@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from demo_rl.geometry import FloatArray
+from demo_rl.text import plural
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ class Reference:
         opt = "—" if self.optimiser_s is None else f"{self.optimiser_s:.2f} s"
         ref = "DNF" if self.reference_s is None else f"{self.reference_s:.2f} s"
         return (
-            f"{self.map} ({self.vehicle}): reference {ref} tracked ({self.method}, {self.crashes} crashes), "
+            f"{self.map} ({self.vehicle}): reference {ref} tracked ({self.method}, {plural(self.crashes, 'crash')}), "
             f"optimiser {opt}, profile line {self.profile_s:.2f} s; built in {self.solve_s:.1f} s "
             f"(IPOPT {self.ocp_solve_s:.1f} s, {self.iterations} iterations): {self.status}"
         )

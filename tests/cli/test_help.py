@@ -90,8 +90,8 @@ def test_choice_options_are_choices(help_text: Any, capsys: pytest.CaptureFixtur
         assert "<car|drone>" in _option_rows(text, "--vehicle")[0]
     assert "<local|ray>" in _option_rows(help_text(("ablate",)), "--backend")[0]
     assert "<car|drone|all>" in _option_rows(help_text(("maps", "check")), "--vehicle")[0]
-    # typer itself now refuses a value that is not a choice (exit 2), before anything runs.
-    assert main(["pretrain", "--out", "x", "--method", "dqn"]) == 2
+    # typer itself refuses a value that is not a choice (one error line, exit 1), before anything runs.
+    assert main(["pretrain", "--out", "x", "--method", "dqn"]) == 1
     err = " ".join(re.sub(r"[│╭╮╰╯─]", " ", capsys.readouterr().err).split())
     assert "'dqn' is not one of 'bc', 'gail', 'bc+gail', 'dagger'" in err
 

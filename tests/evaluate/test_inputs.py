@@ -152,7 +152,7 @@ def test_cli_bad_input_is_one_line(args: list[str], message: str, capsys: pytest
 def test_cli_vehicle_is_a_choice(capsys: pytest.CaptureFixture[str]) -> None:
     from demo_rl.cli.app import main
 
-    assert main(["evaluate", "--vehicle", "boat", "--maps", "C"]) == 2  # typer's usage error, before any episode
+    assert main(["evaluate", "--vehicle", "boat", "--maps", "C"]) == 1  # a usage error: one line, before any episode
     err = " ".join(capsys.readouterr().err.replace("│", " ").split())
     assert "'boat' is not one of 'car', 'drone'" in err
 

@@ -27,7 +27,7 @@ def test_time_limit_smoke_leaves_a_valid_file(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "recording page: http://127.0.0.1:" in proc.stdout
-    assert "time limit: wrote 0 episode(s)" in proc.stdout  # nobody drove: the unfinished episode is dropped
+    assert "time limit: wrote 0 episodes" in proc.stdout  # nobody drove: the unfinished episode is dropped
     assert "viser" not in proc.stdout  # viser's own banner is kept out of the CLI's output
     assert f"no episode saved, so {out} was not kept" in proc.stdout
     assert not out.exists()  # no empty file is left behind

@@ -333,7 +333,7 @@ def test_cli_record_drive_screenshot_and_ctrl_c(new_context: Any, tmp_path: Path
             proc.wait()
     assert proc.returncode == 0, stderr
     assert "Traceback" not in stderr
-    assert "stopped: wrote 0 episode(s)" in stdout
+    assert "stopped: wrote 0 episodes" in stdout
     assert "dropped the unfinished episode in progress" in stdout  # Ctrl-C says what it threw away
     assert "loop " in stdout and " Hz" in stdout
     assert not out.exists()  # the unfinished episode was dropped, so the new file was not kept
