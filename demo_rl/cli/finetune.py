@@ -47,7 +47,7 @@ def register(app: typer.Typer) -> None:
                 show_default=False,
             ),
         ] = None,
-        seed: SeedOrNone = None,  # default 0, or the config file's seed
+        seed: SeedOrNone = None,
         config: Annotated[
             Path | None,
             typer.Option(metavar="FILE.yaml", help="Settings file (keys: see above).", show_default=False),

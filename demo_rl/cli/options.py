@@ -41,7 +41,7 @@ def _check_seed(value: int | None) -> int | None:
 
 def _check_difficulty(value: float | None) -> float | None:
     if value is not None and not (math.isfinite(value) and 0.0 <= value <= 1.0):
-        raise ConfigError(f"difficulty must be in [0, 1], got {value:g}")
+        raise ConfigError(f"difficulty must be in [0, 1], got {value}")
     return value
 
 
@@ -62,11 +62,23 @@ SeedOrNone = Annotated[
         "--seed",
         metavar="S",
         callback=_check_seed,
-        help="Seed (≥ 0): the same seed, the same result.",
+        help="Seed (≥ 0; default 0, or the config file's seed).",
         show_default=False,
     ),
 ]
-"""``--seed`` that may be left out (``seed: SeedOrNone = None``: fresh entropy or a file's own seed)."""
+"""``--seed`` of a run with a config file or recipe (``seed: SeedOrNone = None``: the file's seed, else 0)."""
+
+SessionSeed = Annotated[
+    int | None,
+    typer.Option(
+        "--seed",
+        metavar="S",
+        callback=_check_seed,
+        help="Seed (≥ 0) of the episode seeds: the same seed, the same maps (default: new ones every session).",
+        show_default=False,
+    ),
+]
+"""``--seed`` of the record and watch pages (``seed: SessionSeed = None``: fresh entropy)."""
 
 Difficulty = Annotated[
     float,

@@ -87,7 +87,7 @@ def register(app: typer.Typer) -> None:
             Path | None,
             typer.Option(metavar="FILE.yaml", help="Settings file (keys: see above).", show_default=False),
         ] = None,
-        seed: SeedOrNone = None,  # default 0, or the config file's seed
+        seed: SeedOrNone = None,
         gail_steps: Annotated[
             int | None,
             typer.Option(

@@ -21,7 +21,7 @@ from demo_rl.cli.options import (
     DEFAULT_VEHICLE,
     Difficulty,
     MapSpec,
-    SeedOrNone,
+    SessionSeed,
     VehicleOption,
 )
 from demo_rl.text import plural
@@ -98,7 +98,7 @@ def register(app: typer.Typer) -> None:
             float | None,
             typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
         ] = None,
-        seed: SeedOrNone = None,
+        seed: SessionSeed = None,
         start_recording: Annotated[
             bool,
             typer.Option(
@@ -131,8 +131,6 @@ def register(app: typer.Typer) -> None:
         press T, and the agent takes it back. Every step stores who drove (interventions) and the agent's
         proposed action, for pretrain --method hg-dagger. Ctrl-C keeps nothing of the episode in progress:
         press E (or R) first to keep it.
-
-        With --seed S the sequence of random maps is reproducible.
         """
         from demo_rl.maps.builtin import TEST_MAPS
         from demo_rl.record.config import RecorderConfig, default_out_path

@@ -16,7 +16,7 @@ from demo_rl.cli.options import (
     DEFAULT_VEHICLE,
     Difficulty,
     MapSpec,
-    SeedOrNone,
+    SessionSeed,
     VehicleOption,
 )
 
@@ -50,7 +50,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
         port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
-        seed: SeedOrNone = None,
+        seed: SessionSeed = None,
         time_limit: Annotated[
             float | None,
             typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
@@ -62,7 +62,7 @@ def register(app: typer.Typer) -> None:
         The HUD shows the agent's action as bars and its time against the heuristic driver's on the same
         map. Keys in the page (click the 3D view first): Space pauses, N goes to the next map, X restarts the
         episode; the speed and the ghost are in the panel. Several tabs may watch; the first one controls.
-        With --seed S the sequence of random maps is reproducible. Ctrl-C here ends it.
+        Ctrl-C here ends it.
         """
         from demo_rl.cli.record import serve_page
         from demo_rl.record.config import RecorderConfig

@@ -231,6 +231,16 @@ class MazeScene:
         self._map_nodes = []
         w, h = float(m.size[0]), float(m.size[1])
         self._arena = (w, h)
+        self._draw_arena(env, w, h)
+        self._draw_start_and_goal(m)
+        self._draw_checkpoints(env, m)
+        self._passed = -1
+        self._draw_vehicle(env)
+        self.update(env)
+
+    def _draw_arena(self, env: Any, w: float, h: float) -> None:
+        """The floor, its grid, the border walls, the obstacles and any unexpected ones."""
+        m = env.maze_map
         sc = self._scene
         nodes = self._map_nodes
         floor_v = np.array([[0, 0, 0], [w, 0, 0], [w, h, 0], [0, h, 0]], np.float32)
@@ -278,6 +288,11 @@ class MazeScene:
                     cast_shadow=False,
                 )
             )
+
+    def _draw_start_and_goal(self, m: Any) -> None:
+        """The goal disc with its label and the start arrow."""
+        sc = self._scene
+        nodes = self._map_nodes
         gv, gf = disc(float(m.goal_radius), 48)
         nodes.append(
             sc.add_mesh_simple(
@@ -304,6 +319,11 @@ class MazeScene:
                 cast_shadow=False,
             )
         )
+
+    def _draw_checkpoints(self, env: Any, m: Any) -> None:
+        """The planned path from the start and its checkpoint discs (recoloured as they are passed)."""
+        sc = self._scene
+        nodes = self._map_nodes
         cps = np.asarray(env.checkpoints, dtype=np.float64).reshape(-1, 2)
         self._n_checkpoints = len(cps)
         path = np.vstack([[m.start.x, m.start.y], cps])
@@ -328,9 +348,6 @@ class MazeScene:
             nodes.append(self._checkpoints)
         else:
             self._checkpoints = None
-        self._passed = -1
-        self._draw_vehicle(env)
-        self.update(env)
 
     def _draw_vehicle(self, env: Any) -> None:
         sc = self._scene

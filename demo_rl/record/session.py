@@ -39,6 +39,7 @@ import numpy as np
 import viser
 
 from demo_rl.data import DemoWriter
+from demo_rl.errors import DemoRLError
 from demo_rl.record import commands as cmd
 from demo_rl.record.agent_session import AgentDriving
 from demo_rl.record.commands import Command
@@ -159,6 +160,8 @@ class Session(AgentDriving):
         self._drawn_map = ""
         self._ep_difficulty: float | None = None
         self._ep_steps = 0
+        self._ep_corrections = 0
+        """Recorded steps of the episode in progress where the person had the wheel (``record --assist``)."""
         self._ep_wall0 = 0.0
         self._info: dict[str, Any] = {}
         self._loop_hz = 0.0
@@ -257,6 +260,8 @@ class Session(AgentDriving):
             )  # fmt: skip
         self._ep_steps += 1
         self._info = info
+        if record and assisted and decision.intervention:
+            self._ep_corrections += 1
         if record:
             self.writer.add_step(
                 action,
@@ -330,6 +335,7 @@ class Session(AgentDriving):
         self._obs, self._info, self._last, self._credit = obs, info, None, 0.0
         self.pilot.reset(self.env)
         self._ep_steps = 0
+        self._ep_corrections = 0
         self._ep_wall0 = time.time()
         spec = self.map_specs[self.map_label]
         self._ep_difficulty = float(self.u.config.difficulty) if spec is None else None
@@ -373,6 +379,8 @@ class Session(AgentDriving):
 
     def _finish(self) -> None:
         steps, time_s = self._recorded()
+        if steps and self._ep_corrections and self._keep_assisted():
+            steps = 0
         if steps:
             self.dropped_steps = steps
             self._event(
@@ -382,6 +390,15 @@ class Session(AgentDriving):
         self.writer.close()
         with contextlib.suppress(Exception):  # the page may already be going away
             self._publish()
+
+    def _keep_assisted(self) -> bool:
+        """At the end of a ``record --assist`` session, keep the episode in progress if the person corrected the
+        agent in it (the corrections are what the file is for); whether it was written."""
+        try:
+            return self._keep_episode(f"session ended ({self.reason}) with your corrections in the episode")
+        except (DemoRLError, OSError):  # a full disk or a closed file: drop it as before, the error is logged
+            logger.exception("could not keep the assisted episode in progress")
+            return False
 
     # ------------------------------------------------------------------------------------------- commands
     def _allowed(self, command: Command) -> bool:

@@ -22,7 +22,7 @@ def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
         (["--steps", "-5"], "error: --steps must be at least 1, got -5"),
         (["--steps", "0"], "error: --steps must be at least 1, got 0"),
         (["--n-envs", "0"], "error: --n-envs must be at least 1, got 0"),
-        (["--seed", "-1"], "error: --seed must be at least 0, got -1"),
+        (["--seed", "-1"], "error: seed must be ≥ 0, got -1"),
         (["--difficulty", "1.5"], "error: --difficulty must be in [0, 1], got 1.5"),
         (["--max-minutes", "0"], "error: --max-minutes must be a positive number, got 0"),
     ],
@@ -60,7 +60,7 @@ def test_finetune_config_file_values_are_checked_too(
     [
         (["--method", "gail", "--gail-steps", "0"], "error: --gail-steps must be at least 1, got 0"),
         (["--method", "gail", "--gail-steps", "-3"], "error: --gail-steps must be at least 1, got -3"),
-        (["--seed", "-2"], "error: --seed must be at least 0, got -2"),
+        (["--seed", "-2"], "error: seed must be ≥ 0, got -2"),
     ],
 )
 def test_pretrain_rejects_bad_numbers_before_writing(

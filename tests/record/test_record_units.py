@@ -150,6 +150,9 @@ def test_hud_and_role_text() -> None:
     assert "**Last:** saved episode 3 of the file: kept\\_as \\*not\\* finished\n" in note
     assert "drive" in format_role("driver") and "Watching" in format_role("watcher")
     assert "connecting" in format_role("offline")
+    # watch: the agent drives; the tab only controls it
+    assert "You drive" not in format_role("driver", "watch") and "agent drives" in format_role("driver", "watch")
+    assert "controls" in format_role("watcher", "watch")
 
 
 def test_tick_clock_keeps_rate_and_reports_jitter() -> None:

@@ -217,6 +217,32 @@ def test_drive_and_record_in_the_browser(new_context: Any, tmp_path: Path, bend_
     assert 14.0 < timing.achieved_hz < 22.0
 
 
+EARLY_KEYS_JS = """
+window.__earlyKeyTimer = setInterval(() => {
+  if (!document.body) return;
+  if (window.__demoRlKeys && window.__demoRlKeys.state().connected) { clearInterval(window.__earlyKeyTimer); return; }
+  window.dispatchEvent(new KeyboardEvent("keydown", {code: "KeyW", key: "w", bubbles: true}));
+  window.dispatchEvent(new KeyboardEvent("keyup", {code: "KeyW", key: "w", bubbles: true}));
+}, 50);
+"""
+"""Taps W every 50 ms until the key script's connection is open: the keys a person presses too early."""
+
+
+def test_a_key_pressed_before_the_keys_are_live_gets_a_sign(new_context: Any, tmp_path: Path) -> None:
+    """While the maze loads or the key script connects, a key press is not lost without a sign: the loading
+    notice or the badge says the keys are not live yet; the notice goes soon after the key script arrives."""
+    cfg = RecorderConfig(out=tmp_path / "early.h5", map="C", port=0, time_limit_s=120, seed=1)
+    with Recorder(cfg) as rec:
+        context = new_context(viewport={"width": 800, "height": 500})
+        context.add_init_script(EARLY_KEYS_JS)
+        tab = open_tab(context, rec.url, "driver")
+        early = tab.evaluate("(window.__demoRlLoading ? window.__demoRlLoading.earlyKeys : 0)")
+        missed = tab.evaluate("window.__demoRlKeys.state().missed")
+        assert early + missed > 0, (early, missed)  # counted, and shown (notice line or badge text)
+        tab.wait_for_function("window.__demoRlLoading && window.__demoRlLoading.removedAt !== null")
+        assert tab.locator("#demo-rl-keys-badge").text_content() == "keys: driving"  # live now, and says so
+
+
 def test_keys_keep_and_discard_episodes_and_the_page_says_so(new_context: Any, tmp_path: Path) -> None:
     """R starts, E ends & keeps, X discards, the stop button keeps: each shown in the HUD; the file has the two."""
     out = tmp_path / "keep.h5"

@@ -224,3 +224,81 @@ def test_bad_models_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert proc.returncode == 1 and proc.stderr.strip().splitlines() == [
         f"error: {DRONE_MODEL}: a drone model cannot drive the car"
     ], proc.stderr
+
+
+def test_assist_records_from_the_first_step_and_keeps_a_corrected_episode_at_the_end(tmp_path: Path, page: Any) -> None:
+    """The README's assist loop as written: no R, take over, release, stop (Ctrl-C) -> a file with the episode."""
+    out = tmp_path / "fix.h5"
+    cfg = RecorderConfig(out=out, agent="heuristic", map="A", port=0, seed=4, time_limit_s=90)
+    events: list[str] = []
+    with Recorder(cfg, on_event=events.append) as rec:
+        p = page(rec)
+        assert wait_until(lambda: rec.status().episode_steps >= 10)
+        assert rec.status().recording  # from the first step, without R
+        p.send("keys", ["KeyW"])
+        assert wait_until(lambda: rec.status().agent.driver == "you")  # type: ignore[union-attr]
+        held = rec.status().episode_steps
+        assert wait_until(lambda: rec.status().episode_steps >= held + 5)
+        p.send("keys", [])
+        assert wait_until(lambda: rec.status().agent.driver == "agent")  # type: ignore[union-attr]
+        rec.stop()
+        assert rec.wait(WAIT)
+    summary = rec.summary()
+    assert summary.episodes_written == 1 and summary.dropped_steps == 0, summary.describe()
+    assert any("with your corrections" in e for e in events), events
+    ep = validate(out).episodes[0]
+    assert not ep.success and ep.interventions is not None and ep.interventions[0] == 0
+    assert ep.interventions.sum() >= 5 and ep.num_steps >= held + 5
+
+
+def test_assist_drops_an_uncorrected_episode_at_the_end(tmp_path: Path, page: Any) -> None:
+    out = tmp_path / "none.h5"
+    cfg = RecorderConfig(out=out, agent="heuristic", map="A", port=0, seed=4, time_limit_s=90)
+    with Recorder(cfg) as rec:
+        page(rec)
+        assert wait_until(lambda: rec.status().episode_steps >= 10)
+        rec.stop()
+        assert rec.wait(WAIT)
+    summary = rec.summary()
+    assert summary.episodes_written == 0 and summary.dropped_steps >= 10 and not out.exists()
+
+
+def test_the_result_line_gets_the_heuristic_time_once_it_is_known() -> None:
+    from demo_rl.record.agent_session import AgentDriving
+    from demo_rl.record.ghost import Reference
+
+    class Refs:
+        def __init__(self) -> None:
+            self.known: dict[Any, Reference] = {}
+
+        def get(self, key: Any) -> Reference | None:
+            return self.known.get(key)
+
+    class Label:
+        agent_label = "car.zip"
+
+    session: Any = AgentDriving()
+    refs = Refs()
+    session.config = RecorderConfig(out=None, agent="heuristic")
+    session.reference, session.pilot, session.episodes_driven, session._message = refs, Label(), 0, ""
+    session._seed, session._result = 0, ""
+    events: list[str] = []
+    session._event = lambda text: (events.append(text), setattr(session, "_message", text))
+    session._reference = lambda: None  # the heuristic still drives this map
+    import demo_rl.record.agent_session as agent_session
+
+    key = ("map", None)
+    original = agent_session.ReferenceTimes.key
+    agent_session.ReferenceTimes.key = staticmethod(lambda env, seed: key)  # type: ignore[method-assign]
+    try:
+        session.u = None
+        session._episode_result({"time_s": 21.3, "success": True})
+    finally:
+        agent_session.ReferenceTimes.key = original  # type: ignore[method-assign]
+    assert "still computing" in session._result and "still computing" in events[-1]
+    session._refresh_result()
+    assert "still computing" in session._result  # not known yet
+    refs.known[key] = Reference(time_s=19.5, success=True)
+    session._refresh_result()
+    assert session._result == "21.3 s (heuristic 19.5 s, +1.8 s)"
+    assert events[-1] == "car.zip: 21.3 s (heuristic 19.5 s, +1.8 s)" and session._message == events[-1]

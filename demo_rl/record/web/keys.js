@@ -11,8 +11,9 @@
 //   * releases all keys (sends an empty set) on window blur, when the tab is hidden, and on pagehide /
 //     beforeunload;
 //   * forwards shortcut keys (R, Backspace, X, N, ...) as one-shot events;
-//   * reconnects with back-off, and shows a small badge: driving / watching / disconnected (bottom left, right
-//     of viser's axis gizmo);
+//   * connects once the page renders again after the scene (two animation frames), reconnects with back-off,
+//     and shows a small badge: connecting / driving / watching / disconnected (bottom left, right of viser's
+//     axis gizmo); a key pressed before the connection is open is counted and the badge says it was not sent;
 //   * tells the page's loading notice (loading.js, if present) that the scene has arrived: viser sends this
 //     script after the scene.
 //
@@ -43,6 +44,7 @@ function installDemoRlKeys(config) {
   let retryMs = 100;
   let retryTimer = null;
   let badge = null;
+  let missed = 0; // keys pressed before the bridge connection was open
 
   const now = () => performance.timeOrigin + performance.now(); // ms since epoch, sub-ms
 
@@ -76,13 +78,23 @@ function installDemoRlKeys(config) {
     if (isTextEntry(e.target) || e.ctrlKey || e.metaKey || e.altKey) return;
     e.preventDefault();
     e.stopImmediatePropagation();
+    let sent = true;
     if (drive) {
       if (!held.has(e.code)) {
         held.add(e.code);
-        send("keys");
+        sent = send("keys"); // a key still held when the bridge connects is sent then
       }
     } else if (!e.repeat) {
-      send("event", { code: e.code });
+      sent = send("event", { code: e.code });
+    }
+    if (!sent) missedKey(); // not live yet: say so rather than lose the key without a sign
+  }
+
+  function missedKey() {
+    missed += 1;
+    if (config.showBadge && badge !== null && role !== "driver" && role !== "watcher") {
+      badge.textContent = "keys: not live yet — wait for “keys: driving”, then press again";
+      badge.dataset.missed = String(missed);
     }
   }
 
@@ -200,11 +212,24 @@ function installDemoRlKeys(config) {
       held: Array.from(held).sort(),
       connected: ws !== null && ws.readyState === WebSocket.OPEN,
       seq: seq,
+      missed: missed,
     }),
   };
   root.__demoRlKeys = api;
   setRole("connecting");
-  connect();
+  // Connect once the page renders again (two animation frames): viser builds the scene just before this
+  // script runs, and with software WebGL that blocks the page for seconds, so a socket opened now would have its
+  // first frame (the token) sent only after the bridge's 5 s wait and be closed. A hidden tab renders no frames:
+  // the timeout connects it anyway.
+  let started = false;
+  const start = () => {
+    if (started || disposed) return;
+    started = true;
+    clearTimeout(startTimer);
+    connect();
+  };
+  const startTimer = setTimeout(start, 1500);
+  requestAnimationFrame(() => requestAnimationFrame(start));
   if (root.__demoRlLoading && typeof root.__demoRlLoading.arrived === "function") root.__demoRlLoading.arrived();
   return api;
 }

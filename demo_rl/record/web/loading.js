@@ -5,12 +5,12 @@
 // without this the page is blank and gives no sign that anything is coming. demo_rl/record/page.py sends this
 // file once, as a broadcast RunJavascriptMessage, before the recorder draws the scene: viser replays it to
 // every tab ahead of the scene's messages. The key-capture script (keys.js), which each tab gets after the
-// scene, calls window.__demoRlLoading.arrived(); the notice then goes once two animation frames in a row come
-// less than FRAME_MS apart (the scene is built and the page renders again). It also goes after GIVE_UP_MS.
+// scene, calls window.__demoRlLoading.arrived(); the notice goes two animation frames later (the maze has been
+// drawn once). It also goes after GIVE_UP_MS. A key pressed while it shows changes its second line: keys are not
+// live until the badge says "keys: driving".
 
 (function installDemoRlLoading() {
   "use strict";
-  const FRAME_MS = 120;
   const GIVE_UP_MS = 60000;
   if (window.__demoRlLoading) return;
 
@@ -49,25 +49,28 @@
       style.remove();
     }, 350);
     window.__demoRlLoading.removedAt = performance.now();
+    window.removeEventListener("keydown", onEarlyKey, true);
   }
 
   function arrived() {
-    let last = null;
-    function frame(t) {
-      if (last !== null && t - last < FRAME_MS) {
-        remove();
-        return;
-      }
-      last = t;
-      requestAnimationFrame(frame);
-    }
-    requestAnimationFrame(frame);
+    // keys.js comes after the scene's messages: two animation frames later the maze has been drawn once.
+    requestAnimationFrame(() => requestAnimationFrame(remove));
   }
+
+  // A key pressed while the maze loads goes nowhere yet (keys.js is not installed): say so in the notice.
+  function onEarlyKey(e) {
+    if (done || e.ctrlKey || e.metaKey || e.altKey || window.__demoRlKeys) return;
+    window.__demoRlLoading.earlyKeys += 1;
+    const small = el.querySelector("small");
+    if (small) small.textContent = "keys are not live yet: drive once “keys: driving” shows at the bottom left";
+  }
+  window.addEventListener("keydown", onEarlyKey, true);
 
   const giveUp = setTimeout(remove, GIVE_UP_MS);
   window.__demoRlLoading = {
     shownAt: performance.now(),
     removedAt: null,
+    earlyKeys: 0,
     arrived: arrived,
     remove: () => {
       clearTimeout(giveUp);
