@@ -57,124 +57,142 @@ def serve_page(config: Any, ready: Any) -> None:
     typer.echo(summary.describe())
 
 
+Host = Annotated[str, typer.Option(help="Interface to serve the page on.")]
+"""``--host`` of the record and watch pages."""
+Port = Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")]
+"""``--port`` of the record and watch pages."""
+TimeLimit = Annotated[
+    float | None, typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False)
+]
+"""``--time-limit`` of the record and watch pages."""
+Lidar = Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")]
+"""``--lidar/--no-lidar`` of the record and watch pages."""
+_Out = Annotated[
+    Path | None,
+    typer.Option(
+        "--out",
+        metavar="FILE.h5",
+        help="Demo file to write (appended to if it exists); default: see above.",
+        show_default=False,
+    ),
+]
+_AllowOrigin = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--allow-origin",
+        metavar="URL",
+        help=(
+            "Also accept the page opened under this origin, e.g. http://myhost:8080 typed on another "
+            "machine with --host 0.0.0.0; repeatable. Other origins are refused."
+        ),
+        show_default=False,
+    ),
+]
+_Assist = Annotated[
+    str | None,
+    typer.Option(
+        metavar="MODEL",
+        help="An agent drives (a model, heuristic or heuristic-quantised) and you take over with the keys.",
+        show_default=False,
+    ),
+]
+
+
+def record_command(
+    vehicle: VehicleOption = DEFAULT_VEHICLE,
+    map_spec: MapSpec = "random",
+    difficulty: Difficulty = DEFAULT_DIFFICULTY,
+    out: _Out = None,
+    participant: Annotated[str, typer.Option(help="Pseudonymous name of the driver, stored with every episode.")] = "",
+    host: Host = "127.0.0.1",
+    allow_origin: _AllowOrigin = None,
+    port: Port = 8080,
+    max_episodes: Annotated[
+        int | None, typer.Option(min=1, help="Stop after writing this many episodes.", show_default=False)
+    ] = None,
+    time_limit: TimeLimit = None,
+    seed: SessionSeed = None,
+    start_recording: Annotated[
+        bool,
+        typer.Option(
+            "--start-recording", help="Record from the first episode (no need to press R; --assist always does)."
+        ),
+    ] = False,
+    lidar: Lidar = True,
+    assist: _Assist = None,
+) -> None:
+    """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file.
+
+    Keys in the page (click the 3D view first): W A S D or the arrows drive. R starts recording; R again
+    stops it and keeps the episode in progress, saved as not finished (success false, last step
+    truncated). E ends the episode, keeps it as not finished and starts the next one. X or Backspace
+    discards the episode in progress and restarts it. N draws a new map (discarding the episode in
+    progress). An episode that reaches the goal, or the 150 s limit, is saved by itself. Ctrl-C here ends
+    the session and drops the episode in progress.
+
+    Without --out the demo file is demos/PARTICIPANT-VEHICLE.h5 (anonymous without --participant).
+
+    With --assist the agent drives and recording runs from the first step (R stops and starts it as
+    above): press a driving key and you have the wheel at once; release every driving key for 1 s, or
+    press T, and the agent takes it back. Every step stores who drove (interventions) and the agent's
+    proposed action, for pretrain --method hg-dagger. Ctrl-C keeps the episode in progress if you took
+    the wheel in it (as not finished), and drops it otherwise.
+    """
+    from demo_rl.maps.builtin import TEST_MAPS
+    from demo_rl.record.config import RecorderConfig, default_out_path
+    from demo_rl.record.recorder import Recorder
+
+    config = RecorderConfig(
+        out=out if out is not None else default_out_path(participant, vehicle),
+        vehicle=vehicle,
+        map=map_spec,
+        difficulty=difficulty,
+        participant=participant,
+        host=host,
+        port=port,
+        allowed_origins=tuple(allow_origin or ()),
+        max_episodes=max_episodes,
+        time_limit_s=time_limit,
+        seed=seed,
+        start_recording=start_recording,
+        show_lidar=lidar,
+        agent=assist,
+    )
+    if map_spec.strip().upper() in TEST_MAPS:
+        typer.echo(
+            f"warning: {map_spec.upper()} is a test map; demos recorded on it must not be used for training",
+            err=True,
+        )
+
+    def ready(rec: Recorder) -> None:
+        for line in ready_lines(config, rec.url, rec.episodes_at_start):
+            typer.echo(line)
+
+    serve_page(config, ready)
+
+
+def ready_lines(config: Any, url: str, episodes_at_start: int) -> list[str]:
+    """What ``record`` prints once its page is up: the URL, who drives, where it writes and what the keys do."""
+    existing = f" ({plural(episodes_at_start, 'episode')} already in it)" if episodes_at_start else ""
+    lines = [f"recording page: {url}"]
+    if config.agent is not None:
+        lines.append(f"{config.agent} drives; a driving key takes the wheel, 1 s without one (or T) hands it back")
+        lines.append(
+            f"writing to {config.out}{existing}; recording from the first step (R stops it and keeps the episode, "
+            "E ends & keeps it, X discards it); Ctrl-C quits and keeps the episode if you took the wheel in it"
+        )
+        return lines
+    start = "recording from the first step" if config.start_recording else "press R in the page to start recording"
+    lines.append(
+        f"writing to {config.out}{existing}; {start} (R again stops it and keeps the episode, E ends & "
+        "keeps it, X discards it), Ctrl-C to quit"
+    )
+    return lines
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``record`` command to the top-level app."""
-
-    @app.command("record")
-    def record(
-        vehicle: VehicleOption = DEFAULT_VEHICLE,
-        map_spec: MapSpec = "random",
-        difficulty: Difficulty = DEFAULT_DIFFICULTY,
-        out: Annotated[
-            Path | None,
-            typer.Option(
-                "--out",
-                metavar="FILE.h5",
-                help="Demo file to write (appended to if it exists); default: see above.",
-                show_default=False,
-            ),
-        ] = None,
-        participant: Annotated[
-            str, typer.Option(help="Pseudonymous name of the driver, stored with every episode.")
-        ] = "",
-        host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
-        allow_origin: Annotated[
-            list[str] | None,
-            typer.Option(
-                "--allow-origin",
-                metavar="URL",
-                help=(
-                    "Also accept the page opened under this origin, e.g. http://myhost:8080 typed on another "
-                    "machine with --host 0.0.0.0; repeatable. Other origins are refused."
-                ),
-                show_default=False,
-            ),
-        ] = None,
-        port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
-        max_episodes: Annotated[
-            int | None, typer.Option(min=1, help="Stop after writing this many episodes.", show_default=False)
-        ] = None,
-        time_limit: Annotated[
-            float | None,
-            typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
-        ] = None,
-        seed: SessionSeed = None,
-        start_recording: Annotated[
-            bool,
-            typer.Option(
-                "--start-recording", help="Record from the first episode (no need to press R; --assist always does)."
-            ),
-        ] = False,
-        lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
-        assist: Annotated[
-            str | None,
-            typer.Option(
-                metavar="MODEL",
-                help="An agent drives (a model, heuristic or heuristic-quantised) and you take over with the keys.",
-                show_default=False,
-            ),
-        ] = None,
-    ) -> None:
-        """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file.
-
-        Keys in the page (click the 3D view first): W A S D or the arrows drive. R starts recording; R again
-        stops it and keeps the episode in progress, saved as not finished (success false, last step
-        truncated). E ends the episode, keeps it as not finished and starts the next one. X or Backspace
-        discards the episode in progress and restarts it. N draws a new map (discarding the episode in
-        progress). An episode that reaches the goal, or the 150 s limit, is saved by itself. Ctrl-C here ends
-        the session and drops the episode in progress.
-
-        Without --out the demo file is demos/PARTICIPANT-VEHICLE.h5 (anonymous without --participant).
-
-        With --assist the agent drives and recording runs from the first step (R stops and starts it as
-        above): press a driving key and you have the wheel at once; release every driving key for 1 s, or
-        press T, and the agent takes it back. Every step stores who drove (interventions) and the agent's
-        proposed action, for pretrain --method hg-dagger. Ctrl-C keeps nothing of the episode in progress:
-        press E (or R) first to keep it.
-        """
-        from demo_rl.maps.builtin import TEST_MAPS
-        from demo_rl.record.config import RecorderConfig, default_out_path
-        from demo_rl.record.recorder import Recorder
-
-        config = RecorderConfig(
-            out=out if out is not None else default_out_path(participant, vehicle),
-            vehicle=vehicle,
-            map=map_spec,
-            difficulty=difficulty,
-            participant=participant,
-            host=host,
-            port=port,
-            allowed_origins=tuple(allow_origin or ()),
-            max_episodes=max_episodes,
-            time_limit_s=time_limit,
-            seed=seed,
-            start_recording=start_recording,
-            show_lidar=lidar,
-            agent=assist,
-        )
-        if map_spec.strip().upper() in TEST_MAPS:
-            typer.echo(
-                f"warning: {map_spec.upper()} is a test map; demos recorded on it must not be used for training",
-                err=True,
-            )
-
-        def ready(rec: Recorder) -> None:
-            existing = f" ({plural(rec.episodes_at_start, 'episode')} already in it)" if rec.episodes_at_start else ""
-            typer.echo(f"recording page: {rec.url}")
-            if assist is not None:
-                typer.echo(f"{assist} drives; a driving key takes the wheel, 1 s without one (or T) hands it back")
-                typer.echo(
-                    f"writing to {config.out}{existing}; recording from the first step (R stops it and keeps the "
-                    "episode, E ends & keeps it, X discards it), Ctrl-C to quit"
-                )
-                return
-            start = "recording from the first step" if start_recording else "press R in the page to start recording"
-            typer.echo(
-                f"writing to {config.out}{existing}; {start} (R again stops it and keeps the episode, E ends & "
-                "keeps it, X discards it), Ctrl-C to quit"
-            )
-
-        serve_page(config, ready)
+    app.command("record")(record_command)
 
 
-__all__ = ["register"]
+__all__ = ["Host", "Lidar", "Port", "TimeLimit", "ready_lines", "record_command", "register", "serve_page"]

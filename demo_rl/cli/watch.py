@@ -19,6 +19,7 @@ from demo_rl.cli.options import (
     SessionSeed,
     VehicleOption,
 )
+from demo_rl.cli.record import Host, Lidar, Port, TimeLimit
 
 
 def register(app: typer.Typer) -> None:
@@ -48,14 +49,11 @@ def register(app: typer.Typer) -> None:
                 show_default=False,
             ),
         ] = None,
-        host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
-        port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
+        host: Host = "127.0.0.1",
+        port: Port = 8080,
         seed: SessionSeed = None,
-        time_limit: Annotated[
-            float | None,
-            typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
-        ] = None,
-        lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
+        time_limit: TimeLimit = None,
+        lidar: Lidar = True,
     ) -> None:
         """Serve the recording page with an agent driving live; nothing is recorded.
 
