@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from demo_rl.errors import DemoFileError
+from demo_rl.text import plural
 
 if TYPE_CHECKING:
     from demo_rl.data.episode import Episode
@@ -106,7 +107,7 @@ class InterventionCounts:
         share = f" ({100 * self.intervention_steps / self.steps:.1f} %)" if self.steps else ""
         return (
             f"interventions: {self.intervention_steps} of {self.steps} steps{share} driven by the person, "
-            f"{self.takeovers} takeover(s), in {self.episodes_with} of {self.episodes} episodes"
+            f"{plural(self.takeovers, 'takeover')}, in {self.episodes_with} of {self.episodes} episodes"
         )
 
 

@@ -15,6 +15,8 @@ import time
 
 import numpy as np
 
+from demo_rl.text import plural
+
 MAX_LAG_S = 0.25
 """When a tick starts this much (s) after its slot, the schedule restarts from now instead of catching up."""
 
@@ -55,8 +57,8 @@ class LoopTiming:
             f"loop {self.achieved_hz:.2f} Hz (target {self.target_hz:g}), interval "
             f"{self.interval_mean_ms:.2f} ± {self.interval_std_ms:.2f} ms (p99 |error| "
             f"{self.interval_p99_ms:.2f} ms, max late {self.late_max_ms:.1f} ms), work "
-            f"{self.work_mean_ms:.2f} ms mean / {self.work_max_ms:.1f} ms max, {self.overruns} overrun(s), "
-            f"{self.resyncs} resync(s) over {self.ticks} ticks"
+            f"{self.work_mean_ms:.2f} ms mean / {self.work_max_ms:.1f} ms max, {plural(self.overruns, 'overrun')}, "
+            f"{plural(self.resyncs, 'resync')} over {self.ticks} ticks"
         )
 
 

@@ -86,7 +86,7 @@ def test_counts_and_demos_info(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert takeovers(np.array([1, 1, 0, 1])) == 2 and takeovers(np.zeros(3)) == 0
     assert main(["demos", "info", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "interventions: 4 of 10 steps (40.0 %) driven by the person, 2 takeover(s), in 1 of 1 episodes" in out
+    assert "interventions: 4 of 10 steps (40.0 %) driven by the person, 2 takeovers, in 1 of 1 episodes" in out
     assert "(schema 2," in out
     assert main(["demos", "info", "--json", str(path)]) == 0
     data = json.loads(capsys.readouterr().out)
