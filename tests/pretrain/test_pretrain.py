@@ -158,7 +158,8 @@ def test_cli_one_line_errors(car_demos: Path, tmp_path: Path, capsys: pytest.Cap
     err = capsys.readouterr().err.strip()
     assert rc == 1 and err.startswith("error: env id mismatch") and "\n" not in err
     rc = main(["pretrain", "--demos", str(car_demos), "--out", str(tmp_path / "o"), "--method", "dqn"])
-    assert rc == 2 and "'dqn' is not one" in capsys.readouterr().err.replace("│", " ")  # typer's usage error
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and "'dqn' is not one" in err and "\n" not in err  # typer's usage error: one error line
     assert not (tmp_path / "o").exists()
 
 
