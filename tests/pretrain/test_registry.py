@@ -96,7 +96,7 @@ def test_cli_choices_and_errors_come_from_the_registry(capsys: pytest.CaptureFix
     assert [m.value for m in Method] == list(method_names()) == ["bc", "gail", "bc+gail", "dagger", "hg-dagger"]
     with pytest.raises(ConfigError, match="already registered"):
         register(get_method("bc"))
-    assert main(["pretrain", "--method", "nope", "--out", "x"]) == 2
+    assert main(["pretrain", "--method", "nope", "--out", "x"]) == 1  # one error line, exit 1
     assert "'nope' is not one of 'bc', 'gail', 'bc+gail', 'dagger', 'hg-dagger'" in " ".join(
         capsys.readouterr().err.split()
     ).replace("│ ", "")
