@@ -19,11 +19,6 @@ VEHICLE_MODULES = {"vehicles.py", "envs/car.py", "envs/drone.py", "drivers/car.p
 
 LONG_FUNCTIONS_TO_SPLIT = {
     "ablate/report.py:write_report",
-    "cli/demos.py:generate_command",
-    "cli/evaluate.py:evaluate_command",
-    "cli/record.py:record",
-    "cli/record.py:register",
-    "record/scene.py:draw_map",
 }
 """Functions over 100 lines that are still to split (each in another area of the tree). The test fails when one
 more appears and when one of these is split without being struck from the list."""

@@ -6,7 +6,6 @@ import gymnasium
 import pytest
 
 import demo_rl  # noqa: F401  (registers the env ids)
-from demo_rl.cli.choices import Vehicle
 from demo_rl.envs.config import CRASH_PENALTY
 from demo_rl.envs.registration import ENV_IDS, env_class
 from demo_rl.errors import ConfigError
@@ -34,7 +33,12 @@ def test_every_entry_names_code_that_exists(vehicle: str) -> None:
 
 
 def test_the_cli_choice_lists_the_table() -> None:
-    assert [v.value for v in Vehicle] == list(VEHICLES) == list(VEHICLE_TABLE)
+    from typing import get_args
+
+    from demo_rl.cli.options import VehicleOption
+
+    names = get_args(get_args(VehicleOption)[0])  # Annotated[Literal[names], option] -> names
+    assert list(names) == list(VEHICLES) == list(VEHICLE_TABLE)
 
 
 def test_the_key_map_follows_the_action_meaning() -> None:

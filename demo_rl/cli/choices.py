@@ -1,27 +1,9 @@
-"""The fixed choices of command-line options, as enums, so that ``--help`` lists them (``<car|drone>``)."""
+"""The fixed choices of command-line options, as enums, so that ``--help`` lists them (``<local|ray>``); the
+vehicle choices come from the vehicle registry (:data:`demo_rl.cli.options.VehicleOption`)."""
 
 from __future__ import annotations
 
 import enum
-
-from demo_rl.vehicles import VEHICLE_TABLE
-
-CAR, DRONE = VEHICLE_TABLE.values()
-
-
-class Vehicle(enum.StrEnum):
-    """``--vehicle``: which vehicle (the names of :data:`demo_rl.vehicles.VEHICLE_TABLE`)."""
-
-    car = CAR.name
-    drone = DRONE.name
-
-
-class VehicleOrAll(enum.StrEnum):
-    """``maps check --vehicle``: one vehicle, or both."""
-
-    car = CAR.name
-    drone = DRONE.name
-    all = "all"
 
 
 class Backend(enum.StrEnum):
@@ -31,4 +13,4 @@ class Backend(enum.StrEnum):
     ray = "ray"
 
 
-__all__ = ["Backend", "Vehicle", "VehicleOrAll"]
+__all__ = ["Backend"]

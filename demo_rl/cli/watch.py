@@ -11,8 +11,15 @@ from typing import Annotated
 
 import typer
 
-from demo_rl.cli.choices import Vehicle
-from demo_rl.cli.options import Difficulty, MapSpec
+from demo_rl.cli.options import (
+    DEFAULT_DIFFICULTY,
+    DEFAULT_VEHICLE,
+    Difficulty,
+    MapSpec,
+    SessionSeed,
+    VehicleOption,
+)
+from demo_rl.cli.record import Host, Lidar, Port, TimeLimit
 
 
 def register(app: typer.Typer) -> None:
@@ -28,9 +35,9 @@ def register(app: typer.Typer) -> None:
                 show_default=False,
             ),
         ],
-        vehicle: Annotated[Vehicle, typer.Option(help="Vehicle.")] = Vehicle.car,
+        vehicle: VehicleOption = DEFAULT_VEHICLE,
         map_spec: MapSpec = "random",
-        difficulty: Difficulty = 0.5,
+        difficulty: Difficulty = DEFAULT_DIFFICULTY,
         speed: Annotated[
             float, typer.Option(metavar="X", help="Playback speed: 0.25, 0.5, 1, 2 or 4 × real time.")
         ] = 1.0,
@@ -42,16 +49,11 @@ def register(app: typer.Typer) -> None:
                 show_default=False,
             ),
         ] = None,
-        host: Annotated[str, typer.Option(help="Interface to serve the page on.")] = "127.0.0.1",
-        port: Annotated[int, typer.Option(min=0, max=65535, help="Port of the page (0: any free port).")] = 8080,
-        seed: Annotated[
-            int | None, typer.Option(help="Seed of the episode seeds (reproducible random maps).", show_default=False)
-        ] = None,
-        time_limit: Annotated[
-            float | None,
-            typer.Option(metavar="S", help="Stop after S wall-clock seconds.", show_default=False),
-        ] = None,
-        lidar: Annotated[bool, typer.Option("--lidar/--no-lidar", help="Draw the lidar rays.")] = True,
+        host: Host = "127.0.0.1",
+        port: Port = 8080,
+        seed: SessionSeed = None,
+        time_limit: TimeLimit = None,
+        lidar: Lidar = True,
     ) -> None:
         """Serve the recording page with an agent driving live; nothing is recorded.
 
@@ -67,7 +69,7 @@ def register(app: typer.Typer) -> None:
         config = RecorderConfig(
             out=None,
             agent=agent,
-            vehicle=vehicle.value,
+            vehicle=vehicle,
             map=map_spec,
             difficulty=difficulty,
             host=host,
