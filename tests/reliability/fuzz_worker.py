@@ -106,16 +106,37 @@ def _pretrain(path: str) -> dict[str, Any]:
         return _cli([*args, "--no-progress"])
 
 
-def _model_load(path: str) -> dict[str, Any]:
+def _reset_peak_rss() -> bool:
+    """Restart the kernel's count of this process's peak resident memory (Linux: ``VmHWM``), so the peak read after
+    a case is that case's, not the worker's lifetime peak (an earlier BC training case in the same worker)."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        return False
+    return True
+
+
+def _peak_rss_mb(reset: bool) -> float:
+    """Peak resident memory in MB since :func:`_reset_peak_rss` (or of the worker's life, where it cannot reset)."""
     import resource
+
+    if reset:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _model_load(path: str) -> dict[str, Any]:
     import time
 
     from demo_rl.policies.ensemble import load_model
 
+    reset = _reset_peak_rss()
     start = time.perf_counter()
     answer = _api(lambda: type(load_model(path)).__name__)
     answer["seconds"] = time.perf_counter() - start
-    answer["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    answer["peak_mb"] = _peak_rss_mb(reset)
     return answer
 
 
