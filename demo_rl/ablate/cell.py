@@ -131,7 +131,7 @@ def _evaluate(
                 "score": lb / t,
             }
         )
-        ep.env.close()
+        ep.close()
     named, rand = rows[: len(maps)], rows[len(maps) :]
     return {
         "maps": named,

@@ -123,6 +123,68 @@ class _Actor:
         return self.action_net(self.mlp(self.features(x)))
 
 
+class LeanActor:
+    """The float64 actor of :class:`_Actor` without its modules' per-call cost: a flatten extractor, an MLP of
+    ``Linear`` layers and ReLU/Tanh activations and a linear action net, run as the bare tensor operations
+    ``nn.Linear`` runs (``addmm(bias, x, weight.t())``, the activation in place), and the deterministic action of a
+    diagonal Gaussian (its mean) or of a Gaussian mixture (its most probable component's mean, as :func:`_mode`).
+
+    The same kernels on the same float64 tensors as the modules, so the same actions (``tests/agents/
+    test_batched.py`` checks it bitwise over thousands of observations and every batch size); a third to a half of
+    the modules' cost per call at the batch sizes of an evaluation (docs/benchmarks.md). :meth:`build` gives None
+    for anything else (another extractor, activation or distribution), which then runs through the modules.
+    """
+
+    def __init__(self, layers: list[tuple[Any, Any, str | None]], mixture: tuple[int, int] | None) -> None:
+        self.layers = layers
+        self.mixture = mixture
+
+    @staticmethod
+    def build(actor: _Actor) -> LeanActor | None:
+        """The lean copy of ``actor``, or None if it holds a part this class does not compute."""
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.torch_layers import FlattenExtractor
+        from torch import nn
+
+        from demo_rl.policies.mixture import GaussianMixtureDistribution
+
+        if type(actor.features) is not FlattenExtractor or not isinstance(actor.mlp, nn.Sequential):
+            return None
+        dist = actor.action_dist
+        mixture: tuple[int, int] | None = None
+        if type(dist) is GaussianMixtureDistribution:
+            mixture = (dist.n_components, dist.action_dim)
+        elif type(dist) is not DiagGaussianDistribution:
+            return None
+        layers: list[tuple[Any, Any, str | None]] = []
+        for module in [*actor.mlp, actor.action_net]:
+            if type(module) is nn.Linear and module.bias is not None:
+                layers.append((module.weight.detach().t(), module.bias.detach(), None))
+            elif type(module) in (nn.ReLU, nn.Tanh) and layers and layers[-1][2] is None:
+                layers[-1] = (layers[-1][0], layers[-1][1], type(module).__name__)
+            else:
+                return None
+        return LeanActor(layers, mixture)
+
+    def __call__(self, x: Any) -> Any:
+        """The deterministic actions at float64 observations ``x`` ``(n, obs_dim)`` (a float64 tensor)."""
+        import torch as th
+
+        for weight_t, bias, activation in self.layers:
+            x = th.addmm(bias, x, weight_t)
+            if activation == "ReLU":
+                x.relu_()
+            elif activation == "Tanh":
+                x.tanh_()
+        if self.mixture is None:
+            return x
+        k, d = self.mixture
+        logits = x[:, :k]
+        logits = logits - logits.logsumexp(-1, keepdim=True)  # as Categorical normalises them
+        best = logits.argmax(-1)
+        return x[:, k:].reshape(len(x), k, d)[th.arange(len(x)), best]
+
+
 class ExactForward:
     """The deterministic actions of ``model`` for a batch of observations, bitwise independent of the batch size.
 
@@ -138,6 +200,7 @@ class ExactForward:
         self.model = model
         self._policies = [_Actor(p) for p in policies] if all(p is not None for p in policies) else None
         self._ensemble = members is not None
+        self._lean = LeanActor.build(self._policies[0]) if self._policies and not self._ensemble else None
         space = model.action_space
         self._low, self._high = space.low, space.high
 
@@ -146,6 +209,17 @@ class ExactForward:
         if self._policies is None:
             rows = [np.asarray(self.model.predict(o, deterministic=True)[0], dtype=np.float32) for o in obs]
             return np.stack([r.reshape(-1) for r in rows])
+        import torch as th
+
+        if self._lean is not None:
+            with th.no_grad():
+                lean = self._lean(th.from_numpy(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1).astype(np.float64)))
+            return np.clip(lean.numpy().astype(np.float32), self._low, self._high)
+        return np.clip(self.module_actions(obs), self._low, self._high)
+
+    def module_actions(self, obs: np.ndarray) -> np.ndarray:
+        """The unclipped float32 actions through the float64 modules (what :class:`LeanActor` computes faster)."""
+        assert self._policies is not None
         import torch as th
 
         with th.no_grad():
@@ -161,7 +235,8 @@ class ExactForward:
                 assert isinstance(score, th.Tensor)
                 best = score.argmax(0)
                 action = stacked[best, th.arange(best.shape[0])]
-        return np.clip(action.numpy().astype(np.float32), self._low, self._high)
+        out: np.ndarray = action.numpy().astype(np.float32)
+        return out
 
 
 def _distribution(actor: _Actor, x: Any) -> Any:

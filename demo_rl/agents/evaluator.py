@@ -23,6 +23,7 @@ import gymnasium as gym
 from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import ObservationConfig
+from demo_rl.errors import ConfigError, DemoRLError
 from demo_rl.envs.rollout import FrameHook, Rollout, run_batch
 from demo_rl.envs.rollout import run_episode as envs_run_episode
 from demo_rl.maps.model import MazeMap
@@ -48,17 +49,33 @@ class EpisodeTask:
 
 @dataclass
 class Episode:
-    """What an episode of a spec produced: its task, its env (after the episode) and its rollout."""
+    """What an episode of a spec produced: its task, its map, its rollout and, for an episode run in this process,
+    its env (after the episode)."""
 
     task: EpisodeTask
-    env: gym.Env[Any, Any]
+    env: gym.Env[Any, Any] | None
+    """The episode's env; None for an episode a worker process ran (see :func:`run_spec`'s ``workers``)."""
     rollout: Rollout
+    maze_map: MazeMap
+    """The map the episode ran on."""
+    time_limit_s: float
+    """The episode's time limit (simulated seconds)."""
 
-    @property
-    def maze_map(self) -> MazeMap:
-        """The map the episode ran on."""
-        m: MazeMap = self.env.unwrapped.maze_map  # type: ignore[attr-defined]
-        return m
+    def close(self) -> None:
+        """Close the env, if this process holds it."""
+        if self.env is not None:
+            self.env.close()
+
+
+def default_workers() -> int:
+    """How many processes :func:`run_spec` splits an evaluation across by default: the cores this process may run
+    on, or 1 inside a worker process already (an ablation's parallel cells)."""
+    import multiprocessing as mp
+    import os
+
+    if mp.parent_process() is not None:
+        return 1
+    return max(1, len(os.sched_getaffinity(0)))
 
 
 def episode_tasks(spec: EvaluationSpec, vehicle: str) -> list[EpisodeTask]:
@@ -118,6 +135,7 @@ def run_spec(
     trace: Callable[[EpisodeTask], bool] | None = None,
     on_done: Callable[[Episode], None] | None = None,
     tasks: list[EpisodeTask] | None = None,
+    workers: int | None = None,
 ) -> list[Episode]:
     """Run every episode of ``spec`` with ``agent`` (an agent, made a :class:`BatchAgent` by
     :func:`~demo_rl.agents.batched.batched`, or a BatchAgent) in one batch; episodes in the spec's order.
@@ -125,16 +143,104 @@ def run_spec(
     Args:
         observation: the envs' observation (None: the default).
         trace: which episodes keep their positions and drive signal (plots); default none.
-        on_done: called with each episode as it ends (progress lines).
+        on_done: called with each episode as it ends (progress lines); the episodes of worker processes are
+            reported as their worker finishes.
         tasks: the spec's :func:`episode_tasks`, if the caller has them already (their maps are generated once).
+        workers: processes to split the episodes across (None: :func:`default_workers`). Episodes are
+            independent and the agents act per episode exactly as alone (the exact forward pass does not depend
+            on the batch), so the records do not depend on it. Worker ``k > 0`` is a forked copy of this process
+            running every ``workers``-th episode from ``k`` (its episodes come back without their env); this
+            process runs its own share meanwhile. A traced evaluation (plots need the envs) runs in one process.
     """
     if tasks is None:
         tasks = episode_tasks(spec, vehicle)
-    envs = [make_env(spec, vehicle, t, observation) for t in tasks]
-    keep = [bool(trace(t)) for t in tasks] if trace is not None else None
-    done_hook = None if on_done is None else (lambda i, roll: on_done(Episode(tasks[i], envs[i], roll)))
-    rolls = run_batch(as_batch_agent(agent), envs, [t.reset_seed for t in tasks], trace=keep, on_done=done_hook)
-    return [Episode(t, e, r) for t, e, r in zip(tasks, envs, rolls, strict=True)]
+    n_workers = default_workers() if workers is None else workers
+    if n_workers < 1:
+        raise ConfigError(f"workers must be at least 1, got {n_workers}")
+    n_workers = 1 if trace is not None else min(n_workers, len(tasks))
+    if n_workers == 1:
+        return _run_here(spec, vehicle, agent, tasks, list(range(len(tasks))), observation, trace, on_done)
+    return _run_forked(spec, vehicle, agent, tasks, n_workers, observation, on_done)
+
+
+def _run_here(
+    spec: EvaluationSpec,
+    vehicle: str,
+    agent: Any,
+    tasks: list[EpisodeTask],
+    share: list[int],
+    observation: ObservationConfig | None,
+    trace: Callable[[EpisodeTask], bool] | None,
+    on_done: Callable[[Episode], None] | None,
+) -> list[Episode]:
+    """The episodes ``share`` of ``tasks``, batched in this process."""
+    mine = [tasks[i] for i in share]
+    envs = [make_env(spec, vehicle, t, observation) for t in mine]
+    keep = [bool(trace(t)) for t in mine] if trace is not None else None
+
+    def episode(i: int, roll: Rollout) -> Episode:
+        env = envs[i]
+        return Episode(mine[i], env, roll, env.unwrapped.maze_map, spec.time_limit_s)  # type: ignore[attr-defined]
+
+    done_hook = None if on_done is None else (lambda i, roll: on_done(episode(i, roll)))
+    rolls = run_batch(as_batch_agent(agent), envs, [t.reset_seed for t in mine], trace=keep, on_done=done_hook)
+    return [episode(i, r) for i, r in enumerate(rolls)]
+
+
+def _run_forked(
+    spec: EvaluationSpec,
+    vehicle: str,
+    agent: Any,
+    tasks: list[EpisodeTask],
+    n_workers: int,
+    observation: ObservationConfig | None,
+    on_done: Callable[[Episode], None] | None,
+) -> list[Episode]:
+    """Every ``n_workers``-th episode from ``k`` in forked worker ``k`` (``k > 0``), the rest here."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")  # the worker inherits the agent and the tasks: nothing is pickled but results
+    children = []
+    for k in range(1, n_workers):
+        receive, send = ctx.Pipe(duplex=False)
+        share = list(range(k, len(tasks), n_workers))
+        proc = ctx.Process(target=_worker, args=(send, spec, vehicle, agent, tasks, share, observation), daemon=True)
+        proc.start()
+        send.close()
+        children.append((receive, proc, share))
+    out: list[Episode | None] = [None] * len(tasks)
+    share0 = list(range(0, len(tasks), n_workers))
+    for i, ep in zip(share0, _run_here(spec, vehicle, agent, tasks, share0, observation, None, on_done), strict=True):
+        out[i] = ep
+    for receive, proc, share in children:
+        try:
+            status, payload = receive.recv()
+        except EOFError:
+            status, payload = "error", DemoRLError(f"an evaluation worker died (exit code {proc.exitcode})")
+        proc.join()
+        if status != "ok":
+            raise payload
+        for i, (roll, maze_map) in zip(share, payload, strict=True):
+            out[i] = Episode(tasks[i], None, roll, maze_map, spec.time_limit_s)
+            if on_done is not None:
+                on_done(out[i])
+    return [ep for ep in out if ep is not None]
+
+
+def _worker(send: Any, spec: EvaluationSpec, vehicle: str, agent: Any, tasks: list[EpisodeTask], share: list[int],
+            observation: ObservationConfig | None) -> None:
+    """A worker process: its share of the episodes, sent back as (rollout, map) pairs, or the error."""
+    try:
+        import torch as th
+
+        th.set_num_threads(1)
+        episodes = _run_here(spec, vehicle, agent, tasks, share, observation, None, None)
+        send.send(("ok", [(ep.rollout, ep.maze_map) for ep in episodes]))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
+        error = exc if isinstance(exc, DemoRLError) else DemoRLError(f"an evaluation worker failed: {exc!r}")
+        send.send(("error", error))
+    finally:
+        send.close()
 
 
 def as_batch_agent(agent: Any) -> BatchAgent:

@@ -12,6 +12,7 @@ their checkpoints.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -59,9 +60,15 @@ def _outcome(r: Any) -> tuple[bool, float, int]:
 
 
 def time_agent(
-    label: str, old_agent: Any, make_agent: Callable[[], Any], spec: EvaluationSpec, vehicle: str
+    label: str,
+    old_agent: Any,
+    make_agent: Callable[[], Any],
+    spec: EvaluationSpec,
+    vehicle: str,
+    workers: int | None = None,
 ) -> EvalTiming:
-    """Evaluate ``old_agent`` on ``spec`` one episode at a time, then ``make_agent()`` batched; time both."""
+    """Evaluate ``old_agent`` on ``spec`` one episode at a time in this process (a user's loop), then
+    ``make_agent()`` batched across ``workers`` processes (None: the evaluator's default); time both."""
     import torch as th
 
     from demo_rl.agents.evaluator import episode_tasks, make_env, run_episode, run_spec
@@ -74,11 +81,11 @@ def time_agent(
         single.append(run_episode(old_agent, env, task.reset_seed, trace=False))
         env.close()
     t1 = time.perf_counter()
-    episodes = run_spec(spec, vehicle, make_agent())
+    episodes = run_spec(spec, vehicle, make_agent(), workers=workers)
     t2 = time.perf_counter()
     batch = [ep.rollout for ep in episodes]
     for ep in episodes:
-        ep.env.close()
+        ep.close()
     return EvalTiming(
         agent=label,
         episodes=len(batch),
@@ -113,10 +120,13 @@ def run_eval_benchmark(
     seed: int = HELD_OUT_SEED,
     *,
     fresh: bool = True,
+    workers: int | None = None,
     echo: Callable[[str], None] = print,
 ) -> list[EvalTiming]:
     """Time the evaluation of ``model`` and of a fresh PPO policy of its vehicle on ``maps`` held-out maps, one at
-    a time and batched, side by side; print a table and return the rows.
+    a time and batched (across ``workers`` processes; None: the evaluator's default, the available cores), side
+    by side; print a table and return the rows. Before any timing, one map is generated and planned off the
+    held-out seeds, so that neither side pays numba's compilation (or its cache's loading).
 
     Raises:
         ModelError: a model that cannot be loaded.
@@ -133,7 +143,13 @@ def run_eval_benchmark(
     agent_for(loaded, vehicle, probe, str(path))  # fails before any timing if it does not fit
     probe.close()
     spec = EvaluationSpec(random_maps=maps, difficulty=difficulty, seed=seed, random_draw="reset-seed")
+    from demo_rl.agents.evaluator import default_workers
+
+    n_workers = default_workers() if workers is None else workers
+    _warm_up(vehicle, difficulty)
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     echo(f"bench eval: {vehicle}, {spec.describe()}; torch threads 1")
+    echo(f"  one at a time: 1 process; batched: {n_workers} worker process(es); load average {load}")
     env = env_class(vehicle)(map=None)
     makers: list[tuple[str, Any, Callable[[], Any]]] = [
         (
@@ -147,11 +163,21 @@ def run_eval_benchmark(
         makers.append(("fresh PPO policy", ModelAgent(Float32Model(policy)), lambda: ModelAgent(policy)))
     rows = []
     for label, old, make in makers:
-        row = time_agent(label, old, make, spec, vehicle)
+        row = time_agent(label, old, make, spec, vehicle, n_workers)
         rows.append(row)
         echo(_line(row))
     env.close()
     return rows
+
+
+def _warm_up(vehicle: str, difficulty: float) -> None:
+    """Reset an env on a map drawn off the held-out seeds: numba's kernels compiled or loaded before timing."""
+    from demo_rl.envs.registration import env_class
+
+    env = env_class(vehicle)(map=None, difficulty=difficulty)
+    env.reset(seed=1)
+    env.step(env.action_space.sample() * 0)
+    env.close()
 
 
 def _line(r: EvalTiming) -> str:

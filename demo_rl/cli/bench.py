@@ -74,6 +74,9 @@ def bench_eval(
         20_000_000
     ),
     fresh: Annotated[bool, typer.Option("--fresh/--no-fresh", help="Also time a fresh (failing) PPO policy.")] = True,
+    workers: Annotated[
+        int, typer.Option(help="Processes of the batched evaluator (0: the available cores; the loop runs in one).")
+    ] = 0,
 ) -> None:
     """The batched evaluator against the one-at-a-time loop on the same held-out maps, for a model and a fresh
     (failing) PPO policy, in one run: wall times and their ratio."""
@@ -83,7 +86,8 @@ def bench_eval(
     at_least("--maps", maps, 1)
     at_least("--seed", seed, 0)
     fraction("--difficulty", difficulty)
-    run_eval_benchmark(model, maps, difficulty, seed, fresh=fresh, echo=typer.echo)
+    at_least("--workers", workers, 0)
+    run_eval_benchmark(model, maps, difficulty, seed, fresh=fresh, workers=workers or None, echo=typer.echo)
 
 
 @app.command("agents")

@@ -227,10 +227,10 @@ def evaluate(
             episodes = _with_videos(config, spec, agent, tasks, label, result, done)
         by_agent.append([_record(config, ep, label, maps) for ep in episodes])
         for ep, record in zip(episodes, by_agent[-1], strict=True):
-            if config.plot_dir is not None and ep.task.episode == 0:
+            if config.plot_dir is not None and ep.task.episode == 0 and ep.env is not None:
                 path = config.plot_dir / f"{_safe(record.map)}_{_safe(label)}.png"
                 result.plots.append(_plot(path, ep.env, ep.rollout, record, maps.reference(ep.task)))
-            ep.env.close()
+            ep.close()
     result.records = _in_order(tasks, by_agent, config.episodes)
     return result
 
@@ -271,7 +271,7 @@ def _with_videos(
             hook = lambda e: video.append(render_video_frame(e))  # noqa: E731
             roll = run_episode(agent, env, task.reset_seed, trace=config.plot_dir is not None, on_frame=hook)
         result.videos.append(video.path)
-        ep = Episode(task, env, roll)
+        ep = Episode(task, env, roll, env.unwrapped.maze_map, spec.time_limit_s)  # type: ignore[attr-defined]
         done(ep)
         out.append(ep)
     return out
@@ -281,7 +281,7 @@ def _record(config: EvaluationConfig, ep: Episode, label: str, maps: _Maps) -> E
     info = ep.rollout.info
     task = ep.task
     bound = maps.bound(task)
-    time_limit = float(ep.env.unwrapped.config.time_limit_s)  # type: ignore[attr-defined]
+    time_limit = ep.time_limit_s
     success = bool(info["success"])
     time_s = round(float(info["time_s"]), 6) if success else time_limit
     reference = maps.reference(task)

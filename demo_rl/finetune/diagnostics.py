@@ -102,7 +102,7 @@ def _score(agent: Any, cfg: FinetuneConfig) -> tuple[float, float, float]:
         times.append(float(info["time_s"]) if info["success"] else cfg.eval_time_limit_s)
         if info["success"]:
             finished.append(float(info["time_s"]))
-        ep.env.close()
+        ep.close()
     return wins / cfg.eval_episodes, float(np.mean(times)), float(np.mean(finished)) if finished else math.nan
 
 

@@ -138,7 +138,7 @@ def validation_success(
     for ep in episodes:
         if ep.rollout.info.get("success"):
             wins.append(float(ep.rollout.info["time_s"]))
-        ep.env.close()
+        ep.close()
     return {
         "success_rate": len(wins) / len(episodes) if episodes else 0.0,
         "mean_time_s": float(np.mean(wins)) if wins else math.nan,

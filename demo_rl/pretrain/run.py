@@ -63,7 +63,7 @@ def evaluate_on_maps(
                     "checkpoints_total": int(info["checkpoints_total"]),
                 }
             )
-            ep.env.close()
+            ep.close()
     return {"episodes": rows, "success_rate": float(np.mean([r["success"] for r in rows])) if rows else 0.0}
 
 
