@@ -212,8 +212,9 @@ class ExactForward:
         import torch as th
 
         if self._lean is not None:
+            x = np.asarray(obs, dtype=np.float32).reshape(len(obs), -1).astype(np.float64)
             with th.no_grad():
-                lean = self._lean(th.from_numpy(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1).astype(np.float64)))
+                lean = self._lean(th.from_numpy(x))
             return np.clip(lean.numpy().astype(np.float32), self._low, self._high)
         return np.clip(self.module_actions(obs), self._low, self._high)
 

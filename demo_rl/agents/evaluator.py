@@ -23,9 +23,9 @@ import gymnasium as gym
 from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import ObservationConfig
-from demo_rl.errors import ConfigError, DemoRLError
 from demo_rl.envs.rollout import FrameHook, Rollout, run_batch
 from demo_rl.envs.rollout import run_episode as envs_run_episode
+from demo_rl.errors import ConfigError, DemoRLError
 from demo_rl.maps.model import MazeMap
 
 
@@ -221,14 +221,21 @@ def _run_forked(
         if status != "ok":
             raise payload
         for i, (roll, maze_map) in zip(share, payload, strict=True):
-            out[i] = Episode(tasks[i], None, roll, maze_map, spec.time_limit_s)
+            ep = out[i] = Episode(tasks[i], None, roll, maze_map, spec.time_limit_s)
             if on_done is not None:
-                on_done(out[i])
+                on_done(ep)
     return [ep for ep in out if ep is not None]
 
 
-def _worker(send: Any, spec: EvaluationSpec, vehicle: str, agent: Any, tasks: list[EpisodeTask], share: list[int],
-            observation: ObservationConfig | None) -> None:
+def _worker(
+    send: Any,
+    spec: EvaluationSpec,
+    vehicle: str,
+    agent: Any,
+    tasks: list[EpisodeTask],
+    share: list[int],
+    observation: ObservationConfig | None,
+) -> None:
     """A worker process: its share of the episodes, sent back as (rollout, map) pairs, or the error."""
     try:
         import torch as th
@@ -236,7 +243,7 @@ def _worker(send: Any, spec: EvaluationSpec, vehicle: str, agent: Any, tasks: li
         th.set_num_threads(1)
         episodes = _run_here(spec, vehicle, agent, tasks, share, observation, None, None)
         send.send(("ok", [(ep.rollout, ep.maze_map) for ep in episodes]))
-    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
+    except BaseException as exc:  # reported to the parent, which raises
         error = exc if isinstance(exc, DemoRLError) else DemoRLError(f"an evaluation worker failed: {exc!r}")
         send.send(("error", error))
     finally:

@@ -77,3 +77,42 @@ def test_clipped_to_the_action_space(size: int, tmp_path: Path) -> None:
     model = load_model(tiny_model(tmp_path / "m.zip", ppo=ppo))
     out = ExactForward(model)(_observations(model, size) * 1e3)
     assert out.min() >= -1.0 and out.max() <= 1.0
+
+
+def _check_lean(model: object, n: int) -> None:
+    """The lean pass (bare tensor operations) against the float64 modules, bitwise, at every batch size."""
+    forward = ExactForward(model)
+    assert forward._lean is not None, "the model should take the lean pass"
+    obs = _observations(model, n, seed=5)
+    modules = np.clip(forward.module_actions(obs), forward._low, forward._high)
+    lean = forward(obs)
+    assert np.array_equal(lean.view(np.uint32), modules.view(np.uint32))
+    for size in (1, 3, 100):
+        parts = np.concatenate([forward(obs[i : i + size]) for i in range(0, min(n, 600), size)])
+        assert np.array_equal(parts.view(np.uint32), modules[: len(parts)].view(np.uint32)), f"batch {size}"
+
+
+def test_the_lean_pass_gives_the_modules_actions_bitwise_for_the_shipped_models() -> None:
+    """models/car.zip (a mixture head, ReLU) and models/drone.zip (a Gaussian, Tanh), 4000 observations each."""
+    _check_lean(load_model(project_file("models/car.zip")), 4000)
+    _check_lean(load_model(project_file("models/drone.zip")), 4000)
+
+
+def test_the_lean_pass_gives_the_modules_actions_bitwise_for_a_fresh_ppo_policy(tmp_path: Path) -> None:
+    ppo = PPOConfig(n_envs=1, n_steps=64, batch_size=64, net_arch=(64, 64), log_std_init=-1.0)
+    _check_lean(load_model(tiny_model(tmp_path / "a.zip", ppo=ppo, seed=3)), 4000)
+
+
+def test_an_ensemble_and_an_unknown_layer_take_the_modules(tmp_path: Path) -> None:
+    ppo = PPOConfig(n_envs=1, n_steps=64, batch_size=64, net_arch=(16,), log_std_init=-1.0)
+    a = tiny_model(tmp_path / "a.zip", ppo=ppo, seed=1)
+    b = tiny_model(tmp_path / "b.zip", ppo=ppo, seed=2)
+    assert ExactForward(build_ensemble([a, b], tmp_path / "ens.zip"))._lean is None
+    model = load_model(a)
+    from torch import nn
+
+    from demo_rl.agents.batched import LeanActor, _Actor, _torch_policy
+
+    actor = _Actor(_torch_policy(model))
+    actor.mlp = nn.Sequential(*actor.mlp, nn.ELU())
+    assert LeanActor.build(actor) is None

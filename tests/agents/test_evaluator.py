@@ -131,3 +131,87 @@ def test_the_stall_rule_ends_an_episode_without_a_new_checkpoint_as_not_finished
         load_agent("heuristic", "car", make_env(off, "car", episode_tasks(off, "car")[0])),
     )
     assert drives.rollout.info["success"]
+
+
+WORKER_SPEC = EvaluationSpec(
+    maps=("C",), random_maps=4, difficulty=0.3, seed=20_000_000, time_limit_s=6.0, random_draw="reset-seed"
+)
+"""A named map and four maps drawn at reset: five episodes, split unevenly across the workers."""
+
+
+@pytest.mark.parametrize(
+    "agent",
+    [str(project_file("models/car.zip")), "heuristic"],
+)
+def test_the_records_do_not_depend_on_the_number_of_worker_processes(agent: str) -> None:
+    make = _agent(agent)
+    alone = run_spec(WORKER_SPEC, "car", make(), workers=1)
+    seen: list[int] = []
+    for workers in (2, 3):
+        split = run_spec(WORKER_SPEC, "car", make(), workers=workers, on_done=lambda ep: seen.append(ep.task.map_index))
+        assert [ep.task for ep in split] == [ep.task for ep in alone]
+        for a, b in zip(alone, split, strict=True):
+            assert b.rollout.steps == a.rollout.steps > 1
+            assert b.rollout.info == a.rollout.info
+            assert b.maze_map.to_json() == a.maze_map.to_json()
+            assert b.time_limit_s == a.time_limit_s == 6.0
+        assert split[0].env is not None and split[1].env is None  # episode 1 ran in a worker
+        for ep in split:
+            ep.close()
+    assert sorted(seen) == sorted(list(range(5)) * 2)  # every episode reported once per run
+    assert sum(ep.rollout.info["success"] for ep in alone) >= 1  # not only time-outs
+
+
+def test_a_traced_evaluation_keeps_its_envs_in_one_process() -> None:
+    episodes = run_spec(WORKER_SPEC, "car", _agent("heuristic")(), workers=2, trace=lambda t: True)
+    assert all(ep.env is not None and len(ep.rollout.positions) > 1 for ep in episodes)
+    with pytest.raises(ConfigError, match="workers"):
+        run_spec(WORKER_SPEC, "car", _agent("heuristic")(), workers=0)
+
+
+class _FailsInAWorker:
+    """Drives like the heuristic in the process that built it, raises a MapError in any other."""
+
+    def __init__(self) -> None:
+        import os
+
+        self.pid = os.getpid()
+
+    def reset(self, env: Any) -> None:
+        import os
+
+        from demo_rl.errors import MapError
+
+        if os.getpid() != self.pid:
+            raise MapError("map 7 is broken")
+
+    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
+        return np.zeros(2, dtype=np.float32)
+
+
+def test_an_error_in_a_worker_is_raised_in_the_caller_as_itself() -> None:
+    from demo_rl.errors import MapError
+
+    with pytest.raises(MapError, match="map 7 is broken"):
+        run_spec(WORKER_SPEC, "car", _FailsInAWorker(), workers=2)
+
+
+def _workers_in_a_child(queue: Any) -> None:
+    from demo_rl.agents.evaluator import default_workers
+
+    queue.put(default_workers())
+
+
+def test_a_worker_process_evaluates_in_one_process_by_default() -> None:
+    import multiprocessing as mp
+    import os
+
+    from demo_rl.agents.evaluator import default_workers
+
+    assert default_workers() == len(os.sched_getaffinity(0))
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_workers_in_a_child, args=(queue,))
+    proc.start()
+    assert queue.get(timeout=120) == 1
+    proc.join()
