@@ -13,9 +13,10 @@ observations as one batch and one by one differ by up to 1.4e-6), and the physic
 over thousands of steps. :class:`ExactForward` therefore computes the actor in float64 and rounds the action to
 float32: float64 results that differ by batch size differ by ~1e-16, far below float32's rounding step, so the
 rounded actions are bitwise those of one observation at a time (checked over thousands of observations in
-``tests/agents/test_batched.py``). ``ModelAgent`` uses the same pass for one observation, so one-at-a-time and
-batched evaluation give the same records; against the float32 pass of earlier versions the records moved by
-rounding only (the figures: docs/evaluation.md, "The batched evaluator").
+``tests/agents/test_batched.py``); :class:`LeanActor` runs the usual actors' layers as bare tensor operations,
+the same kernels without the modules' per-call cost. ``ModelAgent`` uses the same pass for one observation, so
+one-at-a-time and batched evaluation give the same records; against the float32 pass of earlier versions the
+records moved by rounding only (the figures: docs/evaluation.md, "The batched evaluator").
 """
 
 from __future__ import annotations
