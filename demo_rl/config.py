@@ -132,6 +132,34 @@ def _without_removed(cls: type, data: Mapping[str, Any], where: str) -> Mapping[
     return {k: v for k, v in data.items() if k not in removed}
 
 
+def _with_moved(cls: type, data: Mapping[str, Any], where: str) -> Mapping[str, Any]:
+    """``data`` with the keys ``cls.MOVED_KEYS`` lists (``{old key: block}``) moved into their block, so that a
+    file from before the move loads with the same meaning; a key given in both places with two values is a
+    :class:`ConfigError`."""
+    moved: dict[str, str] = getattr(cls, "MOVED_KEYS", {})
+    if not any(k in moved for k in data):
+        return data
+    out = {k: v for k, v in data.items() if k not in moved}
+    for key, block in moved.items():
+        if key not in data:
+            continue
+        inner = out.get(block) or {}
+        if not isinstance(inner, Mapping):
+            raise ConfigError(f"{where}.{block}: expected a mapping, got {type(inner).__name__}")
+        if key in inner and inner[key] != data[key]:
+            raise ConfigError(f"{where}.{key}: also given as {block}.{key} with another value; keep {block}.{key}")
+        out[block] = {**inner, key: data[key]}
+    return out
+
+
+def _merged(f: dataclasses.Field[Any], value: Any) -> Any:
+    """A block of ``MERGED_BLOCKS``: the mapping laid over the field's default (the keys it leaves out keep the
+    default's values, not the block type's own defaults)."""
+    if not isinstance(value, Mapping) or f.default_factory is dataclasses.MISSING:
+        return value
+    return {**to_dict(f.default_factory()), **value}
+
+
 def from_dict(cls: type[T], data: Mapping[str, Any], *, where: str = "config") -> T:
     """Build the dataclass ``cls`` from ``data``, converting nested dataclasses and rejecting unknown keys.
 
@@ -148,7 +176,8 @@ def from_dict(cls: type[T], data: Mapping[str, Any], *, where: str = "config") -
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    data = _without_removed(cls, data, where)
+    data = _with_moved(cls, _without_removed(cls, data, where), where)
+    merged: tuple[str, ...] = getattr(cls, "MERGED_BLOCKS", ())
     unknown = [k for k in data if k not in fields]
     if unknown:
         raise ConfigError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(fields))})")
@@ -156,7 +185,8 @@ def from_dict(cls: type[T], data: Mapping[str, Any], *, where: str = "config") -
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
         if name in data:
-            kwargs[name] = _convert(data[name], hints[name], f"{where}.{name}")
+            value = _merged(f, data[name]) if name in merged else data[name]
+            kwargs[name] = _convert(value, hints[name], f"{where}.{name}")
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{where}: missing required key {name!r}")
     try:

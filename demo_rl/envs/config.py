@@ -187,3 +187,19 @@ class MazeEnvConfig:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         if self.unexpected_obstacles < 0:
             raise ConfigError(f"unexpected_obstacles must be ≥ 0, got {self.unexpected_obstacles}")
+
+
+TRAINING_ENV = MazeEnvConfig(progress_reward=0.3, stall_timeout_s=8.0, stall_penalty=5.0)
+"""The task ``finetune``, ``train`` and ablation cells train on unless their config's ``env`` block says otherwise:
+the paper's task plus two training devices. ``progress_reward`` 0.3: without the shaping PPO from scratch stopped
+driving on 2 of 3 seeds (held-out success after 200k steps at difficulty 0.1, seeds 0–2: 67 %, 0 %, 0 %; with 0.1:
+80 %, 33 %, 0 %; with 0.3: 33 %, 43 %, 90 %), and BC-seeded fine-tuning could unlearn driving to avoid the crash
+penalty. ``stall_timeout_s`` 8 with ``stall_penalty`` 5: trained agents otherwise settled into standing still against
+a wall (deterministic throttle 0): with γ = 0.99 the time penalty of waiting out 150 s is invisible, a crash while
+backing out is not. Evaluation never depends on the reward and never stops for stalling. The env's own defaults
+stay the paper's task (:class:`MazeEnvConfig`)."""
+
+
+def training_env() -> MazeEnvConfig:
+    """:data:`TRAINING_ENV` (a ``default_factory``)."""
+    return TRAINING_ENV

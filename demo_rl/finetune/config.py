@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, Literal
 
-from demo_rl.envs.config import ObservationConfig, training_observation
+from demo_rl.envs.config import MazeEnvConfig, ObservationConfig, training_env, training_observation
 from demo_rl.envs.reward import REMOVED_REWARD_MESSAGE, REMOVED_REWARD_OPTIONS
 from demo_rl.errors import ConfigError
 from demo_rl.policies.ppo import PPOConfig
@@ -166,12 +166,24 @@ class JSRLConfig:
         return self.probability, self.max_guide_s * w
 
 
+_ENV_SET_ELSEWHERE = {
+    "observation": "the top-level observation block gives it",
+    "difficulty": "the curriculum's lessons set it",
+    "unexpected_obstacles": "the curriculum's lessons set it",
+}
+"""``MazeEnvConfig`` fields a fine-tuning run sets elsewhere, so its ``env`` block may not."""
+
+
 @dataclass(frozen=True)
 class FinetuneConfig:
     """Everything a ``demo-rl finetune`` run needs besides the curriculum."""
 
     REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {"reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE)}
     """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
+    MOVED_KEYS: ClassVar[dict[str, str]] = {k: "env" for k in ("progress_reward", "stall_timeout_s", "stall_penalty")}
+    """Top-level keys of old files that :func:`demo_rl.config.from_dict` moves into their block."""
+    MERGED_BLOCKS: ClassVar[tuple[str, ...]] = ("env",)
+    """Blocks whose keys :func:`demo_rl.config.from_dict` lays over the field's default (the preset)."""
 
     vehicle: Vehicle = DEFAULT_VEHICLE
     """Which vehicle."""
@@ -207,19 +219,14 @@ class FinetuneConfig:
     :data:`~demo_rl.envs.config.TRAINING_OBSERVATION`, the paper's observation plus the standstill clock. A block
     gives the whole observation: fields it leaves out take :class:`~demo_rl.envs.config.ObservationConfig`'s
     defaults (the paper's; write ``standstill_time: false`` for the paper's observation)."""
-    progress_reward: float = 0.3
-    """The training envs' ``progress_reward``: reward per metre of planned path covered (potential-based shaping
-    on top of the paper's reward; 0 gives the paper's reward). Without it PPO from scratch stopped driving on 2 of
-    3 seeds (held-out success after 200k steps at difficulty 0.1, seeds 0–2: 67 %, 0 %, 0 %; with 0.1: 80 %, 33 %,
-    0 %; with 0.3: 33 %, 43 %, 90 %), and BC-seeded fine-tuning could unlearn driving to avoid the crash penalty.
-    Evaluation never depends on the reward."""
-    stall_timeout_s: float = 8.0
-    """The training envs' ``stall_timeout_s``: an episode with no checkpoint passed for this many simulated
-    seconds ends (0: never, the paper's task). Trained agents otherwise settled into standing still against a
-    wall (deterministic throttle 0): with γ = 0.99 the time penalty of waiting out 150 s is invisible, a crash
-    while backing out is not. Evaluation never stops for stalling."""
-    stall_penalty: float = 5.0
-    """The training envs' ``stall_penalty``: reward lost when an episode ends for stalling."""
+    env: MazeEnvConfig = field(default_factory=training_env)
+    """The training envs' task (:class:`~demo_rl.envs.config.MazeEnvConfig`): default
+    :data:`~demo_rl.envs.config.TRAINING_ENV`, the paper's task with ``progress_reward`` 0.3, ``stall_timeout_s`` 8
+    and ``stall_penalty`` 5; a block sets only the keys it names (``env: {stall_timeout_s: 30}`` keeps the rest of
+    the preset; ``env: {progress_reward: 0, stall_timeout_s: 0, stall_penalty: 0}`` is the paper's task). Not
+    ``observation`` (the top-level block), ``difficulty`` or ``unexpected_obstacles`` (the curriculum's lessons).
+    Files from before the block set ``progress_reward``, ``stall_timeout_s`` and ``stall_penalty`` at the top level:
+    they load with the same meaning (:attr:`MOVED_KEYS`)."""
     jsrl: JSRLConfig = field(default_factory=JSRLConfig)
     """Jump-Start RL: episodes that start with a scripted guide driving (:class:`JSRLConfig`; off by default). Not
     with ``residual`` (its driver would be reset at the handover, mid-route)."""
@@ -255,14 +262,15 @@ class FinetuneConfig:
             raise ConfigError(
                 "residual.base and regulariser.kind = bc cannot be combined (the demos hold whole actions)"
             )
+        plain = MazeEnvConfig()
+        for name, owner in _ENV_SET_ELSEWHERE.items():
+            if getattr(self.env, name) != getattr(plain, name):
+                raise ConfigError(f"env.{name}: not in the env block ({owner})")
         if self.residual.enabled and self.jsrl.enabled:
             raise ConfigError("residual.base and jsrl cannot be combined (the base driver would start mid-route)")
 
     def train_env_options(self) -> dict[str, Any]:
-        """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`)."""
-        return {
-            "observation": self.observation,
-            "progress_reward": self.progress_reward,
-            "stall_timeout_s": self.stall_timeout_s,
-            "stall_penalty": self.stall_penalty,
-        }
+        """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`):
+        ``env``'s fields besides the ones the run sets otherwise, and ``observation``."""
+        options = {f.name: getattr(self.env, f.name) for f in fields(self.env) if f.name not in _ENV_SET_ELSEWHERE}
+        return {**options, "observation": self.observation}

@@ -246,9 +246,9 @@ def _resumed_config(
     reg = raw.get("regulariser") or {}
     if "format" not in saved and reg.get("kind", "none") != "none" and reg.get("fade_steps") == 0:
         raise ConfigError(f"{path}: {FADE_MIGRATION}")
-    # runs from before these fields trained on the paper's reward and task
-    for key in ("progress_reward", "stall_timeout_s", "stall_penalty"):
-        raw.setdefault(key, 0.0)
+    if "env" not in raw:  # runs from before the training devices trained on the paper's reward and task
+        for key in FinetuneConfig.MOVED_KEYS:
+            raw.setdefault(key, 0.0)
     started = from_dict(FinetuneConfig, raw, where=str(path))
     cur = from_dict(Curriculum, saved["curriculum"], where=f"{path} (curriculum)")
     return started, cur, init if init is not None else saved.get("init")

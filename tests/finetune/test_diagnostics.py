@@ -4,12 +4,14 @@ per-rollout diag/ columns, diagnostics.json, and that none of it disturbs a resu
 import csv
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch as th
 
+from demo_rl.envs.config import TRAINING_ENV
 from demo_rl.finetune.config import FinetuneConfig, PPOConfig, ResidualConfig, WarmupConfig
 from demo_rl.finetune.curriculum import Curriculum
 from demo_rl.finetune.diagnostics import DIAG_FIELDS, EVAL_FIELDS
@@ -150,7 +152,7 @@ def _short(**kw: object) -> FinetuneConfig:
         "seed": 4,
         "ppo": ppo,
         "checkpoint_every": 64,
-        "stall_timeout_s": 1.0,
+        "env": replace(TRAINING_ENV, stall_timeout_s=1.0),
         "warmup": WarmupConfig(rollouts=2),
         "eval_every": 128,
         "eval_episodes": 1,

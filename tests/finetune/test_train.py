@@ -1,13 +1,14 @@
 import json
 import shutil
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch as th
 
-from demo_rl.envs.config import TRAINING_OBSERVATION, ObservationConfig
+from demo_rl.envs.config import TRAINING_ENV, TRAINING_OBSERVATION, MazeEnvConfig, ObservationConfig
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.finetune.config import FinetuneConfig, PPOConfig, RegulariserConfig, WarmupConfig
 from demo_rl.finetune.curriculum import Completion, Curriculum, Lesson
@@ -235,7 +236,7 @@ def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path
     """The config's stall limit reaches the training envs (an untrained policy stalls, progress logs the rate); a run
     whose config.json predates the stall and shaping fields resumes with them off, as it was trained."""
     out = tmp_path / "run"
-    cfg = _cfg(steps=1024, stall_timeout_s=2.0, progress_reward=0.0)
+    cfg = _cfg(steps=1024, env=replace(TRAINING_ENV, stall_timeout_s=2.0, progress_reward=0.0))
     finetune(cfg, _cur(), out, progress_bar=False, echo=lambda s: None)
     rows = [json.loads(line) for line in (out / "progress.jsonl").read_text().splitlines()]
     # Without the limit no episode of an untrained car ends within 1024 steps (150 s = 3000 steps each).
@@ -243,15 +244,15 @@ def test_training_envs_end_stalled_episodes_and_old_runs_resume_without(tmp_path
     assert 0.5 < rows[-1]["stall_rate"] <= 1.0
     assert "stall_rate" in (out / "progress.csv").read_text().splitlines()[0].split(",")
     saved = json.loads((out / "config.json").read_text())
-    for key in ("progress_reward", "stall_timeout_s", "stall_penalty"):
-        del saved["finetune"][key]
+    del saved["finetune"]["env"]
     (out / "config.json").write_text(json.dumps(saved))
     header = "steps,episodes,lesson,lesson_name,success_rate"  # an old run's columns
     (out / "progress.csv").write_text(header + "\n")
     from demo_rl.finetune.train import _resumed_config
 
     resumed, _, _ = _resumed_config(out, FinetuneConfig(steps=2048), _cur(), None)
-    assert (resumed.progress_reward, resumed.stall_timeout_s, resumed.stall_penalty) == (0.0, 0.0, 0.0)
+    assert (resumed.env.progress_reward, resumed.env.stall_timeout_s, resumed.env.stall_penalty) == (0.0, 0.0, 0.0)
+    assert resumed.env == replace(MazeEnvConfig(), **{k: 0.0 for k in FinetuneConfig.MOVED_KEYS})
     assert resumed.steps == 1024  # its own
     finetune(_cfg(), _cur(), out, resume=True, steps=1280, progress_bar=False, echo=lambda s: None)
     lines = (out / "progress.csv").read_text().splitlines()
@@ -283,7 +284,8 @@ def _short_episodes_cfg(**kw: object) -> FinetuneConfig:
     """Tiny rollouts whose episodes end every 20 steps (1 s stall limit), so a checkpoint falls mid-episode and
     between episodes; 16-unit networks."""
     ppo = PPOConfig(n_envs=2, n_steps=32, batch_size=32, n_epochs=2, net_arch=(16, 16))
-    base: dict[str, object] = {"steps": 384, "seed": 4, "ppo": ppo, "checkpoint_every": 64, "stall_timeout_s": 1.0}
+    base: dict[str, object] = {"steps": 384, "seed": 4, "ppo": ppo, "checkpoint_every": 64}
+    base["env"] = replace(TRAINING_ENV, stall_timeout_s=1.0)
     base.update(kw)
     return FinetuneConfig(**base)  # type: ignore[arg-type]
 

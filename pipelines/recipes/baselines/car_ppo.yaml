@@ -11,6 +11,4 @@
 # changed since (6fff48c), so this gives a new, equally valid run; check out 3077413 to repeat that one.
 vehicle: car
 ppo: {n_steps: 256, batch_size: 1024, n_epochs: 5, log_std_init: -0.5}
-progress_reward: 0.0
-stall_timeout_s: 0.0
-stall_penalty: 0.0
+env: {progress_reward: 0.0, stall_timeout_s: 0.0, stall_penalty: 0.0}   # the paper's task

@@ -6,9 +6,7 @@
 # Was models/drone/drone.yaml before the consolidation (git history); the original run: code of 4ad0844 with the
 # env's stall limit of 6bf0b43, 9.04M steps in its 70 minutes.
 vehicle: drone
-progress_reward: 0.3
-stall_timeout_s: 8.0
-stall_penalty: 5.0
+env: {progress_reward: 0.3, stall_timeout_s: 8.0, stall_penalty: 5.0}
 ppo: {n_steps: 256, batch_size: 1024, n_epochs: 5}
 eval_every: 1000000
 eval_episodes: 20

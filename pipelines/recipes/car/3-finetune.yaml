@@ -10,7 +10,7 @@ vehicle: car
 ppo: {net_arch: [512, 512, 512], activation: relu, action_head: mixture, mixture_components: 3}
 observation: {standstill_time: true, standstill_hold: 0.5, standstill_scale: 8.0}
 init_std: 0.05
-stall_timeout_s: 30.0
+env: {stall_timeout_s: 30.0}
 warmup: {rollouts: 10}
 regulariser: {kind: kl, strength: 0.3, fade_steps: 1000000000}
 checkpoint_every: 250000
