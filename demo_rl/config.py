@@ -122,12 +122,16 @@ def _is_old_default(value: Any, default: Any) -> bool:
 def _without_removed(cls: type, data: Mapping[str, Any], where: str) -> Mapping[str, Any]:
     """``data`` less the keys ``cls.REMOVED_KEYS`` lists (``{key: (old default, message)}``) that hold their old
     default (a stored config from before the removal loads as it ran); a removed key set to anything else is a
-    :class:`ConfigError` with the message."""
+    :class:`ConfigError` with the message. The old default may be a predicate instead: whether a value has no
+    effect (e.g. a block that is switched off)."""
     removed: dict[str, tuple[Any, str]] = getattr(cls, "REMOVED_KEYS", {})
     if not removed or not any(k in removed for k in data):
         return data
     for k, v in data.items():
-        if k in removed and not _is_old_default(v, removed[k][0]):
+        if k not in removed:
+            continue
+        old = removed[k][0]
+        if not (old(v) if callable(old) else _is_old_default(v, old)):
             raise ConfigError(f"{where}.{k}: {removed[k][1]}")
     return {k: v for k, v in data.items() if k not in removed}
 

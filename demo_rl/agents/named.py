@@ -8,7 +8,7 @@
   and cached at its first episode on a map).
 
 :func:`scripted_driver` is the one factory of the three scripted drivers by name (``demo-rl demos generate``'s
-``--driver``, Jump-Start RL's guide), with a driver config and optional quantisation.
+``--driver``), with a driver config and optional quantisation.
 """
 
 from __future__ import annotations

@@ -79,9 +79,10 @@ def register(app: typer.Typer) -> None:
         """Train with PPO under a curriculum of maze difficulty (pure self-training without --init).
 
         --config takes a YAML file of FinetuneConfig settings (demo_rl/finetune/config.py). Its top-level keys
-        include vehicle, steps, seed, ppo, observation, warmup, regulariser, gail_reward, residual, checkpoint_every,
-        progress_reward, stall_timeout_s, jsrl and the eval_* settings, each section with the fields of its
-        dataclass, e.g. "ppo: {n_envs: 8, learning_rate: 0.0001}". Unknown keys are an error; the options override
+        include vehicle, steps, seed, ppo, observation, env (the training envs' task: progress_reward,
+        stall_timeout_s, stall_penalty, ...), warmup, regulariser, gail_reward, residual, checkpoint_every and the
+        eval_* settings, each section with the fields of its dataclass, e.g. "ppo: {n_envs: 8, learning_rate:
+        0.0001}". Unknown keys are an error; the options override
         the file.
         """
         apply_input_options(trust_model, skip_damaged)

@@ -3,14 +3,14 @@
 Units are SI. The arena border and the obstacles are static pymunk shapes (concave obstacles are split into
 convex pieces). Each vehicle owns a dynamic body and knows how to turn a normalised action into forces and
 impulses for one physics sub-step. Crashes are counted as transitions from "touching nothing" to "touching
-something", so scraping along a wall is one crash, not one per sub-step; each crash's impact speed is recorded.
+something", so scraping along a wall is one crash, not one per sub-step.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk
@@ -38,40 +38,18 @@ def arena_polygon(m: MazeMap) -> FloatArray:
 
 @dataclass
 class ContactCounter:
-    """Counts begin/separate events of the vehicle with the world, and records the impact speed of each crash.
-
-    The impact speed (m/s) is how fast the vehicle's contact point approaches the wall along the contact normal
-    when the contact begins: pymunk calls ``begin`` after moving the bodies and before it applies the collision
-    impulses of the sub-step, so the velocity is the one the vehicle hit the wall with. The largest over the
-    contact's points (the car's rotation moves its corners at different speeds); 0 for a contact that opens.
-    """
+    """Counts begin/separate events of the vehicle with the world."""
 
     touching: int = 0
     crashes: int = 0
-    impact_speeds: list[float] = field(default_factory=list)
-    """One entry per crash, in order."""
 
     def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         if self.touching == 0:
             self.crashes += 1
-            self.impact_speeds.append(impact_speed(arbiter))
         self.touching += 1
 
     def separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.touching = max(0, self.touching - 1)
-
-
-def impact_speed(arbiter: pymunk.Arbiter) -> float:
-    """The speed (m/s, ≥ 0) at which the first shape of ``arbiter`` (the vehicle) approaches the second (a static
-    wall) along the contact normal, the largest over the contact points."""
-    body = arbiter.shapes[0].body
-    assert body is not None  # (a shape in a space always has its body)
-    nx, ny = arbiter.normal  # from the first shape towards the second
-    best = 0.0
-    for point in arbiter.contact_point_set.points:
-        vx, vy = body.velocity_at_world_point(point.point_a)
-        best = max(best, vx * nx + vy * ny)
-    return float(best)
 
 
 class World:

@@ -27,7 +27,6 @@ PROGRESS_FIELDS = (
     "episode_time_s",
     "episode_collisions",
     "stall_rate",
-    "guided_rate",
     *DIAG_FIELDS,
     "fps",
     "wall_s",
@@ -39,10 +38,6 @@ class CurriculumCallback(BaseCallback):
 
     Runs inside the single ``learn()`` call: lessons change by updating the shared tracker, which every env's
     :class:`~demo_rl.finetune.vec.LessonWrapper` reads at its next reset.
-
-    Episodes that a Jump-Start RL guide started (``info["jsrl_guided_s"]`` > 0) count for the curriculum and the
-    success, return and stall means like any others; their times and collision counts, which include the guide's
-    part, are left out of those means, and ``guided_rate`` is their share.
     """
 
     def __init__(self, tracker: CurriculumTracker, window: int = 100, echo: Any = None) -> None:
@@ -53,7 +48,6 @@ class CurriculumCallback(BaseCallback):
         self.times: deque[float] = deque(maxlen=window)
         self.collisions: deque[float] = deque(maxlen=window)
         self.stalls: deque[float] = deque(maxlen=window)
-        self.guided: deque[float] = deque(maxlen=window)
         self.echo = echo
 
     def _on_step(self) -> bool:
@@ -66,12 +60,9 @@ class CurriculumCallback(BaseCallback):
             ret = float(info.get("episode_return", 0.0))
             self.successes.append(float(success))
             self.returns.append(ret)
-            guided = float(info.get("jsrl_guided_s", 0.0)) > 0
-            if not guided:
-                self.times.append(float(info.get("time_s", 0.0)))
-                self.collisions.append(float(info.get("collisions", 0)))
+            self.times.append(float(info.get("time_s", 0.0)))
+            self.collisions.append(float(info.get("collisions", 0)))
             self.stalls.append(float(info.get("stalled", False)))
-            self.guided.append(float(guided))
             change = self.tracker.record(
                 success=success, episode_return=ret, lesson_index=int(info.get("lesson", 0)), step=self.num_timesteps
             )
@@ -91,7 +82,6 @@ class CurriculumCallback(BaseCallback):
                     self.times.clear()
                     self.collisions.clear()
                     self.stalls.clear()
-                    self.guided.clear()
         return True
 
     def window_state(self) -> dict[str, list[float]]:
@@ -102,19 +92,19 @@ class CurriculumCallback(BaseCallback):
             "times": list(self.times),
             "collisions": list(self.collisions),
             "stalls": list(self.stalls),
-            "guided": list(self.guided),
         }
 
     def restore_window(self, state: dict[str, list[float]]) -> None:
         """Restore what :meth:`window_state` saved (a resumed run's progress rows then continue unchanged)."""
         for name, values in state.items():
+            if name == "guided":  # a checkpoint from before Jump-Start RL's removal (always 0 then)
+                continue
             window: deque[float] = getattr(self, name)
             window.clear()
             window.extend(float(v) for v in values)
 
     def summary(self) -> dict[str, float]:
-        """Mean success, return, time and collisions (of the unguided ones), stalls and the share of guided episodes
-        over the recent episodes."""
+        """Mean success, return, time, collisions and stalls over the recent episodes."""
 
         def mean(d: deque[float]) -> float:
             return float(np.mean(d)) if d else float("nan")
@@ -125,7 +115,6 @@ class CurriculumCallback(BaseCallback):
             "episode_time_s": mean(self.times),
             "episode_collisions": mean(self.collisions),
             "stall_rate": mean(self.stalls),
-            "guided_rate": mean(self.guided),
         }
 
 

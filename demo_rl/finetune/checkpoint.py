@@ -7,8 +7,8 @@ A checkpoint is a pair in ``RUN/checkpoints/``:
   also read with ``weights_only=True``). It has no SB3 ``data`` entry: nothing in it is a pickle.
 * ``step_<N>.json``, written after the zip (the pair counts only once both exist): ``format``, the run's
   resolved config, SB3's counters (``num_timesteps``, ``_n_updates``, the episode-info buffers …), the critic
-  warm-up's count, every RNG state (Python's, numpy's, torch's, each env's, each lesson draw's, each Jump-Start
-  RL wrapper's, the BC regulariser's), the curriculum state, the episodes in progress (replayed on resume), the
+  warm-up's count, every RNG state (Python's, numpy's, torch's, each env's, each lesson draw's, the BC
+  regulariser's), the curriculum state, the episodes in progress (replayed on resume), the
   progress window and the GAIL reward's normaliser.
 
 Checkpoints of a demo-rl from before this format (an SB3 zip whose ``data`` holds pickles, loaded with
@@ -176,7 +176,7 @@ def _plain(x: Any) -> Any:
 def rng_state(wrappers: list[Any]) -> dict[str, Any]:
     """Every global RNG and every env wrapper's: Python's, numpy's and torch's global ones (whole: numpy's position
     in its key and cached Gaussian too, which SB3's minibatch permutations depend on), each env's, each lesson
-    draw's and each Jump-Start RL wrapper's."""
+    draw's."""
     import torch as th
 
     _, key, pos, has_gauss, gauss = np.random.get_state(legacy=True)  # noqa: NPY002 (SB3 uses it)
@@ -190,7 +190,6 @@ def rng_state(wrappers: list[Any]) -> dict[str, Any]:
         "torch": th.get_rng_state().tolist(),
         "envs": [w.unwrapped.np_random.bit_generator.state for w in wrappers],
         "lesson_rngs": [w.rng.bit_generator.state for w in wrappers],
-        "jsrl_rngs": [None if w.jump_start is None else w.jump_start.rng.bit_generator.state for w in wrappers],
     }
 
 
@@ -209,11 +208,9 @@ def restore_rng(state: dict[str, Any], wrappers: list[Any]) -> None:
     key = np.array(state["numpy"], dtype=np.uint32)
     np.random.set_state(("MT19937", key, int(state["numpy_pos"]), int(has_gauss), float(gauss)))  # noqa: NPY002
     random.setstate((3, tuple(state["python"]), state["python_gauss"]))
-    for w, s, ls, js in zip(wrappers, state["envs"], state["lesson_rngs"], state["jsrl_rngs"], strict=True):
+    for w, s, ls in zip(wrappers, state["envs"], state["lesson_rngs"], strict=True):  # (older: also jsrl_rngs)
         w.unwrapped._np_random = _generator(s)
         w.rng = _generator(ls)
-        if js is not None and w.jump_start is not None:
-            w.jump_start.rng = _generator(js)
 
 
 __all__ = [

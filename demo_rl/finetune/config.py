@@ -16,7 +16,6 @@ from demo_rl.vehicles import DEFAULT_VEHICLE, Vehicle
 __all__ = [
     "FinetuneConfig",
     "GAILRewardConfig",
-    "JSRLConfig",
     "PPOConfig",
     "RegulariserConfig",
     "ResidualConfig",
@@ -24,12 +23,9 @@ __all__ = [
     "fade_weight",
 ]
 
-QUANTISED = "-quantised"
-"""A guide name ending in this drives the named driver with keyboard-like actions (``quantise=True``)."""
-
 
 def fade_weight(fade_steps: int, steps: int) -> float:
-    """The one meaning of every ``fade_steps`` (regulariser, GAIL reward, Jump-Start RL): the share of a weight left
+    """The one meaning of every ``fade_steps`` (regulariser, GAIL reward): the share of a weight left
     after ``steps`` env steps, falling linearly from 1 to 0 over ``fade_steps``; 0 never fades.
 
     Before, the regulariser read ``fade_steps: 0`` as "gone after one step" (hence ``fade_steps: 1000000000`` in
@@ -42,6 +38,25 @@ FADE_MIGRATION = (
     "'never fades'; set regulariser.kind: none for the old behaviour, or a number of steps"
 )
 """The one line a ``config.json`` from before :func:`fade_weight` with ``regulariser.fade_steps: 0`` gets."""
+
+
+REMOVED_JSRL_FIELDS = ("guide", "probability", "max_guide_s", "fade_steps", "fade")
+"""The removed ``jsrl`` block's fields."""
+
+
+def jsrl_is_off(block: Any) -> bool:
+    """Whether a removed ``jsrl`` block leaves Jump-Start RL off (no ``probability`` or 0, every key one of
+    :data:`REMOVED_JSRL_FIELDS`): such a block (every committed run's) loads as it trained; one that turns it on
+    is refused."""
+    if not isinstance(block, dict):
+        return False
+    return set(block) <= set(REMOVED_JSRL_FIELDS) and block.get("probability", 0.0) in (0, 0.0)
+
+
+REMOVED_JSRL_MESSAGE = (
+    "Jump-Start RL was removed: its experiment lost and no recipe used it (docs/experiments.md); delete the jsrl block"
+)
+"""What a config that still turns Jump-Start RL on is told."""
 
 
 @dataclass(frozen=True)
@@ -109,63 +124,6 @@ class GAILRewardConfig:
             raise ConfigError(f"gail_reward.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
 
 
-@dataclass(frozen=True)
-class JSRLConfig:
-    """Jump-Start RL (Uchendu et al. 2023): a share of the training episodes starts with a scripted guide driving,
-    and the policy takes over at a random time, so that PPO practises from states along the guide's routes (the
-    hairpin entries and tight spots a policy that crashes early never reaches) as well as from the start.
-
-    The guide's steps happen inside ``reset`` (:class:`~demo_rl.finetune.jsrl.JumpStartWrapper`): PPO never sees
-    them, and the first observation of the episode is the one at the handover. The simulated time the guide drove
-    counts toward the time limit and the stall limit as usual.
-    """
-
-    guide: str = "heuristic"
-    """The guide: a name of :data:`demo_rl.agents.SCRIPTED_DRIVERS` (``heuristic``, ``reference``,
-    ``human-model``), optionally with ``-quantised`` (keyboard-like -1/0/+1 actions, as a human demonstrator
-    drives), e.g. ``heuristic-quantised``.
-    ``reference`` builds a reference trajectory at its first episode on every map, which is slow on random maps."""
-    probability: float = 0.0
-    """Share of the training episodes that start with the guide, in [0, 1]; 0 disables Jump-Start RL."""
-    max_guide_s: float = 20.0
-    """The handover time is drawn uniformly from 0, 0.05, …, ``max_guide_s`` simulated seconds (whole control
-    steps; 0 is an unguided start). If the guide's episode ends before the handover (at the goal, the stall limit or
-    the time limit), the episode is restarted on the same map, unguided."""
-    fade_steps: int = 0
-    """Env steps (PPO's, not counting the guide's) over which ``fade`` shrinks linearly to 0 (0: it never fades;
-    :func:`fade_weight`)."""
-    fade: Literal["probability", "max_guide_s"] = "max_guide_s"
-    """What fades: ``max_guide_s``, the guide's horizon, as in the JSRL paper's curriculum (handovers come
-    earlier and earlier until the policy starts every episode), or the ``probability``."""
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.probability) and 0.0 <= self.probability <= 1.0):
-            raise ConfigError(f"jsrl.probability must be in [0, 1], got {self.probability}")
-        if not (math.isfinite(self.max_guide_s) and self.max_guide_s > 0):
-            raise ConfigError(f"jsrl.max_guide_s must be a positive number of seconds, got {self.max_guide_s}")
-        if self.fade_steps < 0:
-            raise ConfigError(f"jsrl.fade_steps must be ≥ 0 (0: never fade), got {self.fade_steps}")
-        name = self.guide.removesuffix(QUANTISED)
-        if name != "heuristic":  # (the default driver needs no import of the drivers to be known)
-            from demo_rl.agents import SCRIPTED_DRIVERS
-
-            if name not in SCRIPTED_DRIVERS:
-                names = ", ".join(f"{n}, {n}{QUANTISED}" for n in SCRIPTED_DRIVERS)
-                raise ConfigError(f"jsrl.guide: unknown driver {self.guide!r} (known: {names})")
-
-    @property
-    def enabled(self) -> bool:
-        """Whether any episode starts with the guide."""
-        return self.probability > 0
-
-    def at(self, steps: int) -> tuple[float, float]:
-        """``(probability, max_guide_s)`` after ``steps`` env steps of training (``fade`` applied)."""
-        w = fade_weight(self.fade_steps, steps)
-        if self.fade == "probability":
-            return self.probability * w, self.max_guide_s
-        return self.probability, self.max_guide_s * w
-
-
 _ENV_SET_ELSEWHERE = {
     "observation": "the top-level observation block gives it",
     "difficulty": "the curriculum's lessons set it",
@@ -178,7 +136,10 @@ _ENV_SET_ELSEWHERE = {
 class FinetuneConfig:
     """Everything a ``demo-rl finetune`` run needs besides the curriculum."""
 
-    REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {"reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE)}
+    REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {
+        "reward": (REMOVED_REWARD_OPTIONS, REMOVED_REWARD_MESSAGE),
+        "jsrl": (jsrl_is_off, REMOVED_JSRL_MESSAGE),
+    }
     """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
     MOVED_KEYS: ClassVar[dict[str, str]] = {k: "env" for k in ("progress_reward", "stall_timeout_s", "stall_penalty")}
     """Top-level keys of old files that :func:`demo_rl.config.from_dict` moves into their block."""
@@ -227,9 +188,6 @@ class FinetuneConfig:
     ``observation`` (the top-level block), ``difficulty`` or ``unexpected_obstacles`` (the curriculum's lessons).
     Files from before the block set ``progress_reward``, ``stall_timeout_s`` and ``stall_penalty`` at the top level:
     they load with the same meaning (:attr:`MOVED_KEYS`)."""
-    jsrl: JSRLConfig = field(default_factory=JSRLConfig)
-    """Jump-Start RL: episodes that start with a scripted guide driving (:class:`JSRLConfig`; off by default). Not
-    with ``residual`` (its driver would be reset at the handover, mid-route)."""
     eval_every: int = 0
     """Env steps between evaluations on held-out random maps, of the deterministic and the sampled policy (learning
     curves and their gap in eval.csv, :mod:`demo_rl.finetune.diagnostics`); 0 disables."""
@@ -266,8 +224,6 @@ class FinetuneConfig:
         for name, owner in _ENV_SET_ELSEWHERE.items():
             if getattr(self.env, name) != getattr(plain, name):
                 raise ConfigError(f"env.{name}: not in the env block ({owner})")
-        if self.residual.enabled and self.jsrl.enabled:
-            raise ConfigError("residual.base and jsrl cannot be combined (the base driver would start mid-route)")
 
     def train_env_options(self) -> dict[str, Any]:
         """The keyword arguments this config gives the training envs (:class:`~demo_rl.envs.config.MazeEnvConfig`):

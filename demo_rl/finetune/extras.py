@@ -12,7 +12,6 @@ extra           config                                    what it adds
 ``warmup``      ``warmup.rollouts`` > 0                   value-only updates first (:class:`DemoPPO`)
 ``regulariser`` ``regulariser.kind`` ``bc`` or ``kl``       the fading BC / KL term (:class:`DemoPPO`), its demos
 ``gail_reward`` ``gail_reward.strength`` > 0              GAIL's frozen discriminator reward, its normaliser
-``jsrl``        ``jsrl.probability`` > 0                  Jump-Start RL guides (:mod:`demo_rl.finetune.jsrl`)
 ``residual``    ``residual.base`` set                     a correction of a driver (:mod:`~demo_rl.policies.residual`)
 =============== ========================================= ====================================================
 """
@@ -170,27 +169,6 @@ class GAILReward(Extra):
         restore_rms(self.wrapper, state["gail_rms"])
 
 
-class JumpStart(Extra):
-    """Jump-Start RL: a share of the episodes starts with a scripted guide driving."""
-
-    name = "jsrl"
-
-    def __init__(self, cfg: FinetuneConfig, inputs: RunInputs) -> None:
-        super().__init__(cfg, inputs)
-        from demo_rl.finetune.jsrl import JumpStartSchedule
-
-        self.cfg = cfg.jsrl
-        self.schedule = JumpStartSchedule()
-
-    def env_kwargs(self) -> dict[str, Any]:
-        return {"jsrl": self.cfg, "schedule": self.schedule}
-
-    def callbacks(self) -> list[Any]:
-        from demo_rl.finetune.jsrl import JumpStartCallback
-
-        return [JumpStartCallback(self.schedule)]
-
-
 class Residual(Extra):
     """A correction of a driver's action instead of a whole policy (the card says so too)."""
 
@@ -208,7 +186,6 @@ EXTRAS: tuple[tuple[type[Extra], Callable[[FinetuneConfig], bool]], ...] = (
     (WarmUp, lambda c: bool(c.warmup.rollouts)),
     (Regulariser, lambda c: c.regulariser.kind != "none"),
     (GAILReward, lambda c: c.gail_reward.strength > 0),
-    (JumpStart, lambda c: c.jsrl.enabled),
     (Residual, lambda c: c.residual.enabled),
 )
 """Every extra and when a config switches it on, in the order the trainer applies them."""
@@ -222,4 +199,4 @@ def extras_for(cfg: FinetuneConfig, inputs: RunInputs) -> list[Extra]:
     return extras
 
 
-__all__ = ["EXTRAS", "Extra", "GAILReward", "JumpStart", "Regulariser", "Residual", "RunInputs", "WarmUp", "extras_for"]
+__all__ = ["EXTRAS", "Extra", "GAILReward", "Regulariser", "Residual", "RunInputs", "WarmUp", "extras_for"]

@@ -13,9 +13,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from demo_rl.envs.base import MazeEnv
 from demo_rl.envs.registration import env_class
-from demo_rl.finetune.config import JSRLConfig
 from demo_rl.finetune.curriculum import CurriculumTracker
-from demo_rl.finetune.jsrl import JumpStartSchedule, JumpStartWrapper
 from demo_rl.policies.residual import ResidualConfig, ResidualWrapper
 
 
@@ -29,9 +27,7 @@ class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
     The wrapper also keeps what a checkpoint needs to rebuild the episode in progress exactly
     (:meth:`episode_record`, :meth:`replay`): how it was reset (seed or the env's RNG state before the reset, the
     lesson) and the actions since. The envs are deterministic, so replaying those actions after a resume puts the
-    physics, the checkpoints passed and the wrappers back where the interrupted run had them. With Jump-Start RL
-    (``jump_start``, a wrapper inside this one) the record also holds what that reset drew from, so a replayed
-    reset hands over at the same step.
+    physics, the checkpoints passed and the wrappers back where the interrupted run had them.
     """
 
     def __init__(
@@ -39,12 +35,10 @@ class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
         env: gym.Env[np.ndarray, np.ndarray],
         tracker: CurriculumTracker,
         rng: np.random.Generator,
-        jump_start: JumpStartWrapper | None = None,
     ) -> None:
         super().__init__(env)
         self.tracker = tracker
         self.rng = rng
-        self.jump_start = jump_start
         self.lesson_index = 0
         self._return = 0.0
         self._reset_record: dict[str, Any] | None = None
@@ -65,8 +59,6 @@ class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
             "np_random": None if seed is not None else base.np_random.bit_generator.state,
             "lesson": self.lesson_index,
         }
-        if self.jump_start is not None:
-            self._reset_record["jsrl"] = self.jump_start.reset_state()
         self._actions = []
         self._return = 0.0
         obs, info = self.env.reset(**kwargs)
@@ -103,8 +95,6 @@ class LessonWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray])
             gen.bit_generator.state = record["np_random"]
             base._np_random = gen
         self._forced_lesson = int(record["lesson"])
-        if self.jump_start is not None and record.get("jsrl") is not None:
-            self.jump_start.restore_reset_state(record["jsrl"])
         obs, _ = self.reset(**({} if record["seed"] is None else {"seed": int(record["seed"])}))
         raw = base64.b64decode(record["actions"])
         acts = np.frombuffer(raw, dtype=np.dtype(record["dtype"])).reshape(record["shape"])
@@ -142,25 +132,18 @@ def make_env_fns(
     seed: int,
     env_kwargs: dict[str, Any] | None = None,
     residual: ResidualConfig | None = None,
-    jsrl: JSRLConfig | None = None,
-    schedule: JumpStartSchedule | None = None,
 ) -> list[Callable[[], gym.Env]]:
     """Constructors of ``n`` lesson-wrapped envs; env ``i`` draws maps from ``seed * 1000 + i``. With an enabled
-    ``residual`` each env is a :class:`~demo_rl.policies.residual.ResidualWrapper` inside the lesson wrapper; with
-    an enabled ``jsrl`` a :class:`~demo_rl.finetune.jsrl.JumpStartWrapper` (reading ``schedule``) right around the
-    env."""
+    ``residual`` each env is a :class:`~demo_rl.policies.residual.ResidualWrapper` inside the lesson wrapper."""
     cls = env_class(vehicle)
     kwargs = dict(env_kwargs or {})
 
     def make(i: int) -> Callable[[], gym.Env]:
         def _init() -> gym.Env:
             env: gym.Env[np.ndarray, np.ndarray] = cls(map=None, **kwargs)
-            jump_start = None
-            if jsrl is not None and jsrl.enabled:
-                env = jump_start = JumpStartWrapper(env, jsrl, schedule, seed=seed * 1000 + i)
             if residual is not None and residual.enabled:
                 env = ResidualWrapper(env, residual)
-            return LessonWrapper(env, tracker, np.random.default_rng([seed, i, 7]), jump_start)
+            return LessonWrapper(env, tracker, np.random.default_rng([seed, i, 7]))
 
         return _init
 

@@ -227,8 +227,7 @@ def signed_distances(
     cap: float = np.inf,
 ) -> np.ndarray:  # pragma: no cover - compiled
     """Signed distance of each point to the polygons and (if ``walls``) the arena border (negative inside them),
-    capped at ``cap``: polygons further than the cap are not looked at (the geodesic field needs only the clearance
-    band)."""
+    capped at ``cap``: polygons further than the cap are not looked at."""
     n = points.shape[0]
     out = np.empty(n)
     for i in range(n):

@@ -56,7 +56,7 @@ def test_a_checkpoint_is_a_model_zip_without_pickles_and_its_state_is_json(tmp_p
     state = json.loads((ck / "step_64.json").read_text())
     assert state["format"] == FORMAT and state["config"]["steps"] == 64
     assert state["model"]["num_timesteps"] == 64 and state["model"]["n_updates"] == 1
-    assert set(state["rng"]) >= {"python", "numpy", "torch", "envs", "lesson_rngs", "jsrl_rngs", "reg_gen"}
+    assert set(state["rng"]) >= {"python", "numpy", "torch", "envs", "lesson_rngs", "reg_gen"}
 
 
 def test_a_planted_pickle_checkpoint_is_refused_by_finetune_resume(

@@ -56,12 +56,12 @@ def test_a_run_folders_config_json_round_trips() -> None:
 
 
 def test_two_values_for_one_knob_and_fields_the_run_sets_elsewhere_are_refused() -> None:
-    with pytest.raises(ConfigError, match="also given as env.stall_penalty"):
+    with pytest.raises(ConfigError, match=r"also given as env\.stall_penalty"):
         from_dict(FinetuneConfig, {"stall_penalty": 1.0, "env": {"stall_penalty": 2.0}})
     assert from_dict(FinetuneConfig, {"stall_penalty": 2.0, "env": {"stall_penalty": 2.0}}).env.stall_penalty == 2.0
-    with pytest.raises(ConfigError, match="env.observation: .*top-level observation"):
+    with pytest.raises(ConfigError, match=r"env\.observation: .*top-level observation"):
         from_dict(FinetuneConfig, {"env": {"observation": {"standstill_time": True}}})
-    with pytest.raises(ConfigError, match="env.difficulty: .*curriculum"):
+    with pytest.raises(ConfigError, match=r"env\.difficulty: .*curriculum"):
         from_dict(FinetuneConfig, {"env": {"difficulty": 0.9}})
     with pytest.raises(ConfigError, match="unknown key 'stall_limit'"):
         from_dict(FinetuneConfig, {"env": {"stall_limit": 2.0}})
@@ -82,3 +82,15 @@ def test_committed_run_folders_load_with_their_env_settings(path: Path) -> None:
     started, _, _ = _resumed_config(path.parent, FinetuneConfig(), Curriculum.single(0.5), None)
     for key in OLD_KEYS:
         assert getattr(started.env, key) == raw.get(key, 0.0)
+
+
+def test_a_jsrl_block_that_is_off_loads_and_one_that_turns_it_on_is_refused() -> None:
+    """Jump-Start RL was removed: every committed run's block (off, the old defaults) loads as it trained; a block
+    that turns it on is one line naming docs/experiments.md."""
+    old = {"guide": "heuristic", "probability": 0.0, "max_guide_s": 20.0, "fade_steps": 0, "fade": "max_guide_s"}
+    assert from_dict(FinetuneConfig, {"jsrl": old}) == FinetuneConfig()
+    assert from_dict(FinetuneConfig, {"jsrl": {"guide": "reference"}}) == FinetuneConfig()  # off all the same
+    for on in ({"probability": 0.5}, {**old, "probability": 1.0}, {"guides": "heuristic"}):
+        with pytest.raises(ConfigError, match=r"^x\.jsrl: Jump-Start RL was removed.*docs/experiments\.md") as err:
+            from_dict(FinetuneConfig, {"jsrl": on}, where="x")
+        assert "\n" not in str(err.value)

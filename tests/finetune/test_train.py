@@ -391,12 +391,11 @@ def test_cli_init_takes_the_cards_observation_without_an_observation_block(
 
 
 def test_fade_steps_has_one_meaning_and_old_run_folders_are_told_the_change(tmp_path: Path) -> None:
-    from demo_rl.finetune.config import GAILRewardConfig, JSRLConfig, fade_weight
+    from demo_rl.finetune.config import GAILRewardConfig, fade_weight
     from demo_rl.finetune.gail_reward import faded_strength
 
     assert fade_weight(0, 10**9) == 1.0 and fade_weight(100, 50) == 0.5 and fade_weight(100, 200) == 0.0
     assert faded_strength(GAILRewardConfig(strength=0.4, fade_steps=0), 10**9) == 0.4
-    assert JSRLConfig(probability=0.5, fade_steps=0).at(10**9) == (0.5, 20.0)
     for bad in ("regulariser", "gail_reward"):
         with pytest.raises(ConfigError, match="fade_steps must be ≥ 0"):
             from demo_rl.config import from_dict
