@@ -17,12 +17,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "demo_rl"
 VEHICLE_MODULES = {"vehicles.py", "envs/car.py", "envs/drone.py", "drivers/car.py", "drivers/drone.py"}
 """Where "car" and "drone" may be string literals: the vehicle table and each vehicle's env and driver class."""
 
-LONG_FUNCTIONS_TO_SPLIT = {
-    "ablate/report.py:write_report",
-}
-"""Functions over 100 lines that are still to split (each in another area of the tree). The test fails when one
-more appears and when one of these is split without being struck from the list."""
-
 
 def _sources() -> Iterator[tuple[str, str, ast.Module]]:
     """``(module name, path relative to demo_rl/, tree)`` of every source file."""
@@ -132,11 +126,13 @@ def test_vehicle_names_are_literals_only_where_a_vehicle_is_defined() -> None:
     assert "vehicles.py" in found  # the count was made
 
 
-def test_no_function_over_100_lines_beyond_the_ones_to_split() -> None:
-    long = {
-        f"{rel}:{n.name}"
+def test_no_function_is_over_100_lines() -> None:
+    """No function in demo_rl/ is over 100 lines, counted from its ``def`` to its last line."""
+    lengths = {
+        f"{rel}:{n.name}": (n.end_lineno or n.lineno) - n.lineno + 1
         for _, rel, tree in _sources()
         for n in ast.walk(tree)
-        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and (n.end_lineno or n.lineno) - n.lineno + 1 > 100
+        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
     }
-    assert long == LONG_FUNCTIONS_TO_SPLIT
+    assert len(lengths) > 1000 and max(lengths.values()) > 50  # the count was made
+    assert sorted(name for name, n in lengths.items() if n > 100) == []

@@ -255,6 +255,19 @@ def write_report(runs_dir: str | Path, reps: int = 2000) -> Path:
     _plot_curves(data, root / "curves.png")
     _plot_intervals(summary, root / "intervals.png")
     spec = data["spec"]
+    lines = _aggregate_section(spec, summary)
+    lines += _map_times_section(spec["evaluation"]["maps"], summary)
+    lines += _start_section(summary)
+    if spec.get("factorial"):
+        lines += _factorial_section(spec, data)
+    lines += _runs_section(spec["evaluation"]["maps"], data)
+    (root / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    (root / "summary.json").write_text(json.dumps(_summary_json(summary, drivers), indent=1, default=str) + "\n")
+    return root / "report.md"
+
+
+def _aggregate_section(spec: dict[str, Any], summary: dict[str, Any]) -> list[str]:
+    """The report's title, what was run and the table of each arm's aggregates against the baseline."""
     maps = spec["evaluation"]["maps"]
     base = spec.get("baseline")
     lines = [f"# Ablation report: {spec['name']}", ""]
@@ -289,34 +302,48 @@ def write_report(runs_dir: str | Path, reps: int = 2000) -> Path:
             + f" | {s['map_score'].fmt(2) if s['map_score'] else '–'} | {reach} | "
             f"{pa.fmt(2) if pa else '(baseline)' if arm == base else '–'} | {pb.fmt(2) if pb else '–'} |"
         )
-    lines += ["", "## Completion times on the named maps (median over seeds, s; 150 = did not finish)", ""]
+    return lines
+
+
+def _map_times_section(maps: list[str], summary: dict[str, Any]) -> list[str]:
+    """Each arm's median completion time and success share on the named maps."""
+    lines = ["", "## Completion times on the named maps (median over seeds, s; 150 = did not finish)", ""]
     lines += ["| arm | " + " | ".join(maps) + " |", "|---|" + "---|" * len(maps)]
     for arm, s in summary.items():
         lines.append(
             f"| {arm} | " + " | ".join(f"{s['map_times'][m]:.1f} ({s['map_success'][m]:.0%})" for m in maps) + " |"
         )
+    return lines
+
+
+def _start_section(summary: dict[str, Any]) -> list[str]:
+    """The pretrained arms' fine-tuned policies against the clones they started from (nothing without one)."""
     started = {a: s["start"] for a, s in summary.items() if "start" in s}
-    if started:
-        lines += [
-            "",
-            "## Fine-tuning against its start (the pretrained clone, on the same maps)",
-            "",
-            "Seed by seed: did the fine-tuned policy finish more held-out maps than the clone it started from, and "
-            "was it faster on the maps (named and held-out) both finished? P: the share of seeds that improved "
-            "(ties ½), 95 % bootstrap interval over seeds.",
-            "",
-            "| arm | runs | clone held-out success (mean) | fine-tuned (mean) | P(success improved) | "
-            "fine-tuned / clone time (median) | P(faster) |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for arm, st in started.items():
-            lines.append(
-                f"| {arm} | {st['n']} | {st['clone_success']:.2f} | {st['success']:.2f} | {st['p_success'].fmt(2)} | "
-                f"{st['time_ratio']:.3f} | {st['p_time'].fmt(2)} |"
-            )
-    if spec.get("factorial"):
-        lines += _factorial_section(spec, data)
-    lines += [
+    if not started:
+        return []
+    lines = [
+        "",
+        "## Fine-tuning against its start (the pretrained clone, on the same maps)",
+        "",
+        "Seed by seed: did the fine-tuned policy finish more held-out maps than the clone it started from, and "
+        "was it faster on the maps (named and held-out) both finished? P: the share of seeds that improved "
+        "(ties ½), 95 % bootstrap interval over seeds.",
+        "",
+        "| arm | runs | clone held-out success (mean) | fine-tuned (mean) | P(success improved) | "
+        "fine-tuned / clone time (median) | P(faster) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for arm, st in started.items():
+        lines.append(
+            f"| {arm} | {st['n']} | {st['clone_success']:.2f} | {st['success']:.2f} | {st['p_success'].fmt(2)} | "
+            f"{st['time_ratio']:.3f} | {st['p_time'].fmt(2)} |"
+        )
+    return lines
+
+
+def _runs_section(maps: list[str], data: dict[str, Any]) -> list[str]:
+    """Every cell's own results, one row each."""
+    lines = [
         "",
         "## Every run",
         "",
@@ -335,16 +362,20 @@ def write_report(runs_dir: str | Path, reps: int = 2000) -> Path:
                 + " | ".join(f"{r['maps'][m]['time_s']:.1f}" for m in maps)
                 + f" | {r['wall_s']:.0f} |"
             )
-    (root / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return lines
 
-    def plain_value(v: Any) -> Any:
-        if isinstance(v, Interval):
-            return v.__dict__
-        if isinstance(v, dict):
-            return {k: plain_value(x) for k, x in v.items()}
-        return v
 
-    plain = {a: {k: plain_value(v) for k, v in s.items() if not k.startswith("_")} for a, s in summary.items()}
+def _plain_value(v: Any) -> Any:
+    if isinstance(v, Interval):
+        return v.__dict__
+    if isinstance(v, dict):
+        return {k: _plain_value(x) for k, x in v.items()}
+    return v
+
+
+def _summary_json(summary: dict[str, Any], drivers: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """``summary.json``'s content: the arms' aggregates as plain values and the drivers' results."""
+    plain = {a: {k: _plain_value(v) for k, v in s.items() if not k.startswith("_")} for a, s in summary.items()}
     plain["_drivers"] = {
         d: {
             "held_out_success": drivers[d]["random_success_rate"],
@@ -352,8 +383,7 @@ def write_report(runs_dir: str | Path, reps: int = 2000) -> Path:
         }
         for d in DRIVERS
     }
-    (root / "summary.json").write_text(json.dumps(plain, indent=1, default=str) + "\n")
-    return root / "report.md"
+    return plain
 
 
 def _factorial_section(spec: dict[str, Any], data: dict[str, Any]) -> list[str]:

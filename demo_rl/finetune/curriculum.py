@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -52,14 +52,21 @@ class Completion:
 class Lesson:
     """One lesson: the map-generator settings and the completion criterion."""
 
+    REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {
+        "heading_randomisation": (
+            None,
+            "a lesson's heading_randomisation was removed: no curriculum set it (docs/experiments.md); the "
+            "start-heading randomisation follows the lesson's difficulty",
+        )
+    }
+    """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
+
     name: str
     """A short name shown in logs and progress bars."""
     difficulty: float
     """Generator difficulty in [0, 1]."""
     obstacle_density: float | None = None
     """Override of the obstacle density (fraction of the arena), else derived from the difficulty."""
-    heading_randomisation: float | None = None
-    """Override of the start-heading randomisation (fraction of π), else derived from the difficulty."""
     serpentine_fraction: float = 0.0
     """Share of the lesson's maps that are serpentines (hairpin corridors; ``GeneratorConfig.serpentine_fraction``)."""
     unexpected_obstacles: int = 0
@@ -82,7 +89,7 @@ class Lesson:
         gen = dataclasses.replace(
             base or GeneratorConfig(),
             obstacle_density=self.obstacle_density,
-            heading_randomisation=self.heading_randomisation,
+            heading_randomisation=None,  # derived from the difficulty, as every lesson has had
             serpentine_fraction=self.serpentine_fraction,
         )
         return {"difficulty": self.difficulty, "unexpected_obstacles": self.unexpected_obstacles, "generator": gen}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
 from demo_rl.envs.config import ObservationConfig, training_observation
 from demo_rl.errors import ConfigError
@@ -36,7 +36,21 @@ class BCConfig:
 
 @dataclass(frozen=True)
 class GAILConfig:
-    """GAIL (imitation's ``GAIL``) with a PPO generator of the same architecture."""
+    """GAIL (imitation's ``GAIL``) with a PPO generator of the same architecture.
+
+    Episodes end when the goal is reached, so lengths vary: imitation's ``allow_variable_horizon=True``. GAIL then
+    learns partly from episode ends (a known bias, imitation's guide on variable horizons); we accept it because
+    ending at the goal is the task, and in ``mixed`` mode the env reward keeps the true termination incentive.
+    Recorded in meta.json."""
+
+    REMOVED_KEYS: ClassVar[dict[str, tuple[Any, str]]] = {
+        "allow_variable_horizon": (
+            True,
+            "gail.allow_variable_horizon was removed: episodes end at the goal, so GAIL's horizon is always "
+            "variable (docs/experiments.md); delete the key",
+        )
+    }
+    """Keys that are gone (:func:`demo_rl.config.from_dict` refuses them unless they hold their old default)."""
 
     total_timesteps: int = 200_000
     """Generator env steps."""
@@ -55,10 +69,6 @@ class GAILConfig:
     """Weight of the normalised GAIL reward in ``mixed`` mode."""
     difficulty: float = 0.3
     """Difficulty of the random maps the generator drives."""
-    allow_variable_horizon: bool = True
-    """Episodes end when the goal is reached, so lengths vary. GAIL then learns partly from episode ends (a
-    known bias, imitation's guide on variable horizons); we accept it because ending at the goal is the task,
-    and in ``mixed`` mode the env reward keeps the true termination incentive. Recorded in meta.json."""
 
     def __post_init__(self) -> None:
         for name in ("total_timesteps", "demo_batch_size", "n_disc_updates_per_round"):

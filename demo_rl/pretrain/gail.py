@@ -82,7 +82,7 @@ def build_gail(
         venv=venv,
         gen_algo=gen_algo,
         reward_net=reward_net,
-        allow_variable_horizon=cfg.allow_variable_horizon,
+        allow_variable_horizon=True,  # episodes end at the goal (GAILConfig)
         disc_opt_kwargs={"lr": cfg.disc_learning_rate},
         custom_logger=logger,
     )

@@ -94,3 +94,18 @@ def test_a_jsrl_block_that_is_off_loads_and_one_that_turns_it_on_is_refused() ->
         with pytest.raises(ConfigError, match=r"^x\.jsrl: Jump-Start RL was removed.*docs/experiments\.md") as err:
             from_dict(FinetuneConfig, {"jsrl": on}, where="x")
         assert "\n" not in str(err.value)
+
+
+def test_the_removed_lesson_and_gail_keys_load_at_their_old_defaults_and_refuse_other_values() -> None:
+    from demo_rl.finetune.curriculum import Curriculum
+    from demo_rl.pretrain.config import PretrainConfig
+
+    lesson = {"name": "a", "difficulty": 0.2}
+    old = from_dict(Curriculum, {"lessons": [{**lesson, "heading_randomisation": None}]})
+    assert old == from_dict(Curriculum, {"lessons": [lesson]})
+    assert old.lessons[0].task()["generator"].heading_randomisation is None  # derived from the difficulty
+    with pytest.raises(ConfigError, match=r"heading_randomisation was removed.*docs/experiments\.md"):
+        from_dict(Curriculum, {"lessons": [{**lesson, "heading_randomisation": 0.5}]})
+    assert from_dict(PretrainConfig, {"gail": {"allow_variable_horizon": True}}) == PretrainConfig()
+    with pytest.raises(ConfigError, match=r"allow_variable_horizon was removed.*docs/experiments\.md"):
+        from_dict(PretrainConfig, {"gail": {"allow_variable_horizon": False}})

@@ -16,8 +16,7 @@ from demo_rl.pretrain.methods.bc import fitted_bc_config, run_bc
 
 def gail_meta(cfg: PretrainConfig) -> dict[str, Any]:
     """``meta.json``'s GAIL entries: the horizon treatment and the reward mode."""
-    fixed = "variable (allow_variable_horizon=True)" if cfg.gail.allow_variable_horizon else "fixed"
-    return {"gail_horizon": fixed, "gail_reward": cfg.gail.reward}
+    return {"gail_horizon": "variable (allow_variable_horizon=True)", "gail_reward": cfg.gail.reward}
 
 
 def check_gail_batch(cfg: PretrainConfig, prep: Prepared) -> None:
