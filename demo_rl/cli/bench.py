@@ -70,16 +70,15 @@ def bench_eval(
     ),
     maps: Annotated[int, typer.Option(help="Held-out random maps.")] = 100,
     difficulty: Annotated[float, typer.Option(help="Their difficulty.")] = 1.0,
-    seed: Annotated[int, typer.Option(help="First seed of the held-out maps (drawn at reset, as ablations).")] = (
-        20_000_000
-    ),
+    seed: Seed = 20_000_000,
     fresh: Annotated[bool, typer.Option("--fresh/--no-fresh", help="Also time a fresh (failing) PPO policy.")] = True,
     workers: Annotated[
         int, typer.Option(help="Processes of the batched evaluator (0: the available cores; the loop runs in one).")
     ] = 0,
 ) -> None:
     """The batched evaluator against the one-at-a-time loop on the same held-out maps, for a model and a fresh
-    (failing) PPO policy, in one run: wall times and their ratio."""
+    (failing) PPO policy, in one run: wall times and their ratio. --seed is the first seed of the held-out maps
+    (drawn at reset, as ablations draw theirs)."""
     from demo_rl.bench.eval_speed import run_eval_benchmark
     from demo_rl.cli.checks import at_least, fraction
 
