@@ -22,6 +22,8 @@ from demo_rl.finetune.config import FinetuneConfig
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.vehicles import DEFAULT_VEHICLE
 
+ONE_THREAD = "sb3-default/1-thread"
+"""SB3's defaults again, on one torch thread (measured beside the others when torch has more than one)."""
 EVAL_SEED_OFFSET = 10_000_000
 """Evaluation maps come from seeds this far above the training seeds (disjoint)."""
 
@@ -99,6 +101,9 @@ def run_train_benchmark(
         "demo-rl": _make("demo-rl", vehicle, difficulty, seed),
     }
     threads = {"sb3-default": default_threads, "demo-rl": PPOConfig().torch_threads}
+    if default_threads != 1:  # SB3's defaults on one thread too: on a busy machine its threads starve first
+        models[ONE_THREAD] = _make("sb3-default", vehicle, difficulty, seed)
+        threads[ONE_THREAD] = 1
     for name, m in models.items():  # warm-up: first rollout, numba caches
         _learn(m, 4096, threads[name])
     fps: dict[str, list[float]] = {k: [] for k in models}
@@ -123,8 +128,14 @@ def run_train_benchmark(
     ratio = best["demo-rl"] / best["sb3-default"]
     echo(f"  ratio: {ratio:.2f}×")
     result: dict[str, Any] = {"steps_per_s": best, "all": fps, "ratio": ratio}
+    if ONE_THREAD in best:
+        result["ratio_one_thread"] = best["demo-rl"] / best[ONE_THREAD]
+        echo(
+            f"  (sb3-default on 1 torch thread: {best[ONE_THREAD]:7.0f} steps/s; demo-rl at "
+            f"{result['ratio_one_thread']:.2f}× that)"
+        )
     if learning_steps > 0:
-        names = [*models, "sb3-default+shaping"]
+        names = ["sb3-default", "demo-rl", "sb3-default+shaping"]
         succ: dict[str, dict[str, Any]] = {name: {"success": [], "wall_s": []} for name in names}
         threads["sb3-default+shaping"] = default_threads
         for k in range(learning_seeds):

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk import lib as _chipmunk
 
 from demo_rl.envs.kernels import car_velocity_update
 from demo_rl.geometry import FloatArray, convex_decompose
@@ -28,6 +29,9 @@ WALL_THICKNESS = 1.0
 """Thickness of the arena border wall segments (m), outside the arena."""
 VEHICLE_CATEGORY = 0b10
 WORLD_CATEGORY = 0b01
+# The vehicles' per-sub-step state reads and writes go to Chipmunk's C functions directly (what pymunk's Body
+# properties call, without building a Vec2d per read and without pymunk 7's attribute-setting hook): the same
+# numbers, about half the cost of a car sub-step (24.5 µs -> 12.7 µs measured under load).
 
 
 def arena_polygon(m: MazeMap) -> FloatArray:
@@ -150,26 +154,26 @@ class CarDynamics:
 
     def apply(self, action: Sequence[float], dt: float) -> None:
         """Apply the forces and tyre impulses of one sub-step for ``action = [throttle, steering]``."""
-        body = self.body
-        px, py = body.position
-        vx, vy = body.velocity
+        cp = self.body._body
+        pos = _chipmunk.cpBodyGetPosition(cp)
+        vel = _chipmunk.cpBodyGetVelocity(cp)
         throttle, steer = float(action[0]), float(action[1])
         nvx, nvy, nw = car_velocity_update(
-            px,
-            py,
-            body.angle,
-            vx,
-            vy,
-            body.angular_velocity,
+            pos.x,
+            pos.y,
+            _chipmunk.cpBodyGetAngle(cp),
+            vel.x,
+            vel.y,
+            _chipmunk.cpBodyGetAngularVelocity(cp),
             throttle,
             steer,
             dt,
             self.spec.mass,
-            body.moment,
+            _chipmunk.cpBodyGetMoment(cp),
             self._params,
         )
-        body.velocity = (nvx, nvy)
-        body.angular_velocity = nw
+        _chipmunk.cpBodySetVelocity(cp, (nvx, nvy))
+        _chipmunk.cpBodySetAngularVelocity(cp, nw)
         self.throttle, self.steer = throttle, steer
 
 
@@ -199,10 +203,11 @@ class DroneDynamics:
         norm = math.hypot(ax, ay)
         if norm > 1.0:
             ax, ay = ax / norm, ay / norm
-        body = self.body
-        vx, vy = body.velocity
+        cp = self.body._body
+        vel = _chipmunk.cpBodyGetVelocity(cp)
+        vx, vy = vel.x, vel.y
         k, a = self.spec.drag, self.max_accel
-        body.velocity = (vx + (a * ax - k * vx) * dt, vy + (a * ay - k * vy) * dt)
+        _chipmunk.cpBodySetVelocity(cp, (vx + (a * ax - k * vx) * dt, vy + (a * ay - k * vy) * dt))
         self.accel = (ax, ay)
 
     def on_crash(self) -> None:

@@ -10,19 +10,32 @@
 * or a **KL pull** toward the pretrained policy: KL(π_pretrained ‖ π) on the rollout's observations, same fade
   (sampled for a mixture head, :func:`demo_rl.policies.mixture.kl_estimate`).
 
-Everything else is SB3's PPO unchanged, so checkpoints load with ``PPO.load``.
+Its ``collect_rollouts()`` is SB3's loop with a lean inference path for the Gaussian head: the same tensor
+operations in the same order as SB3's policy forward and ``torch.distributions.Normal`` (so the same actions,
+values and log-probabilities bit for bit, and the same draws from torch's generator), without building the
+distribution objects and their argument checks at every step. Everything else is SB3's PPO unchanged, so
+checkpoints load with ``PPO.load``.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
 class DemoPPO(PPO):
@@ -83,6 +96,80 @@ class DemoPPO(PPO):
         if not pol.share_features_extractor:
             params += list(pol.pi_features_extractor.parameters())
         return params
+
+    def _lean_inference(self) -> bool:
+        """Whether :meth:`_act` may stand in for SB3's policy forward: a diagonal Gaussian head on flat Box
+        observations and actions, SB3's own forward, no gSDE, no squashing (demo-rl's Gaussian policies; the mixture
+        head takes SB3's path)."""
+        pol = self.policy
+        extractors = [pol.pi_features_extractor, pol.vf_features_extractor]
+        cls = type(pol)
+        return (
+            type(pol.action_dist) is DiagGaussianDistribution
+            and cls.forward is ActorCriticPolicy.forward
+            and cls._get_action_dist_from_latent is ActorCriticPolicy._get_action_dist_from_latent
+            and not self.use_sde
+            and not pol.squash_output
+            and isinstance(self.action_space, spaces.Box)
+            and isinstance(self.observation_space, spaces.Box)
+            and all(type(e) is FlattenExtractor for e in extractors)
+        )
+
+    def _act(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Sampled actions, values and log-probabilities of ``obs``: SB3's ``ActorCriticPolicy.forward`` and
+        ``Normal(mean, ones_like(mean) * exp(log_std))``'s ``sample`` and ``log_prob``, operation by operation."""
+        pol = self.policy
+        features = obs.float()
+        latent_pi = pol.mlp_extractor.policy_net(pol.pi_features_extractor(features))
+        latent_vf = pol.mlp_extractor.value_net(pol.vf_features_extractor(features))
+        values = pol.value_net(latent_vf)
+        mean = pol.action_net(latent_pi)
+        std = th.ones_like(mean) * pol.log_std.exp()
+        actions = th.normal(mean, std)
+        log_prob = (-((actions - mean) ** 2) / (2 * std**2) - std.log() - _LOG_SQRT_2PI).sum(dim=1)
+        return actions, values, log_prob
+
+    def collect_rollouts(
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        """SB3's ``OnPolicyAlgorithm.collect_rollouts`` with :meth:`_act` as the policy step (same data, bit for
+        bit; SB3's own loop when :meth:`_lean_inference` says no)."""
+        if not self._lean_inference():
+            return bool(super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps))
+        assert self._last_obs is not None, "No previous observation was provided"
+        self.policy.set_training_mode(False)
+        n_steps = 0
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        low, high = self.action_space.low, self.action_space.high  # type: ignore[attr-defined]
+        while n_steps < n_rollout_steps:
+            with th.no_grad():
+                actions_t, values, log_probs = self._act(th.as_tensor(self._last_obs))
+            actions = actions_t.numpy()
+            clipped_actions = np.clip(actions, low, high)
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            self.num_timesteps += env.num_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos)
+            n_steps += 1
+            for idx in np.flatnonzero(dones):  # bootstrap a time-limit truncation (SB3 #633), one env at a time
+                info = infos[idx]
+                if info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
+                    terminal_obs = self.policy.obs_to_tensor(info["terminal_observation"])[0]
+                    with th.no_grad():
+                        terminal_value = self.policy.predict_values(terminal_obs)[0]
+                    rewards[idx] += self.gamma * terminal_value
+            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs)  # type: ignore[arg-type]
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+        with th.no_grad():
+            values = self.policy.predict_values(th.as_tensor(new_obs))
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
 
     def train(self) -> None:
         """One PPO update over the rollout buffer (SB3's, plus warm-up and regulariser)."""

@@ -27,7 +27,10 @@ class PPOConfig:
     difficulty 0.1, seeds 0–2: 0.90/0.93/0.97 and 1.00/0.93/1.00) and 256 trained 1.3× faster; without the stall
     limit both often learnt to stand still. 1024 × 5 epochs was 6× SB3's speed but learnt almost nothing."""
     n_epochs: int = 10
-    """Passes over each rollout."""
+    """Passes over each rollout. The learner is compute-bound (a pass cost 7.5–9.5 µs per sample for the two
+    128×128 MLPs on one busy core), so this sets most of the training's speed; but 64 envs × 32 steps at 4 epochs
+    learnt less per env step than these defaults (held-out success after 500k steps under the curriculum, seeds
+    0–2: 0.27/0.41/0.25 against 0.37/0.41/0.45; ``docs/benchmarks.md``, learning per step)."""
     learning_rate: float = 3e-4
     """Adam step size (constant: schedules are distorted by resumes and by GAIL's rounds)."""
     gamma: float = 0.99

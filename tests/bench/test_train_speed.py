@@ -1,3 +1,5 @@
+import torch
+
 from demo_rl.bench.train_speed import run_train_benchmark
 
 
@@ -6,7 +8,9 @@ def test_train_benchmark_measures_both_configurations_and_their_learning() -> No
     r = run_train_benchmark(
         steps=2048, repeats=1, difficulty=0.0, learning_steps=2048, learning_seeds=1, eval_episodes=1, echo=lines.append
     )
-    assert set(r["steps_per_s"]) == {"sb3-default", "demo-rl"} and min(r["steps_per_s"].values()) > 0
+    assert {"sb3-default", "demo-rl"} <= set(r["steps_per_s"]) and min(r["steps_per_s"].values()) > 0
+    if torch.get_num_threads() > 1:  # SB3's defaults on one thread as well, and demo-rl's ratio to that
+        assert r["ratio_one_thread"] == r["steps_per_s"]["demo-rl"] / r["steps_per_s"]["sb3-default/1-thread"]
     assert r["ratio"] == r["steps_per_s"]["demo-rl"] / r["steps_per_s"]["sb3-default"]
     assert set(r["learning"]) == {"sb3-default", "demo-rl", "sb3-default+shaping"}
     for v in r["learning"].values():
