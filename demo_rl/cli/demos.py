@@ -17,7 +17,7 @@ from typing import Annotated, Any
 
 import typer
 
-from demo_rl.cli.options import DEFAULT_VEHICLE, DemoFileOut, DifficultyOrNone, Seed, VehicleOption
+from demo_rl.cli.options import DEFAULT_VEHICLE, DemoFileOut, DifficultyOrNone, PerturbLevel, Seed, VehicleOption
 from demo_rl.text import plural
 
 app = typer.Typer(
@@ -184,6 +184,7 @@ def generate_command(
     ] = False,
     in_place: InPlaceOption = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+    perturb: PerturbLevel = 0.0,
 ) -> None:
     """Drive scripted episodes (heuristic driver or human model) and write them as a demo file in the recorder's
     format.
@@ -212,6 +213,7 @@ def generate_command(
         append=append,
         atomic=not in_place,
         progress=progress,
+        perturb=perturb,
     )
     typer.echo(summary.describe())
     if not summary.complete:

@@ -100,6 +100,20 @@ DifficultyOrNone = Annotated[
 ]
 """``--difficulty`` that may be left out (the command's help says what happens then)."""
 
+PerturbLevel = Annotated[
+    float,
+    typer.Option(
+        "--perturb",
+        metavar="LEVEL",
+        min=0.0,
+        max=1.0,
+        help="Perturb the applied action now and then (DART: the file records the driver's own action as the "
+        "label, the applied one and a per-step flag); LEVEL 0-1 scales rate and size, 0 = off "
+        "(docs/recording.md).",
+    ),
+]
+"""``--perturb`` of the commands that record demos (``perturb: PerturbLevel = 0.0``)."""
+
 RunDir = Annotated[Path, typer.Option("--out", metavar="RUN", help="Run folder to write.")]
 """``--out`` of the training commands: the run folder (``out: RunDir``)."""
 

@@ -3,17 +3,19 @@
 Modules, in data-flow order: :mod:`~demo_rl.data.schema` (the metadata), :mod:`~demo_rl.data.episode` (one
 episode in memory), :mod:`~demo_rl.data.writer` (crash-safe recording), :mod:`~demo_rl.data.reader` (checked
 loading, concatenation, imitation trajectories), :mod:`~demo_rl.data.compat` (demos vs. an env),
-:mod:`~demo_rl.data.assist` (interventions), :mod:`~demo_rl.data.stats` (``demos info``),
+:mod:`~demo_rl.data.assist` (interventions), :mod:`~demo_rl.data.perturb` (perturbed driving),
+:mod:`~demo_rl.data.stats` (``demos info``),
 :mod:`~demo_rl.data.minari_export` (``demos export``), :mod:`~demo_rl.data.h5io` (the HDF5 details) and
 :mod:`~demo_rl.data.testing` (synthetic files for tests).
 
-File layout (schema version 1; version 2 adds assisted driving, :mod:`~demo_rl.data.assist`) — Minari's HDF5
-layout plus demo-rl's self-description::
+File layout (schema version 1; version 2 adds assisted driving, :mod:`~demo_rl.data.assist`; version 3
+perturbed driving, :mod:`~demo_rl.data.perturb`) — Minari's HDF5 layout plus demo-rl's self-description::
 
     /                                   root attributes:
         format = "demo_rl.demos"        marks a demo-rl file
-        schema_version = 1 or 2         readers refuse newer versions; 2 only for assisted files
+        schema_version = 1, 2 or 3      readers refuse newer versions; the lowest that describes the file
         assisted = True                 only in assisted files (record --assist), schema version 2
+        perturbation                    JSON of the PerturbConfig; only in perturbed files (--perturb), version 3
         env_id                          e.g. "demo_rl/CarMaze-v0"
         env_config                      JSON of the env kwargs
         observation_space, action_space JSON, Minari's serialisation {"type": "Box", dtype, shape, low, high}
@@ -34,6 +36,8 @@ layout plus demo-rl's self-description::
         key_states     (T, K) uint8, 1 = pressed; absent when the driver used no keys (has_key_states=False)
         interventions  (T,) uint8, 1 = the person drove; assisted files only
         agent_actions  (T, *act_shape)    the agent's proposed action at every step; assisted files only
+        applied_actions (T, *act_shape)   the action the env stepped with (actions: the label); perturbed only
+        perturbed      (T,) uint8, 1 exactly where applied_actions != actions; perturbed files only
         attributes: id, total_steps, seed (if any), success, time_s (simulated s), map (name or full JSON),
             difficulty (if any), participant, driver, recorded_utc, has_key_states,
             complete = True (written last; an unmarked group after the counted ones is an interrupted write and

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from demo_rl.data.assist import assist_problem
+from demo_rl.data.perturb import perturb_problem
 from demo_rl.data.schema import DemoMetadata
 
 if TYPE_CHECKING:
@@ -49,6 +50,10 @@ class Episode:
             theirs), 0 where the agent did; ``None`` for a file without assistance.
         agent_actions: ``(T, *action_shape)`` of an assisted episode, the agent's proposed action at every step
             (the applied one where ``interventions`` is 0); ``None`` without assistance.
+        applied_actions: ``(T, *action_shape)`` of a perturbed episode (``--perturb``), the action the env
+            stepped with; ``actions`` then holds the demonstrator's own (the label); ``None`` without perturbation.
+        perturbed: ``(T,)`` uint8 of a perturbed episode, 1 exactly where ``applied_actions`` differs from
+            ``actions``; ``None`` without perturbation.
         recorded_utc: when the episode was finished, UTC ISO 8601.
         index: the episode id in its file (``episode_{index}``); ``-1`` before it is written.
         source: the file the episode was read from; empty before it is written.
@@ -70,6 +75,8 @@ class Episode:
     infos: Mapping[str, np.ndarray] = field(default_factory=dict)
     interventions: np.ndarray | None = None
     agent_actions: np.ndarray | None = None
+    applied_actions: np.ndarray | None = None
+    perturbed: np.ndarray | None = None
     recorded_utc: str = ""
     index: int = -1
     source: str = ""
@@ -147,7 +154,7 @@ def episode_problem(ep: Episode, meta: DemoMetadata) -> str | None:
     for key, arr in ep.infos.items():
         if len(arr) != steps + 1:
             return f"infos/{key} has {len(arr)} rows, expected {steps + 1}"
-    problem = assist_problem(ep, meta)
+    problem = assist_problem(ep, meta) or perturb_problem(ep, meta)
     if problem is not None:
         return problem
     for name, arr in (("observations", obs), ("actions", acts), ("rewards", ep.rewards)):

@@ -232,6 +232,9 @@ def write_episode(f: h5py.File, index: int, ep: Episode, *, recorded_utc: str) -
     if ep.interventions is not None and ep.agent_actions is not None:
         _put(g, "interventions", np.asarray(ep.interventions, dtype=np.uint8))
         _put(g, "agent_actions", np.asarray(ep.agent_actions))
+    if ep.applied_actions is not None and ep.perturbed is not None:
+        _put(g, "applied_actions", np.asarray(ep.applied_actions))
+        _put(g, "perturbed", np.asarray(ep.perturbed, dtype=np.uint8))
     attrs: dict[str, Any] = {
         "id": index,
         "total_steps": ep.num_steps,
@@ -293,7 +296,7 @@ def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, s
     try:
         data = {name: _dataset(g, name, where) for name in _DATASETS}
         key_states = _dataset(g, "key_states", where) if "key_states" in g else None
-        assist = {n: _dataset(g, n, where) if n in g else None for n in ("interventions", "agent_actions")}
+        assist = {n: _dataset(g, n, where) if n in g else None for n in _OPTIONAL_DATASETS}
         info_group = g.get("infos")
         infos: dict[str, np.ndarray] = {}
         if isinstance(info_group, h5py.Group):
@@ -327,6 +330,8 @@ def read_episode(g: h5py.Group, meta: DemoMetadata, *, where: str, index: int, s
         infos=infos,
         interventions=assist["interventions"],
         agent_actions=assist["agent_actions"],
+        applied_actions=assist["applied_actions"],
+        perturbed=assist["perturbed"],
         recorded_utc=_text(attrs.get("recorded_utc", "")),
         index=index,
         source=source,
@@ -382,6 +387,8 @@ def _count_problem(attrs: dict[str, Any], ep: Episode) -> str | None:
 
 
 _DATASETS = ("observations", "actions", "rewards", "terminations", "truncations")
+_OPTIONAL_DATASETS = ("interventions", "agent_actions", "applied_actions", "perturbed")
+"""Datasets of assisted (schema 2) and perturbed (schema 3) episodes; an older file has none of them."""
 
 
 def _dataset(g: h5py.Group, name: str, where: str) -> np.ndarray:

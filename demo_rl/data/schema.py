@@ -24,17 +24,23 @@ import numpy as np
 
 from demo_rl import __version__
 from demo_rl.config import from_dict, to_dict
+from demo_rl.data.perturb import PerturbConfig
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.layout import ObsField
 from demo_rl.runinfo import package_versions, utc_now
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """The newest schema version: this demo-rl reads files up to it. Version 2 adds assisted driving (the root
-attribute ``assisted`` and, per episode, ``interventions`` and ``agent_actions``); a file without assistance is
-still written as version 1, so older demo-rl keeps reading it, and refuses an assisted one with a clear error."""
+attribute ``assisted`` and, per episode, ``interventions`` and ``agent_actions``); version 3 adds perturbed
+driving (the root attribute ``perturbation`` and, per episode, ``applied_actions`` and ``perturbed``,
+:mod:`demo_rl.data.perturb`). A file uses the lowest version that describes it, so a plain file is still
+written as version 1 and older demo-rl keeps reading it, and refuses a newer one with a clear error."""
 
 ASSISTED_SCHEMA_VERSION = 2
 """The first schema version with assisted driving."""
+
+PERTURBED_SCHEMA_VERSION = 3
+"""The first schema version with perturbed driving (``--perturb``)."""
 
 FORMAT_NAME = "demo_rl.demos"
 """Value of the root attribute ``format`` that marks a demo-rl demonstration file."""
@@ -148,8 +154,11 @@ class DemoMetadata:
         description: free text about the recording session or generator.
         assisted: episodes are assisted driving (``demo-rl record --assist``): every step stores who drove
             (``interventions``, 1 = the person) and the agent's proposed action (``agent_actions``).
+        perturbation: the perturbation settings (:class:`~demo_rl.data.perturb.PerturbConfig` as a dict) of a
+            perturbed file (``--perturb``): every step stores the applied action (``applied_actions``) and
+            whether it differs from the label (``perturbed``); ``None`` for a file without perturbation.
         schema_version: the file schema version; 0 (the default) picks the lowest that describes the file: 1,
-            or :data:`ASSISTED_SCHEMA_VERSION` when ``assisted``.
+            :data:`ASSISTED_SCHEMA_VERSION` when ``assisted``, :data:`PERTURBED_SCHEMA_VERSION` when perturbed.
         demo_rl_version: ``demo_rl.__version__`` of the writer that created the file.
         package_versions: versions of Python and the key packages when the file was created.
         created_utc: creation time of the file, UTC ISO 8601.
@@ -165,6 +174,7 @@ class DemoMetadata:
     info_keys: tuple[str, ...] = ()
     description: str = ""
     assisted: bool = False
+    perturbation: Mapping[str, Any] | None = None
     schema_version: int = 0
     demo_rl_version: str = __version__
     package_versions: Mapping[str, str] = field(default_factory=package_versions)
@@ -178,10 +188,20 @@ class DemoMetadata:
         config_text = canonical_json(to_dict(dict(self.env_config)), what="metadata: env_config")
         object.__setattr__(self, "env_config", json.loads(config_text))
         object.__setattr__(self, "package_versions", dict(self.package_versions))
+        if self.perturbation is not None:
+            if not isinstance(self.perturbation, Mapping):
+                raise DemoFileError("metadata: perturbation must be a mapping of PerturbConfig settings")
+            settings = PerturbConfig.from_json_dict(self.perturbation, where="metadata: perturbation")
+            object.__setattr__(self, "perturbation", settings.to_json_dict())
         if self.schema_version == 0:
-            object.__setattr__(self, "schema_version", ASSISTED_SCHEMA_VERSION if self.assisted else 1)
+            lowest = PERTURBED_SCHEMA_VERSION if self.perturbation is not None else 1
+            object.__setattr__(self, "schema_version", max(lowest, ASSISTED_SCHEMA_VERSION if self.assisted else 1))
         if self.assisted and self.schema_version < ASSISTED_SCHEMA_VERSION:
             raise DemoFileError(f"metadata: assisted driving needs schema version {ASSISTED_SCHEMA_VERSION} or newer")
+        if self.perturbation is not None and self.schema_version < PERTURBED_SCHEMA_VERSION:
+            raise DemoFileError(
+                f"metadata: perturbed driving needs schema version {PERTURBED_SCHEMA_VERSION} or newer"
+            )
         if not self.env_id:
             raise DemoFileError("metadata: env_id is empty")
         for name in ("observation_space", "action_space"):
@@ -211,6 +231,7 @@ class DemoMetadata:
         info_keys: Sequence[str] = (),
         description: str = "",
         assisted: bool = False,
+        perturbation: Mapping[str, Any] | None = None,
     ) -> DemoMetadata:
         """Build the metadata of an env made with ``gymnasium.make`` (env id and spaces are read from it).
 
@@ -224,6 +245,7 @@ class DemoMetadata:
             info_keys: info keys to record per step.
             description: free text.
             assisted: the episodes are assisted driving (interventions and agent actions per step).
+            perturbation: the perturbation settings of perturbed driving (applied actions per step), or None.
 
         Raises:
             DemoFileError: if the env has no spec, its spaces are not Boxes, or a default is unavailable.
@@ -251,11 +273,14 @@ class DemoMetadata:
             info_keys=tuple(info_keys),
             description=description,
             assisted=assisted,
+            perturbation=perturbation,
         )
 
     def to_attrs(self) -> dict[str, Any]:
         """Return the root attributes that store this metadata (strings, numbers and JSON text)."""
-        extra = {"assisted": True} if self.assisted else {}
+        extra: dict[str, Any] = {"assisted": True} if self.assisted else {}
+        if self.perturbation is not None:
+            extra["perturbation"] = canonical_json(self.perturbation, what="metadata: perturbation")
         return extra | {
             "format": FORMAT_NAME,
             "schema_version": self.schema_version,
@@ -322,6 +347,7 @@ class DemoMetadata:
                 info_keys=tuple(get_json("info_keys")),
                 description=_text(attrs.get("description", "")),
                 assisted=bool(attrs.get("assisted", False)),
+                perturbation=get_json("perturbation") if "perturbation" in attrs else None,
                 schema_version=int(version),
                 demo_rl_version=_text(get("demo_rl_version")),
                 package_versions=get_json("package_versions"),
@@ -394,6 +420,7 @@ def _text(value: Any) -> str:
 
 __all__ = [
     "ASSISTED_SCHEMA_VERSION",
+    "PERTURBED_SCHEMA_VERSION",
     "FORMAT_NAME",
     "SCHEMA_VERSION",
     "DemoMetadata",

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from demo_rl.data.assist import InterventionCounts, count_interventions
+from demo_rl.data.perturb import PerturbCounts, count_perturbed
 from demo_rl.data.reader import DemoFile
 
 
@@ -28,6 +29,7 @@ class DemoStats:
         with_key_states: episodes that carry raw key states.
         skipped_incomplete: ignored episode groups of interrupted writes.
         interventions: who drove in assisted episodes (``None`` for a file without assistance).
+        perturbed: the perturbed steps of perturbed episodes (``None`` for a file without perturbation).
     """
 
     episodes: int
@@ -42,6 +44,7 @@ class DemoStats:
     with_key_states: int
     skipped_incomplete: int
     interventions: InterventionCounts | None = None
+    perturbed: PerturbCounts | None = None
 
 
 def summarize(demos: DemoFile) -> DemoStats:
@@ -62,7 +65,17 @@ def summarize(demos: DemoFile) -> DemoStats:
         with_key_states=sum(ep.key_states is not None for ep in eps),
         skipped_incomplete=demos.skipped_incomplete,
         interventions=count_interventions(eps) if demos.metadata.assisted else None,
+        perturbed=_perturb_counts(demos),
     )
+
+
+def _perturb_counts(demos: DemoFile) -> PerturbCounts | None:
+    """The perturbed steps of a file (or files) with perturbed episodes, or None."""
+    settings = demos.metadata.perturbation
+    if settings is None and not any(ep.perturbed is not None for ep in demos.episodes):
+        return None
+    level = float(settings.get("level", 0.0)) if settings is not None else float("nan")
+    return count_perturbed(demos.episodes, level)
 
 
 def format_stats(demos: DemoFile, stats: DemoStats) -> str:
@@ -95,6 +108,8 @@ def format_stats(demos: DemoFile, stats: DemoStats) -> str:
     ]
     if stats.interventions is not None:
         lines.append(stats.interventions.describe())
+    if stats.perturbed is not None:
+        lines.append(stats.perturbed.describe())
     if stats.skipped_incomplete:
         lines.append(f"skipped: {stats.skipped_incomplete} unfinished episode(s) of an interrupted write")
     return "\n".join(lines)

@@ -46,6 +46,7 @@ import numpy as np
 from demo_rl.data.assist import assist_step
 from demo_rl.data.commit import remove_stale_partials, transaction
 from demo_rl.data.episode import ACTION_TOLERANCE, Episode, episode_problem
+from demo_rl.data.perturb import perturb_step, perturbed_flags
 from demo_rl.data.h5io import episode_ids, open_h5, read_metadata, write_episode
 from demo_rl.data.schema import DemoMetadata, metadata_mismatch, utc_now
 from demo_rl.errors import DemoFileError
@@ -70,6 +71,7 @@ class _Buffer:
     infos: dict[str, list[np.ndarray]] = field(default_factory=dict)
     with_keys: bool | None = None
     assist: list[tuple[int, np.ndarray]] = field(default_factory=list)
+    applied: list[np.ndarray] = field(default_factory=list)
 
     @property
     def done(self) -> bool:
@@ -121,7 +123,7 @@ class DemoWriter:
             return
         with open_h5(self._path, "r") as f:
             existing = read_metadata(f, str(self._path))
-            mismatch = metadata_mismatch(existing, metadata)
+            mismatch = metadata_mismatch(existing, metadata) or _perturbation_mismatch(existing, metadata)
             if mismatch is not None:
                 raise DemoFileError(f"{self._path}: cannot append, {mismatch}")
             ids, _ = episode_ids(f)
@@ -218,6 +220,7 @@ class DemoWriter:
         info: Mapping[str, Any] | None = None,
         intervention: bool | None = None,
         agent_action: Any = None,
+        applied_action: Any = None,
     ) -> None:
         """Record one ``env.step``: the action taken and what the env returned.
 
@@ -232,6 +235,8 @@ class DemoWriter:
             info: the step ``info`` dict; required if the metadata declares ``info_keys``.
             intervention: whether the person drove this step (assisted files only, then on every step).
             agent_action: the agent's proposed action (assisted files only, then on every step).
+            applied_action: the action the env stepped with when it differs from ``action``, the label
+                (perturbed files only, then on every step; the ``perturbed`` flag is derived from the two).
 
         Raises:
             RuntimeError: if no episode is in progress, it already ended, or the writer is closed.
@@ -252,6 +257,7 @@ class DemoWriter:
         key_row = self._keys(keys, buf, t)
         step_info = self._info(info, f"step {t}")
         assist = assist_step(self._meta, intervention, agent_action, t)
+        applied = perturb_step(self._meta, act, applied_action, t)
         buf.actions.append(act)
         buf.observations.append(obs)
         buf.rewards.append(float(reward))
@@ -263,6 +269,8 @@ class DemoWriter:
             buf.infos[key].append(value)
         if assist is not None:
             buf.assist.append(assist)
+        if applied is not None:
+            buf.applied.append(applied)
 
     def end_episode(self, *, success: bool, time_s: float | None = None, truncate: bool = False) -> int:
         """Write the episode in progress to the file, flush and close it; return the episode id.
@@ -306,6 +314,8 @@ class DemoWriter:
             infos={k: np.stack(v) for k, v in buf.infos.items()},
             interventions=np.array([i for i, _ in buf.assist], dtype=np.uint8) if buf.assist else None,
             agent_actions=np.stack([a for _, a in buf.assist]) if buf.assist else None,
+            applied_actions=np.stack(buf.applied) if buf.applied else None,
+            perturbed=perturbed_flags(np.stack(buf.actions), np.stack(buf.applied)) if buf.applied else None,
         )
         problem = episode_problem(ep, self._meta)
         if problem is not None:  # the per-step checks make this unreachable; keep the file clean regardless
@@ -466,6 +476,15 @@ def _repair(f: h5py.File, where: str) -> tuple[int, int]:
     f.attrs["total_episodes"] = len(ids)
     f.attrs["total_steps"] = steps
     return len(ids), steps
+
+
+def _perturbation_mismatch(existing: DemoMetadata, new: DemoMetadata) -> str | None:
+    """Why episodes of ``new``'s perturbation settings cannot be appended to a file of ``existing``'s, or None."""
+    if existing.perturbation == new.perturbation:
+        return None
+    if existing.perturbation is None or new.perturbation is None:
+        return "one holds perturbed driving (--perturb), the other does not"
+    return f"its perturbation settings differ: {dict(existing.perturbation)} vs {dict(new.perturbation)}"
 
 
 def _check_contiguous(ids: list[int], where: str) -> None:

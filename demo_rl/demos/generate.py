@@ -38,6 +38,13 @@ next seed, at most ``max_retries`` times in a row; the summary reports a shortfa
 failed episodes too (``success=False``). The file description says which, and appending requires a file with
 the same description (the same settings).
 
+Perturbation (DART). With ``perturb=LEVEL > 0`` (``--perturb``) the applied action is pushed off the driver's
+now and then (:mod:`demo_rl.data.perturb`: the process, its :class:`~demo_rl.data.perturb.PerturbConfig` and its
+generator, seeded with each episode's reset seed); the env steps with the applied action, ``actions`` and the key
+states hold the driver's own choice from the state it sees (the label behaviour cloning trains on), and every
+step also stores ``applied_actions`` and ``perturbed``. The file is schema version 3 and records the settings;
+appending needs the same ones. ``perturb=0`` writes exactly the plain file.
+
 Crash safety. Each episode is committed when it ends (the writer's semantics, :mod:`demo_rl.data.writer`): killing
 the generator loses at most the episode being driven; running it again with ``--append``, the same seed and the
 missing number of episodes completes the file as an uninterrupted run would have (the seeds in the file are
@@ -65,6 +72,7 @@ import numpy as np
 from demo_rl.agents import SCRIPTED_DRIVERS, scripted_driver
 from demo_rl.config import to_dict
 from demo_rl.data.h5io import episode_ids, open_h5
+from demo_rl.data.perturb import PerturbConfig, Perturber, perturb_rng
 from demo_rl.data.h5io import read_metadata as _read_metadata
 from demo_rl.data.schema import DemoMetadata
 from demo_rl.data.writer import DemoWriter
@@ -263,6 +271,7 @@ def generate_demos(
     append: bool = False,
     atomic: bool = True,
     progress: bool = False,
+    perturb: float = 0.0,
 ) -> GenerationSummary:
     """Drive ``episodes`` episodes with a scripted driver and write them to the demo file ``out``.
 
@@ -288,6 +297,7 @@ def generate_demos(
             writes in place, which is faster for files of thousands of episodes but a kill during a commit can
             damage the file.
         progress: show a tqdm progress bar (on stderr).
+        perturb: the perturb level in [0, 1] (DART, see the module docstring); 0 perturbs nothing.
 
     Returns:
         What was written; ``summary.complete`` is False if the retries ran out first (the episodes written
@@ -302,6 +312,7 @@ def generate_demos(
     path = Path(out)
     fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
     quantised = _check_driver(driver, driver_config, quantise)
+    perturbation = PerturbConfig(level=float(perturb))
     participant = (
         (HUMAN_MODEL if driver == HUMAN_MODEL else DEFAULT_PARTICIPANT) if participant is None else participant
     )
@@ -317,8 +328,8 @@ def generate_demos(
     env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
     try:
         pilot = scripted_driver(driver, vehicle, env, quantise=quantised, config=driver_config)
-        episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos)
-        meta = _metadata(env, description, quantised=quantised, infos=infos)
+        episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos, perturbation)
+        meta = _metadata(env, description, quantised=quantised, infos=infos, perturbation=perturbation)
         tally = _Tally()
         candidates = (s for s in itertools.count(seed) if s not in used)
         with DemoWriter(path, meta, atomic=atomic) as writer, _progress_bar(episodes, label, progress) as bar:
@@ -347,14 +358,18 @@ def generate_demos(
     return tally.summary(path, vehicle, label, episodes, (file_episodes, file_steps), time.perf_counter() - started)
 
 
-def _metadata(env: gym.Env[Any, Any], description: str, *, quantised: bool, infos: bool) -> DemoMetadata:
-    """The file's metadata: the recorder's, with the key names of a quantised driver and the infos if kept."""
+def _metadata(
+    env: gym.Env[Any, Any], description: str, *, quantised: bool, infos: bool, perturbation: PerturbConfig
+) -> DemoMetadata:
+    """The file's metadata: the recorder's, with the key names of a quantised driver, the infos if kept and the
+    perturbation settings if it perturbs."""
     return DemoMetadata.for_env(
         env,
         env_config={},
         key_names=KEY_NAMES if quantised else (),
         info_keys=INFO_KEYS if infos else (),
         description=description,
+        perturbation=perturbation.to_json_dict() if perturbation.active else None,
     )
 
 
@@ -412,11 +427,28 @@ class _Tally:
 class _EpisodeDriver:
     """Drives one episode into a writer: reset, the driver's actions, key states and infos per step."""
 
-    def __init__(self, env: gym.Env[Any, Any], pilot: Driver, vehicle: str, quantise: bool, infos: bool) -> None:
+    def __init__(
+        self,
+        env: gym.Env[Any, Any],
+        pilot: Driver,
+        vehicle: str,
+        quantise: bool,
+        infos: bool,
+        perturbation: PerturbConfig | None = None,
+    ) -> None:
         self.env = env
         self.pilot = pilot
         self.keys = action_key_table(vehicle) if quantise else None
         self.infos = infos
+        self.perturbation = perturbation if perturbation is not None and perturbation.active else None
+
+    def _perturber(self, seed: int) -> Perturber | None:
+        """The episode's perturbation process (from its reset seed), or None without perturbation."""
+        if self.perturbation is None:
+            return None
+        space = self.env.action_space
+        dt = float(self.env.unwrapped.control_dt)  # type: ignore[attr-defined]
+        return Perturber(self.perturbation, space.low, space.high, dt, perturb_rng(seed))  # type: ignore[attr-defined]
 
     def drive(
         self,
@@ -442,11 +474,15 @@ class _EpisodeDriver:
             participant=participant,
             info=self._info(info),
         )
+        perturber = self._perturber(seed)
         while True:
-            action = self.pilot.act(obs, env)
-            obs, reward, terminated, truncated, info = env.step(action)
+            action = self.pilot.act(obs, env)  # the label: the driver's own choice from what it sees
+            applied = perturber.apply(action)[0] if perturber is not None else None
+            obs, reward, terminated, truncated, info = env.step(action if applied is None else applied)
             keys = self._key_states(action) if self.keys is not None else None
-            writer.add_step(action, obs, reward, terminated, truncated, keys=keys, info=self._info(info))
+            writer.add_step(
+                action, obs, reward, terminated, truncated, keys=keys, info=self._info(info), applied_action=applied
+            )
             if terminated or truncated:
                 return bool(info["success"]), float(info["time_s"])
 
