@@ -21,6 +21,7 @@ from demo_rl.cli.options import (
     DEFAULT_VEHICLE,
     Difficulty,
     MapSpec,
+    PerturbLevel,
     SessionSeed,
     VehicleOption,
 )
@@ -120,6 +121,7 @@ def record_command(
     ] = False,
     lidar: Lidar = True,
     assist: _Assist = None,
+    perturb: PerturbLevel = 0.0,
 ) -> None:
     """Serve the recording page, drive with the keyboard and record episodes to an HDF5 demo file.
 
@@ -137,7 +139,11 @@ def record_command(
     press T, and the agent takes it back. Every step stores who drove (interventions) and the agent's
     proposed action, for pretrain --method hg-dagger. Ctrl-C keeps the episode in progress if you took
     the wheel in it (as not finished), and drops it otherwise.
+
+    With --perturb LEVEL the car is pushed off your keys now and then (the page says PERTURBING while it
+    is): steer it back. The file stores your keys' action as the label, the applied one and a flag per step.
     """
+    from demo_rl.data.perturb import PerturbConfig
     from demo_rl.maps.builtin import TEST_MAPS
     from demo_rl.record.config import RecorderConfig, default_out_path
     from demo_rl.record.recorder import Recorder
@@ -157,6 +163,7 @@ def record_command(
         start_recording=start_recording,
         show_lidar=lidar,
         agent=assist,
+        perturb=PerturbConfig(level=perturb),
     )
     if map_spec.strip().upper() in TEST_MAPS:
         typer.echo(
@@ -183,6 +190,8 @@ def ready_lines(config: Any, url: str, episodes_at_start: int) -> list[str]:
         )
         return lines
     start = "recording from the first step" if config.start_recording else "press R in the page to start recording"
+    if config.perturb.active:
+        lines.append(f"perturbing the applied action at level {config.perturb.level:g} (the page says when)")
     lines.append(
         f"writing to {config.out}{existing}; {start} (R again stops it and keeps the episode, E ends & "
         "keeps it, X discards it), Ctrl-C to quit"

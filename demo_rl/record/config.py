@@ -8,6 +8,7 @@ import re
 import unicodedata
 from pathlib import Path
 
+from demo_rl.data.perturb import PerturbConfig
 from demo_rl.errors import ConfigError
 from demo_rl.record.keyproto import normalize_origin
 from demo_rl.vehicles import DEFAULT_VEHICLE, check_vehicle
@@ -126,6 +127,10 @@ class RecorderConfig:
     handback_s: float = 1.0
     """``record --assist``: the agent takes the wheel back after the person released every driving key this
     long (s of simulated time)."""
+    perturb: PerturbConfig = PerturbConfig()
+    """``record --perturb LEVEL`` (DART): push the applied action off the keys' now and then; the file stores
+    the keys' action as the label, the applied one and a per-step flag (:mod:`demo_rl.data.perturb`). Level 0
+    (the default): no perturbation, a plain file."""
 
     def __post_init__(self) -> None:
         """Validate and normalise the fields.
@@ -164,6 +169,8 @@ class RecorderConfig:
             raise ConfigError(f"speed must be one of {', '.join(f'{s:g}' for s in SPEEDS)}, got {self.speed:g}")
         if self.out is not None and (self.speed != 1.0 or self.ghost is not None):
             raise ConfigError("a recording runs at real time without a ghost (--speed and --ghost are for watch)")
+        if self.perturb.active and self.mode != "record":
+            raise ConfigError("--perturb perturbs a person's keyboard driving: use it with record, without --assist")
         if not (math.isfinite(self.handback_s) and self.handback_s > 0):
             raise ConfigError(f"the hand-back time must be a positive number of seconds, got {self.handback_s}")
 

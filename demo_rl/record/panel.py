@@ -79,6 +79,10 @@ class HudView:
     """What became of the last episode saved, kept, discarded or dropped (empty until then)."""
     agent: AgentView | None = None
     """The agent at the wheel (``watch``, ``record --assist``); ``None`` when the keyboard alone drives."""
+    perturb_level: float = 0.0
+    """The session's perturb level (``record --perturb``); 0: the applied action is always the keys'."""
+    perturbing: bool = False
+    """Whether the last step's applied action was perturbed away from the keys'."""
 
 
 def format_role(role: Role | str, mode: str = "record") -> str:
@@ -96,6 +100,10 @@ def format_role(role: Role | str, mode: str = "record") -> str:
     return "… connecting the keyboard"
 
 
+PERTURBING = "⚡ PERTURBING"
+"""The HUD's mark while ``record --perturb`` applies a perturbed action (the car is pushed off your keys)."""
+
+
 def format_hud(view: HudView) -> str:
     """The HUD as markdown."""
     watching = view.agent is not None and view.agent.mode == "watch"
@@ -109,6 +117,8 @@ def format_hud(view: HudView) -> str:
         head = "### ○ Not recording"
     if view.paused and view.finished is None:
         head += " · paused, no tab open" if watching else " · paused, no tab drives"
+    if view.perturbing and view.finished is None:
+        head += f" · {PERTURBING}"
     saved = f"{view.saved_session}" + (f" / {view.max_episodes}" if view.max_episodes else "")
     map_text = view.map_label + (f" (difficulty {view.difficulty:.2f})" if view.difficulty is not None else "")
     rows = [
@@ -126,6 +136,8 @@ def format_hud(view: HudView) -> str:
         rows = [r for r in rows if r[0] not in ("Saved this session", "Episodes in file", "Participant")]
     if view.agent is not None:
         rows[4:4] = agent_rows(view.agent)
+    if view.perturb_level > 0:
+        rows.append(("Perturb", f"level {view.perturb_level:g}" + (f" · **{PERTURBING}**" if view.perturbing else "")))
     if view.time_left_s is not None:
         rows.append(("Time left", f"{max(0.0, view.time_left_s):.0f} s"))
     table = "\n".join(f"| {k} | {v} |" for k, v in rows)

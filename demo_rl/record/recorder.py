@@ -296,6 +296,12 @@ class Recorder:
             if cfg.mode == "assist"
             else ""
         )
+        if cfg.perturb.active:
+            assist += (
+                f" Perturbed driving (--perturb {cfg.perturb.level:g}): now and then the applied action was pushed off "
+                "the keys' (demo_rl.data.perturb); actions and key_states hold the person's keys (the label), "
+                "applied_actions what the env stepped with, perturbed where the two differ."
+            )
         meta = DemoMetadata.for_env(
             env,
             observation_layout=u.observation_layout,
@@ -311,6 +317,7 @@ class Recorder:
                 "rad, speed in m/s, wall-clock seconds since the reset)." + assist
             ),
             assisted=cfg.mode == "assist",
+            perturbation=cfg.perturb.to_json_dict() if cfg.perturb.active else None,
         )
         existed = cfg.out.exists()
         writer = DemoWriter(cfg.out, meta)

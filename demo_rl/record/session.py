@@ -12,6 +12,10 @@ At the env's control rate (20 Hz) :meth:`Session.run` ticks; every tick it
    (a new random map when the map is ``random``),
 4. moves the vehicle in the scene and refreshes every tab's panel.
 
+With ``record --perturb LEVEL`` (DART, :mod:`demo_rl.data.perturb`) step 2 pushes the keys' action off now and
+then: the env steps with the perturbed action, the file stores the keys' action as the label with the applied one
+and a flag, and the HUD says "PERTURBING" while a perturbation is applied and the session's level throughout.
+
 viser callbacks and the bridge only enqueue commands. A tab's widgets count only once its page has connected to
 the bridge with its token from an allowed origin (:meth:`KeyBridge.proven`); until then its commands are ignored,
 so a foreign page that reached viser's websocket cannot press the recorder's buttons. While no tab drives (or
@@ -39,6 +43,7 @@ import numpy as np
 import viser
 
 from demo_rl.data import DemoWriter
+from demo_rl.data.perturb import Perturber, perturb_rng
 from demo_rl.errors import DemoRLError
 from demo_rl.keymap import SHORTCUTS, key_state_vector
 from demo_rl.record import commands as cmd
@@ -77,7 +82,7 @@ class StepRecord:
     keys: frozenset[str]
     """The driver's held keys."""
     action: tuple[float, float]
-    """The action passed to ``env.step``."""
+    """The action passed to ``env.step`` (with ``record --perturb``: the perturbed one)."""
     episode_step: int
     """Index of the step in its episode."""
     recording: bool
@@ -86,6 +91,8 @@ class StepRecord:
     """Whether the person drove (``None`` when no agent is at the wheel)."""
     proposal: tuple[float, float] | None = None
     """The agent's proposed action (``None`` when no agent is at the wheel)."""
+    perturbed: bool = False
+    """Whether ``action`` was perturbed away from the keys' (``record --perturb``)."""
 
 
 class Session(AgentDriving):
@@ -177,6 +184,11 @@ class Session(AgentDriving):
         self._obs: Any = None
         self._last: Decision | None = None
         self._result = ""
+        self._perturber: Perturber | None = None
+        self._perturbing = False
+        """Whether the last step applied a perturbed action (``record --perturb``)."""
+        self.perturbed_steps = 0
+        """Steps of this session whose applied action was perturbed."""
         self.episodes_driven = 0
         """Episodes an agent finished (reached the goal or the time limit)."""
         self._reset(new_seed=True)
@@ -246,7 +258,11 @@ class Session(AgentDriving):
         wall = time.time()
         decision = self.pilot.decide(self._obs, keys, self.env, self.config.vehicle)
         action, proposal = decision.action, decision.proposal
-        obs, reward, terminated, truncated, info = self.env.step(action)
+        applied = action
+        if self._perturber is not None:  # record --perturb: the keys' action is the label, the env gets applied
+            applied, self._perturbing = self._perturber.apply(action)
+            self.perturbed_steps += self._perturbing
+        obs, reward, terminated, truncated, info = self.env.step(applied)
         self._obs, self._last = obs, decision
         record = self._recording and self.writer.in_episode
         assisted = proposal is not None and self.config.mode == "assist"
@@ -254,8 +270,8 @@ class Session(AgentDriving):
         with self._lock:
             self._log.append(
                 StepRecord(
-                    wall, keys, (float(action[0]), float(action[1])), self._ep_steps, record,
-                    decision.intervention if proposal is not None else None, pair,
+                    wall, keys, (float(applied[0]), float(applied[1])), self._ep_steps, record,
+                    decision.intervention if proposal is not None else None, pair, self._perturbing,
                 )
             )  # fmt: skip
         self._ep_steps += 1
@@ -273,6 +289,7 @@ class Session(AgentDriving):
                 info=self._record_info(info, wall),
                 intervention=decision.intervention if assisted else None,
                 agent_action=proposal if assisted else None,
+                applied_action=applied if self._perturber is not None else None,
             )
         self.scene.update(self.u)
         if self.ghost is not None:
@@ -334,6 +351,8 @@ class Session(AgentDriving):
         obs, info = self.env.reset(seed=self._seed)
         self._obs, self._info, self._last, self._credit = obs, info, None, 0.0
         self.pilot.reset(self.env)
+        self._perturber = self._new_perturber()
+        self._perturbing = False
         self._ep_steps = 0
         self._ep_corrections = 0
         self._ep_wall0 = time.time()
@@ -364,6 +383,14 @@ class Session(AgentDriving):
                 info=self._record_info(info, self._ep_wall0),
             )
         self.clock.restart()  # a reset (planning a random map) may take a few ticks' time
+
+    def _new_perturber(self) -> Perturber | None:
+        """The episode's perturbation process (``record --perturb``; seeded with its reset seed), or None."""
+        settings = self.config.perturb
+        if not settings.active:
+            return None
+        space = self.env.action_space
+        return Perturber(settings, space.low, space.high, float(self.u.control_dt), perturb_rng(self._seed))
 
     def _record_info(self, info: dict[str, Any], wall: float) -> dict[str, Any]:
         state = self.u.vehicle_state()
@@ -550,6 +577,8 @@ class Session(AgentDriving):
             driver_client_id=self.page.driver_client_id(),
             message=self._message,
             agent=self._agent_view(),
+            perturb_level=self.config.perturb.level if self.config.perturb.active else 0.0,
+            perturbing=self._perturbing,
         )
 
     def _publish(self) -> None:
