@@ -199,9 +199,7 @@ class DemoMetadata:
         if self.assisted and self.schema_version < ASSISTED_SCHEMA_VERSION:
             raise DemoFileError(f"metadata: assisted driving needs schema version {ASSISTED_SCHEMA_VERSION} or newer")
         if self.perturbation is not None and self.schema_version < PERTURBED_SCHEMA_VERSION:
-            raise DemoFileError(
-                f"metadata: perturbed driving needs schema version {PERTURBED_SCHEMA_VERSION} or newer"
-            )
+            raise DemoFileError(f"metadata: perturbed driving needs schema version {PERTURBED_SCHEMA_VERSION} or newer")
         if not self.env_id:
             raise DemoFileError("metadata: env_id is empty")
         for name in ("observation_space", "action_space"):
@@ -420,8 +418,8 @@ def _text(value: Any) -> str:
 
 __all__ = [
     "ASSISTED_SCHEMA_VERSION",
-    "PERTURBED_SCHEMA_VERSION",
     "FORMAT_NAME",
+    "PERTURBED_SCHEMA_VERSION",
     "SCHEMA_VERSION",
     "DemoMetadata",
     "ObsField",

@@ -46,8 +46,8 @@ import numpy as np
 from demo_rl.data.assist import assist_step
 from demo_rl.data.commit import remove_stale_partials, transaction
 from demo_rl.data.episode import ACTION_TOLERANCE, Episode, episode_problem
-from demo_rl.data.perturb import perturb_step, perturbed_flags
 from demo_rl.data.h5io import episode_ids, open_h5, read_metadata, write_episode
+from demo_rl.data.perturb import perturb_step, perturbed_flags
 from demo_rl.data.schema import DemoMetadata, metadata_mismatch, utc_now
 from demo_rl.errors import DemoFileError
 from demo_rl.runinfo import disk_full_errno

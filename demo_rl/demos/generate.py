@@ -72,8 +72,8 @@ import numpy as np
 from demo_rl.agents import SCRIPTED_DRIVERS, scripted_driver
 from demo_rl.config import to_dict
 from demo_rl.data.h5io import episode_ids, open_h5
-from demo_rl.data.perturb import PerturbConfig, Perturber, perturb_rng
 from demo_rl.data.h5io import read_metadata as _read_metadata
+from demo_rl.data.perturb import PerturbConfig, Perturber, perturb_rng
 from demo_rl.data.schema import DemoMetadata
 from demo_rl.data.writer import DemoWriter
 from demo_rl.drivers.human import HumanModelConfig

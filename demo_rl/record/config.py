@@ -127,7 +127,7 @@ class RecorderConfig:
     handback_s: float = 1.0
     """``record --assist``: the agent takes the wheel back after the person released every driving key this
     long (s of simulated time)."""
-    perturb: PerturbConfig = PerturbConfig()
+    perturb: PerturbConfig = dataclasses.field(default_factory=PerturbConfig)
     """``record --perturb LEVEL`` (DART): push the applied action off the keys' now and then; the file stores
     the keys' action as the label, the applied one and a per-step flag (:mod:`demo_rl.data.perturb`). Level 0
     (the default): no perturbation, a plain file."""

@@ -2,8 +2,8 @@
 
 A :class:`Recorder` on map A at a high perturbation rate (so the test does not wait long for one); one tab
 drives with W held. The HUD heading must say PERTURBING while a perturbation is applied (and not between
-perturbations), and the HUD show the session's level; the kept episode must validate, with the held keys as the labels and the applied action different from
-them exactly at the flagged steps.
+perturbations), and the HUD show the session's level; the kept episode must validate, with the held keys as the
+labels and the applied action different from them exactly at the flagged steps.
 """
 
 from __future__ import annotations
