@@ -293,9 +293,8 @@ def generate_demos(
             ``"human-model"`` for the human model.
         infos: also record the recorder's per-step infos (:data:`INFO_KEYS`); about doubles the file size.
         append: add to an existing file (which must have been generated with the same settings).
-        atomic: commit every episode through a renamed copy of the file (see the module docstring); false
-            writes in place, which is faster for files of thousands of episodes but a kill during a commit can
-            damage the file.
+        atomic: commit every episode through a renamed copy of the file (module docstring); false writes in
+            place, faster for files of thousands of episodes, but a kill during a commit can damage the file.
         progress: show a tqdm progress bar (on stderr).
         perturb: the perturb level in [0, 1] (DART, see the module docstring); 0 perturbs nothing.
 
@@ -312,10 +311,8 @@ def generate_demos(
     path = Path(out)
     fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
     quantised = _check_driver(driver, driver_config, quantise)
-    perturbation = PerturbConfig(level=float(perturb))
-    participant = (
-        (HUMAN_MODEL if driver == HUMAN_MODEL else DEFAULT_PARTICIPANT) if participant is None else participant
-    )
+    settings = PerturbConfig(level=float(perturb))  # checks the level before anything runs
+    participant = _default_participant(driver) if participant is None else participant
     fixed_name = _builtin_name(map_spec) if fixed is not None else None  # stored by name; other maps as JSON
     level = DEFAULT_DIFFICULTY if difficulty is None else float(difficulty)
     label = driver_label(driver, quantised)
@@ -328,8 +325,8 @@ def generate_demos(
     env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
     try:
         pilot = scripted_driver(driver, vehicle, env, quantise=quantised, config=driver_config)
-        episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos, perturbation)
-        meta = _metadata(env, description, quantised=quantised, infos=infos, perturbation=perturbation)
+        episode = _EpisodeDriver(env, pilot, vehicle, quantised, infos, settings)
+        meta = _metadata(env, description, quantised=quantised, infos=infos, perturbation=episode.perturbation)
         tally = _Tally()
         candidates = (s for s in itertools.count(seed) if s not in used)
         with DemoWriter(path, meta, atomic=atomic) as writer, _progress_bar(episodes, label, progress) as bar:
@@ -358,8 +355,13 @@ def generate_demos(
     return tally.summary(path, vehicle, label, episodes, (file_episodes, file_steps), time.perf_counter() - started)
 
 
+def _default_participant(driver: str) -> str:
+    """The ``participant`` of generated episodes when none is given: the human model's name, or the default."""
+    return HUMAN_MODEL if driver == HUMAN_MODEL else DEFAULT_PARTICIPANT
+
+
 def _metadata(
-    env: gym.Env[Any, Any], description: str, *, quantised: bool, infos: bool, perturbation: PerturbConfig
+    env: gym.Env[Any, Any], description: str, *, quantised: bool, infos: bool, perturbation: PerturbConfig | None
 ) -> DemoMetadata:
     """The file's metadata: the recorder's, with the key names of a quantised driver, the infos if kept and the
     perturbation settings if it perturbs."""
@@ -369,7 +371,7 @@ def _metadata(
         key_names=KEY_NAMES if quantised else (),
         info_keys=INFO_KEYS if infos else (),
         description=description,
-        perturbation=perturbation.to_json_dict() if perturbation.active else None,
+        perturbation=perturbation.to_json_dict() if perturbation is not None else None,
     )
 
 
