@@ -107,9 +107,8 @@ PerturbLevel = Annotated[
         metavar="LEVEL",
         min=0.0,
         max=1.0,
-        help="Perturb the applied action now and then (DART: the file records the driver's own action as the "
-        "label, the applied one and a per-step flag); LEVEL 0-1 scales rate and size, 0 = off "
-        "(docs/recording.md).",
+        help="Perturb the applied action now and then (DART): the file keeps the driver's own action as the "
+        "label, the applied one and a flag per step. LEVEL 0-1 scales rate and size; 0 is off.",
     ),
 ]
 """``--perturb`` of the commands that record demos (``perturb: PerturbLevel = 0.0``)."""
