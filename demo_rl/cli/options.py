@@ -100,6 +100,19 @@ DifficultyOrNone = Annotated[
 ]
 """``--difficulty`` that may be left out (the command's help says what happens then)."""
 
+PerturbLevel = Annotated[
+    float,
+    typer.Option(
+        "--perturb",
+        metavar="LEVEL",
+        min=0.0,
+        max=1.0,
+        help="Perturb the applied action now and then (DART): the file keeps the driver's own action as the "
+        "label, the applied one and a flag per step. LEVEL 0-1 scales rate and size; 0 is off.",
+    ),
+]
+"""``--perturb`` of the commands that record demos (``perturb: PerturbLevel = 0.0``)."""
+
 RunDir = Annotated[Path, typer.Option("--out", metavar="RUN", help="Run folder to write.")]
 """``--out`` of the training commands: the run folder (``out: RunDir``)."""
 
