@@ -69,35 +69,36 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from demo_rl.agents import SCRIPTED_DRIVERS, scripted_driver
+from demo_rl.agents import scripted_driver
 from demo_rl.config import to_dict
-from demo_rl.data.h5io import episode_ids, open_h5
-from demo_rl.data.h5io import read_metadata as _read_metadata
 from demo_rl.data.perturb import PerturbConfig, Perturber, perturb_rng
 from demo_rl.data.schema import DemoMetadata
 from demo_rl.data.writer import DemoWriter
+from demo_rl.demos.arguments import (
+    HUMAN_MODEL,
+    MAX_DEMO_SEED,
+    check_appendable,
+    check_arguments,
+    check_driver,
+    resolve_demo_map,
+)
 from demo_rl.drivers.human import HumanModelConfig
 from demo_rl.envs.registration import ENV_IDS, register_envs
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.keymap import KEY_NAMES, key_state_vector, keys_to_action
-from demo_rl.maps.builtin import BUILTIN_NAMES, TEST_MAPS, builtin_map, resolve_map
+from demo_rl.maps.builtin import BUILTIN_NAMES
 from demo_rl.maps.generator import generate_map
 from demo_rl.maps.model import MazeMap
-from demo_rl.vehicles import check_vehicle
 
 if TYPE_CHECKING:
     from demo_rl.agents.base import Agent as Driver
 
-MAX_DEMO_SEED = 10_000_000
-"""Demo map seeds must be below this: they are training data, and evaluation map seeds start at 10,000,000."""
 DEFAULT_DIFFICULTY = 0.5
 """Difficulty of the random maps when none is given."""
 DEFAULT_MAX_RETRIES = 20
 """Failed attempts in a row (with ``only_success``) before the generator gives up."""
 DEFAULT_PARTICIPANT = "heuristic"
 """The ``participant`` attribute of generated episodes (the human model's: ``"human-model"``)."""
-HUMAN_MODEL = "human-model"
-"""The driver name of the human model: its episodes' ``driver`` and, by default, ``participant``."""
 
 ENV_INFO_KEYS = ("time_s", "checkpoints_passed", "checkpoints_total", "collisions", "success", "path_length_m")
 """Env info keys recorded per step (as :data:`demo_rl.record.session.ENV_INFO_KEYS`)."""
@@ -232,27 +233,6 @@ def action_key_table(vehicle: str) -> dict[tuple[float, float], np.ndarray]:
     return table
 
 
-def resolve_demo_map(spec: str | Path) -> MazeMap:
-    """The fixed map of ``spec`` (built-in name or JSON file), refusing the test maps D and E.
-
-    Raises:
-        ConfigError: if ``spec`` names a test map or a file holds a test map's geometry.
-        MapError: if the map cannot be loaded.
-    """
-    text = str(spec)
-    if text.upper() in TEST_MAPS:
-        raise ConfigError(
-            f"map {text} is a test map ({', '.join(TEST_MAPS)}): demonstrations are training data and must never "
-            "use them"
-        )
-    m = resolve_map(spec)
-    geometry = _geometry(m)
-    for name in TEST_MAPS:
-        if geometry == _geometry(builtin_map(name)):
-            raise ConfigError(f"{text} has the geometry of test map {name}: demonstrations must never use it")
-    return m
-
-
 def generate_demos(
     out: str | Path,
     *,
@@ -309,8 +289,8 @@ def generate_demos(
     """
     started = time.perf_counter()
     path = Path(out)
-    fixed = _check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
-    quantised = _check_driver(driver, driver_config, quantise)
+    fixed = check_arguments(path, vehicle, episodes, difficulty, seed, map_spec, max_retries, append)
+    quantised = check_driver(driver, driver_config, quantise)
     settings = PerturbConfig(level=float(perturb))  # checks the level before anything runs
     participant = _default_participant(driver) if participant is None else participant
     fixed_name = _builtin_name(map_spec) if fixed is not None else None  # stored by name; other maps as JSON
@@ -319,7 +299,7 @@ def generate_demos(
     description = file_description(
         vehicle, driver, quantise=quantised, only_success=only_success, infos=infos, driver_config=driver_config
     )
-    used = _check_appendable(path, description) if path.exists() else set()
+    used = check_appendable(path, description) if path.exists() else set()
 
     register_envs()
     env = gym.make(ENV_IDS[vehicle], map=fixed, difficulty=level)
@@ -512,82 +492,14 @@ class _EpisodeDriver:
 
 
 # --------------------------------------------------------------------------------------------------- helpers
-def _check_arguments(
-    path: Path,
-    vehicle: str,
-    episodes: int,
-    difficulty: float | None,
-    seed: int,
-    map_spec: str | Path | None,
-    max_retries: int,
-    append: bool,
-) -> MazeMap | None:
-    """Check the arguments (cheap checks first); return the fixed map, if any."""
-    check_vehicle(vehicle)
-    if episodes < 1:
-        raise ConfigError(f"episodes must be at least 1, got {episodes}")
-    if max_retries < 1:
-        raise ConfigError(f"max_retries must be at least 1, got {max_retries}")
-    if not 0 <= seed <= MAX_DEMO_SEED - episodes:  # seeds seed .. seed + episodes - 1 stay below the limit
-        raise ConfigError(
-            f"seed must be in [0, {MAX_DEMO_SEED - episodes:,}] for {episodes} episodes (demo seeds stay below "
-            f"{MAX_DEMO_SEED:,}), got {seed}"
-        )
-    if path.exists() and not append:
-        raise DemoFileError(f"{path} already exists; use --append to add episodes to it, or choose another file")
-    if path.exists() and not path.is_file():
-        raise DemoFileError(f"{path} is not a file")
-    if map_spec is None:
-        if difficulty is not None and not 0.0 <= difficulty <= 1.0:
-            raise ConfigError(f"difficulty must be in [0, 1], got {difficulty}")
-        return None
-    if difficulty is not None:
-        raise ConfigError("a difficulty applies to random maps only; give either a map or a difficulty")
-    return resolve_demo_map(map_spec)
-
-
-def _check_driver(driver: str, config: HumanModelConfig | None, quantise: bool | None) -> bool:
-    """Check the driver's settings; return whether its actions are quantised."""
-    if driver not in SCRIPTED_DRIVERS:
-        raise ConfigError(f"unknown driver {driver!r} (known: {', '.join(SCRIPTED_DRIVERS)})")
-    if driver != HUMAN_MODEL:
-        if config is not None:
-            raise ConfigError(f"a driver config applies to the {HUMAN_MODEL} driver only, not to {driver!r}")
-        return bool(quantise)
-    if quantise is False:
-        raise ConfigError(f"the {HUMAN_MODEL} driver is a keyboard driver: its actions are always quantised")
-    return True
-
-
 def _count(n: int, noun: str) -> str:
     return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
-
-
-def _geometry(m: MazeMap) -> dict[str, Any]:
-    d = m.to_dict()
-    d.pop("name", None)
-    d.pop("description", None)
-    return d
 
 
 def _builtin_name(spec: str | Path | None) -> str | None:
     """The built-in map name of ``spec`` (upper case), or None for a file."""
     text = str(spec) if spec is not None else ""
     return text.upper() if text.upper() in BUILTIN_NAMES else None
-
-
-def _check_appendable(path: Path, description: str) -> set[int]:
-    """Check that an existing file was generated with the same settings; return the seeds of its episodes."""
-    with open_h5(path, "r") as f:
-        meta = _read_metadata(f, str(path))
-        if meta.description != description:
-            raise DemoFileError(
-                f"{path}: cannot append, it was not generated with these settings (vehicle, driver, quantisation, "
-                "infos, failures kept or not); write a new file"
-            )
-        ids, _ = episode_ids(f)
-        groups = [f[f"episode_{i}"] for i in ids]
-        return {int(g.attrs["seed"]) for g in groups if "seed" in g.attrs}
 
 
 class _NoBar:
