@@ -74,18 +74,9 @@ class EvaluationConfig:
         check_vehicle(self.vehicle)
         if not self.agents:
             raise ConfigError("no agent to evaluate")
-        if self.episodes < 1:
-            raise ConfigError(f"episodes must be at least 1, got {self.episodes}")
-        if self.random_maps < 0:
-            raise ConfigError(f"the number of random maps must be ≥ 0, got {self.random_maps}")
-        if not (0.0 <= self.difficulty <= 1.0):
-            raise ConfigError(f"difficulty must be in [0, 1], got {self.difficulty}")
-        if not (0.0 <= self.serpentine_fraction <= 1.0):
-            raise ConfigError(f"the serpentine fraction must be in [0, 1], got {self.serpentine_fraction}")
-        if self.unexpected_obstacles < 0:
-            raise ConfigError(f"unexpected obstacles must be ≥ 0, got {self.unexpected_obstacles}")
-        if self.seed < 0:
+        if self.seed < 0:  # checked here: the spec sees it moved up by EVAL_SEED_OFFSET
             raise ConfigError(f"seed must be ≥ 0, got {self.seed}")
+        evaluation_spec(self)  # the episodes, random maps, difficulty, generator and stall settings, checked once
         if not self.maps and self.random_maps == 0:
             raise ConfigError("no maps to evaluate on (give maps or a number of random maps)")
 

@@ -140,7 +140,12 @@ class PretrainMethod:
         if not demo_paths and self.needs_demos:
             raise ConfigError(f"--method {self.name} needs demo files (--demos)")
         demos = load_demo_data(cfg, demo_paths, rng, echo=echo, max_episodes=max_episodes, method=self.name)
-        return Prepared(cfg=cfg, data=demos, meta=demo_meta(demo_paths, demos))
+        return self.complete(Prepared(cfg=cfg, data=demos, meta=demo_meta(demo_paths, demos)), echo)
+
+    def complete(self, prep: Prepared, echo: Callable[[str], None]) -> Prepared:
+        """Add what this method needs beyond the demos (fitted settings, a loaded expert, checks); by default
+        nothing. Called by :meth:`prepare` after the demos are read."""
+        return prep
 
     def train(self, model: Any, venv: Any, prep: Prepared, ctx: RunContext) -> dict[str, Any]:
         """Train ``model`` (in place); returns the sections this method adds to ``metrics.json``."""

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
-
-import numpy as np
 
 from demo_rl.pretrain.base import Prepared, PretrainMethod, RunContext
 from demo_rl.pretrain.config import BCConfig, PretrainConfig
@@ -64,19 +61,9 @@ class BehaviourCloning(PretrainMethod):
     name = "bc"
     summary = "behaviour cloning of the demos"
 
-    def prepare(
-        self,
-        cfg: PretrainConfig,
-        demo_paths: Sequence[str | Path],
-        rng: np.random.Generator,
-        *,
-        echo: Callable[[str], None],
-        max_episodes: int | None = None,
-        original_demos: Sequence[str | Path] = (),
-    ) -> Prepared:
-        """The demos, and BC's batch fitted to them."""
-        prep = super().prepare(cfg, demo_paths, rng, echo=echo, max_episodes=max_episodes)
-        prep.settings["bc"] = fitted_bc_config(cfg, prep, echo)
+    def complete(self, prep: Prepared, echo: Callable[[str], None]) -> Prepared:
+        """BC's batch fitted to the demos."""
+        prep.settings["bc"] = fitted_bc_config(prep.cfg, prep, echo)
         return prep
 
     def train(self, model: Any, venv: Any, prep: Prepared, ctx: RunContext) -> dict[str, Any]:

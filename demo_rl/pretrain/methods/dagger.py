@@ -3,7 +3,7 @@ visits (:func:`~demo_rl.pretrain.dagger.train_dagger`); demo files, if given, jo
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,18 +40,9 @@ class DAgger(PretrainMethod):
     section = "dagger"
     options = frozenset({"expert"})
 
-    def prepare(
-        self,
-        cfg: PretrainConfig,
-        demo_paths: Sequence[str | Path],
-        rng: np.random.Generator,
-        *,
-        echo: Callable[[str], None],
-        max_episodes: int | None = None,
-        original_demos: Sequence[str | Path] = (),
-    ) -> Prepared:
-        """The demos (if any) and the model expert, loaded and checked."""
-        prep = super().prepare(cfg, demo_paths, rng, echo=echo, max_episodes=max_episodes)
+    def complete(self, prep: Prepared, echo: Callable[[str], None]) -> Prepared:
+        """The model expert, loaded and checked."""
+        cfg = prep.cfg
         expert = load_model_expert(cfg)
         prep.settings["expert"] = None if expert is None else expert[1]
         prep.meta["dagger_expert"] = (

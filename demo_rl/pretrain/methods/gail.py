@@ -3,11 +3,8 @@ from scratch or from a BC warm start. The discriminator is saved as ``RUN_DIR/re
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
-
-import numpy as np
 
 from demo_rl.pretrain.base import Prepared, PretrainMethod, RunContext
 from demo_rl.pretrain.config import PretrainConfig
@@ -51,19 +48,9 @@ class GAIL(PretrainMethod):
     summary = "GAIL (a discriminator's reward, a PPO generator)"
     rolls_out = True
 
-    def prepare(
-        self,
-        cfg: PretrainConfig,
-        demo_paths: Sequence[str | Path],
-        rng: np.random.Generator,
-        *,
-        echo: Callable[[str], None],
-        max_episodes: int | None = None,
-        original_demos: Sequence[str | Path] = (),
-    ) -> Prepared:
-        """The demos, checked to hold a discriminator batch."""
-        prep = super().prepare(cfg, demo_paths, rng, echo=echo, max_episodes=max_episodes)
-        check_gail_batch(cfg, prep)
+    def complete(self, prep: Prepared, echo: Callable[[str], None]) -> Prepared:
+        """The demos checked to hold a discriminator batch."""
+        check_gail_batch(prep.cfg, prep)
         return prep
 
     def train(self, model: Any, venv: Any, prep: Prepared, ctx: RunContext) -> dict[str, Any]:
@@ -77,20 +64,10 @@ class BCThenGAIL(GAIL):
     name = "bc+gail"
     summary = "behaviour cloning, then GAIL from the clone"
 
-    def prepare(
-        self,
-        cfg: PretrainConfig,
-        demo_paths: Sequence[str | Path],
-        rng: np.random.Generator,
-        *,
-        echo: Callable[[str], None],
-        max_episodes: int | None = None,
-        original_demos: Sequence[str | Path] = (),
-    ) -> Prepared:
-        """The demos, BC's fitted batch and GAIL's check."""
-        prep = PretrainMethod.prepare(self, cfg, demo_paths, rng, echo=echo, max_episodes=max_episodes)
-        prep.settings["bc"] = fitted_bc_config(cfg, prep, echo)
-        check_gail_batch(cfg, prep)
+    def complete(self, prep: Prepared, echo: Callable[[str], None]) -> Prepared:
+        """BC's fitted batch and GAIL's check."""
+        prep.settings["bc"] = fitted_bc_config(prep.cfg, prep, echo)
+        check_gail_batch(prep.cfg, prep)
         return prep
 
     def train(self, model: Any, venv: Any, prep: Prepared, ctx: RunContext) -> dict[str, Any]:
