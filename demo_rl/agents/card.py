@@ -4,7 +4,8 @@ the card asks for.
 The card (:mod:`demo_rl.policies.card`) says what the model needs: the vehicle (a car model refuses the drone), the
 observation (a model trained with the standstill clock gets it counted by :class:`~demo_rl.agents.model.ModelAgent`
 when the env does not append it) and, for a residual model, the heuristic driver it corrects
-(:class:`~demo_rl.agents.residual.ResidualAgent`).
+(:class:`~demo_rl.agents.residual.ResidualAgent`). A residual over its frozen start policy holds its base inside
+the network (:mod:`demo_rl.policies.frozen_base`) and drives as any model.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def agent_for(model: Any, vehicle: str, env: gym.Env[Any, Any], where: str) -> A
             clock = (card.observation.standstill_hold, card.observation.standstill_scale)
         else:
             check_card_fits(card, where, vehicle=vehicle, observation=env_obs)  # raises, naming the difference
-    if card.residual.enabled:
+    if card.residual.drives:
         if clock is None:
             check_spaces(model, ResidualWrapper(env, card.residual), vehicle, f"{where} ({card.describe()})")
         return ResidualAgent(model, card.residual, clock)
@@ -54,7 +55,7 @@ def model_agent(model: Any, residual: ResidualConfig | None = None) -> Agent:
     model (its card says so, or ``residual`` for a model in training), else a :class:`ModelAgent`."""
     card: ModelCard | None = getattr(model, "card", None)
     cfg = residual if residual is not None else (card.residual if card is not None else None)
-    if cfg is not None and cfg.enabled:
+    if cfg is not None and cfg.drives:
         return ResidualAgent(model, cfg)
     return ModelAgent(model)
 

@@ -161,9 +161,14 @@ class FinetuneConfig:
     gail_reward: GAILRewardConfig = field(default_factory=GAILRewardConfig)
     """A GAIL reward mixed into the environment's."""
     residual: ResidualConfig = field(default_factory=ResidualConfig)
-    """Train a correction of the heuristic driver instead of a whole policy (:mod:`demo_rl.policies.residual`).
-    Not with ``gail_reward`` or the ``bc`` regulariser (their networks and demos observe without the base action); an
-    ``--init`` policy must be a residual model of the same setting."""
+    """Train a correction of a base instead of a whole policy. ``base: heuristic``: of the heuristic driver
+    (:mod:`demo_rl.policies.residual`); not with ``gail_reward`` or the ``bc`` regulariser (their networks and demos
+    observe without the base action); an ``--init`` policy must be a residual model of the same setting.
+    ``base: init``: of the frozen ``--init`` policy (:mod:`demo_rl.policies.frozen_base`: the clone's
+    deterministic action plus a zero-initialised correction within ±``scale``; the clone's weights never change);
+    needs an ``--init`` that is an ordinary policy (not a residual, not an ensemble); ``ppo.action_head`` is the
+    ``--init``'s as for any ``--init`` run, the correction's head is a Gaussian; the observation stays the env's, so
+    ``gail_reward`` and both regularisers apply as for a plain run."""
     init_std: float | None = None
     """Set the ``--init`` policy's action standard deviation to this before fine-tuning starts (``None``: keep the
     one in its zip; pretraining leaves ``bc.post_bc_std``, 0.15). Every component's for a mixture head. On the car
@@ -212,11 +217,11 @@ class FinetuneConfig:
             )
         if self.init_std is not None and not (math.isfinite(self.init_std) and self.init_std > 0):
             raise ConfigError(f"init_std must be a positive number, got {self.init_std}")
-        if self.residual.enabled and self.gail_reward.strength > 0:
+        if self.residual.drives and self.gail_reward.strength > 0:
             raise ConfigError(
                 "residual.base and gail_reward cannot be combined (the discriminator never saw the base action)"
             )
-        if self.residual.enabled and self.regulariser.kind == "bc":
+        if self.residual.drives and self.regulariser.kind == "bc":
             raise ConfigError(
                 "residual.base and regulariser.kind = bc cannot be combined (the demos hold whole actions)"
             )

@@ -12,7 +12,7 @@ extra           config                                    what it adds
 ``warmup``      ``warmup.rollouts`` > 0                   value-only updates first (:class:`DemoPPO`)
 ``regulariser`` ``regulariser.kind`` ``bc`` or ``kl``       the fading BC / KL term (:class:`DemoPPO`), its demos
 ``gail_reward`` ``gail_reward.strength`` > 0              GAIL's frozen discriminator reward, its normaliser
-``residual``    ``residual.base`` set                     a correction of a driver (:mod:`~demo_rl.policies.residual`)
+``residual``    ``residual.base`` set                     a correction of a driver or of the frozen ``--init``
 =============== ========================================= ====================================================
 """
 
@@ -170,7 +170,9 @@ class GAILReward(Extra):
 
 
 class Residual(Extra):
-    """A correction of a driver's action instead of a whole policy (the card says so too)."""
+    """A correction of a base's action instead of a whole policy (the card says so too): of a driver, whose action
+    the wrapped envs add to the observation, or of the frozen ``--init`` policy, which the model itself holds
+    (:func:`~demo_rl.finetune.train.build_model` builds it)."""
 
     name = "residual"
 
@@ -178,8 +180,12 @@ class Residual(Extra):
         super().__init__(cfg, inputs)
         self.cfg = cfg.residual
 
+    def check(self) -> None:
+        if self.cfg.base == "init" and self.inputs.init_path is None:
+            raise ConfigError("residual.base: init corrects the --init policy, and this run has no --init")
+
     def env_kwargs(self) -> dict[str, Any]:
-        return {"residual": self.cfg}
+        return {"residual": self.cfg} if self.cfg.drives else {}
 
 
 EXTRAS: tuple[tuple[type[Extra], Callable[[FinetuneConfig], bool]], ...] = (

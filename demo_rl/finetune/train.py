@@ -52,8 +52,8 @@ from demo_rl.finetune.config import FADE_MIGRATION, FinetuneConfig
 from demo_rl.finetune.curriculum import Curriculum, CurriculumState, CurriculumTracker
 from demo_rl.finetune.extras import Extra, RunInputs, extras_for
 from demo_rl.policies.card import ModelCard, card_text, check_card_fits
-from demo_rl.policies.loader import load_policy, policy_file, save_model
-from demo_rl.policies.ppo import make_ppo, set_action_std
+from demo_rl.policies.loader import LoadedPolicy, load_policy, policy_file, save_model
+from demo_rl.policies.ppo import FrozenBase, make_ppo, set_action_std
 from demo_rl.runinfo import (
     file_sha256,
     git_sha,
@@ -131,9 +131,11 @@ def build_model(
     kwargs: dict[str, Any] = {}
     for e in extras:
         kwargs.update(e.model_kwargs())
-    model = make_ppo(cfg.ppo, venv, cfg.seed, algo=DemoPPO, tensorboard_log=str(run_dir / "tb"), **kwargs)
-    if init_path is not None:
-        load_pretrained_policy(model, init_path, cfg)
+    src = None if init_path is None else read_init(init_path, cfg)
+    base = None if src is None or cfg.residual.base != "init" else FrozenBase(src.card.policy, cfg.residual.scale)
+    model = make_ppo(cfg.ppo, venv, cfg.seed, algo=DemoPPO, tensorboard_log=str(run_dir / "tb"), base=base, **kwargs)
+    if src is not None:
+        start_from_init(model, src)
         if cfg.init_std is not None:
             set_action_std(model.policy, cfg.init_std)
     for e in extras:
@@ -147,6 +149,16 @@ def build_model(
 def load_pretrained_policy(model: Any, path: Path, cfg: FinetuneConfig) -> None:
     """Copy the weights of the model zip at ``path`` into ``model.policy``, after checking its card against
     ``cfg`` (vehicle, observation, residual setting, action head) and its weights' shapes against the network."""
+    start_from_init(model, read_init(path, cfg))
+
+
+def read_init(path: Path, cfg: FinetuneConfig) -> LoadedPolicy:
+    """The ``--init`` policy at ``path``, its card checked against ``cfg`` (vehicle, observation, residual setting,
+    action head; a residual over it, ``residual.base: init``, needs an ordinary policy).
+
+    Raises:
+        ModelError: an ensemble, a model that does not fit, or a residual under ``residual.base: init``.
+    """
     from demo_rl.policies.ensemble import is_ensemble_file
 
     if is_ensemble_file(path):
@@ -155,15 +167,33 @@ def load_pretrained_policy(model: Any, path: Path, cfg: FinetuneConfig) -> None:
             "--expert ENSEMBLE.zip) or pass one of its members as --init"
         )
     src = load_policy(path, str(path))
+    over_init = cfg.residual.base == "init"
+    if over_init and src.card.residual.enabled:
+        raise ModelError(
+            f"{path}: is {src.card.describe()}; residual.base: init corrects an ordinary policy (pass the policy "
+            "it started from, or continue it with its own residual setting)"
+        )
     check_card_fits(
         src.card,
         str(path),
         vehicle=cfg.vehicle,
         observation=cfg.observation,
-        residual=cfg.residual,
+        residual=None if over_init else cfg.residual,
         action_head=cfg.ppo.action_head,
     )
-    load_weights(model, src.policy.state_dict(), str(path))
+    return src
+
+
+def start_from_init(model: Any, src: LoadedPolicy) -> None:
+    """Start ``model`` from the checked ``--init`` policy ``src``: its weights, or, for a residual over it, its
+    actor as the frozen base, its std and (when the shapes fit) its critic
+    (:func:`~demo_rl.policies.frozen_base.start_from`)."""
+    from demo_rl.policies.frozen_base import is_residual_over_base, start_from
+
+    if is_residual_over_base(model.policy):
+        start_from(model.policy, src.policy, src.source)
+    else:
+        load_weights(model, src.policy.state_dict(), src.source)
 
 
 def load_weights(model: Any, theirs: dict[str, Any], where: str) -> None:
@@ -568,6 +598,8 @@ __all__ = [
     "build_model",
     "finetune",
     "load_pretrained_policy",
+    "read_init",
     "plan_resume",
     "resume_model",
+    "start_from_init",
 ]

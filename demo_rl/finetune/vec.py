@@ -141,7 +141,7 @@ def make_env_fns(
     def make(i: int) -> Callable[[], gym.Env]:
         def _init() -> gym.Env:
             env: gym.Env[np.ndarray, np.ndarray] = cls(map=None, **kwargs)
-            if residual is not None and residual.enabled:
+            if residual is not None and residual.drives:
                 env = ResidualWrapper(env, residual)
             return LessonWrapper(env, tracker, np.random.default_rng([seed, i, 7]))
 

@@ -17,6 +17,10 @@ ensemble member) is a Stable-Baselines3 zip with one more entry, ``card.json``::
 weights with ``torch.load(weights_only=True)``, so loading a model never unpickles anything (the SB3 ``data``
 entry, which holds cloudpickled objects, is never read). :func:`check_card_fits` is the one check every
 consumer makes (evaluation, ensembles, ``finetune --init``, DAgger's ``--expert``).
+
+A residual over its frozen start policy (``"residual": {"base": "init", "scale": 0.3}``,
+:mod:`demo_rl.policies.frozen_base`) has one more field, ``"base_policy"``: the frozen base actor's architecture,
+with the fields of ``policy`` (whose head, the correction's, is then a Gaussian). Other cards have none.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import functools
 import json
 import math
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +38,7 @@ from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.jsonsafe import loads_bounded
 from demo_rl.policies.bounded import MAX_CARD_BYTES, MAX_JSON_DEPTH, read_entry
-from demo_rl.policies.ppo import PPOConfig
+from demo_rl.policies.ppo import FrozenBase, PPOConfig
 from demo_rl.policies.residual import ResidualConfig, describe_residual
 from demo_rl.vehicles import VEHICLES
 
@@ -118,6 +122,9 @@ class ModelCard:
     """The policy's action space."""
     residual: ResidualConfig = field(default_factory=ResidualConfig)
     """The base controller a residual policy corrects (``base: none`` for an ordinary policy)."""
+    base_policy: PPOConfig | None = None
+    """The frozen base actor's architecture (:data:`ARCHITECTURE_FIELDS`) of a residual over its start policy
+    (``residual.base: init``); None for every other model."""
     recipe: dict[str, Any] = field(default_factory=dict)
     """How the model was made: the stage, the command, the resolved config, the git SHA, the steps (free-form,
     for people; no loader reads it)."""
@@ -125,6 +132,8 @@ class ModelCard:
     def __post_init__(self) -> None:
         if self.vehicle not in VEHICLES:
             raise ConfigError(f"model card: vehicle must be one of {', '.join(VEHICLES)}, got {self.vehicle!r}")
+        if (self.residual.base == "init") != (self.base_policy is not None):
+            raise ConfigError("model card: base_policy is given exactly for a residual over its start policy")
 
     @classmethod
     def for_model(
@@ -136,7 +145,12 @@ class ModelCard:
         residual: ResidualConfig | None = None,
         recipe: dict[str, Any] | None = None,
     ) -> ModelCard:
-        """The card of an SB3 ``model`` (or policy) trained with these settings."""
+        """The card of an SB3 ``model`` (or policy) trained with these settings (a residual over its start policy:
+        ``policy`` is the correction's architecture, with its Gaussian head, and ``base_policy`` the base's, read
+        from the network)."""
+        frozen = getattr(getattr(model, "policy", model), "frozen_base", None)
+        if frozen is not None:
+            ppo = replace(ppo, action_head="gaussian")
         arch = PPOConfig(**{name: getattr(ppo, name) for name in ARCHITECTURE_FIELDS})
         return cls(
             vehicle=vehicle,
@@ -145,6 +159,7 @@ class ModelCard:
             observation_space=BoxSpec.of(model.observation_space),
             action_space=BoxSpec.of(model.action_space),
             residual=residual or ResidualConfig(),
+            base_policy=None if frozen is None else frozen.policy,
             recipe=dict(recipe or {}),
         )
 
@@ -158,6 +173,7 @@ class ModelCard:
             "observation": to_dict(self.observation),
             "policy": {name: policy[name] for name in ARCHITECTURE_FIELDS},
             "residual": to_dict(self.residual) if self.residual.enabled else None,
+            **({} if self.base_policy is None else {"base_policy": _architecture(self.base_policy)}),
             "observation_space": to_dict(self.observation_space),
             "action_space": to_dict(self.action_space),
             "recipe": to_dict(self.recipe),
@@ -174,8 +190,9 @@ class ModelCard:
         if problem is not None:
             raise ModelError(f"{where}: {CARD_NAME}: {problem}")
         body = {k: v for k, v in raw.items() if k not in ("format", "version")}
-        if body.get("residual") is None:
-            body.pop("residual", None)
+        for name in ("residual", "base_policy"):
+            if body.get(name) is None:
+                body.pop(name, None)
         try:
             return from_dict(cls, body, where=f"{where}: {CARD_NAME}")
         except ConfigError as exc:
@@ -183,10 +200,22 @@ class ModelCard:
         except (TypeError, ValueError, OverflowError) as exc:
             raise ModelError(f"{where}: {CARD_NAME}: {type(exc).__name__}: {str(exc)[:160]}") from None
 
+    def frozen_base(self) -> FrozenBase | None:
+        """The frozen base of a residual over its start policy (None for every other model)."""
+        if self.residual.base != "init" or self.base_policy is None:
+            return None
+        return FrozenBase(policy=self.base_policy, scale=self.residual.scale)
+
     def describe(self) -> str:
         """``a car policy (lidar, standstill clock (hold 0.5 s, scale 8 s))``: for messages."""
         kind = describe_residual(self.residual if self.residual.enabled else None)
         return f"a {self.vehicle} model ({self.observation.describe()}; {kind})"
+
+
+def _architecture(ppo: PPOConfig) -> dict[str, Any]:
+    """The :data:`ARCHITECTURE_FIELDS` of ``ppo`` as JSON-ready values."""
+    values = to_dict(ppo)
+    return {name: values[name] for name in ARCHITECTURE_FIELDS}
 
 
 def card_text(card: ModelCard) -> str:
@@ -304,9 +333,29 @@ def card_problem(raw: dict[str, Any]) -> str | None:
     residual = raw.get("residual")
     if problem is None and residual is not None and not isinstance(residual, dict):
         problem = "residual: must be null or a mapping"
+    problem = problem or _base_policy_problem(raw)
     if problem is None and not isinstance(raw["observation"], dict):
         problem = "observation: not a mapping"
     return problem
+
+
+def _base_policy_problem(raw: dict[str, Any]) -> str | None:
+    """What is wrong with a raw card's ``base_policy``: required (and checked as ``policy`` is) exactly for a
+    residual over its start policy, whose own head is then a Gaussian."""
+    residual = raw.get("residual")
+    over_init = isinstance(residual, dict) and residual.get("base") == "init"
+    base = raw.get("base_policy")
+    if not over_init:
+        return None if base is None else "base_policy: only a residual over its start policy (base: init) has one"
+    if base is None:
+        return "base_policy: missing (a residual over its start policy must describe its frozen base)"
+    problem = _policy_problem(base)
+    if problem is not None:
+        return f"base_{problem}"
+    policy = raw["policy"]
+    if isinstance(policy, dict) and policy.get("action_head", "gaussian") != "gaussian":
+        return "policy.action_head: a residual over its start policy has a gaussian correction head"
+    return None
 
 
 @functools.lru_cache(maxsize=16)
@@ -325,7 +374,7 @@ def check_card_spaces(card: ModelCard, where: str) -> None:
     """Raise a one-line :class:`ModelError` unless the card's spaces are the sizes its vehicle's env gives (with
     its observation, plus the base action for a residual policy)."""
     n_obs, n_act = _env_dims(card.vehicle, card.observation)
-    if card.residual.enabled:
+    if card.residual.drives:
         n_obs += n_act
     got_obs, got_act = card.observation_space.shape, card.action_space.shape
     if got_act != (n_act,):

@@ -40,7 +40,7 @@ from demo_rl.policies.bounded import (
     read_entry,
 )
 from demo_rl.policies.card import CARD_NAME, MAX_PARAMETERS, BoxSpec, ModelCard, card_text, read_card
-from demo_rl.policies.ppo import PPOConfig, policy_class, policy_kwargs
+from demo_rl.policies.ppo import FrozenBase, PPOConfig, policy_class, policy_kwargs
 from demo_rl.vehicles import VEHICLE_TABLE
 
 _PICKLES_TRUSTED: contextvars.ContextVar[bool] = contextvars.ContextVar("demo_rl_pickles_trusted", default=False)
@@ -83,37 +83,57 @@ class LoadedPolicy:
         return self.policy.predict(observation, state, episode_start, deterministic)
 
 
-def build_policy(ppo: PPOConfig, observation_space: Any, action_space: Any) -> Any:
-    """A fresh SB3 actor-critic of ``ppo``'s architecture for these spaces (what :func:`make_ppo` would build)."""
+def build_policy(ppo: PPOConfig, observation_space: Any, action_space: Any, base: FrozenBase | None = None) -> Any:
+    """A fresh SB3 actor-critic of ``ppo``'s architecture for these spaces (what :func:`make_ppo` would build; with
+    ``base``, a residual over a frozen start policy of that architecture, its base weights zero until loaded)."""
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    cls = policy_class(ppo)
+    cls = policy_class(ppo, base)
     if isinstance(cls, str):
         cls = ActorCriticPolicy
     with warnings.catch_warnings():  # torch's warnings would add lines to a one-line error
         warnings.simplefilter("ignore")
-        return cls(observation_space, action_space, lambda _: 0.0, **policy_kwargs(ppo))
+        return cls(observation_space, action_space, lambda _: 0.0, **policy_kwargs(ppo, base))
+
+
+def _base_shapes(card: ModelCard) -> dict[str, tuple[int, ...]]:
+    """The frozen base actor's buffers of a residual over its start policy (none for other cards)."""
+    base = card.frozen_base()
+    if base is None:
+        return {}
+    n_obs, n_act = card.observation_space.shape[0], card.action_space.shape[0]
+    arch = base.policy
+    components = arch.mixture_components if arch.action_head == "mixture" else 0
+    sizes = [n_obs, *arch.net_arch, components * (n_act + 1) if components else n_act]
+    shapes: dict[str, tuple[int, ...]] = {}
+    for i in range(len(sizes) - 1):
+        shapes[f"mlp_extractor.policy_net.base.weight_{i}"] = (sizes[i + 1], sizes[i])
+        shapes[f"mlp_extractor.policy_net.base.bias_{i}"] = (sizes[i + 1],)
+    return shapes
 
 
 def expected_shapes(card: ModelCard) -> dict[str, tuple[int, ...]]:
     """The ``state_dict`` shapes of the policy the card describes (what :func:`build_policy` builds), computed
-    without building it, so that a card's implied size is checked before any memory is spent."""
+    without building it, so that a card's implied size is checked before any memory is spent (a residual over its
+    start policy: the correction's actor, the critic and the frozen base's buffers)."""
     ppo = card.policy
     n_obs, n_act = card.observation_space.shape[0], card.action_space.shape[0]
     k = ppo.mixture_components
     mixture = ppo.action_head == "mixture"
+    over_base = card.frozen_base() is not None
     shapes: dict[str, tuple[int, ...]] = {"log_std": (k, n_act) if mixture else (n_act,)}
     last = n_obs
-    for net in ("policy_net", "value_net"):
+    for net in ("policy_net.actor" if over_base else "policy_net", "value_net"):
         last = n_obs
         for i, width in enumerate(ppo.net_arch):
             shapes[f"mlp_extractor.{net}.{2 * i}.weight"] = (width, last)
             shapes[f"mlp_extractor.{net}.{2 * i}.bias"] = (width,)
             last = width
     out = k + k * n_act if mixture else n_act
-    shapes |= {"action_net.weight": (out, last), "action_net.bias": (out,)}
+    head = "action_net.linear" if over_base else "action_net"
+    shapes |= {f"{head}.weight": (out, last), f"{head}.bias": (out,)}
     shapes |= {"value_net.weight": (1, last), "value_net.bias": (1,)}
-    return shapes
+    return shapes | _base_shapes(card)
 
 
 def card_parameters(card: ModelCard) -> int:
@@ -125,9 +145,10 @@ def check_budget(card: ModelCard, where: str) -> int:
     """The card's parameter count; a one-line :class:`ModelError` if it is over :data:`MAX_PARAMETERS`."""
     n = card_parameters(card)
     if n > MAX_PARAMETERS:
+        base = "" if card.base_policy is None else f" and base_policy.net_arch {list(card.base_policy.net_arch)}"
         raise ModelError(
-            f"{where}: {CARD_NAME}: policy.net_arch {list(card.policy.net_arch)} implies {n:,} parameters, over the "
-            f"budget of {MAX_PARAMETERS:,}"
+            f"{where}: {CARD_NAME}: policy.net_arch {list(card.policy.net_arch)}{base} implies {n:,} parameters, over "
+            f"the budget of {MAX_PARAMETERS:,}"
         )
     return n
 
@@ -224,7 +245,8 @@ def load_policy(source: str | Path | bytes, where: str | None = None) -> LoadedP
         state = read_state_dict(zf, WEIGHTS_NAME, where)
     check_weights(state, card, where)
     try:
-        policy = build_policy(card.policy, card.observation_space.to_space(), card.action_space.to_space())
+        spaces = card.observation_space.to_space(), card.action_space.to_space()
+        policy = build_policy(card.policy, *spaces, base=card.frozen_base())
         policy.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError, ValueError) as exc:
         raise ModelError(f"{where}: the weights do not fit the card's architecture ({first_line(exc)})") from None

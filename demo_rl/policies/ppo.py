@@ -68,8 +68,19 @@ class PPOConfig:
             raise ConfigError(f"ppo.mixture_components must be at least 2, got {self.mixture_components}")
 
 
-def policy_kwargs(ppo: PPOConfig) -> dict[str, Any]:
-    """SB3 ``policy_kwargs``: separate actor and critic MLPs of ``ppo.net_arch``, and Adam's fused kernel.
+@dataclass(frozen=True)
+class FrozenBase:
+    """The frozen start policy a residual-over-init policy corrects (:mod:`demo_rl.policies.frozen_base`)."""
+
+    policy: PPOConfig
+    """The start policy's architecture (its card's ``policy``: net_arch, activation, action head)."""
+    scale: float
+    """The bound of the correction: the mean action is ``base + scale · tanh(·)``."""
+
+
+def policy_kwargs(ppo: PPOConfig, base: FrozenBase | None = None) -> dict[str, Any]:
+    """SB3 ``policy_kwargs``: separate actor and critic MLPs of ``ppo.net_arch``, and Adam's fused kernel; with a
+    ``base``, the residual-over-init policy's settings (its correction head is always a Gaussian).
 
     The fused Adam is the same algorithm as SB3's default (``torch.optim.Adam``, eps 1e-5) in one kernel per step
     instead of a loop over the parameters: 0.19 ms instead of 0.61 ms per step for these networks on this CPU.
@@ -84,14 +95,26 @@ def policy_kwargs(ppo: PPOConfig) -> dict[str, Any]:
         "log_std_init": ppo.log_std_init,
         "optimizer_kwargs": {"eps": 1e-5, "fused": True},
     }
-    if ppo.action_head == "mixture":
+    if base is not None:
+        kwargs |= {
+            "base_net_arch": list(base.policy.net_arch),
+            "base_activation": base.policy.activation,
+            "base_components": base.policy.mixture_components if base.policy.action_head == "mixture" else 0,
+            "residual_scale": float(base.scale),
+        }
+    elif ppo.action_head == "mixture":
         kwargs["n_components"] = ppo.mixture_components
     return kwargs
 
 
-def policy_class(ppo: PPOConfig) -> Any:
+def policy_class(ppo: PPOConfig, base: FrozenBase | None = None) -> Any:
     """The SB3 policy of ``ppo.action_head``: ``"MlpPolicy"`` or
-    :class:`~demo_rl.policies.mixture.MixtureActorCriticPolicy`."""
+    :class:`~demo_rl.policies.mixture.MixtureActorCriticPolicy`; with a ``base``,
+    :class:`~demo_rl.policies.frozen_base.ResidualOverBasePolicy`."""
+    if base is not None:
+        from demo_rl.policies.frozen_base import ResidualOverBasePolicy
+
+        return ResidualOverBasePolicy
     if ppo.action_head == "mixture":
         from demo_rl.policies.mixture import MixtureActorCriticPolicy
 
@@ -100,15 +123,23 @@ def policy_class(ppo: PPOConfig) -> Any:
 
 
 def make_ppo(
-    ppo: PPOConfig, venv: Any, seed: int, *, algo: Any = None, tensorboard_log: str | None = None, **extra: Any
+    ppo: PPOConfig,
+    venv: Any,
+    seed: int,
+    *,
+    algo: Any = None,
+    tensorboard_log: str | None = None,
+    base: FrozenBase | None = None,
+    **extra: Any,
 ) -> Any:
-    """An SB3 PPO model (or subclass ``algo``, e.g. :class:`~demo_rl.finetune.ppo.DemoPPO`) on ``venv``."""
+    """An SB3 PPO model (or subclass ``algo``, e.g. :class:`~demo_rl.finetune.ppo.DemoPPO`) on ``venv``; with a
+    ``base``, a residual over that frozen start policy (its weights are copied in afterwards)."""
     if algo is None:
         from stable_baselines3 import PPO
 
         algo = PPO
     return algo(
-        policy_class(ppo),
+        policy_class(ppo, base),
         venv,
         n_steps=ppo.n_steps,
         batch_size=ppo.batch_size,
@@ -121,7 +152,7 @@ def make_ppo(
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
         target_kl=ppo.target_kl,
-        policy_kwargs=policy_kwargs(ppo),
+        policy_kwargs=policy_kwargs(ppo, base),
         seed=seed,
         device="cpu",
         verbose=0,

@@ -40,18 +40,22 @@ MAX_SCALE = 2.0
 class ResidualConfig:
     """Learn a correction of a base controller's actions (module docstring)."""
 
-    base: Literal["none", "heuristic"] = "none"
+    base: Literal["none", "heuristic", "init"] = "none"
     """``none``: the policy's action is the action (the default); ``heuristic``: it is added to the heuristic
-    driver's (the vehicle's default driver settings, as ``demo-rl evaluate --agent heuristic`` drives)."""
+    driver's (the vehicle's default driver settings, as ``demo-rl evaluate --agent heuristic`` drives); ``init``:
+    it is added to the frozen ``--init`` policy's deterministic action, computed inside the model
+    (:mod:`demo_rl.policies.frozen_base`; fine-tuning then cannot unlearn its clone). ``init`` needs ``--init``."""
     scale: float = 0.5
-    """The policy's clipped action times this is the correction (0 < scale ≤ 2). Exploration adds noise of
+    """The policy's clipped action times this is the correction (0 < scale ≤ 2; over an ``init`` base the
+    correction is ``scale · tanh(·)``, so within ±scale, and the exploration noise is the policy's std). Exploration
+    over the heuristic adds noise of
     ``scale × std`` to the driver's actions: under Gaussian noise of std 0.1 the heuristic car still finished every
     built-in map, 2.7–6.6 % slower, with one crash on B; at 0.2 it crashed 3 times on B and took 40 % longer there.
     The drone lost 0.5–1.2 % at 0.1 and up to 11 % at 0.4, without a crash (``docs/experiments.md``)."""
 
     def __post_init__(self) -> None:
-        if self.base not in ("none", "heuristic"):
-            raise ConfigError(f"residual.base must be 'none' or 'heuristic', got {self.base!r}")
+        if self.base not in ("none", "heuristic", "init"):
+            raise ConfigError(f"residual.base must be 'none', 'heuristic' or 'init', got {self.base!r}")
         if not (math.isfinite(self.scale) and 0 < self.scale <= MAX_SCALE):
             raise ConfigError(f"residual.scale must be in (0, {MAX_SCALE:g}], got {self.scale}")
 
@@ -60,10 +64,20 @@ class ResidualConfig:
         """Whether there is a base controller."""
         return self.base != "none"
 
+    @property
+    def drives(self) -> bool:
+        """Whether the base is a driver outside the model (``heuristic``): the policy then observes the base action
+        and the env is wrapped (:class:`ResidualWrapper`); an ``init`` base lives inside the model."""
+        return self.base == "heuristic"
+
 
 def describe_residual(cfg: ResidualConfig | None) -> str:
     """``a residual of the heuristic driver at scale 0.5`` or ``an ordinary policy``: for error messages."""
-    return "an ordinary policy" if cfg is None else f"a residual of the {cfg.base} driver at scale {cfg.scale:g}"
+    if cfg is None or not cfg.enabled:
+        return "an ordinary policy"
+    if cfg.base == "init":
+        return f"a residual over its frozen start policy at scale {cfg.scale:g}"
+    return f"a residual of the {cfg.base} driver at scale {cfg.scale:g}"
 
 
 def residual_observation_space(obs_space: gym.spaces.Box, action_space: gym.spaces.Box) -> gym.spaces.Box:
@@ -101,8 +115,8 @@ class ResidualWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray], cfg: ResidualConfig) -> None:
-        if not cfg.enabled:
-            raise ConfigError("ResidualWrapper needs a residual base (residual.base: heuristic)")
+        if not cfg.drives:
+            raise ConfigError("ResidualWrapper needs a driver base (residual.base: heuristic)")
         super().__init__(env)
         self.cfg = cfg
         assert isinstance(env.observation_space, gym.spaces.Box) and isinstance(env.action_space, gym.spaces.Box)
