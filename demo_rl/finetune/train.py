@@ -54,6 +54,7 @@ from demo_rl.finetune.extras import Extra, RunInputs, extras_for
 from demo_rl.policies.card import ModelCard, card_text, check_card_fits
 from demo_rl.policies.loader import LoadedPolicy, load_policy, policy_file, save_model
 from demo_rl.policies.ppo import FrozenBase, make_ppo, set_action_std
+from demo_rl.policies.residual import describe_residual
 from demo_rl.runinfo import (
     file_sha256,
     git_sha,
@@ -170,8 +171,8 @@ def read_init(path: Path, cfg: FinetuneConfig) -> LoadedPolicy:
     over_init = cfg.residual.base == "init"
     if over_init and src.card.residual.enabled:
         raise ModelError(
-            f"{path}: is {src.card.describe()}; residual.base: init corrects an ordinary policy (pass the policy "
-            "it started from, or continue it with its own residual setting)"
+            f"{path}: is {describe_residual(src.card.residual)}; residual.base: init corrects an ordinary policy "
+            "(pass the policy it started from, or extend its own run with finetune --resume --steps N)"
         )
     check_card_fits(
         src.card,

@@ -56,3 +56,37 @@ def tiny_model(
     out = save_model(model, path, card)
     venv.close()
     return out
+
+
+def tiny_residual_model(
+    path: str | Path, init: str | Path, *, scale: float = 0.3, correction_std: float = 0.0, seed: int = 0
+) -> Path:
+    """A residual model over the frozen model zip ``init`` (:mod:`demo_rl.policies.frozen_base`), untrained: its
+    correction's output layer zero, or drawn with std ``correction_std`` (so that tests see a correction)."""
+    from dataclasses import replace
+
+    import numpy as np
+    import torch as th
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from demo_rl.envs.registration import env_class
+    from demo_rl.policies.frozen_base import start_from
+    from demo_rl.policies.loader import load_policy
+    from demo_rl.policies.ppo import FrozenBase
+
+    src = load_policy(init)
+    vehicle, obs = src.card.vehicle, src.card.observation
+    ppo = replace(src.card.policy, action_head="gaussian", n_envs=1, n_steps=64, batch_size=64)
+    venv = DummyVecEnv([lambda: env_class(vehicle)(map="C", observation=obs)])
+    model = make_ppo(ppo, venv, seed, base=FrozenBase(src.card.policy, scale))
+    start_from(model.policy, src.policy, str(init))
+    if correction_std:
+        weight = model.policy.action_net.linear.weight
+        drawn = np.random.default_rng(seed).normal(0.0, correction_std, size=tuple(weight.shape))
+        with th.no_grad():
+            weight.copy_(th.as_tensor(drawn, dtype=th.float32))
+    residual = ResidualConfig(base="init", scale=scale)
+    card = ModelCard.for_model(model, vehicle, obs, ppo, residual, recipe={"stage": "test"})
+    out = save_model(model, path, card)
+    venv.close()
+    return out
