@@ -205,6 +205,10 @@ def resolve_configs(pipe: Pipeline, arm: Arm, seed: int) -> tuple[PretrainConfig
     ft_raw["seed"] = seed
     ft = from_dict(FinetuneConfig, ft_raw, where=f"arm {arm.name}: finetune")
     pre = None
+    if arm.pretrain is None and ft.residual.base == "init":
+        raise ConfigError(
+            f"arm {arm.name}: residual.base: init corrects the pretrained policy, and this arm pretrains none"
+        )
     if arm.pretrain is not None:
         pr_raw = _merge(_merge({"vehicle": pipe.vehicle}, pipe.pretrain), arm.pretrain)
         pr_raw["seed"] = seed

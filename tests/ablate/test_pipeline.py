@@ -191,6 +191,25 @@ def test_dagger_arms_need_no_demos(pipeline: Path, tmp_path: Path) -> None:
         resolve_configs(pipe, expand_arms(pipe)[1], 0)
 
 
+def test_a_residual_over_the_clone_is_an_arms_finetune_override(pipeline: Path, tmp_path: Path) -> None:
+    from demo_rl.ablate.spec import resolve_configs
+
+    over = "finetune: {residual: {base: init, scale: 0.3}}"
+    p = tmp_path / "residual.yaml"
+    p.write_text(
+        pipeline.read_text().replace(
+            "{name: bc-ppo, pretrain: {method: bc}}", f"{{name: bc-residual, pretrain: {{method: bc}}, {over}}}"
+        )
+    )
+    pipe = load_pipeline(p)
+    pre, ft = resolve_configs(pipe, expand_arms(pipe)[1], 0)
+    assert pre is not None and ft.residual.base == "init" and ft.residual.scale == 0.3
+    p.write_text(pipeline.read_text().replace("  - {name: ppo}", f"  - {{name: ppo, {over}}}"))
+    with pytest.raises(ConfigError, match="arm ppo: residual.base: init corrects the pretrained policy"):
+        pipe = load_pipeline(p)
+        resolve_configs(pipe, expand_arms(pipe)[0], 0)
+
+
 def test_arms_run_their_own_seeds_and_clones_are_scored_before_finetuning(pipeline: Path, tmp_path: Path) -> None:
     from demo_rl.ablate.pipeline import ablate
 

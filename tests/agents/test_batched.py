@@ -11,7 +11,7 @@ from demo_rl.agents.batched import ExactForward
 from demo_rl.config import project_file
 from demo_rl.policies.ensemble import build_ensemble, load_model
 from demo_rl.policies.ppo import PPOConfig
-from demo_rl.policies.testing import tiny_model
+from demo_rl.policies.testing import tiny_model, tiny_residual_model
 
 BATCHES = (2, 7, 64, 257)
 
@@ -46,6 +46,21 @@ def test_a_gaussian_tanh_policy_and_an_ensemble_act_bitwise_alike_in_every_batch
     b = tiny_model(tmp_path / "b.zip", ppo=ppo, seed=2)
     _check_bitwise(load_model(a), 1500)
     _check_bitwise(build_ensemble([a, b], tmp_path / "ens.zip"), 800)
+
+
+@pytest.mark.parametrize("head", ["gaussian", "mixture"])
+def test_a_residual_over_its_frozen_start_policy_acts_bitwise_alike_in_every_batch_size(
+    head: str, tmp_path: Path
+) -> None:
+    """Its base (a Gaussian or mixture clone) and its correction (drawn, not zero) through the float64 modules."""
+    ppo = PPOConfig(n_envs=1, n_steps=64, batch_size=64, net_arch=(64, 64), log_std_init=-1.0, action_head=head)
+    clone = tiny_model(tmp_path / "clone.zip", ppo=ppo, seed=4)
+    model = load_model(tiny_residual_model(tmp_path / "res.zip", clone, scale=0.3, correction_std=0.3, seed=5))
+    _check_bitwise(model, 600)
+    assert ExactForward(model)._lean is None  # (the modules' path)
+    obs = _observations(model, 300, seed=6)
+    gap = np.abs(ExactForward(model)(obs) - ExactForward(load_model(clone))(obs))
+    assert 0.01 < gap.max() <= 0.3 + 1e-6  # a correction, within its bound
 
 
 def test_the_exact_pass_is_within_float32_rounding_of_sb3s_predict(tmp_path: Path) -> None:

@@ -21,7 +21,7 @@ from demo_rl.maps.generator import generate_map
 from demo_rl.policies.ensemble import build_ensemble
 from demo_rl.policies.ppo import PPOConfig
 from demo_rl.policies.residual import ResidualConfig
-from demo_rl.policies.testing import tiny_model
+from demo_rl.policies.testing import tiny_model, tiny_residual_model
 
 SPEC = EvaluationSpec(maps=("C",), random_maps=3, difficulty=0.3, seed=20_000_000, time_limit_s=6.0)
 """Named map C and three random maps, 120 steps at most: enough steps for a rounding difference to show."""
@@ -62,6 +62,12 @@ def test_a_learnt_model_gives_the_same_episodes_batched_and_one_at_a_time() -> N
 def test_a_residual_model_gives_the_same_episodes_batched_and_one_at_a_time(tmp_path: Path) -> None:
     path = tiny_model(tmp_path / "res.zip", residual=ResidualConfig(base="heuristic", scale=0.5), ppo=TINY)
     _assert_same(SPEC, "car", _agent(str(path)))
+
+
+def test_a_residual_over_its_start_policy_gives_the_same_episodes_batched_and_one_at_a_time(tmp_path: Path) -> None:
+    clone = tiny_model(tmp_path / "clone.zip", ppo=TINY, vehicle="drone")
+    path = tiny_residual_model(tmp_path / "res.zip", clone, scale=0.3, correction_std=0.3)
+    _assert_same(SPEC, "drone", _agent(str(path), "drone"))
 
 
 def test_an_ensemble_gives_the_same_episodes_batched_and_one_at_a_time(tmp_path: Path) -> None:

@@ -219,7 +219,10 @@ def test_the_card_describes_both_actors_and_hostile_variants_are_refused(
         "mixture_head": (lambda c: c["policy"].update(action_head="mixture"), "a gaussian correction head"),
         "no_residual": (lambda c: c.update(residual=None), "base_policy: only a residual over its start policy"),
         "heuristic": (lambda c: c["residual"].update(base="heuristic"), "base_policy: only a residual"),
-        "bad_base": (lambda c: (c["residual"].update(base="clone"), c.pop("base_policy")), "residual.base: .clone. is not one of"),
+        "bad_base": (
+            lambda c: (c["residual"].update(base="clone"), c.pop("base_policy")),
+            "residual.base: .clone. is not one of",
+        ),
         "bad_scale": (lambda c: c["residual"].update(scale=5.0), "residual.scale"),
     }
     for name, (edit, message) in edits.items():

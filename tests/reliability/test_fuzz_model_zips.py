@@ -147,6 +147,62 @@ def test_fuzz_card_fields(worker: Worker, tmp_path: Path, model: Path) -> None:
     assert outcomes.get("error", 0) > 0
 
 
+OVER_INIT_PATHS = (
+    "residual",
+    "residual.base",
+    "residual.scale",
+    "base_policy",
+    "base_policy.net_arch",
+    "base_policy.net_arch.0",
+    "base_policy.activation",
+    "base_policy.action_head",
+    "base_policy.mixture_components",
+    "base_policy.log_std_init",
+    "policy.action_head",
+    "policy.net_arch.0",
+)
+"""Where in the card of a residual over its frozen start policy a value is replaced (its own fields)."""
+
+
+@pytest.fixture(scope="module")
+def over_init(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from demo_rl.policies.ppo import PPOConfig
+    from demo_rl.policies.testing import tiny_residual_model
+
+    tmp = tmp_path_factory.mktemp("over_init")
+    ppo = PPOConfig(n_envs=1, n_steps=64, batch_size=64, net_arch=(8,), action_head="mixture")
+    return tiny_residual_model(tmp / "over.zip", tiny_model(tmp / "clone.zip", "car", ppo=ppo), correction_std=0.1)
+
+
+def test_fuzz_residual_over_init_card_fields(worker: Worker, tmp_path: Path, over_init: Path) -> None:
+    """The card fields of a residual over its frozen start policy (``residual.base: init``, ``base_policy``):
+    each hostile value loads (and then describes the car env) or ends in one clean error."""
+    entries = _entries(over_init)
+    card = json.loads(dict(entries)["card.json"])
+    outcomes: dict[str, int] = {}
+    path = tmp_path / "card.zip"
+    assert _check(worker, over_init, {"kind": "the valid residual model"}, outcomes)["outcome"] == "ok"
+    tried = [0]
+    values = st.one_of(VALUES, st.sampled_from(["init", "none", 0.3, [8], [8, 8], {"net_arch": [4096] * 8}]))
+
+    @fuzz_settings(40)
+    @given(edits=st.lists(st.tuples(st.sampled_from(OVER_INIT_PATHS), values), min_size=1, max_size=3))
+    def fuzz(edits: list[tuple[str, Any]]) -> None:
+        tried[0] += 1
+        edited = json.loads(json.dumps(card))
+        for where, value in edits:
+            _put(edited, where, value)
+        text = json.dumps(edited).encode()
+        path.write_bytes(_zip([(n, text if n == "card.json" else b) for n, b in entries]))
+        answer = _check(worker, path, {"kind": "residual card", "edits": repr(edits)[:300]}, outcomes)
+        if answer["outcome"] == "ok":
+            assert edited["observation_space"]["shape"] == [22] and edited["action_space"]["shape"] == [2]
+
+    fuzz()
+    _record("fuzz_model_zips[residual-over-init card]", tried[0], outcomes)
+    assert outcomes.get("error", 0) > 0
+
+
 ENTRY_NAMES = st.one_of(
     st.sampled_from(["card.json", "policy.pth", "data", "ensemble.json", "../../etc/x", "/abs", "a/../card.json"]),
     st.text(min_size=1, max_size=12),
