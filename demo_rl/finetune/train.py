@@ -599,8 +599,8 @@ __all__ = [
     "build_model",
     "finetune",
     "load_pretrained_policy",
-    "read_init",
     "plan_resume",
+    "read_init",
     "resume_model",
     "start_from_init",
 ]

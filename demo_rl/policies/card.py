@@ -38,7 +38,7 @@ from demo_rl.envs.config import ObservationConfig
 from demo_rl.errors import ConfigError, ModelError
 from demo_rl.jsonsafe import loads_bounded
 from demo_rl.policies.bounded import MAX_CARD_BYTES, MAX_JSON_DEPTH, read_entry
-from demo_rl.policies.ppo import FrozenBase, PPOConfig
+from demo_rl.policies.ppo import FrozenBase, PPOConfig, frozen_base_of
 from demo_rl.policies.residual import ResidualConfig, describe_residual
 from demo_rl.vehicles import VEHICLES
 
@@ -148,7 +148,7 @@ class ModelCard:
         """The card of an SB3 ``model`` (or policy) trained with these settings (a residual over its start policy:
         ``policy`` is the correction's architecture, with its Gaussian head, and ``base_policy`` the base's, read
         from the network)."""
-        frozen = getattr(getattr(model, "policy", model), "frozen_base", None)
+        frozen = frozen_base_of(model)
         if frozen is not None:
             ppo = replace(ppo, action_head="gaussian")
         arch = PPOConfig(**{name: getattr(ppo, name) for name in ARCHITECTURE_FIELDS})

@@ -34,7 +34,6 @@ from torch import nn
 from torch.nn import functional as F
 
 from demo_rl.errors import ModelError
-from demo_rl.policies.ppo import FrozenBase, PPOConfig
 
 
 def base_layer_sizes(n_obs: int, n_act: int, net_arch: Sequence[int], components: int) -> list[int]:
@@ -133,7 +132,8 @@ class ResidualHead(nn.Module):
 
 class ResidualOverBasePolicy(ActorCriticPolicy):
     """SB3's ``MlpPolicy`` whose Gaussian mean is a frozen base actor's action plus a bounded correction (module
-    docstring). The correction's output layer starts at zero.
+    docstring). The correction's output layer starts at zero. Built by :func:`~demo_rl.policies.ppo.make_ppo`
+    from a :class:`~demo_rl.policies.ppo.FrozenBase` (:func:`~demo_rl.policies.ppo.frozen_base_of` reads it back).
 
     Args:
         base_net_arch: the base actor's hidden layers.
@@ -162,7 +162,7 @@ class ResidualOverBasePolicy(ActorCriticPolicy):
         super()._build(lr_schedule)
         d = get_action_dim(self.action_space)
         base = FrozenActor(self.features_dim, d, self.base_net_arch, self.base_activation, self.base_components)
-        self.mlp_extractor.policy_net = ResidualLatent(self.mlp_extractor.policy_net, base)
+        self.mlp_extractor.policy_net = ResidualLatent(self.mlp_extractor.policy_net, base)  # type: ignore[assignment]
         head = self.action_net
         assert isinstance(head, nn.Linear)
         with th.no_grad():
@@ -177,18 +177,6 @@ class ResidualOverBasePolicy(ActorCriticPolicy):
         latent = self.mlp_extractor.policy_net
         assert isinstance(latent, ResidualLatent)
         return latent.base
-
-    @property
-    def frozen_base(self) -> FrozenBase:
-        """The base's architecture and the correction's bound (what the model card records)."""
-        head = "mixture" if self.base_components else "gaussian"
-        arch = PPOConfig(
-            net_arch=self.base_net_arch,
-            activation=self.base_activation,  # type: ignore[arg-type]
-            action_head=head,
-            mixture_components=self.base_components or 2,
-        )
-        return FrozenBase(policy=arch, scale=self.residual_scale)
 
     def base_actions(self, obs: th.Tensor) -> th.Tensor:
         """The base's deterministic actions at observations ``obs`` (for checks and diagnostics)."""

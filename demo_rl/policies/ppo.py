@@ -107,6 +107,22 @@ def policy_kwargs(ppo: PPOConfig, base: FrozenBase | None = None) -> dict[str, A
     return kwargs
 
 
+def frozen_base_of(policy: Any) -> FrozenBase | None:
+    """The :class:`FrozenBase` a residual-over-init ``policy`` (or model) was built with (what
+    :func:`policy_kwargs` gave it), or None for every other policy."""
+    policy = getattr(policy, "policy", policy)
+    components = getattr(policy, "base_components", None)
+    if components is None:
+        return None
+    arch = PPOConfig(
+        net_arch=tuple(policy.base_net_arch),
+        activation=policy.base_activation,
+        action_head="mixture" if components else "gaussian",
+        mixture_components=components or 2,
+    )
+    return FrozenBase(policy=arch, scale=float(policy.residual_scale))
+
+
 def policy_class(ppo: PPOConfig, base: FrozenBase | None = None) -> Any:
     """The SB3 policy of ``ppo.action_head``: ``"MlpPolicy"`` or
     :class:`~demo_rl.policies.mixture.MixtureActorCriticPolicy`; with a ``base``,

@@ -205,7 +205,7 @@ def test_a_residual_over_the_clone_is_an_arms_finetune_override(pipeline: Path, 
     pre, ft = resolve_configs(pipe, expand_arms(pipe)[1], 0)
     assert pre is not None and ft.residual.base == "init" and ft.residual.scale == 0.3
     p.write_text(pipeline.read_text().replace("  - {name: ppo}", f"  - {{name: ppo, {over}}}"))
-    with pytest.raises(ConfigError, match="arm ppo: residual.base: init corrects the pretrained policy"):
+    with pytest.raises(ConfigError, match=r"arm ppo: residual\.base: init corrects the pretrained policy"):
         pipe = load_pipeline(p)
         resolve_configs(pipe, expand_arms(pipe)[0], 0)
 

@@ -138,7 +138,7 @@ def test_refusals_are_one_line(clones: dict[str, Path], tmp_path: Path, capsys: 
         tmp_path / "h.zip", residual=ResidualConfig("heuristic", 0.5), observation=TRAINING_OBSERVATION
     )
     with pytest.raises(
-        ModelError, match="residual of the heuristic driver .*; residual.base: init corrects an ordinary"
+        ModelError, match=r"residual of the heuristic driver .*; residual\.base: init corrects an ordinary"
     ):
         finetune(
             _cfg(ppo=PPOConfig(n_envs=2, n_steps=64, batch_size=64, net_arch=(8,))),
@@ -148,9 +148,9 @@ def test_refusals_are_one_line(clones: dict[str, Path], tmp_path: Path, capsys: 
             **QUIET,
         )
     over = finetune(_cfg(), _cur(), tmp_path / "c", init=clones["gaussian"], **QUIET)
-    with pytest.raises(ModelError, match="residual over its frozen start policy at scale 0.3; residual.base: init"):
+    with pytest.raises(ModelError, match=r"residual over its frozen start policy at scale 0\.3; residual\.base: init"):
         finetune(_cfg(), _cur(), tmp_path / "d", init=over, **QUIET)
-    with pytest.raises(ModelError, match="a residual over its frozen start policy at scale 0.3, this run trains an"):
+    with pytest.raises(ModelError, match=r"a residual over its frozen start policy at scale 0\.3, this run trains an"):
         finetune(_cfg(residual=ResidualConfig()), _cur(), tmp_path / "e", init=over, **QUIET)
     members = [
         tiny_model(tmp_path / f"m{k}.zip", ppo=GAUSSIAN, observation=TRAINING_OBSERVATION, seed=k) for k in (1, 2)
