@@ -70,9 +70,14 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def finetune_args(out: Path, inputs: tuple[Path, Path], *, resume: bool) -> list[str]:
+    """The command line of a launch (``--init init.zip`` when the config's folder has one: a resumed run reads
+    its init from its config.json)."""
     config, curriculum = inputs
     args = ["finetune", "--out", str(out), "--config", str(config), "--curriculum", str(curriculum), "--no-progress"]
-    return [*args, "--resume"] if resume else args
+    if resume:
+        return [*args, "--resume"]
+    init = config.parent / "init.zip"
+    return [*args, "--init", str(init)] if init.exists() else args
 
 
 @pytest.fixture(scope="module")
@@ -243,3 +248,30 @@ def test_finetune_survives_ten_random_kills(
     tmp_path: Path, inputs: tuple[Path, Path], reference: Path, seed: int
 ) -> None:
     _run_kills(tmp_path, inputs, reference, kills=10, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def over_init_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A residual over its frozen start policy (``residual.base: init``) of a briefly trained clone."""
+    from demo_rl.envs.config import TRAINING_OBSERVATION
+    from demo_rl.policies.ppo import PPOConfig
+    from demo_rl.policies.testing import tiny_model
+
+    d = tmp_path_factory.mktemp("ft-over-init-inputs")
+    ppo = PPOConfig(n_envs=1, n_steps=64, batch_size=64, net_arch=(16, 16))
+    tiny_model(d / "init.zip", ppo=ppo, observation=TRAINING_OBSERVATION, train_steps=64)
+    (d / "tiny.yaml").write_text(CONFIG + "residual: {base: init, scale: 0.3}\nwarmup: {rollouts: 2}\n")
+    (d / "cur.yaml").write_text(CURRICULUM)
+    return d / "tiny.yaml", d / "cur.yaml"
+
+
+def test_a_residual_over_its_start_policy_survives_random_kills(
+    tmp_path: Path, over_init_inputs: tuple[Path, Path]
+) -> None:
+    """Its checkpoints hold the frozen base with the correction: killed and resumed, it ends bitwise as the
+    uninterrupted run."""
+    reference = tmp_path / "reference"
+    r = run_cli(*finetune_args(reference, over_init_inputs, resume=False))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert load_policy(reference / "model.zip").card.residual.base == "init"
+    _run_kills(tmp_path, over_init_inputs, reference, kills=3, seed=4)
