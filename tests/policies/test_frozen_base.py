@@ -234,3 +234,22 @@ def test_the_card_describes_both_actors_and_hostile_variants_are_refused(
     for key in ("mlp_extractor.policy_net.base.bias_1", "action_net.linear.weight"):
         with pytest.raises(ModelError, match="lacks"):
             load_policy(_drop_weight(good, tmp_path / "dropped.zip", key))
+
+
+@pytest.mark.parametrize("kind", ["bc", "kl"])
+def test_the_bc_and_kl_terms_train_the_correction_only(kind: str, clones: dict[str, Path], tmp_path: Path) -> None:
+    """The observation is the env's and the action whole, so both regularisers apply as for a plain run (the
+    updates differ from the same run's without the term); the base stays the clone's."""
+    rng = np.random.default_rng(0)
+    demos = (rng.uniform(-1, 1, (300, 23)).astype(np.float32), rng.uniform(-1, 1, (300, 2)).astype(np.float32))
+    reg = RegulariserConfig(kind=kind, strength=1.0, fade_steps=0, batch_size=64)  # type: ignore[arg-type]
+    runs = {}
+    for name, r in (("with", reg), ("without", RegulariserConfig())):
+        cfg = _cfg(steps=384, warmup=WarmupConfig(rollouts=1), regulariser=r)
+        out = finetune(cfg, _cur(), tmp_path / name, init=clones["gaussian"], demos=demos, **QUIET)
+        runs[name] = load_policy(out).policy
+    clone = load_policy(clones["gaussian"]).policy
+    for policy in runs.values():
+        assert th.equal(policy.base.layers()[-1][0], clone.action_net.weight)
+        assert float(policy.action_net.linear.weight.abs().max()) > 0
+    assert not th.equal(runs["with"].action_net.linear.weight, runs["without"].action_net.linear.weight)
