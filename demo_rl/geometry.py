@@ -17,7 +17,8 @@ _EPS = 1e-12
 def signed_area(poly: FloatArray) -> float:
     """Shoelace area: positive for counter-clockwise vertex order."""
     x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    # np.roll(v, -1) without its overhead: the same values in a new contiguous array, so the same dot products.
+    return 0.5 * float(np.dot(x, np.concatenate((y[1:], y[:1]))) - np.dot(np.concatenate((x[1:], x[:1])), y))
 
 
 def ensure_ccw(poly: FloatArray) -> FloatArray:

@@ -24,15 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from demo_rl.errors import ConfigError, PlanningError
-from demo_rl.geometry import (
-    FloatArray,
-    clean_polygon,
-    ensure_ccw,
-    find_self_intersection,
-    point_polygon_distance,
-    points_in_polygon,
-    signed_area,
-)
+from demo_rl.geometry import FloatArray, ensure_ccw, find_self_intersection, signed_area
+from demo_rl.maps import kernels
 from demo_rl.maps.model import MazeMap, Pose
 from demo_rl.planning.planner import Plan, plan_path
 from demo_rl.vehicles import DEFAULT_VEHICLE, spec_for
@@ -156,20 +149,12 @@ def generate_map(
         attempts += 1
         c = rng.uniform([0.0, 0.0], [w, h])
         poly = _sample_obstacle(rng, c, rng.random() < large_frac, rng.random() < concave_frac)
-        poly = clean_polygon(np.clip(poly, 0.0, [w, h]))
-        if len(poly) < 3 or abs(signed_area(poly)) < 0.5 or find_self_intersection(poly) is not None:
-            continue
-        d_start = np.min(np.linalg.norm(poly - start, axis=1))
-        d_goal = np.min(np.linalg.norm(poly - goal, axis=1))
-        # Vertex distance is not enough for big polygons: also test the centre region.
-        if (
-            min(d_start, d_goal) < cfg.clear_radius
-            or _near(poly, start, cfg.clear_radius)
-            or _near(poly, goal, cfg.clear_radius)
-        ):
-            continue
-        obstacles.append(ensure_ccw(poly))
-        area += abs(signed_area(poly))
+        # The vertices' distances from start and goal, and (vertex distance is not enough for big polygons) the
+        # point-in-polygon and boundary distances too.
+        kept = _candidate(np.clip(poly, 0.0, [w, h]), start, goal, cfg.clear_radius, vertex_test=True)
+        if kept is not None:
+            obstacles.append(kept[0])
+            area += kept[1]
 
     base = MazeMap(
         name=f"random-d{difficulty:.2f}-s{name_seed}",
@@ -231,13 +216,11 @@ def _serpentine(
     while area < target_area and attempts < 20 * cfg.max_obstacles:
         attempts += 1
         c = rng.uniform([0.0, 0.0], [w, h])
-        poly = clean_polygon(np.clip(_sample_obstacle(rng, c, False, False), 0.0, [w, h]))
-        if len(poly) < 3 or abs(signed_area(poly)) < 0.5 or find_self_intersection(poly) is not None:
-            continue
-        if _near(poly, start, cfg.clear_radius) or _near(poly, goal, cfg.clear_radius):
-            continue
-        extras.append(ensure_ccw(poly))
-        area += abs(signed_area(poly))
+        poly = np.clip(_sample_obstacle(rng, c, False, False), 0.0, [w, h])
+        kept = _candidate(poly, start, goal, cfg.clear_radius, vertex_test=False)
+        if kept is not None:
+            extras.append(kept[0])
+            area += kept[1]
     # Turn and mirror the layout at random (quarter turns only on a square arena).
     turns = int(rng.integers(0, 4)) if w == h else 2 * int(rng.integers(0, 2))
     mirror = bool(rng.random() < 0.5)
@@ -274,9 +257,30 @@ def _serpentine(
             base = base.with_obstacles(tuple(fixed + loose))
 
 
-def _near(poly: FloatArray, p: FloatArray, r: float) -> bool:
-    pt = p[None, :]
-    return bool(points_in_polygon(pt, poly)[0] or point_polygon_distance(pt, poly)[0] < r)
+def _candidate(
+    clipped: FloatArray, start: FloatArray, goal: FloatArray, r: float, *, vertex_test: bool
+) -> tuple[FloatArray, float] | None:
+    """The candidate obstacle ``clipped`` (its vertices clipped to the arena) cleaned and counter-clockwise, with
+    its area, if it is a simple polygon of at least 3 vertices and 0.5 m² that keeps ``r`` from the start and the
+    goal (with ``vertex_test``, its vertices too); else None.
+
+    The compiled tests (:mod:`demo_rl.maps.kernels`) decide as :func:`~demo_rl.geometry.clean_polygon`,
+    :func:`~demo_rl.geometry.find_self_intersection`, :func:`~demo_rl.geometry.points_in_polygon` and
+    :func:`~demo_rl.geometry.point_polygon_distance` do, bit for bit; the area is
+    :func:`~demo_rl.geometry.signed_area`'s.
+    """
+    poly = kernels.clean_polygon_kernel(clipped, 1e-9)
+    if len(poly) < 3:
+        return None
+    status = kernels.candidate_status(
+        poly, float(start[0]), float(start[1]), float(goal[0]), float(goal[1]), r, vertex_test
+    )
+    if status == kernels.REJECT or (status == kernels.UNDECIDED and find_self_intersection(poly) is not None):
+        return None
+    a = signed_area(poly)
+    if abs(a) < 0.5:
+        return None
+    return (poly.copy() if a > 0 else poly[::-1].copy()), abs(a)
 
 
 def _make_solvable(m: MazeMap, clearance: float, rng: np.random.Generator) -> tuple[MazeMap, Plan]:

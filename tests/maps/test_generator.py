@@ -92,3 +92,48 @@ def test_serpentine_maps_double_back_around_walls() -> None:
     assert 10 <= sum(n.startswith("serpentine-") for n in mixed) <= 30
     with pytest.raises(ConfigError, match="serpentine_fraction"):
         GeneratorConfig(serpentine_fraction=1.5)
+
+
+def _awkward_polygons(n: int) -> list[np.ndarray]:
+    """Random polygons on a coarse grid (collinear runs, repeated vertices, folds, touching edges) and smooth ones,
+    clipped to a 20 × 20 m arena as the generator clips its candidates."""
+    rng = np.random.default_rng(7)
+    out = []
+    for i in range(n):
+        k = int(rng.integers(3, 10))
+        pts = rng.integers(-2, 12, size=(k, 2)).astype(np.float64) * 2.0 if i % 2 else rng.uniform(-3, 23, (k, 2))
+        if i % 5 == 0:
+            pts[int(rng.integers(0, k))] = pts[int(rng.integers(0, k))]
+        out.append(np.clip(pts, 0.0, [20.0, 20.0]))
+    return out
+
+
+def test_compiled_candidate_tests_decide_as_the_numpy_functions() -> None:
+    from demo_rl.geometry import clean_polygon, find_self_intersection, point_polygon_distance
+    from demo_rl.maps import kernels
+
+    start, goal, r = np.array([4.0, 4.0]), np.array([16.0, 12.0]), 3.0
+    decided = 0
+    for clipped in _awkward_polygons(3000):
+        poly = kernels.clean_polygon_kernel(clipped, 1e-9)
+        ref = clean_polygon(clipped)
+        assert poly.shape == ref.shape and np.array_equal(poly, ref)
+        if len(poly) < 3:
+            continue
+        near = any(
+            points_in_polygon(p[None, :], poly)[0] or point_polygon_distance(p[None, :], poly)[0] < r
+            for p in (start, goal)
+        )
+        far_vertices = min(np.min(np.linalg.norm(poly - p, axis=1)) for p in (start, goal)) >= r
+        simple = find_self_intersection(poly) is None
+        for vertex_test in (True, False):
+            status = kernels.candidate_status(poly, *start, *goal, r, vertex_test)
+            if status == kernels.UNDECIDED:
+                assert not near and (far_vertices or not vertex_test)
+                continue
+            decided += 1
+            expected = simple and not near and (far_vertices or not vertex_test)
+            assert (status == kernels.ACCEPT) == expected
+        s = kernels.self_intersects(poly)
+        assert s == -1 or (s == 1) == (not simple)
+    assert decided > 3000
