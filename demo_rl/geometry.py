@@ -6,6 +6,7 @@ and deterministic.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,7 +29,8 @@ def ensure_ccw(poly: FloatArray) -> FloatArray:
 
 def remove_duplicate_vertices(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
     """Drop consecutive duplicate vertices (including a repeated closing vertex)."""
-    keep = np.linalg.norm(poly - np.roll(poly, 1, axis=0), axis=1) > tol
+    # np.roll(poly, 1, axis=0) without its overhead (the same values, so the same norms).
+    keep = np.linalg.norm(poly - np.concatenate((poly[-1:], poly[:-1])), axis=1) > tol
     return poly[keep]
 
 
@@ -218,8 +220,17 @@ def convex_decompose(poly: FloatArray) -> list[FloatArray]:
     The pieces tile the polygon exactly; a convex input comes back as itself.
     """
     p = ensure_ccw(remove_duplicate_vertices(poly))
-    if is_convex(p):
+    if _is_convex_idx(p, np.arange(len(p)), len(p)):  # is_convex(p), compiled
         return [p]
+    # The same steps compiled (triangulate's own normalisation of p first, as it makes it).
+    verts, starts, decided = convex_pieces_kernel(np.ascontiguousarray(ensure_ccw(remove_duplicate_vertices(p))))
+    if decided:
+        return [verts[starts[k] : starts[k + 1]].copy() for k in range(len(starts) - 1)]
+    return _convex_decompose_py(p)
+
+
+def _convex_decompose_py(p: FloatArray) -> list[FloatArray]:
+    """:func:`convex_decompose` of the CCW, non-convex ``p`` in Python (numpy's dot products sign the areas)."""
     pieces = [[tuple(v) for v in t] for t in triangulate(p)]
     merged = True
     while merged:
@@ -260,3 +271,152 @@ def polygon_edges(polys: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
     a = np.concatenate(polys, axis=0)
     b = np.concatenate([np.roll(p, -1, axis=0) for p in polys], axis=0)
     return a, b
+
+
+# ------------------------------------------------------------------------------------ compiled decomposition
+@numba.njit(cache=True, nogil=True)
+def _orient_xy(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@numba.njit(cache=True, nogil=True)
+def _is_convex_idx(p: np.ndarray, idx: np.ndarray, n: int) -> bool:
+    for i in range(n):
+        a, b, c = idx[(i - 1) % n], idx[i], idx[(i + 1) % n]
+        if _orient_xy(p[a, 0], p[a, 1], p[b, 0], p[b, 1], p[c, 0], p[c, 1]) < -1e-9:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _ear_clip(p: np.ndarray) -> tuple[np.ndarray, int]:
+    """:func:`triangulate`'s ear clipping of the CCW polygon ``p``: ``(triangles as vertex indices, count)``."""
+    n = p.shape[0]
+    idx = np.arange(n)
+    m = n
+    tris = np.empty((max(n - 2, 1), 3), dtype=np.int64)
+    nt = 0
+    guard = 0
+    while m > 3 and guard < 10 * n * n:
+        guard += 1
+        ear = -1
+        for k in range(m):
+            i0, i1, i2 = idx[(k - 1) % m], idx[k], idx[(k + 1) % m]
+            ax, ay, bx, by, cx, cy = p[i0, 0], p[i0, 1], p[i1, 0], p[i1, 1], p[i2, 0], p[i2, 1]
+            if _orient_xy(ax, ay, bx, by, cx, cy) <= 1e-12:
+                continue
+            inside = False
+            for q in range(m):
+                j = idx[q]
+                if j in (i0, i1, i2):
+                    continue
+                px, py = p[j, 0], p[j, 1]
+                s1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+                s2 = (cx - bx) * (py - by) - (cy - by) * (px - bx)
+                s3 = (ax - cx) * (py - cy) - (ay - cy) * (px - cx)
+                if s1 >= -1e-12 and s2 >= -1e-12 and s3 >= -1e-12:
+                    inside = True
+                    break
+            if not inside:
+                tris[nt, 0], tris[nt, 1], tris[nt, 2] = i0, i1, i2
+                nt += 1
+                ear = k
+                break
+        if ear < 0:  # collinear leftovers: drop the flattest vertex
+            best = np.inf
+            for k in range(m):
+                a, b, c = idx[(k - 1) % m], idx[k], idx[(k + 1) % m]
+                area = abs(_orient_xy(p[a, 0], p[a, 1], p[b, 0], p[b, 1], p[c, 0], p[c, 1]))
+                if area < best:
+                    best = area
+                    ear = k
+        for q in range(ear, m - 1):
+            idx[q] = idx[q + 1]
+        m -= 1
+    if m == 3:
+        a, b, c = idx[0], idx[1], idx[2]
+        if abs(_orient_xy(p[a, 0], p[a, 1], p[b, 0], p[b, 1], p[c, 0], p[c, 1])) > 1e-12:
+            tris[nt, 0], tris[nt, 1], tris[nt, 2] = a, b, c
+            nt += 1
+    return tris, nt
+
+
+@numba.njit(cache=True, nogil=True)
+def _same(p: np.ndarray, i: int, j: int) -> bool:
+    return p[i, 0] == p[j, 0] and p[i, 1] == p[j, 1]
+
+
+@numba.njit(cache=True, nogil=True)
+def _try_merge(p: np.ndarray, pieces: np.ndarray, lens: np.ndarray, i: int, j: int, out: np.ndarray) -> int:
+    """``_merge_if_convex`` of pieces i and j into ``out``: its length, 0 for no merge, -1 for an area too close
+    to zero to sign here."""
+    na, nb = lens[i], lens[j]
+    for s in range(na):
+        u, v = pieces[i, s], pieces[i, (s + 1) % na]
+        for t in range(nb):
+            if _same(p, pieces[j, t], v) and _same(p, pieces[j, (t + 1) % nb], u):
+                k = 0
+                for q in range(s + 1):
+                    out[k] = pieces[i, q]
+                    k += 1
+                for q in range(nb - 2):
+                    out[k] = pieces[j, (t + 2 + q) % nb]
+                    k += 1
+                for q in range(s + 1, na):
+                    out[k] = pieces[i, q]
+                    k += 1
+                if not _is_convex_idx(p, out, k):
+                    return 0
+                area, scale = 0.0, 0.0
+                for q in range(k):
+                    a, b = out[q], out[(q + 1) % k]
+                    area += p[a, 0] * p[b, 1] - p[b, 0] * p[a, 1]
+                    scale += abs(p[a, 0] * p[b, 1]) + abs(p[b, 0] * p[a, 1])
+                if abs(area) <= 1e-10 * scale:
+                    return -1
+                return k if area > 0 else 0
+    return 0
+
+
+@numba.njit(cache=True, nogil=True)
+def convex_pieces_kernel(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """:func:`convex_decompose`'s ear clipping and merging of the CCW, non-convex polygon ``p`` (no repeated
+    vertices): ``(piece vertices, piece starts, decided)``; not decided when a merged piece's area is too close
+    to zero to sign without numpy's own dot products."""
+    n = p.shape[0]
+    tris, nt = _ear_clip(p)
+    pieces = np.zeros((max(nt, 1), n), dtype=np.int64)
+    lens = np.zeros(max(nt, 1), dtype=np.int64)
+    for k in range(nt):
+        pieces[k, 0], pieces[k, 1], pieces[k, 2] = tris[k, 0], tris[k, 1], tris[k, 2]
+        lens[k] = 3
+    count = nt
+    out = np.empty(n * 2, dtype=np.int64)
+    merged = True
+    while merged:
+        merged = False
+        for i in range(count):
+            for j in range(i + 1, count):
+                k = _try_merge(p, pieces, lens, i, j, out)
+                if k < 0:
+                    return np.zeros((0, 2)), np.zeros(1, dtype=np.int64), False
+                if k > 0:
+                    pieces[i, :k] = out[:k]
+                    lens[i] = k
+                    for q in range(j, count - 1):
+                        pieces[q] = pieces[q + 1]
+                        lens[q] = lens[q + 1]
+                    count -= 1
+                    merged = True
+                    break
+            if merged:
+                break
+    starts = np.zeros(count + 1, dtype=np.int64)
+    for k in range(count):
+        starts[k + 1] = starts[k] + lens[k]
+    verts = np.empty((starts[count], 2))
+    for k in range(count):
+        for q in range(lens[k]):
+            verts[starts[k] + q, 0] = p[pieces[k, q], 0]
+            verts[starts[k] + q, 1] = p[pieces[k, q], 1]
+    return verts, starts, True

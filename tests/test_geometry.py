@@ -45,3 +45,32 @@ def test_self_intersection_is_found() -> None:
     assert find_self_intersection(U_SHAPE) is None
     spike = np.array([[0, 0], [4, 0], [2, 0], [2, 3]], dtype=float)
     assert find_self_intersection(spike) is not None
+
+
+def test_compiled_decomposition_gives_the_python_pieces() -> None:
+    """The compiled ear clipping and merging return numpy's pieces, vertex for vertex, on simple polygons from the
+    generator's samplers and on random star-shaped ones with collinear and near-collinear runs."""
+    from demo_rl.geometry import _convex_decompose_py, _is_convex_idx, ensure_ccw, is_convex, remove_duplicate_vertices
+    from demo_rl.maps.generator import _sample_obstacle
+
+    rng = np.random.default_rng(3)
+    polys = [_sample_obstacle(rng, np.array([40.0, 40.0]), bool(i % 2), i % 3 == 0) for i in range(600)]
+    for _ in range(600):
+        k = int(rng.integers(4, 14))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        rad = rng.choice([2.0, 5.0, 5.0 + 1e-10, 9.0], size=k)
+        polys.append(np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1).round(int(rng.integers(0, 12))))
+    concave = 0
+    for poly in polys:
+        p = ensure_ccw(remove_duplicate_vertices(poly))
+        if len(p) < 3:
+            continue
+        assert _is_convex_idx(p, np.arange(len(p)), len(p)) == is_convex(p)
+        if is_convex(p):
+            continue
+        concave += 1
+        fast, slow = convex_decompose(poly), _convex_decompose_py(p)
+        assert len(fast) == len(slow)
+        for a, b in zip(fast, slow, strict=True):
+            assert a.shape == b.shape and np.array_equal(a, b)
+    assert concave > 300

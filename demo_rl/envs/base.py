@@ -37,7 +37,7 @@ from demo_rl.errors import ConfigError, InvalidAction, PlanningError
 from demo_rl.geometry import FloatArray
 from demo_rl.layout import ObsField
 from demo_rl.maps.builtin import resolve_map
-from demo_rl.maps.generator import GeneratorConfig, generate_map
+from demo_rl.maps.generator import GeneratorConfig, generate_map_and_plan
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.planner import ObstacleArrays, Plan, densify, plan_between, plan_path
 from demo_rl.vehicles import CarSpec, DroneSpec
@@ -207,12 +207,13 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         rng = self.np_random
         if self._fixed_map is not None:
             m = self._fixed_map
+            plan, checkpoints = self._plan(m)
         else:
-            m = generate_map(
+            m, plan = generate_map_and_plan(
                 int(rng.integers(0, RANDOM_MAP_SEEDS)), self.config.difficulty, self.vehicle, self.config.generator
             )
+            checkpoints = densify(plan.waypoints, self.config.checkpoint_spacing)
         self.maze_map = m
-        plan, checkpoints = self._plan(m)
         self.plan = plan
         self.checkpoints = checkpoints
         self.unexpected = self._place_unexpected(m, plan, rng) if self.config.unexpected_obstacles else ()

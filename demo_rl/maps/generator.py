@@ -118,6 +118,17 @@ def generate_map(
         vehicle: "car" or "drone": whose planning clearance the solvability guarantee uses.
         config: generator settings.
     """
+    return generate_map_and_plan(seed, difficulty, vehicle, config)[0]
+
+
+def generate_map_and_plan(
+    seed: int | np.random.Generator,
+    difficulty: float,
+    vehicle: str = DEFAULT_VEHICLE,
+    config: GeneratorConfig | None = None,
+) -> tuple[MazeMap, Plan]:
+    """:func:`generate_map` and the map's plan at the vehicle's planning clearance, the one its solvability check
+    found (``plan_path(m, spec_for(vehicle).planning_clearance)``, not planned again)."""
     if not (0.0 <= difficulty <= 1.0) or not math.isfinite(difficulty):
         raise ConfigError(f"difficulty must be in [0, 1], got {difficulty}")
     cfg = config or GeneratorConfig()
@@ -165,11 +176,12 @@ def generate_map(
         description=f"random map, difficulty {difficulty:.2f}, vehicle {vehicle}",
     )
     m, plan = _make_solvable(base, clearance, rng)
-    return _face_path(m, plan, rng, heading_rand)
+    return _face_path(m, plan, rng, heading_rand), plan
 
 
 def _face_path(m: MazeMap, plan: Plan, rng: np.random.Generator, heading_rand: float) -> MazeMap:
-    """``m`` starting along its planned path, deviated by up to ``heading_rand``·π."""
+    """``m`` starting along its planned path, deviated by up to ``heading_rand``·π (the plan does not depend on the
+    start heading)."""
     first = plan.waypoints[1] - plan.waypoints[0]
     heading = math.atan2(first[1], first[0]) + rng.uniform(-1.0, 1.0) * math.pi * heading_rand
     heading = (heading + math.pi) % (2 * math.pi) - math.pi
@@ -186,7 +198,7 @@ SERPENTINE_THICKNESS = (0.8, 2.0)
 
 def _serpentine(
     rng: np.random.Generator, name_seed: int, difficulty: float, vehicle: str, cfg: GeneratorConfig
-) -> MazeMap:
+) -> tuple[MazeMap, Plan]:
     """A serpentine map: walls across the arena, gaps at alternating ends, start and goal at the two ends."""
     clearance = spec_for(vehicle).planning_clearance
     w, h = cfg.size
@@ -248,7 +260,7 @@ def _serpentine(
     while True:  # the walls alone always leave a route (gaps ≥ 8 m); drop scattered obstacles until one exists
         try:
             plan = plan_path(base, clearance)
-            return _face_path(base, plan, rng, heading_rand)
+            return _face_path(base, plan, rng, heading_rand), plan
         except PlanningError:
             if not loose:
                 raise

@@ -63,10 +63,22 @@ class ObstacleArrays:
             z = np.zeros((0, 2))
             return ObstacleArrays(z, z.copy(), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
         edge_a = np.ascontiguousarray(np.concatenate(polys, axis=0), dtype=np.float64)
-        edge_b = np.ascontiguousarray(np.concatenate([np.roll(p, -1, axis=0) for p in polys]), dtype=np.float64)
         counts = np.array([len(p) for p in polys], dtype=np.int64)
         poly_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        poly_box = np.array([[p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()] for p in polys])
+        # Each polygon's vertices rolled by one (edge k ends where edge k + 1 starts), all polygons in one gather.
+        nxt = np.arange(1, len(edge_a) + 1)
+        nxt[poly_start[1:] - 1] = poly_start[:-1]
+        edge_b = edge_a[nxt]
+        starts = poly_start[:-1]
+        poly_box = np.stack(
+            [
+                np.minimum.reduceat(edge_a[:, 0], starts),
+                np.minimum.reduceat(edge_a[:, 1], starts),
+                np.maximum.reduceat(edge_a[:, 0], starts),
+                np.maximum.reduceat(edge_a[:, 1], starts),
+            ],
+            axis=1,
+        )
         return ObstacleArrays(edge_a, edge_b, poly_start, np.ascontiguousarray(poly_box))
 
 
