@@ -14,6 +14,7 @@ records one episode at a time gives (``tests/agents/test_evaluator.py`` checks i
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -22,7 +23,7 @@ import gymnasium as gym
 
 from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
 from demo_rl.agents.spec import EvaluationSpec
-from demo_rl.envs.config import ObservationConfig
+from demo_rl.envs.config import MazeEnvConfig, ObservationConfig
 from demo_rl.envs.rollout import FrameHook, Rollout, run_batch
 from demo_rl.envs.rollout import run_episode as envs_run_episode
 from demo_rl.errors import ConfigError, DemoRLError
@@ -110,20 +111,30 @@ def make_env(
     """The env of one episode of ``spec``."""
     from demo_rl.envs.registration import env_class
 
+    config = _env_config(spec, observation or ObservationConfig(), task.maze_map is None)
+    render_mode = "rgb_array" if render else None
+    return env_class(vehicle)(map=task.maze_map, render_mode=render_mode, config=config)
+
+
+@functools.lru_cache(maxsize=16)
+def _env_config(spec: EvaluationSpec, observation: ObservationConfig, drawn: bool) -> MazeEnvConfig:
+    """The env configuration of the episodes of ``spec`` (``drawn``: the env draws the map at its reset), made
+    once for all of them (frozen, so shared)."""
+    from demo_rl.config import replace_from_dict
+
     kw: dict[str, Any] = {
         "time_limit_s": spec.time_limit_s,
-        "observation": observation or ObservationConfig(),
+        "observation": observation,
         "unexpected_obstacles": spec.unexpected_obstacles,
         "stall_timeout_s": spec.stall_s,
     }
-    if task.maze_map is None:  # the env draws the map at its reset: from the spec's difficulty and generator
+    if drawn:  # the env draws the map at its reset: from the spec's difficulty and generator
         kw["difficulty"] = spec.difficulty
         if spec.serpentine_fraction:
             from demo_rl.maps.generator import GeneratorConfig
 
             kw["generator"] = GeneratorConfig(serpentine_fraction=spec.serpentine_fraction)
-    render_mode = "rgb_array" if render else None
-    return env_class(vehicle)(map=task.maze_map, render_mode=render_mode, **kw)
+    return replace_from_dict(MazeEnvConfig(), kw, where="the evaluation's env")
 
 
 def run_spec(

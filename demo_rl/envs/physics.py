@@ -76,12 +76,13 @@ class World:
             shapes.append(pymunk.Poly(static, verts))
         for poly in (*m.obstacles, *extra_obstacles):
             for piece in convex_decompose(poly):
-                shapes.append(pymunk.Poly(static, [tuple(v) for v in piece]))
-        for s in shapes:
-            s.collision_type = WALL_COLLISION_TYPE
-            s.friction = 0.4
-            s.elasticity = 0.1
-            s.filter = pymunk.ShapeFilter(categories=WORLD_CATEGORY)
+                shapes.append(pymunk.Poly(static, piece.tolist()))
+        world_filter = pymunk.ShapeFilter(categories=WORLD_CATEGORY)
+        for s in shapes:  # what the shapes' property setters call, without pymunk's per-attribute hook
+            _chipmunk.cpShapeSetCollisionType(s._shape, WALL_COLLISION_TYPE)
+            _chipmunk.cpShapeSetFriction(s._shape, 0.4)
+            _chipmunk.cpShapeSetElasticity(s._shape, 0.1)
+            _chipmunk.cpShapeSetFilter(s._shape, world_filter)
         self.space.add(*shapes)
         self.contacts = ContactCounter()
         self.space.on_collision(

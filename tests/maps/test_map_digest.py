@@ -88,6 +88,7 @@ def _env_reset(d: _Digest, vehicle: str, seed: int, steps: int = 0, **kw: Any) -
         if hasattr(shape, "get_vertices"):
             d.array([tuple(v) for v in shape.get_vertices()])
         d.floats(shape.radius if hasattr(shape, "radius") else 0.0, shape.friction, shape.elasticity)
+        d.floats(shape.collision_type, shape.filter.group, shape.filter.categories, shape.filter.mask)
     for k in range(steps):
         a = np.array([0.8, 0.5 * np.sin(0.1 * k)], dtype=np.float32)
         obs, reward, *_ = env.step(a)
@@ -164,22 +165,22 @@ GROUPS = dict(_groups())
 RECORDED = {
     "car: generate_map seeds 0-4 x 7 difficulties": "73faa7c4ccb624e9881d1445",
     "car: generate_map seeds 10,000,000-10,000,009 at 1.0, lower bounds": "a1ffb12d867cb9bee85ff1a3",
-    "car: held-out maps drawn at reset (100 seeds from 20,000,000 at 1.0)": "cedf806418502cf0d590d838",
-    "car: held-out resets with 40 steps": "c82ba2a57fa446bee83cdc74",
+    "car: held-out maps drawn at reset (100 seeds from 20,000,000 at 1.0)": "5bf17e85cea2063ac17bd174",
+    "car: held-out resets with 40 steps": "337912969f2f892af513fd04",
     "car: serpentines": "52020990624f79dfb1e2b127",
     "car: generator options": "2cd491d8170573850e238b2b",
     "car: generator objects": "c2f38e278d6583c4cca38834",
-    "car: unexpected obstacles and reset draws at 0.1-0.9": "4f0cb548e3950cf4f71e19b9",
-    "car: built-in maps A-E": "cb7dcc78ccd50445c9ed3037",
+    "car: unexpected obstacles and reset draws at 0.1-0.9": "a9e94175e66926e8f7690b8e",
+    "car: built-in maps A-E": "dbb7af12a3880e7561e9d388",
     "drone: generate_map seeds 0-4 x 7 difficulties": "6172084d4b1b77be0838aa30",
     "drone: generate_map seeds 10,000,000-10,000,009 at 1.0, lower bounds": "37941424f653eb36febb8d75",
-    "drone: held-out maps drawn at reset (100 seeds from 20,000,000 at 1.0)": "197a1be6c0b3b7c72e332097",
-    "drone: held-out resets with 40 steps": "cbe6ceaf5030c65dab670c1c",
+    "drone: held-out maps drawn at reset (100 seeds from 20,000,000 at 1.0)": "ca4240af207ca52ea382f1b4",
+    "drone: held-out resets with 40 steps": "9d51ca86543e180ac82af439",
     "drone: serpentines": "f4d0c0c4883e0bfa6bc6b820",
     "drone: generator options": "d54f2e611c0af941c223e4ba",
     "drone: generator objects": "062a6f9b9c30e6d8277c7efd",
-    "drone: unexpected obstacles and reset draws at 0.1-0.9": "200fd8810341a72a1642e922",
-    "drone: built-in maps A-E": "c5ad5632db45949eace8381b",
+    "drone: unexpected obstacles and reset draws at 0.1-0.9": "74d9bde03a8cd7d6b9f34003",
+    "drone: built-in maps A-E": "face1a9c1071c7baeabcadb5",
 }
 """The digests computed on main at commit 70ed7d0, before the reset path was made faster."""
 
