@@ -24,6 +24,7 @@ import gymnasium as gym
 from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import MazeEnvConfig, ObservationConfig
+from demo_rl.envs.mapcache import MapCache
 from demo_rl.envs.rollout import FrameHook, Rollout, run_batch
 from demo_rl.envs.rollout import run_episode as envs_run_episode
 from demo_rl.errors import ConfigError, DemoRLError
@@ -79,8 +80,14 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
-def episode_tasks(spec: EvaluationSpec, vehicle: str) -> list[EpisodeTask]:
-    """The spec's episodes in order; named maps are resolved here (raising MapError for a bad one)."""
+MAP_CACHE = MapCache()
+"""The process's generated maps and plans, reused by every evaluation that runs the same maps again (an ablation
+cell's two evaluations, ``evaluate --compare``'s agents, a learning curve's points): :mod:`demo_rl.envs.mapcache`."""
+
+
+def episode_tasks(spec: EvaluationSpec, vehicle: str, map_cache: MapCache | None = MAP_CACHE) -> list[EpisodeTask]:
+    """The spec's episodes in order; named maps are resolved here (raising MapError for a bad one), random maps of
+    ``random_draw="map-seed"`` generated here (through ``map_cache`` unless it is None)."""
     from demo_rl.maps.builtin import resolve_map
     from demo_rl.maps.generator import GeneratorConfig, generate_map
 
@@ -95,7 +102,11 @@ def episode_tasks(spec: EvaluationSpec, vehicle: str) -> list[EpisodeTask]:
             tasks.append(EpisodeTask(None, spec.seed + i, 0, k, difficulty=spec.difficulty))
             continue
         s = spec.seed + i
-        m = generate_map(s, spec.difficulty, vehicle, gen)
+        m = (
+            generate_map(s, spec.difficulty, vehicle, gen)
+            if map_cache is None
+            else map_cache.generated(s, spec.difficulty, vehicle, gen)[0]
+        )
         tasks += [EpisodeTask(m, s + j, j, k, s, spec.difficulty) for j in range(spec.episodes)]
     return tasks
 
@@ -107,13 +118,16 @@ def make_env(
     observation: ObservationConfig | None = None,
     *,
     render: bool = False,
+    map_cache: MapCache | None = None,
 ) -> gym.Env[Any, Any]:
-    """The env of one episode of ``spec``."""
+    """The env of one episode of ``spec``; with ``map_cache`` its resets look maps and plans up there."""
     from demo_rl.envs.registration import env_class
 
     config = _env_config(spec, observation or ObservationConfig(), task.maze_map is None)
     render_mode = "rgb_array" if render else None
-    return env_class(vehicle)(map=task.maze_map, render_mode=render_mode, config=config)
+    env = env_class(vehicle)(map=task.maze_map, render_mode=render_mode, config=config)
+    env.unwrapped.map_cache = map_cache  # type: ignore[attr-defined]
+    return env
 
 
 @functools.lru_cache(maxsize=16)
@@ -147,6 +161,7 @@ def run_spec(
     on_done: Callable[[Episode], None] | None = None,
     tasks: list[EpisodeTask] | None = None,
     workers: int | None = None,
+    map_cache: MapCache | None = MAP_CACHE,
 ) -> list[Episode]:
     """Run every episode of ``spec`` with ``agent`` (an agent, made a :class:`BatchAgent` by
     :func:`~demo_rl.agents.batched.batched`, or a BatchAgent) in one batch; episodes in the spec's order.
@@ -162,16 +177,20 @@ def run_spec(
             on the batch), so the records do not depend on it. Worker ``k > 0`` is a forked copy of this process
             running every ``workers``-th episode from ``k`` (its episodes come back without their env); this
             process runs its own share meanwhile. A traced evaluation (plots need the envs) runs in one process.
+        map_cache: where the envs look up generated maps and plans (None: each env generates and plans its own).
+            The process's cache by default, so that a second evaluation on the same maps finds them; workers
+            return what they added to it, which this process keeps, so the next evaluation's workers inherit it.
     """
     if tasks is None:
-        tasks = episode_tasks(spec, vehicle)
+        tasks = episode_tasks(spec, vehicle, map_cache)
     n_workers = default_workers() if workers is None else workers
     if n_workers < 1:
         raise ConfigError(f"workers must be at least 1, got {n_workers}")
     n_workers = 1 if trace is not None else min(n_workers, len(tasks))
     if n_workers == 1:
-        return _run_here(spec, vehicle, agent, tasks, list(range(len(tasks))), observation, trace, on_done)
-    return _run_forked(spec, vehicle, agent, tasks, n_workers, observation, on_done)
+        everything = list(range(len(tasks)))
+        return _run_here(spec, vehicle, agent, tasks, everything, observation, trace, on_done, map_cache)
+    return _run_forked(spec, vehicle, agent, tasks, n_workers, observation, on_done, map_cache)
 
 
 def _run_here(
@@ -183,10 +202,11 @@ def _run_here(
     observation: ObservationConfig | None,
     trace: Callable[[EpisodeTask], bool] | None,
     on_done: Callable[[Episode], None] | None,
+    map_cache: MapCache | None,
 ) -> list[Episode]:
     """The episodes ``share`` of ``tasks``, batched in this process."""
     mine = [tasks[i] for i in share]
-    envs = [make_env(spec, vehicle, t, observation) for t in mine]
+    envs = [make_env(spec, vehicle, t, observation, map_cache=map_cache) for t in mine]
     keep = [bool(trace(t)) for t in mine] if trace is not None else None
 
     def episode(i: int, roll: Rollout) -> Episode:
@@ -206,8 +226,10 @@ def _run_forked(
     n_workers: int,
     observation: ObservationConfig | None,
     on_done: Callable[[Episode], None] | None,
+    map_cache: MapCache | None,
 ) -> list[Episode]:
-    """Every ``n_workers``-th episode from ``k`` in forked worker ``k`` (``k > 0``), the rest here."""
+    """Every ``n_workers``-th episode from ``k`` in forked worker ``k`` (``k > 0``), the rest here; the maps and
+    plans the workers made join ``map_cache``."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")  # the worker inherits the agent and the tasks: nothing is pickled but results
@@ -215,13 +237,15 @@ def _run_forked(
     for k in range(1, n_workers):
         receive, send = ctx.Pipe(duplex=False)
         share = list(range(k, len(tasks), n_workers))
-        proc = ctx.Process(target=_worker, args=(send, spec, vehicle, agent, tasks, share, observation), daemon=True)
+        args = (send, spec, vehicle, agent, tasks, share, observation, map_cache)
+        proc = ctx.Process(target=_worker, args=args, daemon=True)
         proc.start()
         send.close()
         children.append((receive, proc, share))
     out: list[Episode | None] = [None] * len(tasks)
     share0 = list(range(0, len(tasks), n_workers))
-    for i, ep in zip(share0, _run_here(spec, vehicle, agent, tasks, share0, observation, None, on_done), strict=True):
+    mine = _run_here(spec, vehicle, agent, tasks, share0, observation, None, on_done, map_cache)
+    for i, ep in zip(share0, mine, strict=True):
         out[i] = ep
     for receive, proc, share in children:
         try:
@@ -231,7 +255,10 @@ def _run_forked(
         proc.join()
         if status != "ok":
             raise payload
-        for i, (roll, maze_map) in zip(share, payload, strict=True):
+        results, made = payload
+        if map_cache is not None:
+            map_cache.add(made)
+        for i, (roll, maze_map) in zip(share, results, strict=True):
             ep = out[i] = Episode(tasks[i], None, roll, maze_map, spec.time_limit_s)
             if on_done is not None:
                 on_done(ep)
@@ -246,14 +273,19 @@ def _worker(
     tasks: list[EpisodeTask],
     share: list[int],
     observation: ObservationConfig | None,
+    map_cache: MapCache | None,
 ) -> None:
-    """A worker process: its share of the episodes, sent back as (rollout, map) pairs, or the error."""
+    """A worker process: its share of the episodes, sent back as (rollout, map) pairs with the map cache's new
+    entries, or the error."""
     try:
         import torch as th
 
         th.set_num_threads(1)
-        episodes = _run_here(spec, vehicle, agent, tasks, share, observation, None, None)
-        send.send(("ok", [(ep.rollout, ep.maze_map) for ep in episodes]))
+        if map_cache is not None:
+            map_cache.take_new()  # the parent's own additions are the parent's already
+        episodes = _run_here(spec, vehicle, agent, tasks, share, observation, None, None, map_cache)
+        made = map_cache.take_new() if map_cache is not None else []
+        send.send(("ok", ([(ep.rollout, ep.maze_map) for ep in episodes], made)))
     except BaseException as exc:  # reported to the parent, which raises
         error = exc if isinstance(exc, DemoRLError) else DemoRLError(f"an evaluation worker failed: {exc!r}")
         send.send(("error", error))

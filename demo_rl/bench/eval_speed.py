@@ -76,12 +76,13 @@ def time_agent(
     th.set_num_threads(1)
     t0 = time.perf_counter()
     single = []
-    for task in episode_tasks(spec, vehicle):
+    for task in episode_tasks(spec, vehicle, map_cache=None):
         env = make_env(spec, vehicle, task)
         single.append(run_episode(old_agent, env, task.reset_seed, trace=False))
         env.close()
     t1 = time.perf_counter()
-    episodes = run_spec(spec, vehicle, make_agent(), workers=workers)
+    # No map cache: each side, and each agent, generates and plans every map (the same work on both sides).
+    episodes = run_spec(spec, vehicle, make_agent(), workers=workers, map_cache=None)
     t2 = time.perf_counter()
     batch = [ep.rollout for ep in episodes]
     for ep in episodes:

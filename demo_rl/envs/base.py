@@ -31,6 +31,7 @@ from demo_rl.envs.config import (
 )
 from demo_rl.envs.kernels import advance_checkpoints, write_obs
 from demo_rl.envs.lidar import cast_rays
+from demo_rl.envs.mapcache import MapCache
 from demo_rl.envs.physics import CarDynamics, DroneDynamics, World, arena_polygon
 from demo_rl.envs.reward import RewardTerms
 from demo_rl.errors import ConfigError, InvalidAction, PlanningError
@@ -51,6 +52,9 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         "render_fps": round(1 / CONTROL_DT),
     }
     vehicle: ClassVar[str] = ""
+    map_cache: MapCache | None = None
+    """Where resets look up generated maps and plans (:mod:`demo_rl.envs.mapcache`); None: generate and plan
+    (the batched evaluator hands its envs one)."""
     ray_angles: FloatArray
     vehicle_spec: CarSpec | DroneSpec
     dynamics: CarDynamics | DroneDynamics
@@ -209,9 +213,8 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
             m = self._fixed_map
             plan, checkpoints = self._plan(m)
         else:
-            m, plan = generate_map_and_plan(
-                int(rng.integers(0, RANDOM_MAP_SEEDS)), self.config.difficulty, self.vehicle, self.config.generator
-            )
+            draw = (int(rng.integers(0, RANDOM_MAP_SEEDS)), self.config.difficulty, self.vehicle, self.config.generator)
+            m, plan = self.map_cache.generated(*draw) if self.map_cache is not None else generate_map_and_plan(*draw)
             checkpoints = densify(plan.waypoints, self.config.checkpoint_spacing)
         self.maze_map = m
         self.plan = plan
@@ -243,16 +246,20 @@ class MazeEnv(gym.Env[np.ndarray, np.ndarray]):
         return obs, self._info()
 
     def _plan(self, m: MazeMap) -> tuple[Plan, FloatArray]:
-        key = m.fingerprint()
-        hit = self._plan_cache.get(key)
-        if hit is None:
-            try:
-                plan = plan_path(m, self.vehicle_spec.planning_clearance)
-            except PlanningError as exc:
-                raise PlanningError(
-                    f"{self._map_source(m)}: the goal is unreachable for the {self.vehicle}: {exc}"
-                ) from None
-            hit = (plan, densify(plan.waypoints, self.config.checkpoint_spacing))
+        """The plan and checkpoints of ``m``: from the map cache when the env has one, else from the env's own."""
+        clearance = self.vehicle_spec.planning_clearance
+        key = m.fingerprint() if self.map_cache is None else ""
+        hit = self._plan_cache.get(key) if self.map_cache is None else None
+        if hit is not None:
+            return hit
+        try:
+            plan = self.map_cache.plan(m, clearance) if self.map_cache is not None else plan_path(m, clearance)
+        except PlanningError as exc:
+            raise PlanningError(
+                f"{self._map_source(m)}: the goal is unreachable for the {self.vehicle}: {exc}"
+            ) from None
+        hit = (plan, densify(plan.waypoints, self.config.checkpoint_spacing))
+        if self.map_cache is None:
             if len(self._plan_cache) > 64:
                 self._plan_cache.clear()
             self._plan_cache[key] = hit

@@ -16,7 +16,8 @@ from demo_rl.agents.evaluator import episode_tasks, make_env, run_episode, run_s
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.config import project_file
 from demo_rl.envs.registration import env_class
-from demo_rl.errors import ConfigError
+from demo_rl.envs.mapcache import MapCache
+from demo_rl.errors import ConfigError, MapError
 from demo_rl.maps.generator import generate_map
 from demo_rl.policies.ensemble import build_ensemble
 from demo_rl.policies.ppo import PPOConfig
@@ -221,3 +222,54 @@ def test_a_worker_process_evaluates_in_one_process_by_default() -> None:
     proc.start()
     assert queue.get(timeout=120) == 1
     proc.join()
+
+
+class _Sealed(MapCache):
+    """A map cache that fails on any new map or plan (in a worker too): what a second evaluation must not make."""
+
+    def _put(self, key: Any, value: Any, *, new: bool = True) -> None:
+        if new:
+            raise MapError(f"made again: {key[0]}")
+        super()._put(key, value, new=new)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [WORKER_SPEC, EvaluationSpec(maps=("C",), random_maps=3, difficulty=0.3, seed=10_000_000, time_limit_s=6.0)],
+    ids=["reset-seed", "map-seed"],
+)
+def test_the_map_cache_changes_no_record_and_makes_each_map_once(spec: EvaluationSpec) -> None:
+    """Records with and without the cache are the same, episode by episode (positions too); a second evaluation
+    on the same maps, workers included, generates and plans nothing."""
+    agents = {"car.zip": _agent(str(project_file("models/car.zip"))), "heuristic": _agent("heuristic")}
+    cache = MapCache()
+    for k, make in enumerate(agents.values()):
+        bare = run_spec(spec, "car", make(), map_cache=None, trace=lambda t: True)
+        cached = run_spec(spec, "car", make(), map_cache=cache, workers=2)
+        traced = run_spec(spec, "car", make(), map_cache=cache, trace=lambda t: True)
+        if k == 0:
+            assert len(cache) == 2 * spec.random_maps + 1  # the maps and plans the workers made joined the parent's
+            cache.__class__ = _Sealed
+        for a, b, c in zip(bare, cached, traced, strict=True):
+            assert b.rollout.steps == a.rollout.steps == c.rollout.steps > 1
+            assert b.rollout.info == a.rollout.info == c.rollout.info
+            assert np.array_equal(c.rollout.positions, a.rollout.positions)
+            assert b.maze_map.to_json() == a.maze_map.to_json() == c.maze_map.to_json()
+            assert np.array_equal(c.env.unwrapped.checkpoints, a.env.unwrapped.checkpoints)  # type: ignore[union-attr]
+        for ep in (*bare, *cached, *traced):
+            ep.close()
+    assert cache.hits > 0
+    with pytest.raises(MapError, match="made again"):  # the seal holds in the workers too
+        run_spec(spec, "car", agents["heuristic"](), map_cache=_Sealed(), workers=2)
+
+
+def test_the_map_cache_is_bounded() -> None:
+    cache = MapCache(capacity=3)
+    first, _ = cache.generated(1, 0.2, "car")
+    for seed in (2, 3):
+        cache.generated(seed, 0.2, "car")
+    assert len(cache) == 3  # the maps of seeds 2 and 3 and the plan of seed 3's
+    again, _ = cache.generated(1, 0.2, "car")
+    assert again is not first and again.to_json() == first.to_json()
+    with pytest.raises(ConfigError, match="capacity"):
+        MapCache(capacity=0)
