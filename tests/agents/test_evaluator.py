@@ -15,8 +15,8 @@ from demo_rl.agents import load_agent
 from demo_rl.agents.evaluator import episode_tasks, make_env, run_episode, run_spec
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.config import project_file
-from demo_rl.envs.registration import env_class
 from demo_rl.envs.mapcache import MapCache
+from demo_rl.envs.registration import env_class
 from demo_rl.errors import ConfigError, MapError
 from demo_rl.maps.generator import generate_map
 from demo_rl.policies.ensemble import build_ensemble
