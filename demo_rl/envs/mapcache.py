@@ -75,7 +75,7 @@ class MapCache:
             self._put(key, hit)
             # The env plans the map it is handed at the vehicle's clearance: the plan the generator found.
             self._put(("plan", geometry_key(hit[0]), spec_for(vehicle).planning_clearance), hit[1])
-        return hit  # type: ignore[no-any-return]
+        return hit
 
     def plan(self, m: MazeMap, clearance: float) -> Plan:
         """:func:`~demo_rl.planning.planner.plan_path` of ``m`` at ``clearance`` (a PlanningError is not kept)."""
@@ -84,7 +84,7 @@ class MapCache:
         if hit is None:
             hit = plan_path(m, clearance)
             self._put(key, hit)
-        return hit  # type: ignore[no-any-return]
+        return hit
 
     def take_new(self) -> list[tuple[Key, Any]]:
         """The entries added since the last call (still held), for a worker process to hand to its parent."""
