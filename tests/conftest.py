@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -53,3 +54,14 @@ def _reference_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     import os
 
     os.environ["DEMO_RL_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+
+
+@pytest.fixture(autouse=True)
+def _fresh_map_cache() -> Iterator[None]:
+    """Each test starts with an empty process-wide map cache (:data:`demo_rl.envs.mapcache.MAP_CACHE`), so that no
+    test sees maps another made (a test may generate them with a patched generator)."""
+    from demo_rl.envs.mapcache import MAP_CACHE
+
+    MAP_CACHE.clear()
+    yield
+    MAP_CACHE.clear()

@@ -24,7 +24,7 @@ import gymnasium as gym
 from demo_rl.agents.batched import BatchAgent, ModelBatch, PerEnvAgents, ResidualBatch, batched
 from demo_rl.agents.spec import EvaluationSpec
 from demo_rl.envs.config import MazeEnvConfig, ObservationConfig
-from demo_rl.envs.mapcache import MapCache
+from demo_rl.envs.mapcache import MAP_CACHE, MapCache
 from demo_rl.envs.rollout import FrameHook, Rollout, run_batch
 from demo_rl.envs.rollout import run_episode as envs_run_episode
 from demo_rl.errors import ConfigError, DemoRLError
@@ -78,11 +78,6 @@ def default_workers() -> int:
     if mp.parent_process() is not None:
         return 1
     return max(1, len(os.sched_getaffinity(0)))
-
-
-MAP_CACHE = MapCache()
-"""The process's generated maps and plans, reused by every evaluation that runs the same maps again (an ablation
-cell's two evaluations, ``evaluate --compare``'s agents, a learning curve's points): :mod:`demo_rl.envs.mapcache`."""
 
 
 def episode_tasks(spec: EvaluationSpec, vehicle: str, map_cache: MapCache | None = MAP_CACHE) -> list[EpisodeTask]:

@@ -9,7 +9,7 @@ call made, shared by every env that asks again (maps and plans are never modifie
 depend on the cache (``tests/agents/test_evaluator.py``).
 
 An env uses the cache only when it is handed one (:attr:`demo_rl.envs.base.MazeEnv.map_cache`; the batched
-evaluator hands its envs the process's :data:`demo_rl.agents.evaluator.MAP_CACHE`). Forked worker processes
+evaluator hands its envs the process's :data:`MAP_CACHE`). Forked worker processes
 return what they added (:meth:`MapCache.take_new`), which the parent keeps (:meth:`MapCache.add`), so the next
 evaluation's workers inherit it.
 """
@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from demo_rl.errors import ConfigError
-from demo_rl.maps.generator import GeneratorConfig, generate_map_and_plan
+from demo_rl.maps import generator
+from demo_rl.maps.generator import GeneratorConfig
 from demo_rl.maps.model import MazeMap
 from demo_rl.planning.planner import Plan, plan_path
 from demo_rl.vehicles import spec_for
@@ -71,7 +72,7 @@ class MapCache:
         key: Key = ("map", int(seed), float(difficulty), vehicle, config)
         hit = self._get(key)
         if hit is None:
-            hit = generate_map_and_plan(int(seed), difficulty, vehicle, config)
+            hit = generator.generate_map_and_plan(int(seed), difficulty, vehicle, config)
             self._put(key, hit)
             # The env plans the map it is handed at the vehicle's clearance: the plan the generator found.
             self._put(("plan", geometry_key(hit[0]), spec_for(vehicle).planning_clearance), hit[1])
@@ -118,3 +119,9 @@ class MapCache:
             self._new.append(key)
         while len(self._entries) > self.capacity:
             self._entries.popitem(last=False)
+
+
+MAP_CACHE = MapCache()
+"""The process's generated maps and plans, the batched evaluator's default (``run_spec``, ``episode_tasks``):
+reused by every evaluation that runs the same maps again (an ablation cell's two evaluations, ``evaluate
+--compare``'s agents, a learning curve's points)."""

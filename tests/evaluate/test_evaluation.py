@@ -103,9 +103,9 @@ def test_same_agent_map_and_seed_give_the_same_record(wall_file: Path) -> None:
 
 def test_random_maps_use_held_out_seeds(monkeypatch: pytest.MonkeyPatch) -> None:
     made: list[int] = []
-    real = generator.generate_map
+    real = generator.generate_map_and_plan
 
-    def small_map(seed: int, difficulty: float, vehicle: str, config: Any = None) -> MazeMap:
+    def small_map(seed: int, difficulty: float, vehicle: str, config: Any = None) -> tuple[MazeMap, Any]:
         import dataclasses
 
         from demo_rl.maps.generator import GeneratorConfig
@@ -113,7 +113,7 @@ def test_random_maps_use_held_out_seeds(monkeypatch: pytest.MonkeyPatch) -> None
         made.append(seed)
         return real(seed, difficulty, vehicle, dataclasses.replace(config or GeneratorConfig(), size=(40.0, 40.0)))
 
-    monkeypatch.setattr(generator, "generate_map", small_map)
+    monkeypatch.setattr(generator, "generate_map_and_plan", small_map)
     result = evaluate(EvaluationConfig(vehicle="drone", random_maps=2, difficulty=0.3, seed=5))
     assert made == [5 + EVAL_SEED_OFFSET, 6 + EVAL_SEED_OFFSET]
     assert [r.map_seed for r in result.records] == made and all(r.difficulty == 0.3 for r in result.records)
