@@ -32,3 +32,5 @@ arms:
   - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0]}
   - {name: bc+gail-ppo, pretrain: {method: bc+gail}, seeds: [0]}
   - {name: gail-ppo, pretrain: {method: gail}, seeds: [0]}
+  - {name: dagger-residual, pretrain: {method: dagger}, finetune: {residual: {base: init, scale: 0.3}}, seeds: [0]}
+  - {name: bc-residual, pretrain: {method: bc}, finetune: {residual: {base: init, scale: 0.3}}, seeds: [0]}
