@@ -73,15 +73,15 @@ def test_two_values_for_one_knob_and_fields_the_run_sets_elsewhere_are_refused()
     ids=lambda p: p.relative_to(RESULTS).parent.parent.as_posix(),
 )
 def test_committed_run_folders_load_with_their_env_settings(path: Path) -> None:
-    """Every committed fine-tuning run's config.json (the knobs at the top level) loads, with the env settings it
-    trained on."""
+    """Every committed fine-tuning run's config.json loads with the env settings it trained on: the knobs at the top
+    level (files from before the ``env`` block) or in its ``env`` block."""
     from demo_rl.finetune.curriculum import Curriculum
     from demo_rl.finetune.train import _resumed_config
 
     raw = json.loads(path.read_text())["finetune"]
     started, _, _ = _resumed_config(path.parent, FinetuneConfig(), Curriculum.single(0.5), None)
     for key in OLD_KEYS:
-        assert getattr(started.env, key) == raw.get(key, 0.0)
+        assert getattr(started.env, key) == raw.get(key, raw.get("env", {}).get(key, 0.0))
 
 
 def test_a_jsrl_block_that_is_off_loads_and_one_that_turns_it_on_is_refused() -> None:
