@@ -111,8 +111,9 @@ class InterventionCounts:
         )
 
 
-def takeovers(flags: np.ndarray) -> int:
-    """The number of runs of 1s in a 0/1 vector (the times the person took the wheel)."""
+def flag_runs(flags: np.ndarray) -> int:
+    """The number of runs of 1s in a 0/1 vector: the times the person took the wheel (``interventions``), the
+    perturbations of a perturbed episode (``perturbed``)."""
     f = np.asarray(flags, dtype=np.int8).reshape(-1)
     return int(np.count_nonzero(np.diff(np.concatenate([[0], f])) == 1))
 
@@ -125,8 +126,8 @@ def count_interventions(episodes: Any) -> InterventionCounts:
         episodes_with=sum(bool(np.any(ep.interventions)) for ep in assisted),
         steps=sum(ep.num_steps for ep in assisted),
         intervention_steps=sum(int(np.sum(ep.interventions)) for ep in assisted),
-        takeovers=sum(takeovers(ep.interventions) for ep in assisted),
+        takeovers=sum(flag_runs(ep.interventions) for ep in assisted),
     )
 
 
-__all__ = ["InterventionCounts", "assist_problem", "assist_step", "count_interventions", "takeovers"]
+__all__ = ["InterventionCounts", "assist_problem", "assist_step", "count_interventions", "flag_runs"]

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from demo_rl.config import from_dict, to_dict
+from demo_rl.data.assist import flag_runs
 from demo_rl.errors import ConfigError, DemoFileError
 from demo_rl.text import plural
 
@@ -225,16 +226,12 @@ class PerturbCounts:
 def count_perturbed(episodes: Any, level: float) -> PerturbCounts:
     """Count the perturbed steps of the episodes that carry perturbation datasets (others are ignored)."""
     eps = [ep for ep in episodes if ep.perturbed is not None]
-    runs = 0
-    for ep in eps:
-        f = np.asarray(ep.perturbed, dtype=np.int8).reshape(-1)
-        runs += int(np.count_nonzero(np.diff(np.concatenate([[0], f])) == 1))
     return PerturbCounts(
         level=level,
         episodes=len(eps),
         steps=sum(ep.num_steps for ep in eps),
         perturbed_steps=sum(int(np.sum(ep.perturbed)) for ep in eps),
-        perturbations=runs,
+        perturbations=sum(flag_runs(ep.perturbed) for ep in eps),
     )
 
 

@@ -13,7 +13,7 @@ import pytest
 from demo_rl.cli.app import main
 from demo_rl.data import DemoWriter, load_demos, validate
 from demo_rl.data import schema as schema_module
-from demo_rl.data.assist import count_interventions, takeovers
+from demo_rl.data.assist import count_interventions, flag_runs
 from demo_rl.data.schema import DemoMetadata
 from demo_rl.data.testing import synthetic_metadata, write_synthetic_demos
 from demo_rl.errors import DemoFileError
@@ -83,7 +83,7 @@ def test_counts_and_demos_info(tmp_path: Path, capsys: pytest.CaptureFixture[str
     write_assisted(path, FLAGS)
     counts = count_interventions(load_demos(path).episodes)
     assert (counts.intervention_steps, counts.takeovers, counts.steps, counts.episodes_with) == (4, 2, 10, 1)
-    assert takeovers(np.array([1, 1, 0, 1])) == 2 and takeovers(np.zeros(3)) == 0
+    assert flag_runs(np.array([1, 1, 0, 1])) == 2 and flag_runs(np.zeros(3)) == 0
     assert main(["demos", "info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "interventions: 4 of 10 steps (40.0 %) driven by the person, 2 takeovers, in 1 of 1 episodes" in out
