@@ -137,8 +137,11 @@ class LeanActor:
     """
 
     def __init__(self, layers: list[tuple[Any, Any, str | None]], mixture: tuple[int, int] | None) -> None:
+        from demo_rl.policies.mixture import mixture_mode
+
         self.layers = layers
         self.mixture = mixture
+        self._mode = mixture_mode
 
     @staticmethod
     def build(actor: _Actor) -> LeanActor | None:
@@ -179,11 +182,7 @@ class LeanActor:
                 x.tanh_()
         if self.mixture is None:
             return x
-        k, d = self.mixture
-        logits = x[:, :k]
-        logits = logits - logits.logsumexp(-1, keepdim=True)  # as Categorical normalises them
-        best = logits.argmax(-1)
-        return x[:, k:].reshape(len(x), k, d)[th.arange(len(x)), best]
+        return self._mode(x, *self.mixture)
 
 
 class ExactForward:
@@ -253,17 +252,11 @@ def _mode(actor: _Actor, x: Any) -> Any:
     most probable component's mean (what the distributions' ``mode()`` computes, without building them)."""
     from stable_baselines3.common.distributions import DiagGaussianDistribution
 
-    from demo_rl.policies.mixture import GaussianMixtureDistribution
+    from demo_rl.policies.mixture import GaussianMixtureDistribution, mixture_mode
 
     dist = actor.action_dist
     if isinstance(dist, GaussianMixtureDistribution):
-        out = actor.mean_actions(x)
-        k, d = dist.n_components, dist.action_dim
-        logits = out[..., :k]
-        logits = logits - logits.logsumexp(-1, keepdim=True)  # as Categorical normalises them
-        means = out[..., k:].reshape(*out.shape[:-1], k, d)
-        best = logits.argmax(-1)
-        return means.gather(-2, best[..., None, None].expand(*best.shape, 1, d)).squeeze(-2)
+        return mixture_mode(actor.mean_actions(x), dist.n_components, dist.action_dim)
     if isinstance(dist, DiagGaussianDistribution):
         return actor.mean_actions(x)
     return _distribution(actor, x).get_actions(deterministic=True)

@@ -34,6 +34,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from demo_rl.errors import ModelError
+from demo_rl.policies.mixture import mixture_mode
 
 
 def base_layer_sizes(n_obs: int, n_act: int, net_arch: Sequence[int], components: int) -> list[int]:
@@ -80,12 +81,7 @@ class FrozenActor(nn.Module):
                 x = act(x)
         if not self.components:
             return x
-        k, d = self.components, self.n_act
-        logits = x[..., :k]
-        logits = logits - logits.logsumexp(-1, keepdim=True)  # as Categorical normalises them
-        means = x[..., k:].reshape(*x.shape[:-1], k, d)
-        best = logits.argmax(-1)
-        return means.gather(-2, best[..., None, None].expand(*best.shape, 1, d)).squeeze(-2)
+        return mixture_mode(x, self.components, self.n_act)
 
     def copy_from(self, policy: Any, where: str) -> None:
         """Copy the actor of a plain SB3 actor-critic ``policy`` (its MLP's ``Linear`` layers and its action net).

@@ -184,10 +184,22 @@ def component_weights(policy: Any, obs: np.ndarray) -> np.ndarray:
     return dist._mixture().mixture_distribution.probs.numpy()
 
 
+def mixture_mode(params: th.Tensor, components: int, action_dim: int) -> th.Tensor:
+    """The mean of the most probable component, from a mixture head's raw output ``params`` (``(..., components +
+    components · action_dim)``: the logits, then the means): the deterministic action, as the evaluator's exact pass
+    and a frozen base compute it (the logits normalised as :class:`~torch.distributions.Categorical` does)."""
+    logits = params[..., :components]
+    logits = logits - logits.logsumexp(-1, keepdim=True)
+    means = params[..., components:].reshape(*params.shape[:-1], components, action_dim)
+    best = logits.argmax(-1)
+    return means.gather(-2, best[..., None, None].expand(*best.shape, 1, action_dim)).squeeze(-2)
+
+
 __all__ = [
     "GaussianMixtureDistribution",
     "MixtureActorCriticPolicy",
     "component_weights",
     "is_mixture",
     "kl_estimate",
+    "mixture_mode",
 ]
