@@ -18,12 +18,6 @@ from demo_rl.policies.loader import LoadedPolicy, load_policy
 from demo_rl.policies.residual import describe_residual
 
 
-def load_pretrained_policy(model: Any, path: Path, cfg: FinetuneConfig) -> None:
-    """Copy the weights of the model zip at ``path`` into ``model.policy``, after checking its card against
-    ``cfg`` (vehicle, observation, residual setting, action head) and its weights' shapes against the network."""
-    start_from_init(model, read_init(path, cfg))
-
-
 def read_init(path: Path, cfg: FinetuneConfig) -> LoadedPolicy:
     """The ``--init`` policy at ``path``, its card checked against ``cfg`` (vehicle, observation, residual setting,
     action head; a residual over it, ``residual.base: init``, needs an ordinary policy).
@@ -78,4 +72,4 @@ def load_weights(model: Any, theirs: dict[str, Any], where: str) -> None:
     model.policy.load_state_dict(theirs)
 
 
-__all__ = ["load_pretrained_policy", "load_weights", "read_init", "start_from_init"]
+__all__ = ["load_weights", "read_init", "start_from_init"]

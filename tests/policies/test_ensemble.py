@@ -167,7 +167,7 @@ def test_a_broken_ensemble_zip_is_a_model_error_and_cannot_be_fine_tuned(tmp_pat
         load_agent(str(good), "drone", DroneMazeEnv(map="C"))
     env.close()
     from demo_rl.finetune.config import FinetuneConfig
-    from demo_rl.finetune.init import load_pretrained_policy
+    from demo_rl.finetune.init import read_init
 
     with pytest.raises(ModelError, match="cannot be fine-tuned"):
-        load_pretrained_policy(None, good, FinetuneConfig())
+        read_init(good, FinetuneConfig())
