@@ -178,23 +178,26 @@ def test_dagger_data_feeds_the_bc_regulariser(tmp_path: Path) -> None:
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 TEACHER = MODELS / "baselines" / "car_ppo.zip"
-"""A shipped car model that observes what a default learner observes (no standstill clock)."""
+"""A shipped car model, a 128 × 128 network as the default learner's; the student observes what its card says."""
 
 
 def test_a_trained_agent_as_expert_is_distilled_from_its_own_labels(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from demo_rl.cli.app import main
-    from demo_rl.policies.loader import load_policy
+    from demo_rl.config import to_dict
+    from demo_rl.policies.loader import load_policy, policy_card
     from demo_rl.runinfo import file_sha256
 
     teacher_path = TEACHER
+    card = policy_card(teacher_path)
+    assert card is not None
     cfg = tmp_path / "distil.yaml"
     cfg.write_text(
         "ppo: {n_envs: 1, n_steps: 64, batch_size: 64, n_epochs: 2, net_arch: [64, 64]}\nbc: {batch_size: 64}\n"
         "dagger: {rounds: 1, expert_episodes: 2, episodes_per_round: 2, epochs_per_round: 3, validation_maps: 1,"
         " difficulty_min: 0.2, difficulty_max: 0.4, beta_rampdown_rounds: 1}\neval_maps: []\n"
-        "observation: {lidar: true}\n"  # the teacher's (the paper's); without it the student adds the clock
+        f"observation: {json.dumps(to_dict(card.observation))}\n"  # the teacher's, from its card (JSON is YAML)
     )
     out = tmp_path / "student"
     args = ["--method", "dagger", "--expert", str(teacher_path), "--config", str(cfg), "--out", str(out)]
