@@ -3,12 +3,12 @@
 #   demo-rl ablate pipelines/ablations/car_2m.yaml --out runs/car_2m --workers 2
 # As pipelines/ablations/car.yaml (the 400k-step design, pipelines/results/car) but five times the steps, and the
 # residual arms: the clone's action plus a zero-initialised correction bounded by ±0.3, the clone frozen
-# (docs/finetuning.md, residual over the start policy). A fractional design sized to one 3-hour session on 2 cores
-# (about 12 minutes a cell here): pure PPO, BC -> PPO and BC -> residual at 3 seeds, the DAgger arms at one.
+# (docs/finetuning.md, residual over the start policy). A fractional design run over two 3-hour sessions on 2 cores
+# (10-18 minutes a cell here): pure PPO and BC -> PPO at 5 seeds, BC -> residual and the DAgger arms at 3.
 # The other arms of car.yaml (demo counts, GAIL, BC+GAIL) have only their 400k-step results.
 name: car_2m
 vehicle: car
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 steps: 2000000
 curriculum: pipelines/curricula/car.yaml
 demos: [demos/car_human_model.h5, demos/car_human_model_more.h5]
@@ -31,6 +31,7 @@ evaluation:
 arms:
   - {name: bc-ppo, pretrain: {method: bc}, demo_episodes: 20}
   - {name: ppo}
-  - {name: bc-residual, pretrain: {method: bc}, demo_episodes: 20, finetune: {residual: {base: init, scale: 0.3}}}
-  - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0]}
-  - {name: dagger-residual, pretrain: {method: dagger}, finetune: {residual: {base: init, scale: 0.3}}, seeds: [0]}
+  - {name: bc-residual, pretrain: {method: bc}, demo_episodes: 20, finetune: {residual: {base: init, scale: 0.3}},
+     seeds: [0, 1, 2]}
+  - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0, 1, 2]}
+  - {name: dagger-residual, pretrain: {method: dagger}, finetune: {residual: {base: init, scale: 0.3}}, seeds: [0, 1, 2]}
