@@ -2,7 +2,7 @@
 # demos/drone_human_model.h5 (20 episodes of the human model).
 #   demo-rl ablate pipelines/ablations/drone_2m.yaml --out runs/drone_2m --workers 2
 # A fractional design sized to what one session on 2 cores could run beside the car's seeds (about 10 minutes a
-# cell here): pure PPO and BC -> PPO at 2 seeds, the DAgger arms at one. The drone's other arms have only their
+# cell here): 2 seeds of each arm. The drone's other arms have only their
 # 400k-step results (pipelines/ablations/drone.yaml).
 name: drone_2m
 vehicle: drone
@@ -29,5 +29,5 @@ evaluation:
 arms:
   - {name: ppo}
   - {name: bc-ppo, pretrain: {method: bc}}
-  - {name: dagger-residual, pretrain: {method: dagger}, finetune: {residual: {base: init, scale: 0.3}}, seeds: [0]}
-  - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0]}
+  - {name: dagger-residual, pretrain: {method: dagger}, finetune: {residual: {base: init, scale: 0.3}}, seeds: [0, 1]}
+  - {name: dagger-ppo, pretrain: {method: dagger}, seeds: [0, 1]}
