@@ -141,7 +141,7 @@ class LeanActor:
 
         self.layers = layers
         self.mixture = mixture
-        self._mode = mixture_mode
+        self._mode = mixture_mode  # held here: this module imports torch lazily, and forward is the hot path
 
     @staticmethod
     def build(actor: _Actor) -> LeanActor | None:

@@ -4,7 +4,7 @@
 # As pipelines/ablations/car.yaml (the 400k-step design, pipelines/results/car) but five times the steps, and the
 # residual arms: the clone's action plus a zero-initialised correction bounded by ±0.3, the clone frozen
 # (docs/finetuning.md, residual over the start policy). A fractional design run over two 3-hour sessions on 2 cores
-# (10-18 minutes a cell here): pure PPO and BC -> PPO at 5 seeds, BC -> residual and the DAgger arms at 3.
+# (7-18 minutes a cell here): pure PPO and BC -> PPO at 5 seeds, BC -> residual and the DAgger arms at 3.
 # The other arms of car.yaml (demo counts, GAIL, BC+GAIL) have only their 400k-step results.
 name: car_2m
 vehicle: car

@@ -1,9 +1,8 @@
 # The headline ablation for the drone at 2M steps a cell (issue 33): as pipelines/ablations/car_2m.yaml, from
 # demos/drone_human_model.h5 (20 episodes of the human model).
 #   demo-rl ablate pipelines/ablations/drone_2m.yaml --out runs/drone_2m --workers 2
-# A fractional design sized to what one session on 2 cores could run beside the car's seeds (about 10 minutes a
-# cell here): 2 seeds of each arm. The drone's other arms have only their
-# 400k-step results (pipelines/ablations/drone.yaml).
+# A fractional design sized to what one session on 2 cores could run beside the car's seeds (9-16 minutes a cell
+# here): 2 seeds of each arm. The drone's other arms have only their 400k-step results (drone.yaml).
 name: drone_2m
 vehicle: drone
 seeds: [0, 1]

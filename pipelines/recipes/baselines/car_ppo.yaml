@@ -1,7 +1,8 @@
 # Car baseline: pure self-training (the paper's method), PPO from scratch with today's fine-tuning defaults (the
 # training envs' task: progress reward 0.3, the 8 s stall limit; the standstill clock; 16 × 128-step rollouts;
 # the default curriculum, pipelines/curricula/car.yaml), a checkpoint every 1M steps and a learning curve on 20
-# held-out maps every 2M. One run in three sessions, 117 min of training in all (code 70ed7d0; today's tree
+# held-out maps every 2M. One run in three sessions, 117 min of training in all (the first
+# session on code 70ed7d0, the two resumes on dd75e6d, whose maps are bitwise the same; today's tree
 # resolves this file to the same config.json):
 #   demo-rl finetune --vehicle car --out runs/car_ppo_baseline --steps 40000000 --seed 0 --max-minutes 55 \
 #     --config pipelines/recipes/baselines/car_ppo.yaml
